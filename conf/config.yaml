@@ -1,0 +1,80 @@
+# Main config of `python -m eama.train` (schema: eama/config.py::Config; unknown keys fail).
+# With no overrides it runs the laptop job: a two-stage curriculum, 2 ants vs 1 bug, MAT both teams.
+defaults:
+  - _self_                   # values below are defaults; the groups and the experiment preset override them
+  - scenario: 2a1b           # team sizes: 2a1b | 3a1b | 3a2b (any m vs n: scenario.num_ants=4 scenario.num_bugs=2)
+  - arch: mat                # sets BOTH teams' architecture: mat | mlp (one team: teams.bugs.arch=mlp)
+  - stage: null              # optional: stage=stage1|stage2|composite puts both teams on that fixed reward (off the curriculum)
+  - curriculum: two_stage    # none | two_stage (stage1 then stage2 for teams with teams.<team>.curriculum=true)
+  - algo: ppo                # PPO settings (paper Table 1)
+  - logger: default          # default (CSV + wandb offline) | csv (CSV only) | online (CSV + wandb online)
+  - experiment: laptop       # size preset: smoke (seconds, tests) | laptop (main job, 2 cores) | paper (1024 envs)
+  - override hydra/job_logging: disabled   # our own CSV/wandb logging; no Hydra log files in the cwd
+
+experiment: laptop           # name of the preset (set by the experiment group; used in run-folder names)
+seed: 0                      # seeds torch, numpy, python and the env
+device: cpu                  # torch device for models and env
+run_dir: null                # run folder; null = <runs_root>/<experiment>-<scenario>-<arch>-s<seed>-<time>; an existing non-empty folder is refused
+runs_root: runs              # parent of auto-named run folders
+resume: null                 # path of a run folder or checkpoint to continue (counters, weights, optimisers, RNG)
+
+teams:                       # per-team settings; team names are the env's ("ants", "bugs")
+  ants:
+    arch: mat                # mat | mlp (the arch group sets both; override one team with teams.ants.arch=...)
+    stage: composite         # reward used when this team is off the curriculum (curriculum=false or curriculum=none)
+    curriculum: true         # follow the curriculum's stages (stage1 -> stage2); false keeps `stage` throughout
+    frozen: false            # true: never updated (e.g. frozen bugs loaded with init_from)
+    init_from: null          # checkpoint path to initialise this team's weights from (its own team entry)
+    lr: null                 # per-team learning rate; null uses algo.lr
+    mat:                     # MultiAgentTransformer kwargs (paper: 1 block, 1 head, d_model 64)
+      d_model: 64            # embedding width
+      n_heads: 1             # attention heads
+      n_blocks: 1            # encoder and decoder blocks
+      d_ff: 256              # feed-forward width (PyTorch's 2048 default is 7x slower, performance-notes.md)
+      std_init: 1.0          # initial log-std parameter of MAT (std = sigmoid(log_std) * 0.5, about 0.37)
+    mlp:                     # MLPTeamPolicy kwargs (baseline)
+      hidden: [256, 256]     # hidden widths of actor and critic
+      centralised_critic: false  # true: critic sees all teammates' observations
+      std_init: 0.5          # initial action std (state-independent)
+      activation: elu        # elu | tanh | relu | gelu
+  bugs:
+    arch: mat                # mat | mlp
+    stage: composite         # reward when off the curriculum
+    curriculum: true         # follow the curriculum's stages
+    frozen: false            # never updated
+    init_from: null          # checkpoint to initialise from
+    lr: null                 # per-team learning rate; null uses algo.lr
+    mat:                     # MultiAgentTransformer kwargs
+      d_model: 64            # embedding width
+      n_heads: 1             # attention heads
+      n_blocks: 1            # encoder and decoder blocks
+      d_ff: 256              # feed-forward width
+      std_init: 1.0          # initial log-std parameter
+    mlp:                     # MLPTeamPolicy kwargs
+      hidden: [256, 256]     # hidden widths
+      centralised_critic: false  # critic sees all teammates' observations
+      std_init: 0.5          # initial action std
+      activation: elu        # activation
+
+collector:
+  num_envs: 64               # parallel envs in one batched EnvBase (paper: 1024)
+  num_workers: 1             # >1: TorchRL MultiSyncCollector, one process per worker with num_envs/num_workers envs each
+
+train:
+  epochs: 300                # total PPO epochs (collect + update) over all curriculum stages (paper: 1000 + 1000)
+  checkpoint_every: 25       # write checkpoints/last.pt every N epochs (and at stage ends)
+  torch_threads: 1           # torch intra-op threads; 1 leaves the cores to the 2 simulation threads
+
+eval:
+  episodes: 16               # deterministic evaluation episodes at the end of each stage (0 disables)
+  num_envs: 16               # envs used for evaluation
+  every: 0                   # also evaluate every N epochs (0: only at stage ends)
+  video: true                # render one evaluation episode to the run folder when eama.envs.render exists
+
+hydra:
+  run:
+    dir: .                   # run folders are made by eama (runs/...), not by Hydra
+  sweep:
+    dir: multirun            # multirun (-m) bookkeeping only; each job still gets its own runs/... folder
+    subdir: ${hydra.job.num}  # one subfolder per job
+  output_subdir: null        # no .hydra/ folder in the cwd (the resolved config goes to the run folder)

@@ -1,0 +1,13 @@
+# @package _global_
+# The main job (`make train`): a complete two-stage curriculum on 2 CPU cores in about 15-30 minutes.
+experiment: laptop           # preset name (run-folder prefix)
+collector:
+  num_envs: 64               # 64 envs x 64 steps = 4096 frames per epoch
+algo:
+  minibatch_size: 1024       # 4 minibatches per mini-epoch
+train:
+  epochs: 300                # 150 stage-1 + 150 stage-2 epochs
+  checkpoint_every: 25       # checkpoint cadence
+eval:
+  episodes: 16               # deterministic episodes after each stage
+  num_envs: 16               # evaluation envs

@@ -1,0 +1,4 @@
+# 2 Ants vs 1 Bug (paper Appendix; obs_dim = 5 + 27*2 + 35*1 = 94)
+num_ants: 2                  # ants team size
+num_bugs: 1                  # bugs team size
+env: {}                      # extra keyword overrides for eama.envs.make_env (e.g. scenario.env.episode_length=200)

@@ -1,0 +1,4 @@
+# 3 Ants vs 1 Bug (obs_dim 121)
+num_ants: 3                  # ants team size
+num_bugs: 1                  # bugs team size
+env: {}                      # extra keyword overrides for eama.envs.make_env

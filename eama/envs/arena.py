@@ -1,0 +1,330 @@
+"""The sumo arena as a natively batched TorchRL `EnvBase` with one sub-TensorDict per team.
+
+Rules (paper section 5.1, appendices A.2/A.3):
+- ring radius R(t) = R0 (1 - t / T); an agent whose planar distance from the origin exceeds
+  R(t) is eliminated. Eliminated agents are removed from play: they are parked far outside the
+  ring (so their bodies never touch the living again) and their actions are ignored. The others
+  keep observing them frozen at the state in which they left the ring.
+- ranks: agents eliminated at the same step share rank = number of agents alive just before it
+  (the first out gets the worst rank); survivors at the end share rank 1.
+- the episode ends when a team is wiped out or at t = T (the game is over at T: `terminated`).
+  Outcome: 1 ants win, 2 bugs win, 3 draw (both wiped out at the same step, or both alive at T).
+- a world whose physics diverges (non-finite state, |qvel| > max_qvel, or MuJoCo's own reset)
+  is reset on the spot and reported as truncated with `physics_reset` = True; others carry on.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from eama.envs.config import TEAMS, EnvConfig
+from eama.envs.observations import ObservationBuilder, Quantities
+from eama.envs.rewards import TeamFrame, compute_terms
+from eama.envs.simulator import BatchedSimulator
+from eama.envs.world import build_world
+
+OUTCOME_ONGOING, OUTCOME_ANTS, OUTCOME_BUGS, OUTCOME_DRAW = 0, 1, 2, 3
+PARK_RADIUS = 40.0  # [m] where eliminated agents are parked, far outside any ring
+
+
+def _flag(shape) -> Categorical:
+    return Categorical(n=2, shape=shape, dtype=torch.bool)
+
+
+class SumoEnv(EnvBase):
+    """m Ants vs n Bugs. Keys per team: observation, action, reward, done, terminated, alive,
+    rank, reward_terms/<term>; root: done, terminated, truncated, outcome, episode_step, physics_reset."""
+
+    batch_locked = True
+
+    def __init__(self, cfg: EnvConfig, num_envs: int = 1, seed: int | None = 0, device: str | torch.device = "cpu") -> None:
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        super().__init__(device=device, batch_size=torch.Size([num_envs]))
+        self.cfg = cfg
+        self.num_envs = num_envs
+        self.world = build_world(cfg)
+        self.sim = BatchedSimulator(self.world, num_envs, cfg.physics.substeps, cfg.physics.nthread)
+        self.obs_builder = ObservationBuilder(self.world, cfg)
+        self.team_sizes = cfg.team_sizes
+        self.num_agents = sum(self.team_sizes.values())
+        self.reward_scales = {t: cfg.reward_config(t).resolved_scales() for t in TEAMS}
+        self._init_indices()
+        self._make_specs()
+        self.rng = torch.Generator()
+        self._set_seed(seed)
+        # Episode state (CPU tensors, [B] or [B, A])
+        B, A = num_envs, self.num_agents
+        self.step_count = torch.zeros(B, dtype=torch.long)
+        self.alive = torch.ones(B, A, dtype=torch.bool)
+        self.rank = torch.zeros(B, A, dtype=torch.long)
+        self.frozen_state = torch.zeros(B, self.world.nstate, dtype=torch.float64)
+        self.prev_xy = torch.zeros(B, A, 2, dtype=torch.float64)
+        self.physics_resets_total = 0
+        self._reset_worlds(torch.ones(B, dtype=torch.bool))
+
+    # ------------------------------------------------------------------ setup
+    def _init_indices(self) -> None:
+        world, A = self.world, self.num_agents
+        qo, vo = world.qpos_offset, world.qvel_offset
+        ctrl = np.concatenate([a.ctrl for a in world.agents])
+        if not np.array_equal(ctrl, np.arange(world.model.nu)):
+            raise RuntimeError("actuators must follow the agents' joint order")
+        # Which agent owns each state entry (-1: time and anything not an agent's qpos/qvel).
+        owner = np.full(world.nstate, -1)
+        for g, a in enumerate(world.agents):
+            owner[qo + a.qpos] = g
+            owner[vo + a.qvel] = g
+        self._state_owner = torch.as_tensor(owner)
+        self._agent_state = self._state_owner >= 0
+        ranges = np.concatenate([a.joint_range for a in world.agents])
+        self._ctrl_lo = torch.as_tensor(ranges[:, 0])
+        self._ctrl_span = torch.as_tensor(ranges[:, 1] - ranges[:, 0])
+        joints_of = [len(a.ctrl) for a in world.agents]
+        self._joint_owner = torch.as_tensor(np.repeat(np.arange(A), joints_of))
+        # Team slices in global agent order and in the global joint vector.
+        self._team_agents, self._team_joints, start, jstart = {}, {}, 0, 0
+        for team in TEAMS:
+            n = self.team_sizes[team]
+            nj = len(world.team_agents(team)[0].ctrl)
+            self._team_agents[team] = slice(start, start + n)
+            self._team_joints[team] = (slice(jstart, jstart + n * nj), nj)
+            start, jstart = start + n, jstart + n * nj
+        self.act_dims = {t: self._team_joints[t][1] for t in TEAMS}
+        # Sensor i is the actuator force of actuator i (same order in both MJCF files).
+        sens = [world.model.sensor(world.model.actuator(i).name).adr[0] for i in range(world.model.nu)]
+        self._torque_sensor = torch.as_tensor(sens)
+        self._qpos_idx = torch.as_tensor(np.concatenate([qo + a.qpos for a in world.agents]))
+        self._qvel_idx = torch.as_tensor(np.concatenate([vo + a.qvel for a in world.agents]))
+        self._qpos_owner = self._state_owner[self._qpos_idx]
+        self._qvel_owner = self._state_owner[self._qvel_idx]
+        # Neutral pose (mid joint range) and the parking pose of every agent.
+        park, neutral = [], []
+        for g, a in enumerate(world.agents):
+            mid = a.joint_range.mean(1)
+            angle = 2 * math.pi * g / A
+            park.append(np.concatenate([[PARK_RADIUS * math.cos(angle), PARK_RADIUS * math.sin(angle),
+                                         self.cfg.agent_config(a.team).spawn_height, 1, 0, 0, 0], mid]))
+            neutral.append(mid)
+        self._park_qpos = torch.as_tensor(np.concatenate(park))
+        self._neutral_joints = torch.as_tensor(np.concatenate(neutral))
+        self._spawn_height = torch.tensor([self.cfg.agent_config(a.team).spawn_height for a in world.agents],
+                                          dtype=torch.float64)
+        self._joint_noise = torch.tensor([self.cfg.agent_config(a.team).joint_noise for a in world.agents],
+                                         dtype=torch.float64)[self._joint_owner]
+
+    def _make_specs(self) -> None:
+        B = self.num_envs
+        D = self.obs_builder.obs_dim
+        obs, act, rew, done = {}, {}, {}, {}
+        for team in TEAMS:
+            n = self.team_sizes[team]
+            shape = (B, n)
+            terms = Composite({k: Unbounded((B, n, 1)) for k in self.reward_scales[team]}, shape=shape)
+            obs[team] = Composite(observation=Unbounded((B, n, D)), alive=_flag((B, n, 1)),
+                                  rank=Unbounded((B, n, 1), dtype=torch.long), reward_terms=terms, shape=shape)
+            act[team] = Composite(action=Bounded(-1.0, 1.0, (B, n, self.act_dims[team])), shape=shape)
+            rew[team] = Composite(reward=Unbounded((B, n, 1)), shape=shape)
+            done[team] = Composite(done=_flag((B, n, 1)), terminated=_flag((B, n, 1)), shape=shape)
+        self.observation_spec = Composite(**obs, outcome=Unbounded((B, 1), dtype=torch.long),
+                                          episode_step=Unbounded((B, 1), dtype=torch.long),
+                                          physics_reset=_flag((B, 1)), shape=(B,))
+        self.action_spec = Composite(**act, shape=(B,))
+        self.reward_spec = Composite(**rew, shape=(B,))
+        self.done_spec = Composite(**done, done=_flag((B, 1)), terminated=_flag((B, 1)), truncated=_flag((B, 1)),
+                                   shape=(B,))
+
+    def _set_seed(self, seed: int | None) -> None:
+        self.rng.manual_seed(int(seed) if seed is not None else int(torch.seed() % (2**63)))
+
+    # ------------------------------------------------------------------ physics helpers
+    def radius(self, step: torch.Tensor) -> torch.Tensor:
+        a = self.cfg.arena
+        return a.radius * (1.0 - step.to(torch.float64) / a.episode_steps)
+
+    def _reset_worlds(self, mask: torch.Tensor) -> None:
+        """Fresh spawn for the worlds in `mask` [B] bool, from the env's seeded generator."""
+        ids = mask.nonzero().squeeze(-1)
+        if ids.numel() == 0:
+            return
+        k, A, R0 = ids.numel(), self.num_agents, self.cfg.arena.radius
+        g = self.rng
+        phase = torch.rand(k, 1, generator=g, dtype=torch.float64) * 2 * math.pi
+        angle = phase + 2 * math.pi * torch.arange(A, dtype=torch.float64) / A  # equal angles, random phase
+        r = R0 - torch.rand(k, A, generator=g, dtype=torch.float64) * self.cfg.arena.spawn_margin
+        yaw = (torch.rand(k, A, generator=g, dtype=torch.float64) * 2 - 1) * math.pi
+        noise = (torch.rand(k, self._neutral_joints.numel(), generator=g, dtype=torch.float64) * 2 - 1)
+        joints = torch.clamp(self._neutral_joints + noise * self._joint_noise, self._ctrl_lo,
+                             self._ctrl_lo + self._ctrl_span)
+        state = torch.zeros(k, self.world.nstate, dtype=torch.float64)
+        root = torch.stack([r * angle.cos(), r * angle.sin(), self._spawn_height.expand(k, A),
+                            (yaw / 2).cos(), torch.zeros_like(yaw), torch.zeros_like(yaw), (yaw / 2).sin()], -1)
+        qo = self.world.qpos_offset
+        for g_idx, a in enumerate(self.world.agents):  # at reset only: A small writes
+            state[:, qo + a.qpos[:7]] = root[:, g_idx]
+        state[:, self.obs_builder.joint_qpos] = joints
+        self.sim.state_t[ids] = state
+        self.step_count[ids] = 0
+        self.alive[ids] = True
+        self.rank[ids] = 0
+        self.frozen_state[ids] = state
+        self.prev_xy[ids] = root[..., :2]
+
+    def _view_state(self) -> torch.Tensor:
+        """Physics state with eliminated agents replaced by their state at elimination."""
+        hidden = ~self.alive.gather(1, self._state_owner.clamp_min(0).expand(self.num_envs, -1)) & self._agent_state
+        return torch.where(hidden, self.frozen_state, self.sim.state_t)
+
+    # ------------------------------------------------------------------ TorchRL API
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        if tensordict is not None and "_reset" in tensordict.keys():
+            mask = tensordict.get("_reset").reshape(self.num_envs).to("cpu")
+        else:
+            mask = torch.ones(self.num_envs, dtype=torch.bool)
+        self._reset_worlds(mask)
+        radius = self.radius(self.step_count)
+        q = self.obs_builder.quantities(self._view_state(), radius)
+        out = self._observation_td(q, radius, physics_reset=torch.zeros(self.num_envs, dtype=torch.bool))
+        false = torch.zeros(self.num_envs, 1, dtype=torch.bool)
+        out.update({"done": false, "terminated": false.clone(), "truncated": false.clone()})
+        for team in TEAMS:
+            n = self.team_sizes[team]
+            f = torch.zeros(self.num_envs, n, 1, dtype=torch.bool)
+            out[team].update({"done": f, "terminated": f.clone()})
+        return out.to(self.device) if self.device != torch.device("cpu") else out
+
+    def _actions_to_ctrl(self, tensordict: TensorDictBase) -> torch.Tensor:
+        parts = []
+        for team in TEAMS:
+            key = (team, "action")
+            expected = (self.num_envs, self.team_sizes[team], self.act_dims[team])
+            action = tensordict.get(key, None)
+            if action is None:
+                raise KeyError(f"missing action {key}; expected a tensor of shape {expected}")
+            if tuple(action.shape) != expected:
+                raise ValueError(f"action {key} has shape {tuple(action.shape)}; expected {expected}")
+            if not action.is_floating_point():
+                raise TypeError(f"action {key} has dtype {action.dtype}; expected a floating-point tensor")
+            if not torch.isfinite(action).all():
+                bad = (~torch.isfinite(action)).reshape(self.num_envs, -1).any(-1).nonzero().squeeze(-1)
+                raise ValueError(f"action {key} holds NaN/inf in env(s) {bad[:8].tolist()}; actions must be finite")
+            parts.append(action.reshape(self.num_envs, -1))
+        # Clipping to the action bounds is the field's norm (documented in docs/environment.md).
+        a = torch.cat(parts, dim=1).to("cpu", torch.float64).clamp(-1.0, 1.0)
+        # Eliminated agents get the zero action (their bodies are parked out of play anyway).
+        a = a * self.alive.gather(1, self._joint_owner.expand(self.num_envs, -1))
+        return self._ctrl_lo + (a + 1.0) * 0.5 * self._ctrl_span
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        ctrl = self._actions_to_ctrl(tensordict)
+        expected_time = self.sim.state_t[:, 0] + self.cfg.physics.substeps * self.cfg.physics.timestep
+        self.sim.set_control(ctrl)
+        self.sim.step()
+        diverged = self._check_divergence(expected_time)
+
+        self.step_count += 1
+        radius = self.radius(self.step_count)
+        alive_before = self.alive.clone()
+        state = self.sim.state_t
+        xy = state[:, self.obs_builder.root_pos[:, :2]]
+        T = self.cfg.arena.episode_steps
+        out_now = alive_before & (xy.norm(dim=-1) > radius[:, None]) & (self.step_count < T)[:, None]
+        n_alive_before = alive_before.sum(1, keepdim=True)
+        self.rank = torch.where(out_now, n_alive_before, self.rank)
+        alive_after = alive_before & ~out_now
+        if out_now.any():
+            self._eliminate(out_now)
+        self.alive = alive_after
+
+        team_alive = {t: alive_after[:, self._team_agents[t]].any(1) for t in TEAMS}
+        over = ~team_alive["ants"] | ~team_alive["bugs"] | (self.step_count >= T)
+        survivors_final = over[:, None] & alive_after
+        self.rank = torch.where(survivors_final, torch.ones_like(self.rank), self.rank)
+        finished = out_now | survivors_final
+        outcome = torch.where(team_alive["ants"] & ~team_alive["bugs"], OUTCOME_ANTS,
+                              torch.where(team_alive["bugs"] & ~team_alive["ants"], OUTCOME_BUGS, OUTCOME_DRAW))
+        outcome = torch.where(over, outcome, OUTCOME_ONGOING)
+
+        q = self.obs_builder.quantities(self._view_state(), radius)
+        rewards, terms = self._rewards(q, alive_before, finished)
+        self.prev_xy = q.xy.clone()
+
+        out = self._observation_td(q, radius, physics_reset=diverged)
+        out["outcome"] = outcome[:, None]
+        truncated = diverged & ~over
+        done = over | diverged
+        out.update({"done": done[:, None], "terminated": over[:, None], "truncated": truncated[:, None]})
+        agent_term = ~alive_after | over[:, None]
+        for team in TEAMS:
+            sl = self._team_agents[team]
+            out[team, "reward"] = rewards[team][..., None].to(torch.float32)
+            for name, value in terms[team].items():
+                out[team, "reward_terms", name] = value[..., None].to(torch.float32)
+            out[team, "terminated"] = agent_term[:, sl, None]
+            out[team, "done"] = (agent_term[:, sl] | diverged[:, None])[..., None]
+        return out.to(self.device) if self.device != torch.device("cpu") else out
+
+    # ------------------------------------------------------------------ step pieces
+    def _check_divergence(self, expected_time: torch.Tensor) -> torch.Tensor:
+        """Worlds whose physics blew up this step are reset in place; returns the mask [B]."""
+        state = self.sim.state_t
+        qvel = state[:, self._qvel_idx]
+        bad = ~torch.isfinite(state).all(1) | (qvel.abs().amax(1) > self.cfg.physics.max_qvel)
+        bad |= (state[:, 0] - expected_time).abs() > 0.5 * self.cfg.physics.timestep  # MuJoCo's own reset
+        if bad.any():
+            self.physics_resets_total += int(bad.sum())
+            self._reset_worlds(bad)
+        return bad
+
+    def _eliminate(self, out_now: torch.Tensor) -> None:
+        """Freeze what others observe of the newly eliminated agents, then park their bodies."""
+        state = self.sim.state_t
+        newly = out_now.gather(1, self._state_owner.clamp_min(0).expand(self.num_envs, -1)) & self._agent_state
+        self.frozen_state = torch.where(newly, state, self.frozen_state)
+        park_q = out_now.gather(1, self._qpos_owner.expand(self.num_envs, -1))
+        park_v = out_now.gather(1, self._qvel_owner.expand(self.num_envs, -1))
+        state[:, self._qpos_idx] = torch.where(park_q, self._park_qpos, state[:, self._qpos_idx])
+        state[:, self._qvel_idx] = torch.where(park_v, 0.0, state[:, self._qvel_idx])
+
+    def _rewards(self, q: Quantities, alive_before: torch.Tensor, finished: torch.Tensor):
+        torque = self.sim.sensordata_t[:, :, self._torque_sensor].mean(1)  # [B, nu] averaged over substeps
+        rewards, terms = {}, {}
+        for team in TEAMS:
+            sl = self._team_agents[team]
+            opp = self._team_agents["bugs" if team == "ants" else "ants"]
+            jsl, nj = self._team_joints[team]
+            n = self.team_sizes[team]
+            frame = TeamFrame(xy=q.xy[:, sl], prev_xy=self.prev_xy[:, sl], quat=q.quat[:, sl],
+                              joint_pos=q.joint_pos[:, jsl].reshape(-1, n, nj),
+                              torque=torque[:, jsl].reshape(-1, n, nj), opp_xy=q.xy[:, opp],
+                              opp_alive=alive_before[:, opp], rank=self.rank[:, sl], finished=finished[:, sl],
+                              n_total=self.num_agents, r_win=self.cfg.reward_config(team).r_win,
+                              limit_tolerance=self.cfg.arena.joint_limit_tolerance)
+            live = alive_before[:, sl].to(torch.float64)  # agents already out earn nothing
+            team_terms = {k: v * live for k, v in compute_terms(frame, self.reward_scales[team]).items()}
+            terms[team] = team_terms
+            rewards[team] = sum(team_terms.values()) if team_terms else torch.zeros_like(live)
+        return rewards, terms
+
+    def _observation_td(self, q: Quantities, radius: torch.Tensor, physics_reset: torch.Tensor) -> TensorDict:
+        obs = self.obs_builder.observe(q, radius)
+        B = self.num_envs
+        td = TensorDict({"episode_step": self.step_count[:, None].clone(), "physics_reset": physics_reset[:, None],
+                         "outcome": torch.zeros(B, 1, dtype=torch.long)}, batch_size=[B])
+        for team in TEAMS:
+            sl = self._team_agents[team]
+            n = self.team_sizes[team]
+            td[team] = TensorDict({"observation": obs[:, sl], "alive": self.alive[:, sl, None].clone(),
+                                   "rank": self.rank[:, sl, None].clone(),
+                                   "reward_terms": TensorDict({k: torch.zeros(B, n, 1) for k in self.reward_scales[team]},
+                                                              batch_size=[B, n])}, batch_size=[B, n])
+        return td
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        self.sim.close()
+        super().close(raise_if_closed=raise_if_closed) if "raise_if_closed" in EnvBase.close.__code__.co_varnames else super().close()

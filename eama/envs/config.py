@@ -1,0 +1,170 @@
+"""Configuration of the sumo arena: agent bodies, physics, ring rules and rewards.
+
+Every field has a documented default; `make_env(..., **overrides)` reaches them all
+(see `EnvConfig.from_overrides`). Defaults are justified in docs/environment.md.
+"""
+from __future__ import annotations
+
+import dataclasses
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ASSETS = Path(__file__).parent / "assets"
+TEAMS = ("ants", "bugs")
+
+
+@dataclass
+class AgentConfig:
+    """One agent type. Geometry comes from its MJCF; actuation and mass from here."""
+
+    xml: str  # MJCF file under eama/envs/assets/
+    kp: float  # position-servo stiffness [N m / rad]
+    kv: float  # position-servo damping [N m s / rad]
+    max_torque: float  # actuator force range +- [N m]: the agent's strength
+    density: float  # body density [kg / m^3]: sets mass with the geometry
+    spawn_height: float  # torso z at reset [m]
+    termination_height: float  # torso z below which the observation flag is 1 [m]
+    joint_noise: float = 0.1  # U(-x, x) [rad] added to the neutral pose at reset
+
+
+def default_ant() -> AgentConfig:
+    return AgentConfig(xml="ant.xml", kp=40.0, kv=1.0, max_torque=6.0, density=5.0,
+                       spawn_height=0.75, termination_height=0.31)
+
+
+def default_bug() -> AgentConfig:
+    return AgentConfig(xml="bug.xml", kp=80.0, kv=2.0, max_torque=15.0, density=6.0,
+                       spawn_height=0.6, termination_height=0.31)
+
+
+@dataclass
+class PhysicsConfig:
+    timestep: float = 1.0 / 240.0  # MuJoCo step [s]
+    substeps: int = 4  # physics steps per control step: 240 Hz / 4 = 60 Hz control
+    integrator: str = "implicitfast"  # stable with stiff position servos, as cheap as Euler
+    nthread: int = 2  # C threads stepping the batch (mujoco.rollout)
+    max_qvel: float = 200.0  # any |qvel| above this counts as a physics divergence
+
+
+@dataclass
+class ArenaConfig:
+    radius: float = 4.5  # initial ring radius R0 [m]
+    episode_steps: int = 1000  # T: R(t) = R0 (1 - t / T) [control steps]
+    spawn_margin: float = 1.0  # spawn radius R0 - U(0, spawn_margin)
+    dof_velocity_scale: float = 0.2  # joint velocities are observed x this
+    joint_limit_tolerance: float = 0.01  # |scaled joint pos| >= 1 - tol counts as "at its limit"
+
+
+# Reward presets: term -> scale. A scale of 0 switches a term off (it is then not computed).
+REWARD_PRESETS: dict[str, dict[str, float]] = {
+    # Curriculum stage I (A.3): alpha_c1 (|p_{t-1}| - |p_t|)
+    "stage1": {"center_progress": 10.0},
+    # Curriculum stage II (A.3): max(0, alpha_c2 v_target . v_dir), target = first alive opponent
+    "stage2": {"chase": 10.0},
+    # Non-curriculum composite (A.2) with the paper's coefficients and the sparse rank reward
+    "composite": {"center": 20.0, "joint_limit": -0.1, "torque": -0.0025, "motion": -1.0,
+                  "flip": -10.0, "rank": 1.0},
+}
+
+
+@dataclass
+class RewardConfig:
+    preset: str = "composite"  # one of REWARD_PRESETS
+    scales: dict[str, float] = field(default_factory=dict)  # per-term overrides of the preset
+    r_win: float = 1000.0  # sparse rank reward scale (A.2)
+
+    def resolved_scales(self) -> dict[str, float]:
+        if self.preset not in REWARD_PRESETS:
+            raise ValueError(f"unknown reward preset {self.preset!r}; expected one of {sorted(REWARD_PRESETS)}")
+        from eama.envs.rewards import TERMS
+
+        unknown = set(self.scales) - set(TERMS)
+        if unknown:
+            raise ValueError(f"unknown reward term(s) {sorted(unknown)}; expected some of {sorted(TERMS)}")
+        merged = {**REWARD_PRESETS[self.preset], **self.scales}
+        return {k: float(v) for k, v in merged.items() if v != 0}
+
+
+@dataclass
+class EnvConfig:
+    num_ants: int = 2
+    num_bugs: int = 1
+    ant: AgentConfig = field(default_factory=default_ant)
+    bug: AgentConfig = field(default_factory=default_bug)
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    arena: ArenaConfig = field(default_factory=ArenaConfig)
+    ants_reward: RewardConfig = field(default_factory=RewardConfig)
+    bugs_reward: RewardConfig = field(default_factory=RewardConfig)
+
+    def __post_init__(self) -> None:
+        for name in ("num_ants", "num_bugs"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if self.physics.substeps < 1 or self.physics.timestep <= 0:
+            raise ValueError("physics.substeps must be >= 1 and physics.timestep > 0")
+        if self.arena.episode_steps < 1 or self.arena.radius <= 0:
+            raise ValueError("arena.episode_steps must be >= 1 and arena.radius > 0")
+
+    @property
+    def team_sizes(self) -> dict[str, int]:
+        return {"ants": self.num_ants, "bugs": self.num_bugs}
+
+    def agent_config(self, team: str) -> AgentConfig:
+        return {"ants": self.ant, "bugs": self.bug}[team]
+
+    def reward_config(self, team: str) -> RewardConfig:
+        return {"ants": self.ants_reward, "bugs": self.bugs_reward}[team]
+
+    @classmethod
+    def from_overrides(cls, scenario: str, **overrides) -> "EnvConfig":
+        """Build from a scenario name plus overrides.
+
+        Overrides are either whole fields (`arena=ArenaConfig(...)`), dotted paths written with
+        double underscores or dots (`arena__radius=3.0`, `**{"physics.substeps": 2}`), or the
+        shortcuts `ants_reward="stage2"` / `bugs_reward="composite"` (a preset name).
+        """
+        num_ants, num_bugs = parse_scenario(scenario)
+        cfg = cls(num_ants=num_ants, num_bugs=num_bugs)
+        for key, value in overrides.items():
+            path = key.replace("__", ".").split(".")
+            if path[0] in ("ants_reward", "bugs_reward") and isinstance(value, str) and len(path) == 1:
+                value = RewardConfig(preset=value)
+            _set_path(cfg, path, value, key)
+        cfg.__post_init__()
+        for team in TEAMS:
+            cfg.reward_config(team).resolved_scales()  # validate early
+        return cfg
+
+
+_SCENARIO = re.compile(r"^(\d+)a(\d+)b$")
+
+
+def parse_scenario(scenario: str) -> tuple[int, int]:
+    """'3a2b' -> (3, 2). Any '{m}a{n}b' with m, n >= 1."""
+    match = _SCENARIO.match(str(scenario))
+    if match is None:
+        raise ValueError(f"unknown scenario {scenario!r}; expected '{{m}}a{{n}}b' such as '2a1b', '3a1b', '3a2b'")
+    m, n = int(match.group(1)), int(match.group(2))
+    if m < 1 or n < 1:
+        raise ValueError(f"scenario {scenario!r} needs at least 1 ant and 1 bug, got {m} ants and {n} bugs")
+    return m, n
+
+
+def _set_path(obj, path: list[str], value, original_key: str) -> None:
+    for i, name in enumerate(path):
+        if isinstance(obj, dict):
+            if i == len(path) - 1:
+                obj[name] = value
+                return
+            obj = obj.setdefault(name, {})
+            continue
+        names = [f.name for f in dataclasses.fields(obj)]
+        if name not in names:
+            raise ValueError(f"unknown env override {original_key!r}: {type(obj).__name__} has no field {name!r}; "
+                             f"expected one of {names}")
+        if i == len(path) - 1:
+            setattr(obj, name, value)
+            return
+        obj = getattr(obj, name)

@@ -1,0 +1,183 @@
+"""The three attribution stages on a MultiAgentTransformer, from observation tensors.
+
+Stage 1: IG of each pre-softmax logit w_ij (encoder block 0) to each action dim of each agent;
+         baseline = the init-parameter network's logits on the same observations; linear path.
+Stage 2: c_ij[d] = q_i[d] * k_j[d] / sqrt(d_k), whose sum over d is w_ij.
+Stage 3: IG from observations to every c_ij[d], written with the product rule:
+         dc/dalpha = (k_j * dq_i/dalpha + q_i * dk_j/dalpha) / sqrt(d_k).
+         q_i depends only on obs_i and k_j only on obs_j (per-agent embedding), so
+         `via_q` attributes to agent i's (the query's) observation and `via_k` to agent j's
+         (the key's); for i == j both land on the same observation and add up.
+
+Index conventions: arrays are 0-based everywhere ([..., h, i, j, ...] = query agent i, key j);
+labels in figures/summaries use the paper's 1-based w_{i+1, j+1}.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+
+from eama.attribution.ig import endpoint_gap, integrated_gradients, path_chunks
+from eama.attribution.paths import LinearPath, SlerpPath
+from eama.models.mat import MultiAgentTransformer
+
+
+def _check_obs(model: MultiAgentTransformer, obs: torch.Tensor, what: str = "obs") -> None:
+    if obs.dim() != 3 or obs.shape[1:] != (model.n_agents, model.obs_dim):
+        raise ValueError(f"{what} must be [N, n_agents={model.n_agents}, obs_dim={model.obs_dim}], "
+                         f"got {tuple(obs.shape)}")
+
+
+# -- Stage 1 --------------------------------------------------------------------------------
+@dataclass
+class Stage1Result:
+    attr: torch.Tensor  # [N, n(acting agent), act_dim, h, n(query i), n(key j)]
+    logits: torch.Tensor  # [N, h, n, n] trained logits
+    baseline_logits: torch.Tensor  # [N, h, n, n] init-network logits
+    gap: torch.Tensor  # [N, n, act_dim]: a(obs; trained logits) - a(obs; init logits)
+
+    @property
+    def mean(self) -> torch.Tensor:
+        """Mean over the N samples: [n, act_dim, h, n, n]."""
+        return self.attr.mean(0)
+
+
+def stage1_forward(model: MultiAgentTransformer):
+    """g(w; obs) = deterministic actions with block-0 logits replaced by w, flattened [m, n*act]."""
+    return lambda w, obs: model.deterministic_actions(obs, logits_override=w).flatten(1)
+
+
+def stage1(model: MultiAgentTransformer, init_model: MultiAgentTransformer, obs: torch.Tensor, *,
+           steps: int = 50, rule: str = "riemann_right", chunk_size: int | None = 8192) -> Stage1Result:
+    _check_obs(model, obs)
+    with torch.no_grad():
+        w = model.encode(obs).logits
+        w0 = init_model.encode(obs).logits
+    f = stage1_forward(model)
+    attr = integrated_gradients(f, w, w0, extra=(obs,), path=LinearPath(), rule=rule, steps=steps,
+                                chunk_size=chunk_size)
+    n, A = model.n_agents, model.act_dim
+    attr = attr.reshape(obs.shape[0], n, A, *w.shape[1:])
+    gap = endpoint_gap(f, w, w0, extra=(obs,)).reshape(obs.shape[0], n, A)
+    return Stage1Result(attr, w, w0, gap)
+
+
+# -- Stage 2 --------------------------------------------------------------------------------
+def stage2(model: MultiAgentTransformer, obs: torch.Tensor) -> torch.Tensor:
+    """c [N, h, n(i), n(j), d_k] with c.sum(-1) == logits."""
+    _check_obs(model, obs)
+    with torch.no_grad():
+        enc = model.encode(obs)
+    return enc.q.unsqueeze(-2) * enc.k.unsqueeze(-3) / math.sqrt(model.d_k)
+
+
+def top_dims(c_mean: torch.Tensor, k: int = 3, by: str = "abs") -> torch.Tensor:
+    """Indices [..., k] of the k largest dims of c_mean [..., d] by 'abs' or 'signed' value."""
+    if by not in ("abs", "signed"):
+        raise ValueError(f"by must be 'abs' or 'signed', got {by!r}")
+    score = c_mean.abs() if by == "abs" else c_mean
+    return score.topk(min(k, c_mean.shape[-1]), dim=-1).indices
+
+
+# -- Stage 3 --------------------------------------------------------------------------------
+@dataclass
+class Stage3Result:
+    via_q: torch.Tensor  # [(N,) h, i, j, d_k, obs_dim]: to agent i's observation (through q_i)
+    via_k: torch.Tensor  # [(N,) h, i, j, d_k, obs_dim]: to agent j's observation (through k_j)
+    gap: torch.Tensor  # [N, h, i, j, d_k]: c(obs) - c(baseline obs) per sample
+    reduced: bool  # True: via_* are means over the N samples (no leading N)
+
+    def total(self) -> torch.Tensor:
+        """via_q + via_k: only meaningful on the diagonal i == j (same agent's observation)."""
+        return self.via_q + self.via_k
+
+
+def stage3(model: MultiAgentTransformer, obs: torch.Tensor, baseline_obs: torch.Tensor, *,
+           quat_groups: Sequence[Sequence[int]] | None = None, steps: int = 50, rule: str = "riemann_right",
+           chunk_size: int | None = 512, reduce: str = "mean") -> Stage3Result:
+    """IG from observations to the per-dim products c_ij[d].
+
+    baseline_obs: [N, n, obs_dim] (e.g. each agent's observation at the start of its episode).
+    quat_groups: 4-index groups of the observation vector interpolated by slerp (others linearly).
+    Cost: d_model backward passes per chunk for the Jacobian of the block-0 input, mapped to
+    q and k by their (linear) projections, then one einsum for all pairs, dims and features.
+    reduce: "mean" (sum over samples on the fly: memory independent of N) or "none" (per sample).
+    """
+    _check_obs(model, obs)
+    _check_obs(model, baseline_obs, "baseline_obs")
+    if reduce not in ("mean", "none"):
+        raise ValueError(f"reduce must be 'mean' or 'none', got {reduce!r}")
+    att = model.enc_blocks[0].attn
+    h, n, dk, F, d = model.n_heads, model.n_agents, model.d_k, model.obs_dim, model.d_model
+    N = obs.shape[0]
+    dtype = obs.dtype
+    shape = (h, n, n, dk, F)
+    via_q = torch.zeros((N, *shape) if reduce == "none" else shape, dtype=dtype)
+    via_k = torch.zeros_like(via_q)
+    Wq = att.q_proj.weight.detach().to(dtype).reshape(h, dk, d)
+    Wk = att.k_proj.weight.detach().to(dtype).reshape(h, dk, d)
+    path = SlerpPath(quat_groups) if quat_groups else LinearPath()
+    scale = 1.0 / math.sqrt(dk)
+    for ch in path_chunks(obs, baseline_obs, path, rule, steps, chunk_size):
+        pts = ch.gamma.detach().requires_grad_(True)
+        with torch.enable_grad():
+            x = model.attention_input(pts)  # [m, n, d]; row (m, a) depends on pts[m, a] only
+            jx = torch.stack([torch.autograd.grad(x[..., e].sum(), pts, retain_graph=e < d - 1)[0]
+                              for e in range(d)], dim=-2)  # [m, n, d, F] = dx_a / dobs_a
+        x = x.detach()
+        q = att.split_heads(att.q_proj(x)).detach().to(dtype)  # [m, h, n, dk]
+        k = att.split_heads(att.k_proj(x)).detach().to(dtype)
+        # directional derivative per feature along the path, pushed through the projections
+        jd = jx * ch.dgamma.unsqueeze(-2)  # [m, n, d, F]
+        gq = torch.einsum("hkd,madf->mhakf", Wq, jd)  # [m, h, n, dk, F]
+        gk = torch.einsum("hkd,madf->mhakf", Wk, jd)
+        wk = k * (ch.weight * scale).reshape(-1, 1, 1, 1)
+        wq = q * (ch.weight * scale).reshape(-1, 1, 1, 1)
+        if reduce == "mean":
+            via_q += torch.einsum("mhjk,mhikf->hijkf", wk, gq)
+            via_k += torch.einsum("mhik,mhjkf->hijkf", wq, gk)
+        else:
+            via_q.index_add_(0, ch.sample, torch.einsum("mhjk,mhikf->mhijkf", wk, gq))
+            via_k.index_add_(0, ch.sample, torch.einsum("mhik,mhjkf->mhijkf", wq, gk))
+    if reduce == "mean":
+        via_q /= N
+        via_k /= N
+    gap = stage2(model, obs) - stage2(model, baseline_obs)
+    return Stage3Result(via_q, via_k, gap.to(dtype), reduce == "mean")
+
+
+# -- deletion check -------------------------------------------------------------------------
+def deletion_check(model: MultiAgentTransformer, s1: Stage1Result, obs: torch.Tensor, k: int = 1,
+                   n_random: int = 8, seed: int = 0) -> dict:
+    """Replace, per sample and acting agent, the k logits with the largest Stage-1 |IG| (summed
+    over action dims) by their baseline values, and compare the change of that agent's action
+    (L2) with replacing k logits chosen at random (n_random draws). A faithful attribution
+    gives top-k changes larger than random ones."""
+    N, n = obs.shape[0], model.n_agents
+    w, w0 = s1.logits, s1.baseline_logits
+    L = w[0].numel()
+    if not 1 <= k <= L:
+        raise ValueError(f"k must be in [1, {L}] (number of logits), got {k}")
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        a_full = model.deterministic_actions(obs, logits_override=w)
+
+        def change(mask, agent):  # mask [N, L] True = replaced by baseline
+            ws = torch.where(mask.reshape(w.shape), w0, w)
+            return (model.deterministic_actions(obs, logits_override=ws)[:, agent] - a_full[:, agent]).norm(dim=-1)
+
+        out = {"k": k, "n_random": n_random, "per_agent": []}
+        for agent in range(n):
+            imp = s1.attr[:, agent].abs().sum(1).reshape(N, L)
+            top = torch.zeros(N, L, dtype=torch.bool)
+            top.scatter_(1, imp.topk(k, dim=1).indices, True)
+            c_top = change(top, agent)
+            c_rand = torch.stack([change(torch.zeros(N, L, dtype=torch.bool).scatter_(
+                1, torch.rand(N, L, generator=g).argsort(1)[:, :k], True), agent) for _ in range(n_random)])
+            out["per_agent"].append({
+                "agent": agent, "top_k_change": float(c_top.mean()), "random_k_change": float(c_rand.mean()),
+                "frac_top_beats_random": float((c_top.unsqueeze(0) > c_rand).float().mean())})
+    return out

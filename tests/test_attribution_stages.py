@@ -1,0 +1,211 @@
+"""Stages 1-3 on a small MAT against completeness, captum and hand computations (float64)."""
+import math
+
+import pytest
+import torch
+from captum.attr import IntegratedGradients
+
+from eama.attribution.paths import SlerpPath
+from eama.attribution.stages import deletion_check, stage1, stage1_forward, stage2, stage3, top_dims
+from eama.attribution.synthetic import perturbed_copy, synthetic_observations
+from eama.models.mat import MultiAgentTransformer
+
+N_AG, OBS, ACT, D = 3, 14, 2, 8
+QUAT = [(3, 4, 5, 6), (9, 10, 11, 12)]
+
+
+class _WrongSlerp(SlerpPath):
+    def __call__(self, x, x0, alpha):
+        g, _ = super().__call__(x, x0, alpha)
+        return g, (x - x0).expand_as(g).clone()
+
+
+@pytest.fixture(scope="module")
+def models():
+    torch.manual_seed(0)
+    init = MultiAgentTransformer(OBS, ACT, N_AG, d_model=D, n_heads=2).double()
+    trained = perturbed_copy(init, gain=0.8, seed=3)
+    with torch.no_grad():
+        trained.obs_norm.update(torch.randn(64, OBS, dtype=torch.float64) * 2 + 0.5)
+    init.obs_norm.load_state_dict(trained.obs_norm.state_dict())
+    return trained, init
+
+
+@pytest.fixture(scope="module")
+def data():
+    return synthetic_observations(4, N_AG, OBS, quat_groups=QUAT, seed=1, dtype=torch.float64)
+
+
+def test_init_baseline_logits_are_tiny(models, data):
+    s1 = stage1(models[0], models[1], data[0], steps=2)
+    assert s1.baseline_logits.abs().max() < 1e-2 < s1.logits.abs().max()
+
+
+def test_stage1_completeness_orders(models, data):
+    trained, init = models
+    obs = data[0]
+
+    def err(rule, S):
+        s1 = stage1(trained, init, obs, steps=S, rule=rule)
+        return float((s1.attr.sum((-1, -2, -3)) - s1.gap).abs().max()), s1
+
+    e10, s1 = err("riemann_right", 10)
+    e20, _ = err("riemann_right", 20)
+    e40, _ = err("riemann_right", 40)
+    assert 1.7 < e10 / e20 < 2.3 and 1.7 < e20 / e40 < 2.3  # O(1/S)
+    assert err("gausslegendre", 16)[0] < 1e-10
+    # the gap is what the model says: actions with trained vs init logits
+    with torch.no_grad():
+        a = trained.deterministic_actions(obs)
+        a0 = trained.deterministic_actions(obs, logits_override=init.encode(obs).logits)
+    torch.testing.assert_close(s1.gap, a - a0)
+    assert s1.gap.abs().max() > 1e-3
+
+
+def test_stage1_agrees_with_captum(models, data):
+    trained, init = models
+    obs = data[0]
+    S = 12
+    s1 = stage1(trained, init, obs, steps=S, chunk_size=10)
+    w, w0 = s1.logits, s1.baseline_logits
+    ig = IntegratedGradients(stage1_forward(trained))
+    for o in (0, 3, 5):  # (agent, action dim) = divmod(o, ACT)
+        ref = ig.attribute(w, baselines=w0, target=o, additional_forward_args=(obs,), n_steps=S,
+                           method="riemann_right")
+        torch.testing.assert_close(s1.attr[:, o // ACT, o % ACT], ref, rtol=1e-6, atol=1e-12)
+
+
+def test_stage1_chunk_and_order_independent(models, data):
+    trained, init = models
+    obs = data[0]
+    full = stage1(trained, init, obs, steps=6, chunk_size=None).attr
+    torch.testing.assert_close(stage1(trained, init, obs, steps=6, chunk_size=5).attr, full, rtol=1e-12, atol=1e-14)
+    perm = torch.tensor([2, 0, 3, 1])
+    torch.testing.assert_close(stage1(trained, init, obs[perm], steps=6, chunk_size=7).attr, full[perm],
+                               rtol=1e-12, atol=1e-14)
+
+
+def test_stage2_sums_to_logits(models, data):
+    trained = models[0]
+    c = stage2(trained, data[0])
+    enc = trained.encode(data[0])
+    torch.testing.assert_close(c.sum(-1), enc.logits, rtol=1e-12, atol=1e-13)
+    # one entry by hand: head 1, i=2, j=0, dim 3
+    q, k = enc.q.detach(), enc.k.detach()
+    assert math.isclose(float(c[1, 1, 2, 0, 3]), float(q[1, 1, 2, 3] * k[1, 1, 0, 3] / math.sqrt(4)),
+                        rel_tol=1e-12)
+    cm = torch.tensor([[0.1, -0.9, 0.5]])
+    assert top_dims(cm, 2, "abs").tolist() == [[1, 2]] and top_dims(cm, 2, "signed").tolist() == [[2, 0]]
+
+
+def test_stage3_completeness_with_slerp(models, data):
+    trained = models[0]
+    obs, base = data
+
+    def err(rule, S, quat=QUAT):
+        r = stage3(trained, obs, base, quat_groups=quat, steps=S, rule=rule, reduce="none")
+        return float((r.via_q.sum(-1) + r.via_k.sum(-1) - r.gap).abs().max()), r
+
+    e10, r = err("riemann_right", 10)
+    e20, _ = err("riemann_right", 20)
+    assert 1.7 < e10 / e20 < 2.3
+    g32, _ = err("gausslegendre", 32)
+    g, r = err("gausslegendre", 48)
+    assert g < 1e-7 and g < 1e-2 * g32 and r.gap.abs().max() > 1e-2
+    # summed over dims and observation features: the change of w_ij
+    total = (r.via_q + r.via_k).sum((-1, -2))
+    dw = trained.encode(obs).logits - trained.encode(base).logits
+    torch.testing.assert_close(total, dw.detach(), rtol=1e-8, atol=1e-9)
+
+
+def test_stage3_wrong_quaternion_multiplier_fails(models, data, monkeypatch):
+    import eama.attribution.stages as st
+    trained = models[0]
+    obs, base = data
+    monkeypatch.setattr(st, "SlerpPath", _WrongSlerp)
+    errs = []
+    for S in (24, 48):
+        r = st.stage3(trained, obs, base, quat_groups=QUAT, steps=S, rule="gausslegendre", reduce="none")
+        errs.append(float((r.via_q.sum(-1) + r.via_k.sum(-1) - r.gap).abs().max()))
+    assert errs[0] > 1e-3 and errs[1] > 0.5 * errs[0]  # a bias that never shrinks
+
+
+def test_stage3_agrees_with_captum_linear(models, data):
+    trained = models[0]
+    obs, base = data
+    S = 8
+    r = stage3(trained, obs, base, quat_groups=None, steps=S, chunk_size=9, reduce="none")
+
+    def c_flat(o):
+        enc = trained.encode(o)
+        return (enc.q.unsqueeze(-2) * enc.k.unsqueeze(-3) / math.sqrt(trained.d_k)).flatten(1)
+
+    ig = IntegratedGradients(c_flat)
+    shape = r.via_q.shape[1:5]  # h, i, j, dk
+    for t in (0, 17, 50, 71):
+        hh, i, j, d = torch.unravel_index(torch.tensor(t), shape)
+        ref = ig.attribute(obs, baselines=base, target=t, n_steps=S, method="riemann_right")  # [N, n, F]
+        ours = torch.zeros_like(ref)
+        ours[:, i] += r.via_q[:, hh, i, j, d]
+        ours[:, j] += r.via_k[:, hh, i, j, d]
+        torch.testing.assert_close(ours, ref, rtol=1e-6, atol=1e-12)
+
+
+def test_stage3_terms_land_on_the_right_agent(models, data):
+    trained = models[0]
+    obs, base = data
+    base = obs.clone()
+    base[:, 1] = data[1][:, 1]  # only agent 1 moves along the path
+    r = stage3(trained, obs, base, quat_groups=QUAT, steps=4, reduce="none")
+    others = [0, 2]
+    assert r.via_q[:, :, others].abs().max() == 0  # q_i for i != 1 is constant
+    assert r.via_k[:, :, :, others].abs().max() == 0
+    assert r.via_q[:, :, 1].abs().max() > 1e-4 and r.via_k[:, :, :, 1].abs().max() > 1e-4
+
+
+def test_stage3_reduce_chunk_order(models, data):
+    trained = models[0]
+    obs, base = data
+    per = stage3(trained, obs, base, quat_groups=QUAT, steps=5, chunk_size=3, reduce="none")
+    mean = stage3(trained, obs, base, quat_groups=QUAT, steps=5, chunk_size=None, reduce="mean")
+    torch.testing.assert_close(mean.via_q, per.via_q.mean(0), rtol=1e-12, atol=1e-14)
+    torch.testing.assert_close(mean.via_k, per.via_k.mean(0), rtol=1e-12, atol=1e-14)
+    perm = torch.tensor([3, 1, 0, 2])
+    p2 = stage3(trained, obs[perm], base[perm], quat_groups=QUAT, steps=5, chunk_size=7, reduce="none")
+    torch.testing.assert_close(p2.via_q, per.via_q[perm], rtol=1e-12, atol=1e-14)
+    # no leakage: changing sample 0 leaves sample 1's attributions unchanged
+    o2 = obs.clone()
+    o2[0] += 0.5
+    p3 = stage3(trained, o2, base, quat_groups=QUAT, steps=5, chunk_size=6, reduce="none")
+    torch.testing.assert_close(p3.via_q[1:], per.via_q[1:], rtol=1e-12, atol=1e-14)
+    assert (p3.via_q[0] - per.via_q[0]).abs().max() > 1e-6
+
+
+def test_deletion_check(models, data):
+    trained, init = models
+    obs = data[0]
+    s1 = stage1(trained, init, obs, steps=8)
+    L = s1.logits[0].numel()
+    res = deletion_check(trained, s1, obs, k=L, n_random=2)
+    for a in res["per_agent"]:  # replacing every logit: top and random coincide
+        assert math.isclose(a["top_k_change"], a["random_k_change"], rel_tol=1e-12)
+    res = deletion_check(trained, s1, obs, k=1, n_random=3)
+    # top-1 by hand for agent 0
+    imp = s1.attr[:, 0].abs().sum(1).reshape(4, L)
+    ws = s1.logits.clone().reshape(4, L)
+    idx = imp.argmax(1)
+    ws[torch.arange(4), idx] = s1.baseline_logits.reshape(4, L)[torch.arange(4), idx]
+    with torch.no_grad():
+        ch = (trained.deterministic_actions(obs, ws.reshape(s1.logits.shape))[:, 0]
+              - trained.deterministic_actions(obs)[:, 0]).norm(dim=-1).mean()
+    assert math.isclose(res["per_agent"][0]["top_k_change"], float(ch), rel_tol=1e-10)
+    with pytest.raises(ValueError, match="k must be in"):
+        deletion_check(trained, s1, obs, k=L + 1)
+
+
+def test_bad_obs_named(models):
+    with pytest.raises(ValueError, match=r"obs must be \[N, n_agents=3, obs_dim=14\]"):
+        stage2(models[0], torch.zeros(2, 2, OBS, dtype=torch.float64))
+    with pytest.raises(ValueError, match="reduce"):
+        stage3(models[0], torch.zeros(1, 3, OBS, dtype=torch.float64), torch.zeros(1, 3, OBS, dtype=torch.float64),
+               reduce="sum")

@@ -1,0 +1,110 @@
+"""Checkpoints in the project format "eama-checkpoint-v1", written atomically.
+
+{"format": "eama-checkpoint-v1", "scenario": "3a2b", "num_ants": 3, "num_bugs": 2,
+ "config": plain dict (eama.config.Config.to_dict()),
+ "teams": {team: {"arch": "mat"|"mlp", "model_kwargs": {...}, "model_state": state_dict,
+                  "init_model_state": state_dict at initialisation, "optimizer_state": ...,
+                  "value_norm_state": ..., "lr": float, "frozen": bool}},
+ "counters": {"epoch", "frames", "phase_index", "phase_epoch", "episodes", ...},
+ "rng": {"torch", "numpy", "python"}, "run_dir": str}
+
+A checkpoint is written to a temporary file in the same folder, fsync'ed, then `os.replace`d
+over the target: a reader never sees a half-written file, even if the writer is killed.
+"""
+from __future__ import annotations
+
+import os
+import pickle
+import random
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+FORMAT = "eama-checkpoint-v1"
+REQUIRED = ("format", "scenario", "num_ants", "num_bugs", "config", "teams")
+TEAM_REQUIRED = ("arch", "model_kwargs", "model_state", "init_model_state")
+
+
+class CheckpointError(ValueError):
+    """A checkpoint is missing, unreadable, of another format, or built for another scenario."""
+
+
+def save_checkpoint(payload: dict, path: str | os.PathLike) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(payload, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def resolve_checkpoint_path(path: str | os.PathLike) -> Path:
+    """A checkpoint file, or a run folder (-> its checkpoints/last.pt)."""
+    p = Path(path)
+    if p.is_dir():
+        cand = p / "checkpoints" / "last.pt"
+        if not cand.is_file():
+            raise CheckpointError(f"run folder {str(p)!r} has no checkpoints/last.pt")
+        return cand
+    if not p.is_file():
+        raise CheckpointError(f"checkpoint {str(p)!r} does not exist")
+    return p
+
+
+def load_checkpoint(path: str | os.PathLike, scenario: str | None = None, teams: list[str] | None = None) -> dict:
+    """Load and check a checkpoint; `scenario` / `teams` (if given) must match. Raises CheckpointError."""
+    p = resolve_checkpoint_path(path)
+    try:
+        ckpt = torch.load(p, map_location="cpu", weights_only=False)
+    except (RuntimeError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, OSError, ValueError) as err:
+        raise CheckpointError(f"checkpoint {str(p)!r} is corrupt or not a torch file: {err}") from None
+    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
+        got = ckpt.get("format") if isinstance(ckpt, dict) else type(ckpt).__name__
+        raise CheckpointError(f"checkpoint {str(p)!r} has format {got!r}; expected {FORMAT!r}")
+    missing = [k for k in REQUIRED if k not in ckpt]
+    if missing:
+        raise CheckpointError(f"checkpoint {str(p)!r} lacks {missing}")
+    if scenario is not None and ckpt["scenario"] != scenario:
+        raise CheckpointError(
+            f"checkpoint {str(p)!r} was built for scenario {ckpt['scenario']!r}, this run is {scenario!r} "
+            "(observation sizes differ between scenarios)")
+    for team in teams or []:
+        if team not in ckpt["teams"]:
+            raise CheckpointError(f"checkpoint {str(p)!r} has no team {team!r}; it holds {sorted(ckpt['teams'])}")
+        lack = [k for k in TEAM_REQUIRED if k not in ckpt["teams"][team]]
+        if lack:
+            raise CheckpointError(f"checkpoint {str(p)!r} team {team!r} lacks {lack}")
+    ckpt["_path"] = str(p)
+    return ckpt
+
+
+def rng_state() -> dict[str, Any]:
+    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+
+
+def set_rng_state(state: dict[str, Any]) -> None:
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])
+    random.setstate(state["python"])
+
+
+def team_model(ckpt: dict, team: str, which: str = "model_state") -> tuple[torch.nn.Module, str]:
+    """(model with `which` weights loaded, arch) of `team`; `which` is model_state or init_model_state."""
+    from eama.models import build_model
+
+    entry = ckpt["teams"][team]
+    model = build_model(entry["arch"], entry["model_kwargs"])
+    model.load_state_dict(entry[which])
+    return model, entry["arch"]

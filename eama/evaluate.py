@@ -1,0 +1,184 @@
+"""`python -m eama.evaluate ants=CKPT bugs=CKPT episodes=32`: deterministic episodes, win rates with CIs.
+
+Any pair of team checkpoints (same scenario) can meet: `ants=runs/a/checkpoints/last.pt bugs=runs/b/...`;
+`checkpoint=X` takes both teams from one file. Actions are the policies' means
+(set_exploration_type(DETERMINISTIC)); resets stay random (seeded), so episodes differ.
+Writes the episode video / snapshot strip with `eama.envs.render` when that module exists.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import torch
+from tensordict.nn import TensorDictSequential
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+TEAMS = ("ants", "bugs")
+OUTCOMES = {1: "ants_win", 2: "bugs_win", 3: "draw"}
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95% Wilson score interval of a binomial proportion (well behaved at 0 and 1)."""
+    if n == 0:
+        return (float("nan"), float("nan"))
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+@torch.no_grad()
+def play_episodes(env, policy, episodes: int, max_steps: int | None = None) -> dict[str, Any]:
+    """Play until `episodes` episodes finished; per-episode outcome, length and mean per-agent returns."""
+    teams = list(env.team_sizes)
+    B = env.batch_size[0]
+    max_steps = max_steps or (env.cfg.arena.episode_steps + 1) * (1 + episodes // max(B, 1) + 1)
+    ret = {t: torch.zeros(B, env.team_sizes[t]) for t in teams}
+    length = torch.zeros(B, dtype=torch.long)
+    results: list[dict] = []
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = env.reset()
+        for _ in range(max_steps):
+            td = policy(td)
+            td, td_next = env.step_and_maybe_reset(td)
+            nxt = td["next"]
+            for t in teams:
+                ret[t] += nxt[t, "reward"][..., 0].cpu()
+            length += 1
+            done = nxt["done"].reshape(B).cpu()
+            if done.any():
+                outcome = nxt["outcome"].reshape(B).cpu()
+                for i in done.nonzero().flatten().tolist():
+                    if len(results) < episodes:
+                        results.append({"outcome": int(outcome[i]), "length": int(length[i]),
+                                        **{f"{t}_return": float(ret[t][i].mean()) for t in teams},
+                                        **{f"{t}_rank": float(nxt[t, "rank"][i].float().mean()) for t in teams}})
+                    for t in teams:
+                        ret[t][i] = 0
+                    length[i] = 0
+            td = td_next
+            if len(results) >= episodes:
+                break
+    return summarize(results)
+
+
+def summarize(results: list[dict]) -> dict[str, Any]:
+    n = len(results)
+    out: dict[str, Any] = {"episodes": n}
+    for code, name in OUTCOMES.items():
+        k = sum(r["outcome"] == code for r in results)
+        lo, hi = wilson_interval(k, n)
+        out[f"{name}_rate"] = k / n if n else float("nan")
+        out[f"{name}_ci95"] = [lo, hi]
+    if n:
+        for key in results[0]:
+            if key != "outcome":
+                out[f"mean_{key}"] = sum(r[key] for r in results) / n
+    out["results"] = results
+    return out
+
+
+def load_team_actor(ckpt: dict, team: str):
+    from eama.checkpoint import team_model
+    from eama.models.policy import TeamActor
+
+    model, arch = team_model(ckpt, team)
+    return TeamActor(model.eval(), team), arch
+
+
+def evaluate_checkpoints(ants: str, bugs: str, episodes: int = 32, num_envs: int = 16, seed: int = 0,
+                         reward: str = "composite", video: bool = True, out: str | None = None,
+                         env_overrides: dict | None = None) -> dict[str, Any]:
+    from eama.checkpoint import CheckpointError, load_checkpoint
+    from eama.envs import make_env
+
+    if episodes < 1 or num_envs < 1:
+        raise ValueError(f"episodes and num_envs must be >= 1, got {episodes}, {num_envs}")
+    ck = {"ants": load_checkpoint(ants, teams=["ants"]), "bugs": load_checkpoint(bugs, teams=["bugs"])}
+    if ck["ants"]["scenario"] != ck["bugs"]["scenario"]:
+        raise CheckpointError(f"the ants checkpoint is for {ck['ants']['scenario']!r} but the bugs one for "
+                              f"{ck['bugs']['scenario']!r}; both teams must come from the same scenario")
+    scenario = ck["ants"]["scenario"]
+    torch.manual_seed(seed)
+    actors, archs = {}, {}
+    for t in TEAMS:
+        actors[t], archs[t] = load_team_actor(ck[t], t)
+    policy = TensorDictSequential(actors["ants"], actors["bugs"])
+    env = make_env(scenario, num_envs=num_envs, seed=seed, ants_reward=reward, bugs_reward=reward,
+                   **(env_overrides or {}))
+    try:
+        summary = play_episodes(env, policy, episodes)
+    finally:
+        env.close()
+    summary.update({"scenario": scenario, "ants_checkpoint": ck["ants"]["_path"], "bugs_checkpoint": ck["bugs"]["_path"],
+                    "ants_arch": archs["ants"], "bugs_arch": archs["bugs"]})
+    if video:
+        summary["video"] = render_episode(scenario, policy, out or str(Path(ck["ants"]["_path"]).parent), seed,
+                                          env_overrides)
+    return summary
+
+
+def render_episode(scenario: str, policy, out_dir: str, seed: int = 0, env_overrides: dict | None = None):
+    """Video + snapshot strip of one deterministic episode via eama.envs.render; None if unavailable."""
+    try:
+        from eama.envs import render as render_mod  # written by the arena issue
+    except ImportError:
+        print("eama.evaluate: eama.envs.render not available; no video written", file=sys.stderr)
+        return None
+    fn = getattr(render_mod, "render_episode", None)
+    if fn is None:
+        print("eama.evaluate: eama.envs.render has no render_episode(); no video written", file=sys.stderr)
+        return None
+    try:
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            return fn(scenario=scenario, policy=policy, out_dir=out_dir, seed=seed, **(env_overrides or {}))
+    except Exception as err:  # rendering needs EGL/OSMesa; never lose a training run to it
+        print(f"eama.evaluate: rendering failed ({type(err).__name__}: {err}); no video written", file=sys.stderr)
+        return None
+
+
+def _format(summary: dict) -> str:
+    n = summary["episodes"]
+    lines = [f"{summary['scenario']}: {summary['ants_arch']} ants vs {summary['bugs_arch']} bugs, {n} deterministic episodes"]
+    for name in OUTCOMES.values():
+        lo, hi = summary[f"{name}_ci95"]
+        lines.append(f"  {name:9s} {summary[name + '_rate']:.3f}  (95% CI {lo:.3f}-{hi:.3f})")
+    if n:
+        lines.append(f"  mean length {summary['mean_length']:.1f}, ants return {summary['mean_ants_return']:.2f}, "
+                     f"bugs return {summary['mean_bugs_return']:.2f}")
+    if summary.get("video"):
+        lines.append(f"  video: {summary['video']}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    from eama.bench import parse_overrides
+
+    defaults = {"checkpoint": "", "ants": "", "bugs": "", "episodes": 32, "num_envs": 16, "seed": 0,
+                "reward": "composite", "video": True, "out": "", "json": ""}
+    args = parse_overrides(list(sys.argv[1:] if argv is None else argv), defaults)
+    ants = args["ants"] or args["checkpoint"]
+    bugs = args["bugs"] or args["checkpoint"]
+    if not ants or not bugs:
+        raise SystemExit("eama.evaluate: give checkpoint=PATH (both teams) or ants=PATH bugs=PATH; "
+                         "a PATH may be a run folder (its checkpoints/last.pt)")
+    from eama.checkpoint import CheckpointError
+
+    try:
+        s = evaluate_checkpoints(ants, bugs, args["episodes"], args["num_envs"], args["seed"], args["reward"],
+                                 args["video"], args["out"] or None)
+    except (CheckpointError, ValueError) as err:
+        raise SystemExit(f"eama.evaluate: {err}") from None
+    print(_format(s))
+    if args["json"]:
+        Path(args["json"]).write_text(json.dumps({k: v for k, v in s.items()}, indent=1))
+    print(json.dumps({k: v for k, v in s.items() if k != "results"}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,447 @@
+"""`Experiment`: one training run of both teams (BenchMARL-style, importable).
+
+Reads top to bottom in TorchRL script order: config -> env -> modules -> collector -> loss ->
+loop -> evaluation. Both teams act in the same batched env (one TensorDictSequential policy),
+and each team has its own ClipPPOLoss + Adam on the same collected batch (eama.algo.ppo).
+
+    from eama.experiment import Experiment
+    exp = Experiment.from_overrides(["experiment=smoke", "scenario=3a2b", "arch=mlp"])
+    summary = exp.run()
+
+The curriculum is a list of phases (Config.phases()): each phase builds the env with its per-team
+rewards and continues from the previous phase's weights (stage 2 starts from the stage-1
+checkpoint, which is also written to checkpoints/stage1.pt).
+"""
+from __future__ import annotations
+
+import collections
+import copy
+import csv
+import datetime as _dt
+import functools
+import json
+import os
+import random
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictSequential
+
+from eama.algo.ppo import TeamPPO, ppo_step
+from eama.checkpoint import FORMAT, CheckpointError, load_checkpoint, rng_state, save_checkpoint, set_rng_state
+from eama.config import TEAMS, Config, ConfigError, from_dict
+from eama.models import TeamPolicy, make_team_policy
+
+CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+
+
+class RunDirError(FileExistsError):
+    """The run folder exists and is not empty (runs are never overwritten)."""
+
+
+def compose_config(overrides: list[str] | None = None) -> Config:
+    """Compose conf/ with Hydra's compose API (as `python -m eama.train` would) and validate it."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=list(overrides or []))
+    from eama.config import to_config
+
+    return to_config(cfg)
+
+
+def make_env_fn(cfg: Config, stages: dict[str, str], num_envs: int, seed: int):
+    """A picklable env constructor (multi-process collectors call it in each worker)."""
+    from eama.envs import make_env
+
+    return functools.partial(make_env, cfg.scenario.label, num_envs=num_envs, seed=seed, device=cfg.device,
+                             ants_reward=stages["ants"], bugs_reward=stages["bugs"], **dict(cfg.scenario.env))
+
+
+class Experiment:
+    def __init__(self, cfg: Config) -> None:
+        # ---- config: everything that can fail is checked here, before any work -------------
+        self.resume_ckpt = None
+        if cfg.resume:
+            self.resume_ckpt = load_checkpoint(cfg.resume)
+            resume_path = cfg.resume
+            cfg = from_dict(self.resume_ckpt["config"])
+            cfg.resume = resume_path
+        self.cfg = cfg.validate()
+        self.phases = cfg.phases()
+        self.scenario = cfg.scenario.label
+        self.init_ckpts = {}
+        for team in TEAMS:
+            src = cfg.team(team).init_from
+            if src and self.resume_ckpt is None:
+                ck = load_checkpoint(src, scenario=self.scenario, teams=[team])
+                if ck["teams"][team]["arch"] != cfg.team(team).arch:
+                    raise CheckpointError(f"teams.{team}.init_from={src!r} holds a {ck['teams'][team]['arch']!r} "
+                                          f"model but teams.{team}.arch={cfg.team(team).arch!r}")
+                self.init_ckpts[team] = ck
+        self.run_dir = self._make_run_dir()
+        torch.set_num_threads(cfg.train.torch_threads)
+        self._seed(cfg.seed)
+
+        # ---- env (phase 0's; only its specs are used here) --------------------------------
+        env = make_env_fn(cfg, self.phases[0]["stages"], 1, cfg.seed)()
+        self.team_sizes = dict(env.team_sizes)
+        self.episode_steps = env.cfg.arena.episode_steps
+
+        # ---- modules -----------------------------------------------------------------------
+        self.policies: dict[str, TeamPolicy] = {}
+        self.init_states: dict[str, dict] = {}
+        for team in TEAMS:
+            tc = cfg.team(team)
+            pol = make_team_policy(tc.arch, team, env, **tc.model_kwargs())
+            self.init_states[team] = copy.deepcopy(pol.model.state_dict())
+            if team in self.init_ckpts:
+                entry = self.init_ckpts[team]["teams"][team]
+                self._load_model(pol, entry, team)
+                # Keep the original initialisation (the attribution baseline) of the loaded lineage.
+                self.init_states[team] = entry["init_model_state"]
+            self.policies[team] = pol
+        env.close()
+        self.policy = TensorDictSequential(*(self.policies[t].actor for t in TEAMS))
+
+        # ---- loss / optimisers ------------------------------------------------------------
+        self.trainers = {t: TeamPPO(self.policies[t], cfg.algo, lr=cfg.team(t).lr, frozen=cfg.team(t).frozen)
+                         for t in TEAMS}
+        self.counters = {"epoch": 0, "frames": 0, "phase_index": 0, "phase_epoch": 0, "episodes": 0,
+                         "wall_time_s": 0.0}
+        if self.resume_ckpt is not None:
+            self._restore(self.resume_ckpt)
+        self._recent: collections.deque = collections.deque(maxlen=200)  # recent episode outcomes
+        self._loggers_open = False
+
+    # ------------------------------------------------------------------ construction helpers
+    @classmethod
+    def from_overrides(cls, overrides: list[str] | None = None) -> "Experiment":
+        return cls(compose_config(overrides))
+
+    def _seed(self, seed: int) -> None:
+        random.seed(seed)
+        np.random.seed(seed)
+        torch.manual_seed(seed)
+
+    def _make_run_dir(self) -> Path:
+        cfg = self.cfg
+        if self.resume_ckpt is not None:
+            return Path(self.resume_ckpt.get("run_dir") or Path(self.resume_ckpt["_path"]).parent.parent)
+        if cfg.run_dir:
+            p = Path(cfg.run_dir)
+            if p.exists() and (not p.is_dir() or any(p.iterdir())):
+                raise RunDirError(f"run folder {str(p)!r} already exists and is not empty; runs are never "
+                                  "overwritten (pick another run_dir, or resume=<folder> to continue it)")
+        else:
+            stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+            arch = f"{cfg.teams.ants.arch}-{cfg.teams.bugs.arch}"
+            base = Path(cfg.runs_root) / f"{cfg.experiment}-{self.scenario}-{arch}-s{cfg.seed}-{stamp}"
+            p, i = base, 1
+            while p.exists():  # same second, same settings (multirun): never reuse a folder
+                p, i = Path(f"{base}-{i}"), i + 1
+        (p / "checkpoints").mkdir(parents=True, exist_ok=True)
+        return p
+
+    @staticmethod
+    def _load_model(pol: TeamPolicy, entry: dict, team: str) -> None:
+        if dict(entry["model_kwargs"]) != dict(pol.model_kwargs):
+            diff = {k: (entry["model_kwargs"].get(k), pol.model_kwargs.get(k))
+                    for k in set(entry["model_kwargs"]) | set(pol.model_kwargs)
+                    if entry["model_kwargs"].get(k) != pol.model_kwargs.get(k)}
+            raise CheckpointError(f"team {team!r}: checkpoint model differs from this config's (checkpoint, config): {diff}")
+        pol.model.load_state_dict(entry["model_state"])
+
+    def _restore(self, ck: dict) -> None:
+        for team in TEAMS:
+            entry = ck["teams"][team]
+            self._load_model(self.policies[team], entry, team)
+            self.init_states[team] = entry["init_model_state"]
+            self.trainers[team].load_state_dict(entry)
+        self.counters.update(ck["counters"])
+        set_rng_state(ck["rng"])
+
+    # ------------------------------------------------------------------ checkpoints
+    def checkpoint(self) -> dict:
+        teams = {}
+        for t in TEAMS:
+            pol, tr = self.policies[t], self.trainers[t]
+            teams[t] = {"arch": pol.arch, "model_kwargs": dict(pol.model_kwargs), "model_state": pol.model.state_dict(),
+                        "init_model_state": self.init_states[t], **tr.state_dict(), "frozen": tr.frozen,
+                        "stage": self._stages.get(t) if hasattr(self, "_stages") else None}
+        return {"format": FORMAT, "scenario": self.scenario, "num_ants": self.team_sizes["ants"],
+                "num_bugs": self.team_sizes["bugs"], "config": self.cfg.to_dict(), "teams": teams,
+                "counters": dict(self.counters), "rng": rng_state(), "run_dir": str(self.run_dir)}
+
+    def save(self, name: str = "last") -> Path:
+        return save_checkpoint(self.checkpoint(), self.run_dir / "checkpoints" / f"{name}.pt")
+
+    # ------------------------------------------------------------------ collector
+    def _make_collector(self, stages: dict[str, str]):
+        from torchrl.collectors import Collector, MultiSyncCollector
+
+        cfg = self.cfg
+        frames = cfg.frames_per_batch
+        seed = cfg.seed + 7919 * (self.counters["epoch"] + 1)  # fresh episodes on every (re)start
+        if cfg.collector.num_workers == 1:
+            env = make_env_fn(cfg, stages, cfg.collector.num_envs, seed)()
+            return Collector(env, self.policy, frames_per_batch=frames, total_frames=-1,
+                             auto_register_policy_transforms=False)
+        w = cfg.collector.num_workers
+        fns = [make_env_fn(cfg, stages, cfg.collector.num_envs // w, seed + 104729 * i) for i in range(w)]
+        return MultiSyncCollector(fns, self.policy, frames_per_batch=frames, total_frames=-1,
+                                  auto_register_policy_transforms=False, cat_results="stack")
+
+    # ------------------------------------------------------------------ logging
+    def _open_loggers(self) -> None:
+        cfg = self.cfg
+        (self.run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1))
+        try:
+            from omegaconf import OmegaConf
+
+            (self.run_dir / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(cfg.to_dict())))
+        except Exception:  # the JSON copy is authoritative
+            pass
+        self._csv_path = self.run_dir / "metrics.csv"
+        new = not self._csv_path.exists()
+        self._csv_file = open(self._csv_path, "a", newline="") if cfg.logger.csv else None
+        if self._csv_file is not None:
+            self._csv = csv.writer(self._csv_file)
+            if new:
+                self._csv.writerow(["epoch", "frames", "phase", "name", "value"])
+        self._wandb = None
+        if cfg.logger.wandb and cfg.logger.wandb_mode != "disabled":
+            import wandb
+
+            self._wandb = wandb.init(project=cfg.logger.project, mode=cfg.logger.wandb_mode, dir=str(self.run_dir),
+                                     name=self.run_dir.name, config=cfg.to_dict(), reinit="finish_previous")
+        self._loggers_open = True
+
+    def log(self, metrics: dict[str, Any], phase: str) -> None:
+        c = self.counters
+        if self._csv_file is not None:
+            for k, v in metrics.items():
+                if isinstance(v, (int, float)):
+                    self._csv.writerow([c["epoch"], c["frames"], phase, k, f"{float(v):.6g}"])
+            self._csv_file.flush()
+        if self._wandb is not None:
+            self._wandb.log({k: v for k, v in metrics.items() if isinstance(v, (int, float))}, step=c["epoch"])
+
+    def _close_loggers(self) -> None:
+        if self._csv_file is not None:
+            self._csv_file.close()
+        if self._wandb is not None:
+            self._wandb.finish()
+        self._loggers_open = False
+
+    # ------------------------------------------------------------------ collection statistics
+    def _reset_episode_stats(self, num_envs: int) -> None:
+        self._ret = {t: torch.zeros(num_envs, n) for t, n in self.team_sizes.items()}
+        self._len = torch.zeros(num_envs, dtype=torch.long)
+
+    @torch.no_grad()
+    def collection_metrics(self, data: TensorDictBase) -> dict[str, float]:
+        """Per-team reward (live agent-steps) and reward terms; finished episodes' returns, length,
+        outcome and elimination ranks; win/draw/loss rates over the last 200 episodes."""
+        m: dict[str, float] = {}
+        nxt = data["next"]
+        B, T = data.batch_size[:2]
+        for t in TEAMS:
+            live = data[t, "alive"].bool()
+            r = nxt[t, "reward"]
+            m[f"collection/{t}/reward"] = float(r[live].mean()) if live.any() else 0.0
+            terms = nxt.get((t, "reward_terms"), None)
+            if terms is not None:
+                for name in terms.keys():
+                    m[f"collection/{t}/reward/{name}"] = float(terms[name][live].mean()) if live.any() else 0.0
+            m[f"collection/{t}/alive_fraction"] = float(live.float().mean())
+        done = nxt["done"].reshape(B, T)
+        outcome = nxt["outcome"].reshape(B, T)
+        finished = collections.defaultdict(list)
+        for s in range(T):
+            for t in TEAMS:
+                self._ret[t] += nxt[t, "reward"][:, s, :, 0]
+            self._len += 1
+            d = done[:, s]
+            if d.any():
+                idx = d.nonzero().flatten()
+                for t in TEAMS:
+                    finished[f"{t}/episode_reward"] += self._ret[t][idx].mean(-1).tolist()
+                    finished[f"{t}/rank"] += nxt[t, "rank"][idx, s].float().mean((-1, -2)).tolist()
+                    self._ret[t][idx] = 0
+                finished["episode_length"] += self._len[idx].tolist()
+                self._len[idx] = 0
+                for o in outcome[idx, s].tolist():
+                    if o != 0:  # 0: aborted by a physics reset, not a game result
+                        self._recent.append(o)
+                        finished["outcome"].append(o)
+        self.counters["episodes"] += len(finished["episode_length"])
+        for k, v in finished.items():
+            if k != "outcome" and v:
+                m[f"collection/{k}"] = sum(v) / len(v)
+        m["collection/episodes_finished"] = float(len(finished["episode_length"]))
+        if self._recent:
+            n = len(self._recent)
+            m["collection/ants_win_rate"] = sum(o == 1 for o in self._recent) / n
+            m["collection/bugs_win_rate"] = sum(o == 2 for o in self._recent) / n
+            m["collection/draw_rate"] = sum(o == 3 for o in self._recent) / n
+        return m
+
+    # ------------------------------------------------------------------ evaluation
+    def evaluate(self, stages: dict[str, str], episodes: int | None = None) -> dict[str, Any]:
+        from eama.evaluate import play_episodes
+
+        episodes = self.cfg.eval.episodes if episodes is None else episodes
+        env = make_env_fn(self.cfg, stages, self.cfg.eval.num_envs, self.cfg.seed + 99991)()
+        try:
+            s = play_episodes(env, self.policy, episodes)
+        finally:
+            env.close()
+        out = {"eval/episodes": s["episodes"]}
+        for k in ("ants_win_rate", "bugs_win_rate", "draw_rate", "mean_length", "mean_ants_return", "mean_bugs_return"):
+            if k in s:
+                out[f"eval/{k.replace('mean_', '')}"] = s[k]
+        out["eval/ants_win_ci95"] = s.get("ants_win_ci95")
+        return out
+
+    # ------------------------------------------------------------------ loop
+    def run(self) -> dict[str, Any]:
+        cfg, c = self.cfg, self.counters
+        total_epochs = sum(p["epochs"] for p in self.phases)
+        self._open_loggers()
+        pbar = None
+        if cfg.logger.progress_bar:
+            from tqdm import tqdm
+
+            pbar = tqdm(total=total_epochs, initial=c["epoch"], unit="epoch", dynamic_ncols=True,
+                        desc=f"{self.scenario} {cfg.teams.ants.arch}/{cfg.teams.bugs.arch}", file=sys.stdout)
+        summary: dict[str, Any] = {"run_dir": str(self.run_dir), "phases": []}
+        last_eval: dict[str, Any] = {}
+        try:
+            for pi in range(c["phase_index"], len(self.phases)):
+                phase = self.phases[pi]
+                self._stages = phase["stages"]
+                if pi > 0 and c["phase_epoch"] == 0 and cfg.curriculum.reset_optimizer:
+                    for tr in self.trainers.values():
+                        tr.reset_optimizer()
+                if c["phase_epoch"] < phase["epochs"]:
+                    self._run_phase(phase, pbar)
+                c["phase_index"], c["phase_epoch"] = pi + 1, 0
+                path = self.save(phase["name"])
+                self.save("last")
+                info = {"name": phase["name"], "stages": phase["stages"], "checkpoint": str(path)}
+                if cfg.eval.episodes > 0:
+                    last_eval = self.evaluate(phase["stages"])
+                    self.log(last_eval, phase["name"])
+                    info["eval"] = last_eval
+                summary["phases"].append(info)
+        finally:
+            if pbar is not None:
+                pbar.close()
+            self._close_loggers()
+        summary["checkpoint"] = str(self.run_dir / "checkpoints" / "last.pt")
+        summary["metrics"] = str(self._csv_path)
+        summary["counters"] = dict(c)
+        summary["curves"] = plot_curves(self.run_dir)
+        if cfg.eval.video:
+            from eama.evaluate import render_episode
+
+            summary["video"] = render_episode(self.scenario, self.policy, str(self.run_dir), cfg.seed,
+                                              dict(cfg.scenario.env))
+        (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
+        return summary
+
+    def _run_phase(self, phase: dict, pbar) -> None:
+        cfg, c = self.cfg, self.counters
+        collector = self._make_collector(phase["stages"])
+        self._reset_episode_stats(cfg.collector.num_envs)
+        try:
+            t0 = time.perf_counter()
+            for data in collector:
+                t_collect = time.perf_counter() - t0
+                if data.ndim != 2:  # [num_envs, horizon]
+                    data = data.reshape(cfg.collector.num_envs, -1)
+                metrics = self.collection_metrics(data)
+                t1 = time.perf_counter()
+                metrics.update(ppo_step(self.trainers, data))
+                if cfg.collector.num_workers > 1:
+                    collector.update_policy_weights_()
+                t_train = time.perf_counter() - t1
+                frames = data.numel()
+                c["epoch"] += 1
+                c["phase_epoch"] += 1
+                c["frames"] += frames
+                c["wall_time_s"] += t_collect + t_train
+                metrics.update({"time/collect_s": t_collect, "time/train_s": t_train,
+                                "time/frames_per_s": frames / max(t_collect + t_train, 1e-9),
+                                "time/env_frames_per_s": frames / max(t_collect, 1e-9)})
+                self.log(metrics, phase["name"])
+                if pbar is not None:
+                    pbar.update(1)
+                    pbar.set_postfix_str(
+                        f"{phase['name']} fps={metrics['time/frames_per_s']:.0f} "
+                        f"R_ants={metrics['collection/ants/reward']:.3f} R_bugs={metrics['collection/bugs/reward']:.3f} "
+                        f"win={metrics.get('collection/ants_win_rate', float('nan')):.2f}")
+                if cfg.logger.print_every and c["epoch"] % cfg.logger.print_every == 0:
+                    print(json.dumps({"epoch": c["epoch"], **{k: round(v, 4) for k, v in metrics.items()
+                                                              if isinstance(v, float)}}))
+                if cfg.eval.every and c["epoch"] % cfg.eval.every == 0 and cfg.eval.episodes > 0:
+                    self.log(self.evaluate(phase["stages"]), phase["name"])
+                if c["phase_epoch"] >= phase["epochs"]:
+                    break
+                if cfg.train.checkpoint_every and c["epoch"] % cfg.train.checkpoint_every == 0:
+                    self.save("last")
+                t0 = time.perf_counter()
+        finally:
+            collector.shutdown()
+
+
+def read_metrics(run_dir: str | os.PathLike) -> dict[str, list[tuple[int, float]]]:
+    """metrics.csv (long format) -> {name: [(epoch, value), ...]}."""
+    out: dict[str, list[tuple[int, float]]] = collections.defaultdict(list)
+    with open(Path(run_dir) / "metrics.csv") as f:
+        for row in csv.DictReader(f):
+            out[row["name"]].append((int(row["epoch"]), float(row["value"])))
+    return out
+
+
+def plot_curves(run_dir: str | os.PathLike, out: str | os.PathLike | None = None) -> str | None:
+    """curves.png: per-team reward, ants win rate, episode length, PPO KL over epochs."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    m = read_metrics(run_dir)
+    panels = [("collection/{team}/reward", "reward per live agent-step"),
+              ("collection/ants_win_rate", "ants win rate (last 200 episodes)"),
+              ("collection/episode_length", "episode length"),
+              ("train/{team}/kl_approx", "approx. KL")]
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.2))
+    for ax, (key, title) in zip(axes, panels):
+        for team in (TEAMS if "{team}" in key else (None,)):
+            name = key.format(team=team) if team else key
+            if name in m:
+                xs, ys = zip(*m[name])
+                ax.plot(xs, ys, label=team or name.split("/")[-1])
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("epoch")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = Path(out) if out else Path(run_dir) / "curves.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+__all__ = ["Experiment", "compose_config", "make_env_fn", "plot_curves", "read_metrics", "RunDirError",
+           "ConfigError", "CheckpointError"]

@@ -1,0 +1,45 @@
+"""`python -m eama.train [overrides]`: Hydra entry point (conf/config.yaml); see docs/training.md.
+
+    python -m eama.train                                 # laptop two-stage curriculum, 2v1, MAT vs MAT
+    python -m eama.train scenario=3a2b arch=mat          # another scenario
+    python -m eama.train arch=mat teams.bugs.arch=mlp    # per-team architecture
+    python -m eama.train -m scenario=2a1b,3a1b arch=mat,mlp seed=0,1   # multirun sweep
+"""
+from __future__ import annotations
+
+import sys
+
+import hydra
+from omegaconf import DictConfig
+
+from eama.checkpoint import CheckpointError
+from eama.config import ConfigError, to_config
+
+
+@hydra.main(config_path="../conf", config_name="config", version_base="1.3")
+def main(cfg: DictConfig) -> float:
+    from eama.experiment import Experiment, RunDirError
+
+    try:
+        exp = Experiment(to_config(cfg))
+    except (ConfigError, CheckpointError, RunDirError) as err:
+        sys.exit(f"eama.train: {err}")
+    summary = exp.run()
+    print(f"\nrun folder : {summary['run_dir']}")
+    print(f"curves     : {summary.get('curves')}")
+    print(f"metrics    : {summary['metrics']}")
+    print(f"checkpoint : {summary['checkpoint']}")
+    print(f"video      : {summary.get('video') or '(none: eama.envs.render unavailable or eval.video=false)'}")
+    for ph in summary["phases"]:
+        ev = ph.get("eval", {})
+        if ev:
+            print(f"eval after {ph['name']}: ants win {ev.get('eval/ants_win_rate', float('nan')):.2f} "
+                  f"(95% CI {ev.get('eval/ants_win_ci95')}), bugs win {ev.get('eval/bugs_win_rate', float('nan')):.2f}, "
+                  f"draw {ev.get('eval/draw_rate', float('nan')):.2f} over {ev.get('eval/episodes')} episodes")
+    # Multirun sweepers (e.g. Optuna) can optimise the returned value: the final ants win rate.
+    last = summary["phases"][-1].get("eval", {}) if summary["phases"] else {}
+    return float(last.get("eval/ants_win_rate", float("nan")))
+
+
+if __name__ == "__main__":
+    main()

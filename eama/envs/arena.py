@@ -156,7 +156,8 @@ class SumoEnv(EnvBase):
         g = self.rng
         phase = torch.rand(k, 1, generator=g, dtype=torch.float64) * 2 * math.pi
         angle = phase + 2 * math.pi * torch.arange(A, dtype=torch.float64) / A  # equal angles, random phase
-        r = R0 - torch.rand(k, A, generator=g, dtype=torch.float64) * self.cfg.arena.spawn_margin
+        lo, hi = self.cfg.arena.spawn_margin
+        r = R0 - lo - torch.rand(k, A, generator=g, dtype=torch.float64) * (hi - lo)
         yaw = (torch.rand(k, A, generator=g, dtype=torch.float64) * 2 - 1) * math.pi
         noise = (torch.rand(k, self._neutral_joints.numel(), generator=g, dtype=torch.float64) * 2 - 1)
         joints = torch.clamp(self._neutral_joints + noise * self._joint_noise, self._ctrl_lo,
@@ -187,9 +188,7 @@ class SumoEnv(EnvBase):
         else:
             mask = torch.ones(self.num_envs, dtype=torch.bool)
         self._reset_worlds(mask)
-        radius = self.radius(self.step_count)
-        q = self.obs_builder.quantities(self._view_state(), radius)
-        out = self._observation_td(q, radius, physics_reset=torch.zeros(self.num_envs, dtype=torch.bool))
+        out = self.observe()
         false = torch.zeros(self.num_envs, 1, dtype=torch.bool)
         out.update({"done": false, "terminated": false.clone(), "truncated": false.clone()})
         for team in TEAMS:
@@ -197,6 +196,13 @@ class SumoEnv(EnvBase):
             f = torch.zeros(self.num_envs, n, 1, dtype=torch.bool)
             out[team].update({"done": f, "terminated": f.clone()})
         return out.to(self.device) if self.device != torch.device("cpu") else out
+
+    def observe(self) -> TensorDict:
+        """Observations of the current physics state (no step): used by reset, tests and tools
+        that place a state by hand in `env.sim.state_t`."""
+        radius = self.radius(self.step_count)
+        q = self.obs_builder.quantities(self._view_state(), radius)
+        return self._observation_td(q, radius, physics_reset=torch.zeros(self.num_envs, dtype=torch.bool))
 
     def _actions_to_ctrl(self, tensordict: TensorDictBase) -> torch.Tensor:
         parts = []
@@ -228,12 +234,13 @@ class SumoEnv(EnvBase):
         diverged = self._check_divergence(expected_time)
 
         self.step_count += 1
+        self.step_count[diverged] = 0  # those worlds were just respawned
         radius = self.radius(self.step_count)
         alive_before = self.alive.clone()
         state = self.sim.state_t
         xy = state[:, self.obs_builder.root_pos[:, :2]]
         T = self.cfg.arena.episode_steps
-        out_now = alive_before & (xy.norm(dim=-1) > radius[:, None]) & (self.step_count < T)[:, None]
+        out_now = alive_before & (xy.norm(dim=-1) > radius[:, None]) & ((self.step_count < T) & ~diverged)[:, None]
         n_alive_before = alive_before.sum(1, keepdim=True)
         self.rank = torch.where(out_now, n_alive_before, self.rank)
         alive_after = alive_before & ~out_now
@@ -251,7 +258,7 @@ class SumoEnv(EnvBase):
         outcome = torch.where(over, outcome, OUTCOME_ONGOING)
 
         q = self.obs_builder.quantities(self._view_state(), radius)
-        rewards, terms = self._rewards(q, alive_before, finished)
+        rewards, terms = self._rewards(q, alive_before & ~diverged[:, None], finished)
         self.prev_xy = q.xy.clone()
 
         out = self._observation_td(q, radius, physics_reset=diverged)
@@ -305,10 +312,10 @@ class SumoEnv(EnvBase):
                               opp_alive=alive_before[:, opp], rank=self.rank[:, sl], finished=finished[:, sl],
                               n_total=self.num_agents, r_win=self.cfg.reward_config(team).r_win,
                               limit_tolerance=self.cfg.arena.joint_limit_tolerance)
-            live = alive_before[:, sl].to(torch.float64)  # agents already out earn nothing
-            team_terms = {k: v * live for k, v in compute_terms(frame, self.reward_scales[team]).items()}
+            live = alive_before[:, sl]  # agents already out (or in a respawned world) earn nothing
+            team_terms = {k: torch.where(live, v, 0.0) for k, v in compute_terms(frame, self.reward_scales[team]).items()}
             terms[team] = team_terms
-            rewards[team] = sum(team_terms.values()) if team_terms else torch.zeros_like(live)
+            rewards[team] = sum(team_terms.values()) if team_terms else torch.zeros(live.shape, dtype=torch.float64)
         return rewards, terms
 
     def _observation_td(self, q: Quantities, radius: torch.Tensor, physics_reset: torch.Tensor) -> TensorDict:

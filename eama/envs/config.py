@@ -27,7 +27,7 @@ class PhysicsConfig:
 class ArenaConfig:
     radius: float = 4.5  # initial ring radius R0 [m]
     episode_steps: int = 1000  # T: R(t) = R0 (1 - t / T) [control steps]
-    spawn_margin: float = 1.0  # spawn radius R0 - U(0, spawn_margin)
+    spawn_margin: tuple[float, float] = (0.25, 1.25)  # spawn radius R0 - U(lo, hi): near the border, never out at t=1
     dof_velocity_scale: float = 0.2  # joint velocities are observed x this
     joint_limit_tolerance: float = 0.01  # |scaled joint pos| >= 1 - tol counts as "at its limit"
 

@@ -1,0 +1,116 @@
+"""TorchRL interface: specs, collectors across episode boundaries, bad inputs, physics faults."""
+import pytest
+import torch
+from torchrl.collectors import Collector
+from torchrl.envs.utils import check_env_specs
+
+from eama.envs import make_env, parse_scenario
+
+
+@pytest.mark.parametrize("scenario", ["2a1b", "3a1b", "3a2b", "4a3b"])
+def test_check_env_specs(scenario):
+    m, n = parse_scenario(scenario)
+    env = make_env(scenario, num_envs=3)
+    check_env_specs(env)
+    assert env.action_spec["ants", "action"].shape == (3, m, 8)
+    assert env.action_spec["bugs", "action"].shape == (3, n, 12)
+    assert env.full_done_spec["ants", "terminated"].shape == (3, m, 1)
+
+
+def test_collector_resets_only_finished_envs():
+    env = make_env("2a1b", num_envs=4, arena__episode_steps=12, seed=0)
+    collector = Collector(env, policy=None, frames_per_batch=4 * 25, total_frames=4 * 50,
+                          auto_register_policy_transforms=False)
+    batches = [b.clone() for b in collector]
+    collector.shutdown()
+    data = torch.cat(batches, dim=1)  # [4, 50]: contiguous in time across the two batches
+    step_now = data["episode_step"][..., 0]
+    step_next = data["next", "episode_step"][..., 0]
+    done = data["next", "done"][..., 0]
+    assert torch.equal(step_next, step_now + 1)
+    # The step after a done starts a fresh episode, and only then.
+    assert torch.equal(step_now[:, 1:] == 0, done[:, :-1])
+    assert done.sum() >= 4  # every env finished at least one episode (T = 12)
+    assert (step_now <= 11).all()
+
+
+@pytest.mark.parametrize("bad", ["0a1b", "2a0b", "abc", "2v1"])
+def test_invalid_scenario(bad):
+    with pytest.raises(ValueError, match="scenario"):
+        make_env(bad)
+
+
+def test_invalid_num_envs_and_override():
+    with pytest.raises(ValueError, match="num_envs"):
+        make_env("2a1b", num_envs=0)
+    with pytest.raises(ValueError, match="no field 'radiuss'"):
+        make_env("2a1b", arena__radiuss=3.0)
+
+
+def test_bad_actions_are_rejected_with_clear_errors():
+    env = make_env("2a1b", num_envs=2)
+    td = env.rand_action(env.reset())
+    td["ants", "action"] = torch.zeros(2, 2, 7)
+    with pytest.raises(ValueError, match=r"\('ants', 'action'\) has shape \(2, 2, 7\); expected \(2, 2, 8\)"):
+        env.step(td)
+    td["ants", "action"] = torch.zeros(2, 2, 8, dtype=torch.long)
+    with pytest.raises(TypeError, match="dtype"):
+        env.step(td)
+    bad = torch.zeros(2, 2, 8)
+    bad[1, 0, 3] = float("nan")
+    td["ants", "action"] = bad
+    with pytest.raises(ValueError, match=r"NaN/inf in env\(s\) \[1\]"):
+        env.step(td)
+
+
+def test_out_of_range_actions_are_clipped_to_bounds():
+    env = make_env("2a1b", num_envs=1)
+    td = env.action_spec.zero()
+    env.reset()
+    td["ants", "action"][:] = 5.0
+    env.step(td)
+    hi = torch.as_tensor(env.world.agents[0].joint_range[:, 1])
+    assert torch.allclose(env.sim.ctrl_t[0, 0, :8], hi)
+
+
+@pytest.mark.parametrize("poison", [float("nan"), 1e6])
+def test_divergent_world_is_reset_and_others_carry_on(poison):
+    def run(inject):
+        env = make_env("2a1b", num_envs=3, seed=4)
+        td = env.reset()
+        g = torch.Generator().manual_seed(0)
+        outs = []
+        for t in range(6):
+            for team in ("ants", "bugs"):
+                td[team, "action"] = torch.rand(env.action_spec[team, "action"].shape, generator=g) * 2 - 1
+            if inject and t == 3:
+                env.sim.state_t[1, env.world.qvel_offset + 2] = poison
+            td = env.step(td)
+            outs.append(td["next"].clone())
+            td = env.step_mdp(td)
+        return env, outs
+
+    env, poisoned = run(True)
+    _, clean = run(False)
+    hit = poisoned[3]
+    assert hit["physics_reset"][:, 0].tolist() == [False, True, False]
+    assert hit["truncated"][:, 0].tolist() == [False, True, False]
+    assert hit["done"][1].item() and hit["episode_step"][1].item() == 0
+    assert torch.isfinite(hit["ants", "observation"]).all()
+    assert env.physics_resets_total == 1
+    for a, b in zip(poisoned, clean):
+        for i in (0, 2):
+            assert torch.equal(a["ants", "observation"][i], b["ants", "observation"][i])
+
+
+def test_long_random_rollout_is_stable():
+    env = make_env("3a2b", num_envs=4, seed=11)
+    data = env.rollout(1000, break_when_any_done=False)
+    assert env.physics_resets_total == 0
+    for team in ("ants", "bugs"):
+        obs = data["next", team, "observation"]
+        assert torch.isfinite(obs).all()
+        # Body heights stay physical: nothing flies off or sinks through the floor.
+        z = obs[..., 2]
+        assert z.max() < 3.0 and z.min() > 0.0
+    assert data["next", "done"].sum() >= 4

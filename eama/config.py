@@ -113,7 +113,7 @@ class CurriculumConfig:
 
 @dataclass
 class TrainConfig:
-    epochs: int = 300
+    epochs: int = 500
     checkpoint_every: int = 25
     torch_threads: int = 1
 

@@ -10,9 +10,12 @@ algo:
 train:
   epochs: 2                  # one epoch per curriculum stage
   checkpoint_every: 1        # checkpoint every epoch (exercises the writer)
+scenario:
+  env:
+    arena__episode_steps: 16  # 16-step episodes so resets, outcomes and evaluation all happen within seconds
 eval:
-  episodes: 0                # no evaluation (episodes are long); tests call evaluation directly
-  num_envs: 2                # evaluation envs if enabled
+  episodes: 2                # deterministic episodes after each stage
+  num_envs: 2                # evaluation envs
   video: false               # no rendering
 logger:
   wandb: false               # no wandb in tests

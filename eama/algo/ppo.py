@@ -14,7 +14,8 @@ Choices the paper leaves open (docs/training.md):
   expressed in the updated units (so the clipped value loss compares like with like).
 - Advantages are standardised over the whole batch's live agent-steps (as the reference MAT does).
 - Adaptive learning rate (rl_games rule, Table 1 "KL threshold 0.008"): after each mini-epoch,
-  lr /= 1.5 if its mean KL > 2 x threshold, lr *= 1.5 if < threshold / 2, clamped to [lr_min, lr_max].
+  with KL = mean over live agent-steps of (r - 1) - log r (non-negative, unlike TorchRL's
+  kl_approx, which is also logged), lr /= 1.5 if its mean KL > 2 x threshold, lr *= 1.5 if < threshold / 2, clamped to [lr_min, lr_max].
 - Observation statistics (RunningNorm inside the model) are updated AFTER the update with the
   batch's live observations, so the policy that collected the batch is the one the ratio starts at.
 """
@@ -32,6 +33,23 @@ from eama.config import AlgoConfig
 from eama.models import TeamPolicy
 from eama.models.normalization import RunningNorm
 from eama.models.policy import model_value
+
+
+class _ClipPPOLoss(ClipPPOLoss):
+    """ClipPPOLoss that keeps the last log-ratio, for a non-negative, live-masked KL estimate."""
+
+    def _log_weight(self, tensordict, adv_shape):
+        log_weight, dist, kl_approx, log_is_weight = super()._log_weight(tensordict, adv_shape)
+        self.last_log_weight = log_weight.detach()
+        return log_weight, dist, kl_approx, log_is_weight
+
+
+def masked_kl(log_weight: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """KL(old || new) estimate (r - 1) - log r, r = pi_new / pi_old (Schulman's k3: >= 0, unbiased),
+    averaged over live agent-steps."""
+    k3 = torch.expm1(log_weight) - log_weight
+    mask = mask.reshape(k3.shape)
+    return (k3 * mask).sum() / mask.sum().clamp_min(1)
 
 
 def _std(norm: RunningNorm) -> torch.Tensor:
@@ -61,7 +79,7 @@ class TeamPPO:
         }
         # functional=False: the loss calls the (shared) team model directly, so the optimiser
         # below updates exactly the parameters the collector's policy uses.
-        self.loss = ClipPPOLoss(
+        self.loss = _ClipPPOLoss(
             policy.actor,
             policy.critic,
             clip_epsilon=algo.clip_epsilon,
@@ -184,7 +202,9 @@ class TeamPPO:
                 total.backward()
                 grad_norm = torch.nn.utils.clip_grad_norm_(params, self.algo.max_grad_norm)
                 self.optimizer.step()
-                kls.append(float(out["kl_approx"].detach()))
+                kl = float(masked_kl(self.loss.last_log_weight, batch.get(k["mask"])))
+                kls.append(kl)
+                stats.setdefault("kl", []).append(kl)
                 for key in ("loss_objective", "loss_critic", "loss_entropy", "entropy", "clip_fraction", "kl_approx"):
                     if key in out.keys():
                         stats.setdefault(key, []).append(float(out[key].detach()))

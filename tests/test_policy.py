@@ -1,0 +1,91 @@
+"""TorchRL wrappers (TeamActor / TeamCritic) and make_team_policy for both architectures."""
+import pytest
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictSequential
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from eama.models import make_team_policy, team_dims
+
+ARCHS = ["mat", "mlp"]
+SMALL = {"mat": dict(d_model=16, d_ff=32), "mlp": dict(hidden=[16])}
+
+
+def _td(team, B, n, obs_dim):
+    return TensorDict({team: TensorDict({"observation": torch.randn(B, n, obs_dim)}, [B, n])}, [B])
+
+
+@pytest.mark.parametrize("arch", ARCHS)
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5])
+def test_rollout_log_prob_equals_get_dist(arch, n):
+    """The log-prob written at rollout (autoregressive for MAT) equals ClipPPOLoss's get_dist one
+    (one teacher-forced pass) on the stored actions."""
+    pol = make_team_policy(arch, "bugs", {"obs_dim": 9, "act_dim": 12, "n_agents": n}, **SMALL[arch])
+    td = _td("bugs", 6, n, 9)
+    pol.actor(td)
+    assert td["bugs", "action"].shape == (6, n, 12)
+    assert td["bugs", "action_log_prob"].shape == (6, n)
+    assert td["bugs", "state_value"].shape == (6, n, 1)
+    lp = pol.actor.get_dist(td).log_prob(td["bugs", "action"])
+    torch.testing.assert_close(lp, td["bugs", "action_log_prob"], rtol=1e-5, atol=1e-5)
+    # The critic view gives the same values as the rollout.
+    v = pol.critic(td.clone())["bugs", "state_value"]
+    torch.testing.assert_close(v, td["bugs", "state_value"])
+
+
+@pytest.mark.parametrize("k", [0, 1, 2])
+def test_mat_get_dist_causality(k):
+    """Changing agent k's stored action never changes the distribution of agents <= k."""
+    n = 4
+    pol = make_team_policy("mat", "ants", {"obs_dim": 6, "act_dim": 3, "n_agents": n}, d_model=16, d_ff=32)
+    # Larger weights than the 0.01-gain init so a dependency would be visible.
+    with torch.no_grad():
+        for p in pol.model.parameters():
+            p.add_(torch.randn_like(p) * 0.3)
+    td = _td("ants", 5, n, 6)
+    pol.actor(td)
+    d0 = pol.actor.get_dist(td)
+    td2 = td.clone()
+    td2["ants", "action"][:, k] += 1.0
+    d1 = pol.actor.get_dist(td2)
+    torch.testing.assert_close(d0.mean[:, : k + 1], d1.mean[:, : k + 1])
+    assert not torch.allclose(d0.mean[:, k + 1:], d1.mean[:, k + 1:])
+
+
+@pytest.mark.parametrize("arch", ARCHS)
+def test_deterministic_mode_gives_means(arch):
+    pol = make_team_policy(arch, "ants", {"obs_dim": 5, "act_dim": 8, "n_agents": 3}, **SMALL[arch])
+    td = _td("ants", 4, 3, 5)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        a1 = pol.actor(td.clone())["ants", "action"]
+        a2 = pol.actor(td.clone())["ants", "action"]
+    torch.testing.assert_close(a1, a2)
+    s1 = pol.actor(td.clone())["ants", "action"]
+    assert not torch.allclose(s1, a1)  # sampling by default
+    if arch == "mlp":
+        torch.testing.assert_close(a1, pol.actor.get_dist(td.set(("ants", "action"), a1)).mean)
+
+
+@pytest.mark.parametrize("scenario", ["2a1b", "3a1b", "3a2b"])
+@pytest.mark.parametrize("arch", ARCHS)
+def test_built_from_env_specs_for_both_teams(scenario, arch):
+    from eama.envs import make_env
+
+    env = make_env(scenario, num_envs=2)
+    m, n = env.team_sizes["ants"], env.team_sizes["bugs"]
+    obs_dim = 5 + 27 * m + 35 * n
+    assert team_dims("ants", env) == {"obs_dim": obs_dim, "act_dim": 8, "n_agents": m}
+    assert team_dims("bugs", env) == {"obs_dim": obs_dim, "act_dim": 12, "n_agents": n}
+    pols = [make_team_policy(arch, t, env, **SMALL[arch]) for t in ("ants", "bugs")]
+    policy = TensorDictSequential(*(p.actor for p in pols))
+    td = policy(env.reset())
+    td = env.step(td)  # the env accepts both teams' actions
+    assert td["next", "ants", "reward"].shape == (2, m, 1)
+    env.close()
+
+
+def test_unknown_arch_and_bad_kwargs():
+    with pytest.raises(ValueError, match="unknown arch 'gru'"):
+        make_team_policy("gru", "ants", {"obs_dim": 4, "act_dim": 2, "n_agents": 1})
+    with pytest.raises(TypeError, match="bad model options for arch 'mlp'"):
+        make_team_policy("mlp", "ants", {"obs_dim": 4, "act_dim": 2, "n_agents": 1}, d_model=3)

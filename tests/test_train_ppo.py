@@ -1,0 +1,159 @@
+"""Per-team PPO on hand-built batches: the update lowers the loss, eliminated agents' steps carry
+zero gradient, GAE bootstraps to zero at elimination, adaptive lr, frozen teams."""
+import pytest
+import torch
+from tensordict import TensorDict
+
+from eama.algo.ppo import TeamPPO, ppo_step
+from eama.config import AlgoConfig
+from eama.models import make_team_policy
+
+B, T, N, OBS, ACT = 4, 6, 3, 5, 2
+
+
+def _batch(policy, team="ants", dead_agent=0, dead_from=3):
+    """[B, T] batch; `dead_agent` is eliminated at step dead_from-1 (terminated there), dead after."""
+    obs = torch.randn(B, T, N, OBS)
+    td = TensorDict({team: TensorDict({"observation": obs}, [B, T, N])}, [B, T])
+    with torch.no_grad():
+        policy.actor(td)
+    alive = torch.ones(B, T, N, 1, dtype=torch.bool)
+    alive[:, dead_from:, dead_agent] = False
+    term = torch.zeros(B, T, N, 1, dtype=torch.bool)
+    term[:, dead_from - 1:, dead_agent] = True
+    td[team, "alive"] = alive
+    nxt = TensorDict({team: TensorDict({"observation": torch.randn(B, T, N, OBS), "reward": torch.randn(B, T, N, 1),
+                                        "done": term.clone(), "terminated": term.clone()}, [B, T, N]),
+                      "done": torch.zeros(B, T, 1, dtype=torch.bool),
+                      "terminated": torch.zeros(B, T, 1, dtype=torch.bool)}, [B, T])
+    td["next"] = nxt
+    return td
+
+
+def _policy(arch="mlp"):
+    kw = {"mlp": dict(hidden=[32]), "mat": dict(d_model=16, d_ff=32)}[arch]
+    return make_team_policy(arch, "ants", {"obs_dim": OBS, "act_dim": ACT, "n_agents": N}, **kw)
+
+
+@pytest.mark.parametrize("arch", ["mlp", "mat"])
+def test_update_lowers_loss_on_fixed_batch(arch):
+    pol = _policy(arch)
+    tr = TeamPPO(pol, AlgoConfig(minibatch_size=B * T, mini_epochs=1, lr_schedule="fixed", lr=1e-3))
+    data = _batch(pol)
+    tr.compute_advantages(data)
+    flat = data.reshape(-1)
+
+    def total():
+        out = tr.loss(flat)
+        return float((out["loss_objective"] + out["loss_critic"]).detach())
+
+    before = total()
+    for _ in range(15):
+        tr.update(data)
+    assert total() < before - 1e-3
+
+
+def test_eliminated_agent_steps_have_zero_gradient():
+    pol = _policy("mlp")
+    tr = TeamPPO(pol, AlgoConfig(minibatch_size=B * T, entropy_coeff=0.01))
+    data = _batch(pol, dead_agent=1, dead_from=3)
+    tr.compute_advantages(data)
+    flat = data.reshape(-1)
+    obs = flat["ants", "observation"].clone().requires_grad_(True)
+    flat["ants", "observation"] = obs
+    out = tr.loss(flat)
+    (out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]).backward()
+    g = obs.grad.reshape(B, T, N, OBS)
+    # Dead steps (agent 1, t >= 3) contribute nothing; live ones do (incl. the elimination step t=2).
+    assert torch.all(g[:, 3:, 1] == 0)
+    assert torch.all(g[:, :3, 1].abs().sum(-1) > 0)
+    assert torch.all(g[:, :, 0].abs().sum(-1) > 0)
+    # Garbage in the dead steps' stored data does not change the parameter gradient either.
+    def grads(d):
+        pol.model.zero_grad()
+        o = tr.loss(d.reshape(-1))
+        (o["loss_objective"] + o["loss_critic"]).backward()
+        return [p.grad.clone() for p in pol.model.parameters()]
+    g1 = grads(data)
+    junk = data.clone()
+    for key in [("ants", "observation"), ("ants", "action"), ("ants", "advantage"), ("ants", "value_target")]:
+        junk[key][:, 3:, 1] = 1e3
+    g2 = grads(junk)
+    for a, b in zip(g1, g2):
+        torch.testing.assert_close(a, b)
+
+
+def test_gae_bootstraps_to_zero_at_elimination_and_never_crosses_it():
+    pol = _policy("mlp")
+    algo = AlgoConfig(minibatch_size=4, value_norm=False, normalize_advantage=False, gamma=0.9, lmbda=0.8)
+    tr = TeamPPO(pol, algo)
+    data = _batch(pol, dead_agent=0, dead_from=3)
+    v = data["ants", "state_value"].clone()
+    with torch.no_grad():
+        nv = pol.model.value(data["next", "ants", "observation"])
+    r = data["next", "ants", "reward"]
+    tr.compute_advantages(data)
+    adv = data["ants", "advantage"]
+    # Agent 0 terminates at t=2: delta_2 = r_2 - V_2 (no bootstrap), advantage_2 = delta_2.
+    torch.testing.assert_close(adv[:, 2, 0], r[:, 2, 0] - v[:, 2, 0])
+    # t=1: delta_1 + gamma*lambda*A_2, with V(s_2) bootstrapped (not terminal yet).
+    d1 = r[:, 1, 0] + 0.9 * nv[:, 1, 0] - v[:, 1, 0]
+    torch.testing.assert_close(adv[:, 1, 0], d1 + 0.9 * 0.8 * adv[:, 2, 0])
+    # Dead steps get advantage 0 (masked), live agent 1 at the batch end bootstraps from V(s_T).
+    assert torch.all(adv[:, 3:, 0] == 0)
+    torch.testing.assert_close(adv[:, T - 1, 1], r[:, T - 1, 1] + 0.9 * nv[:, T - 1, 1] - v[:, T - 1, 1])
+    # value_target = advantage + value on live steps.
+    torch.testing.assert_close(data["ants", "value_target"][:, :3, 0], adv[:, :3, 0] + v[:, :3, 0])
+
+
+def test_root_done_ends_every_agents_trace():
+    pol = _policy("mlp")
+    tr = TeamPPO(pol, AlgoConfig(minibatch_size=4, value_norm=False, normalize_advantage=False))
+    data = _batch(pol, dead_agent=0, dead_from=T)  # nobody eliminated inside the batch except at the end
+    data["next", "done"][:, 2] = True
+    data["next", "terminated"][:, 2] = True
+    v = data["ants", "state_value"].clone()
+    r = data["next", "ants", "reward"]
+    tr.compute_advantages(data)
+    torch.testing.assert_close(data["ants", "advantage"][:, 2, 1], r[:, 2, 1] - v[:, 2, 1])
+
+
+def test_advantage_normalised_over_live_steps_only():
+    pol = _policy("mlp")
+    tr = TeamPPO(pol, AlgoConfig(minibatch_size=4))
+    data = _batch(pol, dead_agent=2, dead_from=2)
+    tr.compute_advantages(data)
+    a = data["ants", "advantage"][data["ants", "alive"]]
+    assert abs(float(a.mean())) < 1e-5 and abs(float(a.std()) - 1) < 1e-4
+
+
+def test_adaptive_lr_rule():
+    pol = _policy("mlp")
+    tr = TeamPPO(pol, AlgoConfig(minibatch_size=B * T, mini_epochs=1, lr=1e-3, kl_threshold=1e9))
+    data = _batch(pol)
+    tr.compute_advantages(data)
+    tr.update(data)  # KL far below threshold / 2 -> lr * 1.5
+    assert tr.lr == pytest.approx(1.5e-3)
+    assert tr.optimizer.param_groups[0]["lr"] == pytest.approx(1.5e-3)
+    tr.algo = AlgoConfig(minibatch_size=B * T, mini_epochs=1, kl_threshold=1e-12, lr_min=1e-3)
+    tr.update(data)  # KL above 2x threshold -> lr / 1.5, clamped at lr_min
+    assert tr.lr == pytest.approx(1e-3)
+
+
+def test_frozen_team_is_not_updated_and_minibatch_too_large_fails():
+    ants, bugs = _policy("mlp"), make_team_policy("mlp", "bugs", {"obs_dim": OBS, "act_dim": ACT, "n_agents": N},
+                                                  hidden=[8])
+    data = _batch(ants)
+    d2 = _batch(bugs, team="bugs")
+    data["bugs"] = d2["bugs"]
+    data["next", "bugs"] = d2["next", "bugs"]
+    trs = {"ants": TeamPPO(ants, AlgoConfig(minibatch_size=8)),
+           "bugs": TeamPPO(bugs, AlgoConfig(minibatch_size=8), frozen=True)}
+    a0 = [p.clone() for p in ants.model.parameters()]
+    b0 = [p.clone() for p in bugs.model.parameters()]
+    m = ppo_step(trs, data)
+    assert "train/ants/loss_objective" in m and "train/bugs/loss_objective" not in m
+    assert any((x != y).any() for x, y in zip(a0, ants.model.parameters()))
+    assert all((x == y).all() for x, y in zip(b0, bugs.model.parameters()))
+    with pytest.raises(ValueError, match="minibatch_size=100 is larger than the batch"):
+        TeamPPO(ants, AlgoConfig(minibatch_size=100)).update(data)

@@ -170,6 +170,13 @@ def test_stage3_reduce_chunk_order(models, data):
     mean = stage3(trained, obs, base, quat_groups=QUAT, steps=5, chunk_size=None, reduce="mean")
     torch.testing.assert_close(mean.via_q, per.via_q.mean(0), rtol=1e-12, atol=1e-14)
     torch.testing.assert_close(mean.via_k, per.via_k.mean(0), rtol=1e-12, atol=1e-14)
+    # weighted by query-agent masks: row i averages only the samples where agent i counts
+    mask = torch.tensor([[1, 0, 1], [1, 1, 0], [0, 1, 1], [1, 1, 1]], dtype=torch.float64)
+    wm = stage3(trained, obs, base, quat_groups=QUAT, steps=5, chunk_size=4, reduce="mean", query_weight=mask)
+    for i in range(3):
+        keep = mask[:, i].bool()
+        torch.testing.assert_close(wm.via_q[:, i], per.via_q[keep][:, :, i].mean(0), rtol=1e-12, atol=1e-14)
+        torch.testing.assert_close(wm.via_k[:, i], per.via_k[keep][:, :, i].mean(0), rtol=1e-12, atol=1e-14)
     perm = torch.tensor([3, 1, 0, 2])
     p2 = stage3(trained, obs[perm], base[perm], quat_groups=QUAT, steps=5, chunk_size=7, reduce="none")
     torch.testing.assert_close(p2.via_q, per.via_q[perm], rtol=1e-12, atol=1e-14)
@@ -208,4 +215,4 @@ def test_bad_obs_named(models):
         stage2(models[0], torch.zeros(2, 2, OBS, dtype=torch.float64))
     with pytest.raises(ValueError, match="reduce"):
         stage3(models[0], torch.zeros(1, 3, OBS, dtype=torch.float64), torch.zeros(1, 3, OBS, dtype=torch.float64),
-               reduce="sum")
+               reduce="max")

@@ -88,7 +88,7 @@ class Stage3Result:
     via_q: torch.Tensor  # [(N,) h, i, j, d_k, obs_dim]: to agent i's observation (through q_i)
     via_k: torch.Tensor  # [(N,) h, i, j, d_k, obs_dim]: to agent j's observation (through k_j)
     gap: torch.Tensor  # [N, h, i, j, d_k]: c(obs) - c(baseline obs) per sample
-    reduced: bool  # True: via_* are means over the N samples (no leading N)
+    reduced: bool  # True: via_* are reduced (mean or sum) over the N samples (no leading N)
 
     def total(self) -> torch.Tensor:
         """via_q + via_k: only meaningful on the diagonal i == j (same agent's observation)."""
@@ -97,23 +97,29 @@ class Stage3Result:
 
 def stage3(model: MultiAgentTransformer, obs: torch.Tensor, baseline_obs: torch.Tensor, *,
            quat_groups: Sequence[Sequence[int]] | None = None, steps: int = 50, rule: str = "riemann_right",
-           chunk_size: int | None = 512, reduce: str = "mean") -> Stage3Result:
+           chunk_size: int | None = 512, reduce: str = "mean",
+           query_weight: torch.Tensor | None = None) -> Stage3Result:
     """IG from observations to the per-dim products c_ij[d].
 
     baseline_obs: [N, n, obs_dim] (e.g. each agent's observation at the start of its episode).
     quat_groups: 4-index groups of the observation vector interpolated by slerp (others linearly).
     Cost: d_model backward passes per chunk for the Jacobian of the block-0 input, mapped to
     q and k by their (linear) projections, then one einsum for all pairs, dims and features.
-    reduce: "mean" (sum over samples on the fly: memory independent of N) or "none" (per sample).
+    reduce: "mean" / "sum" over samples on the fly (memory independent of N) or "none" (per sample).
+    query_weight: optional [N, n] weights of sample m for query agent i's rows (e.g. alive
+    flags); "mean" then divides row i by the sum of its weights.
     """
     _check_obs(model, obs)
     _check_obs(model, baseline_obs, "baseline_obs")
-    if reduce not in ("mean", "none"):
-        raise ValueError(f"reduce must be 'mean' or 'none', got {reduce!r}")
+    if reduce not in ("mean", "sum", "none"):
+        raise ValueError(f"reduce must be 'mean', 'sum' or 'none', got {reduce!r}")
+    N = obs.shape[0]
+    if query_weight is not None and query_weight.shape != (N, model.n_agents):
+        raise ValueError(f"query_weight must be [N={N}, n_agents={model.n_agents}], got {tuple(query_weight.shape)}")
     att = model.enc_blocks[0].attn
     h, n, dk, F, d = model.n_heads, model.n_agents, model.d_k, model.obs_dim, model.d_model
-    N = obs.shape[0]
     dtype = obs.dtype
+    qw = None if query_weight is None else query_weight.to(dtype)
     shape = (h, n, n, dk, F)
     via_q = torch.zeros((N, *shape) if reduce == "none" else shape, dtype=dtype)
     via_k = torch.zeros_like(via_q)
@@ -136,17 +142,21 @@ def stage3(model: MultiAgentTransformer, obs: torch.Tensor, baseline_obs: torch.
         gk = torch.einsum("hkd,madf->mhakf", Wk, jd)
         wk = k * (ch.weight * scale).reshape(-1, 1, 1, 1)
         wq = q * (ch.weight * scale).reshape(-1, 1, 1, 1)
-        if reduce == "mean":
+        if qw is not None:  # weight rows of query agent i (the i index of both terms)
+            gq = gq * qw[ch.sample].reshape(-1, 1, n, 1, 1)
+            wq = wq * qw[ch.sample].reshape(-1, 1, n, 1)
+        if reduce != "none":
             via_q += torch.einsum("mhjk,mhikf->hijkf", wk, gq)
             via_k += torch.einsum("mhik,mhjkf->hijkf", wq, gk)
         else:
             via_q.index_add_(0, ch.sample, torch.einsum("mhjk,mhikf->mhijkf", wk, gq))
             via_k.index_add_(0, ch.sample, torch.einsum("mhik,mhjkf->mhijkf", wq, gk))
     if reduce == "mean":
-        via_q /= N
-        via_k /= N
+        denom = (torch.full((n,), float(N), dtype=dtype) if qw is None else qw.sum(0)).clamp_min(1e-12)
+        via_q /= denom.reshape(1, n, 1, 1, 1)
+        via_k /= denom.reshape(1, n, 1, 1, 1)
     gap = stage2(model, obs) - stage2(model, baseline_obs)
-    return Stage3Result(via_q, via_k, gap.to(dtype), reduce == "mean")
+    return Stage3Result(via_q, via_k, gap.to(dtype), reduce != "none")
 
 
 # -- deletion check -------------------------------------------------------------------------

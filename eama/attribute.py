@@ -1,0 +1,226 @@
+"""`python -m eama.attribute checkpoint=PATH team=ants mode=aggregate episodes=64 keep_every=10 ...`
+
+Three-stage IG attribution of a MAT team from a checkpoint. Modes:
+  single     one decision step (`step=`) across `episodes` parallel envs
+  case       one episode (env `case_env` of a rollout), six snapshots uniformly over its length
+  aggregate  all timesteps of `episodes` episodes, or every `keep_every`-th, optionally capped at
+             `max_samples` rows drawn at random; the subsampling is recorded in the output
+Writes OUT/attribution_<mode>.npz (arrays + JSON meta), figures (PNG), summary.txt, meta.json.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import torch
+
+DEFAULTS = {
+    "checkpoint": "", "team": "ants", "mode": "aggregate", "episodes": 64, "seed": 0, "steps": 50,
+    "rule": "riemann_right", "keep_every": 1, "max_steps": 0, "max_samples": 0, "step": 100, "case_env": 0,
+    "batch_size": 1024, "stage1_chunk": 8192, "stage3_chunk": 512, "stage3": True, "deterministic": True,
+    "figures": True, "out": "", "threads": 0, "progress": True, "deletion_random": 8,
+}
+
+
+def _timer(times: dict):
+    @contextmanager
+    def tick(name):
+        t0 = time.perf_counter()
+        yield
+        times[name] = times.get(name, 0.0) + time.perf_counter() - t0
+    return tick
+
+
+def _settings(cfg):
+    from eama.attribution.runner import StageSettings
+    return StageSettings(steps=cfg["steps"], rule=cfg["rule"], stage1_chunk=cfg["stage1_chunk"],
+                         stage3_chunk=cfg["stage3_chunk"], batch_size=cfg["batch_size"], stage3=cfg["stage3"],
+                         deletion_random=cfg["deletion_random"])
+
+
+def snapshot_info(obs_agent0: torch.Tensor, num_ants: int, num_bugs: int, team: str, title: str = "") -> dict:
+    """Positions of every agent and the arena radius read from one agent-0 observation (layout sources)."""
+    from eama.envs import observation_layout
+    pos: dict[str, list[float]] = {}
+    radius = 1.0
+    for e in observation_layout(num_ants, num_bugs, team, 0):
+        if e.source[0] == "pos" and e.source[2] in (0, 1):
+            pos.setdefault(e.agent, [0.0, 0.0])[e.source[2]] = float(obs_agent0[e.index])
+        elif e.source[0] == "radius":
+            radius = float(obs_agent0[e.index])
+    palette = ["tab:blue", "tab:green", "tab:purple", "tab:cyan", "tab:olive"]
+    colors = {name: (palette[int(name[3:]) % 5] if name.startswith("Ant") else ("tab:red", "tab:orange", "tab:brown")[
+        int(name[3:]) % 3]) for name in pos}
+    return {"positions": {k: tuple(v) for k, v in pos.items()}, "radius": radius, "colors": colors, "title": title}
+
+
+def _labels(ckpt, team, model):
+    from eama.attribution.layout import obs_labels
+    return [obs_labels(ckpt["num_ants"], ckpt["num_bugs"], team, a, model.obs_dim) for a in range(model.n_agents)]
+
+
+def _samples(cfg, ckpt, rng):
+    """(obs, baseline, alive, description, extra) for the mode, from env rollouts."""
+    from eama.attribution.rollout import collect, uniform_snapshots
+    mode, team = cfg["mode"], cfg["team"]
+    if mode == "single":
+        t = cfg["step"]
+        ro = collect(ckpt, team, cfg["episodes"], seed=cfg["seed"], max_steps=t + 1, keep_every=max(t, 1),
+                     deterministic=cfg["deterministic"], progress=cfg["progress"])
+        row = int((ro.steps == t).nonzero()[0]) if (ro.steps == t).any() else None
+        if row is None:
+            raise SystemExit(f"step {t} was not reached")
+        ok = ro.valid[row]
+        if not ok.any():
+            raise SystemExit(f"every episode ended before step {t}; choose a smaller step=")
+        desc = f"single decision step t={t} across {int(ok.sum())} of {cfg['episodes']} envs (others had ended)"
+        return ro.obs[row][ok], ro.start_obs[ok], ro.alive[row][ok], desc, {"steps": [t]}
+    if mode == "case":
+        n_env = max(cfg["case_env"] + 1, 1)
+        ro = collect(ckpt, team, n_env, seed=cfg["seed"], max_steps=cfg["max_steps"] or None, keep_every=1,
+                     deterministic=cfg["deterministic"], progress=cfg["progress"])
+        e = cfg["case_env"]
+        length = int(ro.lengths[e])
+        snaps = uniform_snapshots(length, 6)
+        desc = f"case study: env {e} of seed {cfg['seed']}, episode length {length}, snapshots at steps {snaps}"
+        idx = torch.tensor(snaps)
+        return (ro.obs[idx, e], ro.start_obs[e].expand(len(snaps), -1, -1), ro.alive[idx, e], desc,
+                {"steps": snaps, "length": length})
+    if mode == "aggregate":
+        ro = collect(ckpt, team, cfg["episodes"], seed=cfg["seed"], max_steps=cfg["max_steps"] or None,
+                     keep_every=cfg["keep_every"], deterministic=cfg["deterministic"], progress=cfg["progress"])
+        obs, base, alive, steps, env = ro.flat()
+        total = obs.shape[0]
+        desc = (f"aggregate over {cfg['episodes']} episodes (lengths {int(ro.lengths.min())}-{int(ro.lengths.max())}), "
+                f"every {cfg['keep_every']}-th timestep: {total} (episode, timestep) rows")
+        if cfg["max_samples"] and total > cfg["max_samples"]:
+            pick = torch.from_numpy(rng.choice(total, cfg["max_samples"], replace=False)).sort().values
+            obs, base, alive = obs[pick], base[pick], alive[pick]
+            desc += f", of which {cfg['max_samples']} drawn uniformly at random (seed {cfg['seed']})"
+        return obs, base, alive, desc, {"episode_lengths": ro.lengths.tolist()}
+    raise SystemExit(f"unknown mode {mode!r}; expected single, case or aggregate")
+
+
+def run(cfg: dict, samples=None):
+    """Run attribution per `cfg` (DEFAULTS keys). `samples` = (obs, baseline, alive, description,
+    extra) bypasses the environment. Returns (arrays, meta, out_dir)."""
+    from eama.attribution.layout import agent_names, quat_groups
+    from eama.attribution.runner import Aggregate, run_batches, save_npz
+    from eama.models.mat import mat_from_checkpoint
+
+    cfg = {**DEFAULTS, **cfg}
+    if not cfg["checkpoint"]:
+        raise SystemExit("checkpoint=PATH is required (an eama-checkpoint-v1 file)")
+    if cfg["threads"]:
+        torch.set_num_threads(cfg["threads"])
+    ckpt = torch.load(cfg["checkpoint"], map_location="cpu", weights_only=False)
+    trained, init = mat_from_checkpoint(ckpt, cfg["team"])
+    out = Path(cfg["out"] or f"attribution_out/{Path(cfg['checkpoint']).stem}_{cfg['team']}_{cfg['mode']}")
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(cfg["seed"])
+    t0 = time.perf_counter()
+    obs, base, alive, desc, extra = samples if samples is not None else _samples(cfg, ckpt, rng)
+    t_roll = time.perf_counter() - t0
+    groups = quat_groups(ckpt["num_ants"], ckpt["num_bugs"], cfg["team"], trained.obs_dim)
+    st = _settings(cfg)
+    times: dict[str, float] = {}
+    bar = None
+    if cfg["progress"]:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=obs.shape[0] * (6 if False else 1), desc="attribution", unit="sample")
+    obs, base = obs.to(torch.float32), base.to(torch.float32)
+    if cfg["mode"] == "case":  # per snapshot, no averaging across snapshots
+        per = []
+        for s in range(obs.shape[0]):
+            agg = Aggregate(trained)
+            agg.add(trained, init, obs[s:s + 1], base[s:s + 1], alive[s:s + 1], st, groups, _timer(times))
+            per.append((agg.arrays(), agg.diagnostics()))
+            if bar is not None:
+                bar.update(1)
+        arrays = {k: np.stack([p[0][k] for p in per]) for k in per[0][0]}
+        diag = {"per_snapshot": [p[1] for p in per]}
+        arrays["snapshot_obs"] = obs.numpy()
+    else:
+        agg = run_batches(trained, init, obs, base, alive, st, groups, progress=bar, timer=_timer(times))
+        arrays, diag = agg.arrays(), agg.diagnostics()
+    if bar is not None:
+        bar.close()
+    agents = agent_names(cfg["team"], trained.n_agents)
+    meta = {"config": cfg, "scenario": ckpt["scenario"], "num_ants": ckpt["num_ants"], "num_bugs": ckpt["num_bugs"],
+            "agents": agents, "samples": int(obs.shape[0]), "subsampling": desc, **extra, "quat_groups": groups,
+            "seconds": {"rollout": t_roll, **times}, "diagnostics": diag,
+            "index_convention": "arrays 0-based [.., h, i(query), j(key), ..]; labels w_ij 1-based as in the paper",
+            "stage3_terms": "stage3_via_q[h,i,j,d,f]: to obs feature f of agent i (query, through q_i); "
+                            "stage3_via_k: to obs feature f of agent j (key, through k_j)"}
+    save_npz(out / f"attribution_{cfg['mode']}.npz", arrays, meta)
+    (out / "meta.json").write_text(json.dumps(meta, indent=1, default=str))
+    if cfg["figures"]:
+        write_figures(arrays, meta, out, _labels(ckpt, cfg["team"], trained), obs=obs)
+    return arrays, meta, out
+
+
+def write_figures(arrays, meta, out: Path, labels, obs=None):
+    import matplotlib.pyplot as plt
+
+    from eama.attribution import figures as F
+    from eama.attribution.summary import stage3_map, summarize, top_logits
+    agents, n = meta["agents"], len(meta["agents"])
+    if meta["config"]["mode"] != "case":
+        F.stage1_figure(arrays["stage1"], agents).savefig(out / "stage1.png", dpi=120)
+        F.stage2_figure(arrays["stage2"]).savefig(out / "stage2.png", dpi=120)
+        F.stage2_figure(arrays["stage2_abs"], absolute=True).savefig(out / "stage2_abs.png", dpi=120)
+        if meta["config"]["stage3"]:
+            for a in range(n):
+                _, i, j, _ = top_logits(arrays["stage1"], a, 1)[0]
+                pairs = [(a, a)] + ([(i, j)] if (i, j) != (a, a) else [])
+                F.stage3_figure(arrays["stage3_via_q"], arrays["stage3_via_k"], pairs, labels, agents).savefig(
+                    out / f"stage3_{agents[a]}.png", dpi=110)
+        text = summarize(arrays, agents, labels)
+    else:
+        steps = meta["steps"]
+        try:
+            snaps = [snapshot_info(obs[s, 0], meta["num_ants"], meta["num_bugs"], meta["config"]["team"],
+                                   f"t={steps[s]}") for s in range(len(steps))]
+        except ImportError:
+            snaps = [{"positions": {}, "radius": 1.0, "colors": {}, "title": f"t={steps[s]}"} for s in range(len(steps))]
+        A = arrays["stage1"].shape[2]
+        h = arrays["stage2"].shape[1]
+        for a in range(n):
+            m1 = [arrays["stage1"][s, a].reshape(A, -1) for s in range(len(steps))]
+            F.case_figure(snaps, m1, f"Stage 1, {agents[a]}: action dims x w_ij", xlabels=F.w_labels(n, h),
+                          ylabels=[f"a{d}" for d in range(A)]).savefig(out / f"case_stage1_{agents[a]}.png", dpi=110)
+            m2 = [arrays["stage2"][s, :, a].reshape(-1, arrays["stage2"].shape[-1]) for s in range(len(steps))]
+            F.case_figure(snaps, m2, f"Stage 2, {agents[a]}: w_{a + 1}j rows x feature dims",
+                          ylabels=[f"w{a + 1}{j + 1}" for j in range(n)] * h).savefig(
+                out / f"case_stage2_{agents[a]}.png", dpi=110)
+            if meta["config"]["stage3"]:
+                m3 = [stage3_map(arrays["stage3_via_q"][s], arrays["stage3_via_k"][s], 0, a, a) for s in range(len(steps))]
+                F.case_figure(snaps, m3, f"Stage 3, {agents[a]}: c_{a + 1}{a + 1} dims x obs^{a + 1} (q- and k-terms)"
+                              ).savefig(out / f"case_stage3_{agents[a]}.png", dpi=110)
+        text = "\n\n".join(f"snapshot {s + 1} (t={steps[s]}):\n" + summarize(
+            {k: v[s] for k, v in arrays.items() if k != "snapshot_obs"}, agents, labels) for s in range(len(steps)))
+    plt.close("all")
+    dele = meta["diagnostics"].get("deletion", {}) if isinstance(meta["diagnostics"], dict) else {}
+    for k, d in dele.items():
+        text += (f"\ndeletion check k={k}: action change (L2) top-k logits -> baseline "
+                 f"{np.round(d['top_k_change'], 4).tolist()} vs k random {np.round(d['random_k_change'], 4).tolist()} "
+                 f"(fraction of draws top > random {np.round(d['frac_top_beats_random'], 3).tolist()})")
+    text = f"{meta['subsampling']}\n\n{text}\n"
+    (out / "summary.txt").write_text(text)
+    return text
+
+
+def main(argv: list[str] | None = None) -> None:
+    from eama.bench import parse_overrides
+    cfg = parse_overrides(list(sys.argv[1:] if argv is None else argv), DEFAULTS)
+    arrays, meta, out = run(cfg)
+    print((out / "summary.txt").read_text())
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -196,8 +196,13 @@ class Experiment:
                              auto_register_policy_transforms=False)
         w = cfg.collector.num_workers
         fns = [make_env_fn(cfg, stages, cfg.collector.num_envs // w, seed + 104729 * i) for i in range(w)]
+        from torchrl.weight_update import SharedMemWeightSyncScheme
+
+        # atomic: workers act with a private copy refreshed by update_policy_weights_() after each
+        # update, never with half-updated weights.
         return MultiSyncCollector(fns, self.policy, frames_per_batch=frames, total_frames=-1,
-                                  auto_register_policy_transforms=False, cat_results="stack")
+                                  auto_register_policy_transforms=False, cat_results="stack",
+                                  weight_sync_schemes={"policy": SharedMemWeightSyncScheme(atomic=True)})
 
     # ------------------------------------------------------------------ logging
     def _open_loggers(self) -> None:

@@ -1,0 +1,78 @@
+"""Hydra groups + dataclass schema: every documented override composes; bad keys/values fail clearly."""
+import pytest
+from hydra.errors import ConfigCompositionException, MissingConfigException
+
+from eama.config import ConfigError
+from eama.experiment import compose_config
+
+# Every override form documented in docs/training.md and conf/ comments.
+DOCUMENTED = [
+    [],
+    ["experiment=smoke"], ["experiment=laptop"], ["experiment=paper"],
+    ["scenario=2a1b"], ["scenario=3a1b"], ["scenario=3a2b"],
+    ["scenario.num_ants=4", "scenario.num_bugs=2"],
+    ["+scenario.env.arena__episode_steps=200"],
+    ["arch=mat"], ["arch=mlp"], ["arch=mat", "teams.bugs.arch=mlp"],
+    ["stage=stage1"], ["stage=stage2"], ["stage=composite"],
+    ["teams.bugs.curriculum=false", "teams.bugs.stage=composite"],
+    ["curriculum=none", "stage=composite"], ["curriculum=two_stage"], ["curriculum.stage1_fraction=0.25"],
+    ["algo=ppo", "algo.lr=1e-4"], ["algo.lr_schedule=fixed"], ["algo.value_norm=false", "algo.clip_value=false"],
+    ["teams.bugs.frozen=true"], ["teams.ants.mat.d_model=32", "teams.ants.mat.n_heads=2"],
+    ["teams.ants.mlp.centralised_critic=true", "arch=mlp"],
+    ["logger=csv"], ["logger=online"], ["logger=default"],
+    ["collector.num_envs=128", "collector.num_workers=2"],
+    ["seed=3", "run_dir=/tmp/somewhere", "train.epochs=10"],
+]
+
+
+@pytest.mark.parametrize("overrides", DOCUMENTED, ids=lambda o: " ".join(o) or "default")
+def test_documented_overrides_compose(overrides):
+    cfg = compose_config(overrides)
+    assert cfg.validate() is cfg
+
+
+def test_defaults_are_the_laptop_two_stage_curriculum_and_table1():
+    cfg = compose_config([])
+    assert cfg.experiment == "laptop" and cfg.scenario.label == "2a1b"
+    assert [p["name"] for p in cfg.phases()] == ["stage1", "stage2"]
+    assert cfg.phases()[0]["stages"] == {"ants": "stage1", "bugs": "stage1"}
+    a = cfg.algo
+    assert (a.lr, a.gamma, a.lmbda, a.clip_epsilon, a.entropy_coeff, a.critic_coeff, a.max_grad_norm,
+            a.horizon, a.mini_epochs, a.kl_threshold) == (3e-4, 0.99, 0.95, 0.2, 0.0, 2.0, 1.0, 64, 4, 0.008)
+    assert cfg.logger.wandb and cfg.logger.wandb_mode == "offline"
+    paper = compose_config(["experiment=paper"])
+    assert paper.collector.num_envs == 1024 and paper.frames_per_batch == 65536
+    assert [p["epochs"] for p in paper.phases()] == [1000, 1000]
+
+
+def test_overrides_mean_what_they_say():
+    cfg = compose_config(["arch=mat", "teams.bugs.arch=mlp", "scenario=3a2b"])
+    assert (cfg.teams.ants.arch, cfg.teams.bugs.arch, cfg.scenario.label) == ("mat", "mlp", "3a2b")
+    cfg = compose_config(["teams.bugs.curriculum=false", "teams.bugs.stage=composite"])
+    assert [p["stages"] for p in cfg.phases()] == [{"ants": "stage1", "bugs": "composite"},
+                                                   {"ants": "stage2", "bugs": "composite"}]
+    cfg = compose_config(["stage=composite", "curriculum=none"])
+    assert cfg.phases() == [{"name": "main", "epochs": 500, "stages": {"ants": "composite", "bugs": "composite"}}]
+    assert compose_config(["scenario.num_ants=4", "scenario.num_bugs=2"]).scenario.label == "4a2b"
+
+
+@pytest.mark.parametrize("overrides,exc,match", [
+    (["scenario=9a9z"], MissingConfigException, "scenario/9a9z"),
+    (["arch=gru"], MissingConfigException, "arch/gru"),
+    (["stage=stage9"], MissingConfigException, "stage/stage9"),
+    (["curriculum=three"], MissingConfigException, "curriculum/three"),
+    (["teams.ants.arch=gru"], ConfigError, r"teams.ants.arch='gru' unknown; expected one of \['mat', 'mlp'\]"),
+    (["teams.bugs.stage=stage9"], ConfigError, "teams.bugs.stage='stage9' unknown"),
+    (["scenario.name=3x2"], ConfigError, "unknown scenario '3x2'"),
+    (["scenario.num_ants=0"], ConfigError, "needs >= 1 ant"),
+    (["collector.num_envs=0"], ConfigError, "collector.num_envs must be >= 1, got 0"),
+    (["collector.num_envs=abc"], ConfigError, "num_envs"),
+    (["experiment=smoke", "algo.minibatch_size=64"], ConfigError, r"minibatch_size=64 is larger than the batch .*4 x 8 = 32"),
+    (["collector.num_envs=6", "collector.num_workers=4"], ConfigError, "must divide"),
+    (["algo.lr_schedule=cosine"], ConfigError, "lr_schedule='cosine' unknown"),
+    (["teams.ants.colour=red"], ConfigCompositionException, "teams.ants.colour"),
+    (["+teams.ants.colour=red"], ConfigError, "colour"),
+])
+def test_bad_inputs_fail_clearly(overrides, exc, match):
+    with pytest.raises(exc, match=match):
+        compose_config(overrides)

@@ -1,0 +1,185 @@
+"""End-to-end: smoke trainings write checkpoints; save/load, resume, evaluation, multirun, bad input."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from eama.checkpoint import FORMAT, CheckpointError, load_checkpoint, team_model
+from eama.experiment import Experiment, RunDirError, read_metrics
+from eama.models.policy import TeamActor
+
+ROOT = Path(__file__).resolve().parent.parent
+SMALL = ["teams.ants.mat.d_model=16", "teams.bugs.mat.d_model=16", "teams.ants.mat.d_ff=32",
+         "teams.bugs.mat.d_ff=32", "teams.ants.mlp.hidden=[32]", "teams.bugs.mlp.hidden=[32]"]
+
+
+def smoke(tmp_path, *overrides, name="run"):
+    exp = Experiment.from_overrides(["experiment=smoke", f"run_dir={tmp_path / name}", *SMALL, *overrides])
+    return exp, exp.run()
+
+
+@pytest.mark.parametrize("scenario", ["2a1b", "3a1b", "3a2b"])
+@pytest.mark.parametrize("arch", ["mat", "mlp"])
+def test_smoke_trains_and_writes_checkpoint(tmp_path, scenario, arch):
+    exp, summary = smoke(tmp_path, f"scenario={scenario}", f"arch={arch}")
+    ck = load_checkpoint(summary["checkpoint"], scenario=scenario, teams=["ants", "bugs"])
+    m, n = int(scenario[0]), int(scenario[2])
+    assert ck["format"] == FORMAT and (ck["num_ants"], ck["num_bugs"]) == (m, n)
+    assert ck["counters"]["epoch"] == 2 and ck["counters"]["frames"] == 2 * 32
+    for team, size in (("ants", m), ("bugs", n)):
+        entry = ck["teams"][team]
+        assert entry["arch"] == arch and entry["model_kwargs"]["n_agents"] == size
+        assert entry["model_kwargs"]["obs_dim"] == 5 + 27 * m + 35 * n
+        # Training moved the weights away from the stored initialisation.
+        assert any(not torch.equal(entry["model_state"][k], entry["init_model_state"][k])
+                   for k in entry["model_state"])
+        assert {"optimizer_state", "value_norm_state", "lr"} <= set(entry)
+    assert set(ck["config"]) >= {"scenario", "teams", "algo", "curriculum"}
+    run = Path(summary["run_dir"])
+    assert (run / "checkpoints" / "stage1.pt").is_file() and (run / "config.json").is_file()
+    metrics = read_metrics(run)
+    assert "collection/ants/reward/center_progress" in metrics  # stage-1 term
+    assert "collection/bugs/reward/chase" in metrics  # stage-2 term
+    assert {e for e, _ in metrics["train/ants/loss_objective"]} == {1, 2}
+    assert "eval/ants_win_rate" in metrics
+
+
+def test_save_load_gives_identical_parameters_and_actions(tmp_path):
+    exp, summary = smoke(tmp_path, "arch=mat", "teams.bugs.arch=mlp")
+    ck = load_checkpoint(summary["checkpoint"])
+    obs = {t: torch.randn(7, exp.team_sizes[t], 94) for t in ("ants", "bugs")}
+    for team in ("ants", "bugs"):
+        live = exp.policies[team].model
+        loaded, arch = team_model(ck, team)
+        assert arch == ("mat" if team == "ants" else "mlp")
+        for (k, a), (k2, b) in zip(live.state_dict().items(), loaded.state_dict().items()):
+            assert k == k2 and torch.equal(a, b)
+        td = TensorDict({team: TensorDict({"observation": obs[team]}, [7, exp.team_sizes[team]])}, [7])
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            a1 = TeamActor(live, team)(td.clone())[team, "action"]
+            a2 = TeamActor(loaded, team)(td.clone())[team, "action"]
+        assert torch.equal(a1, a2)
+        # init_model_state rebuilds the initial network.
+        init, _ = team_model(ck, team, "init_model_state")
+        assert any(not torch.equal(a, b) for a, b in zip(init.state_dict().values(), loaded.state_dict().values()))
+
+
+def test_resume_continues_a_killed_run(tmp_path, monkeypatch):
+    over = ["train.epochs=4", "curriculum=none"]
+    exp = Experiment.from_overrides(["experiment=smoke", f"run_dir={tmp_path / 'r'}", *SMALL, *over])
+    real_log = Experiment.log
+
+    def dying_log(self, metrics, phase):
+        if self.counters["epoch"] == 3 and "time/collect_s" in metrics:
+            raise KeyboardInterrupt  # killed during epoch 3 (after last.pt of epoch 2)
+        real_log(self, metrics, phase)
+
+    monkeypatch.setattr(Experiment, "log", dying_log)
+    with pytest.raises(KeyboardInterrupt):
+        exp.run()
+    monkeypatch.setattr(Experiment, "log", real_log)
+    ck = load_checkpoint(tmp_path / "r")
+    assert ck["counters"]["epoch"] == 2 and ck["counters"]["frames"] == 64
+    resumed = Experiment.from_overrides([f"resume={tmp_path / 'r'}"])
+    assert resumed.run_dir == tmp_path / "r" and resumed.counters["epoch"] == 2
+    for t in ("ants", "bugs"):  # weights and optimiser state restored
+        for k, v in resumed.policies[t].model.state_dict().items():
+            assert torch.equal(v, ck["teams"][t]["model_state"][k])
+        assert resumed.trainers[t].optimizer.state_dict()["state"].keys() == ck["teams"][t]["optimizer_state"]["state"].keys()
+    summary = resumed.run()
+    assert summary["counters"]["epoch"] == 4 and summary["counters"]["frames"] == 4 * 32
+    epochs = {e for e, _ in read_metrics(tmp_path / "r")["train/ants/loss_objective"]}
+    assert epochs == {1, 2, 3, 4}
+
+
+def test_existing_run_folder_is_never_overwritten(tmp_path):
+    run = tmp_path / "taken"
+    run.mkdir()
+    (run / "precious.txt").write_text("keep")
+    with pytest.raises(RunDirError, match="already exists and is not empty"):
+        Experiment.from_overrides(["experiment=smoke", f"run_dir={run}"])
+    assert sorted(p.name for p in run.iterdir()) == ["precious.txt"]
+    # Auto-named folders never collide either.
+    a = Experiment.from_overrides(["experiment=smoke", f"runs_root={tmp_path / 'auto'}"]).run_dir
+    b = Experiment.from_overrides(["experiment=smoke", f"runs_root={tmp_path / 'auto'}"]).run_dir
+    assert a != b
+
+
+def test_bad_checkpoints_fail_before_any_work(tmp_path):
+    exp, summary = smoke(tmp_path, "arch=mlp", name="src")  # a 2a1b checkpoint
+    corrupt = tmp_path / "corrupt.pt"
+    corrupt.write_bytes(b"not a checkpoint at all")
+    foreign = tmp_path / "foreign.pt"
+    torch.save({"weights": 1}, foreign)
+    cases = [
+        (["teams.bugs.init_from=/nonexistent/x.pt"], "does not exist"),
+        ([f"teams.bugs.init_from={corrupt}"], "corrupt or not a torch file"),
+        ([f"teams.bugs.init_from={foreign}"], "has format None; expected 'eama-checkpoint-v1'"),
+        (["scenario=3a2b", "arch=mlp", f"teams.ants.init_from={summary['checkpoint']}"],
+         "built for scenario '2a1b', this run is '3a2b'"),
+        (["arch=mat", f"teams.ants.init_from={summary['checkpoint']}"], "holds a 'mlp' model"),
+        ([f"resume={tmp_path / 'nothing'}"], "does not exist"),
+    ]
+    for i, (over, match) in enumerate(cases):
+        run = tmp_path / f"bad{i}"
+        with pytest.raises(CheckpointError, match=match):
+            Experiment.from_overrides(["experiment=smoke", f"run_dir={run}", *over])
+        assert not run.exists()  # nothing was created
+
+
+def test_init_from_and_frozen_team(tmp_path):
+    _, src = smoke(tmp_path, "arch=mlp", name="src")
+    ck = load_checkpoint(src["checkpoint"])
+    exp, summary = smoke(tmp_path, "arch=mlp", f"teams.bugs.init_from={src['checkpoint']}", "teams.bugs.frozen=true",
+                         name="dst")
+    out = load_checkpoint(summary["checkpoint"])
+    for k, v in ck["teams"]["bugs"]["model_state"].items():  # frozen bugs kept the loaded weights exactly
+        assert torch.equal(out["teams"]["bugs"]["model_state"][k], v)
+        assert torch.equal(out["teams"]["bugs"]["init_model_state"][k], ck["teams"]["bugs"]["init_model_state"][k])
+    assert "train/bugs/loss_objective" not in read_metrics(summary["run_dir"])
+
+
+def test_evaluate_any_pair_of_checkpoints(tmp_path):
+    from eama.evaluate import evaluate_checkpoints, wilson_interval
+
+    _, a = smoke(tmp_path, "arch=mat", name="a")
+    _, b = smoke(tmp_path, "arch=mlp", name="b")
+    s = evaluate_checkpoints(a["checkpoint"], b["checkpoint"], episodes=5, num_envs=3, video=False,
+                             env_overrides={"arena__episode_steps": 12})
+    assert s["episodes"] == 5 and (s["ants_arch"], s["bugs_arch"]) == ("mat", "mlp")
+    assert sum(s[f"{k}_rate"] for k in ("ants_win", "bugs_win", "draw")) == pytest.approx(1.0)
+    assert all(r["length"] <= 12 for r in s["results"])
+    lo, hi = wilson_interval(3, 10)  # textbook value: 0.108-0.603
+    assert (round(lo, 3), round(hi, 3)) == (0.108, 0.603)
+    _, c = smoke(tmp_path, "arch=mlp", "scenario=3a1b", name="c")
+    with pytest.raises(CheckpointError, match="same scenario"):
+        evaluate_checkpoints(a["checkpoint"], c["checkpoint"], episodes=1, video=False)
+
+
+def test_multiprocess_collector(tmp_path):
+    exp, summary = smoke(tmp_path, "arch=mlp", "collector.num_workers=2", "train.epochs=2")
+    assert summary["counters"]["frames"] == 64
+    assert {e for e, _ in read_metrics(summary["run_dir"])["train/bugs/loss_objective"]} == {1, 2}
+
+
+def _cli(*args, cwd=ROOT):
+    return subprocess.run([sys.executable, *args], cwd=cwd, capture_output=True, text=True, timeout=240)
+
+
+def test_cli_train_multirun_and_bad_input(tmp_path):
+    r = _cli("-m", "eama.train", "-m", "experiment=smoke", "arch=mat,mlp", f"runs_root={tmp_path}",
+             "hydra.sweep.dir=" + str(tmp_path / "multirun"), *SMALL)
+    assert r.returncode == 0, r.stderr[-2000:]
+    runs = sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("smoke-"))
+    assert len(runs) == 2 and any("mat-mat" in p for p in runs) and any("mlp-mlp" in p for p in runs)
+    assert r.stdout.count("checkpoint :") == 2
+    r = _cli("-m", "eama.train", "experiment=smoke", "collector.num_envs=0", f"runs_root={tmp_path / 'x'}")
+    assert r.returncode != 0 and "collector.num_envs must be >= 1, got 0" in r.stderr
+    assert not (tmp_path / "x").exists()
+    r = _cli("-m", "eama.evaluate", "ants=/nonexistent.pt", "bugs=/nonexistent.pt")
+    assert r.returncode != 0 and "does not exist" in r.stderr

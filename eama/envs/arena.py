@@ -101,6 +101,7 @@ class SumoEnv(EnvBase):
         self._torque_sensor = torch.as_tensor(sens)
         self._qpos_idx = torch.as_tensor(np.concatenate([qo + a.qpos for a in world.agents]))
         self._qvel_idx = torch.as_tensor(np.concatenate([vo + a.qvel for a in world.agents]))
+        self._root_qpos = torch.as_tensor(np.stack([qo + a.qpos[:7] for a in world.agents]))  # [A, 7]
         self._qpos_owner = self._state_owner[self._qpos_idx]
         self._qvel_owner = self._state_owner[self._qvel_idx]
         # Neutral pose (mid joint range) and the parking pose of every agent.
@@ -165,9 +166,7 @@ class SumoEnv(EnvBase):
         state = torch.zeros(k, self.world.nstate, dtype=torch.float64)
         root = torch.stack([r * angle.cos(), r * angle.sin(), self._spawn_height.expand(k, A),
                             (yaw / 2).cos(), torch.zeros_like(yaw), torch.zeros_like(yaw), (yaw / 2).sin()], -1)
-        qo = self.world.qpos_offset
-        for g_idx, a in enumerate(self.world.agents):  # at reset only: A small writes
-            state[:, qo + a.qpos[:7]] = root[:, g_idx]
+        state[:, self._root_qpos] = root
         state[:, self.obs_builder.joint_qpos] = joints
         self.sim.state_t[ids] = state
         self.step_count[ids] = 0

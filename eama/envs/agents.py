@@ -32,5 +32,5 @@ def default_ant() -> AgentConfig:
 
 
 def default_bug() -> AgentConfig:
-    return AgentConfig(xml="bug.xml", kp=80.0, kv=2.0, max_torque=15.0, density=6.0,
+    return AgentConfig(xml="bug.xml", kp=40.0, kv=3.0, max_torque=15.0, density=6.0,
                        spawn_height=0.6, termination_height=0.31)

@@ -9,14 +9,20 @@ Writes OUT/attribution_<mode>.npz (arrays + JSON meta), figures (PNG), summary.t
 """
 from __future__ import annotations
 
-import json
-import sys
-import time
-from contextlib import contextmanager
-from pathlib import Path
+import os
 
-import numpy as np
-import torch
+# Before torch loads OpenMP: on a busy 2-core box its default spin-wait makes the many small
+# ops of a per-snapshot run ~10x slower (the Makefile exports the same).
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import json  # noqa: E402
+import sys  # noqa: E402
+import time
+from contextlib import contextmanager  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
 
 DEFAULTS = {
     "checkpoint": "", "team": "ants", "mode": "aggregate", "episodes": 64, "seed": 0, "steps": 50,
@@ -131,7 +137,7 @@ def run(cfg: dict, samples=None):
     bar = None
     if cfg["progress"]:
         from tqdm.auto import tqdm
-        bar = tqdm(total=obs.shape[0] * (6 if False else 1), desc="attribution", unit="sample")
+        bar = tqdm(total=obs.shape[0], desc="attribution", unit="sample")
     obs, base = obs.to(torch.float32), base.to(torch.float32)
     if cfg["mode"] == "case":  # per snapshot, no averaging across snapshots
         per = []

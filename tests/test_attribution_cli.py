@@ -1,0 +1,87 @@
+"""End to end on a tiny synthetic checkpoint: the CLI (aggregate/single/case) and both notebooks."""
+from pathlib import Path
+
+import nbformat
+import numpy as np
+import pytest
+import torch
+from nbclient import NotebookClient
+
+from eama.attribute import main, run
+from eama.attribution.runner import load_npz
+from eama.attribution.synthetic import synthetic_checkpoint
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def ckpt_path(tmp_path_factory):
+    p = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
+    synthetic_checkpoint(p, scenario="2a1b", d_model=8)
+    return p
+
+
+def test_cli_aggregate(ckpt_path, tmp_path, capsys):
+    out = tmp_path / "agg"
+    main([f"checkpoint={ckpt_path}", "mode=aggregate", "episodes=2", "max_steps=6", "keep_every=3", "steps=4",
+          f"out={out}", "progress=false", "deletion_random=2"])
+    arrays, meta = load_npz(out / "attribution_aggregate.npz")
+    assert arrays["stage1"].shape == (2, 8, 1, 2, 2)  # acting agent, action dim, head, i, j
+    assert arrays["stage3_via_q"].shape == (1, 2, 2, 8, 94)
+    assert meta["samples"] == 4 and "every 3-th timestep" in meta["subsampling"]  # steps 0 and 3 of 2 episodes
+    np.testing.assert_allclose(arrays["stage2"].sum(-1), arrays["logits"], rtol=1e-5, atol=1e-7)
+    assert {"stage1.png", "stage2.png", "stage3_Ant0.png", "summary.txt"} <= {p.name for p in out.iterdir()}
+    text = capsys.readouterr().out
+    assert "Stage 1 top w_" in text and "deletion check k=1" in text and "-> obs^" in text
+
+
+def test_cli_rejects_bad_input(ckpt_path):
+    with pytest.raises(SystemExit, match="unknown key"):
+        main([f"checkpoint={ckpt_path}", "episods=3"])
+    with pytest.raises(SystemExit, match="checkpoint=PATH is required"):
+        main(["mode=single"])
+    with pytest.raises(ValueError, match="arch 'mlp'"):
+        ck = torch.load(ckpt_path, weights_only=False)
+        ck["teams"]["bugs"]["arch"] = "mlp"
+        torch.save(ck, ckpt_path.with_name("mlp.pt"))
+        run({"checkpoint": str(ckpt_path.with_name("mlp.pt")), "team": "bugs", "mode": "single"})
+
+
+def test_run_on_given_samples_and_subsampling_is_stated(ckpt_path, tmp_path):
+    g = torch.Generator().manual_seed(0)
+    obs, base = torch.randn(2, 5, 2, 94, generator=g)
+    alive = torch.ones(5, 2, dtype=torch.bool)
+    alive[0, 1] = False  # agent 1 eliminated in row 0: left out of agent 1's means
+    arrays, meta, out = run({"checkpoint": str(ckpt_path), "mode": "single", "steps": 3, "out": str(tmp_path),
+                             "progress": False, "figures": False}, samples=(obs, base, alive, "given rows", {}))
+    assert arrays["count_acting"].tolist() == [5, 4] and meta["subsampling"] == "given rows"
+    # Stage 2 mean for query agent 1 is over its 4 alive rows
+    from eama.attribution.stages import stage2
+    from eama.models.mat import mat_from_checkpoint
+    trained, _ = mat_from_checkpoint(ckpt_path, "ants")
+    c = stage2(trained, obs)
+    np.testing.assert_allclose(arrays["stage2"][0, 1], c[1:, 0, 1].mean(0).numpy(), rtol=1e-5, atol=1e-7)
+
+
+def test_cli_single_and_case(ckpt_path, tmp_path):
+    arrays, meta, out = run({"checkpoint": str(ckpt_path), "mode": "single", "step": 2, "episodes": 2, "steps": 3,
+                             "out": str(tmp_path / "s"), "progress": False, "figures": False})
+    assert meta["samples"] == 2 and "t=2" in meta["subsampling"]
+    arrays, meta, out = run({"checkpoint": str(ckpt_path), "mode": "case", "max_steps": 12, "steps": 3,
+                             "out": str(tmp_path / "c"), "progress": False})
+    assert meta["steps"] == [0, 2, 4, 7, 9, 11] and arrays["stage1"].shape[0] == 6
+    assert np.abs(arrays["stage3_via_q"][0]).max() == 0  # t = 0 is the baseline itself
+    assert (out / "case_stage3_Ant1.png").exists()
+
+
+@pytest.mark.parametrize("name", ["attribution.ipynb", "case_study.ipynb"])
+def test_notebooks_execute(name, ckpt_path, tmp_path, monkeypatch):
+    for k, v in {"EAMA_CHECKPOINT": str(ckpt_path), "EAMA_EPISODES": "2", "EAMA_MAX_STEPS": "6",
+                 "EAMA_KEEP_EVERY": "3", "EAMA_IG_STEPS": "3", "EAMA_OUT": str(tmp_path / "out"),
+                 "MPLBACKEND": "Agg", "OMP_WAIT_POLICY": "PASSIVE"}.items():
+        monkeypatch.setenv(k, v)
+    nb = nbformat.read(ROOT / "notebooks" / name, as_version=4)
+    NotebookClient(nb, timeout=120, kernel_name="python3", resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()
+    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+    assert "Stage 1 top w_" in text
+    assert (tmp_path / "out" / "summary.txt").exists()

@@ -30,7 +30,7 @@ teams:                       # per-team settings; team names are the env's ("ant
       d_model: 64            # embedding width
       n_heads: 1             # attention heads
       n_blocks: 1            # encoder and decoder blocks
-      d_ff: 256              # feed-forward width (PyTorch's 2048 default is 7x slower, performance-notes.md)
+      d_ff: 64               # feed-forward width: d_model, as the reference MAT (1x-wide MLP); 4x cheaper than 256
       std_init: 1.0          # initial log-std parameter of MAT (std = sigmoid(log_std) * 0.5, about 0.37)
     mlp:                     # MLPTeamPolicy kwargs (baseline)
       hidden: [256, 256]     # hidden widths of actor and critic
@@ -48,7 +48,7 @@ teams:                       # per-team settings; team names are the env's ("ant
       d_model: 64            # embedding width
       n_heads: 1             # attention heads
       n_blocks: 1            # encoder and decoder blocks
-      d_ff: 256              # feed-forward width
+      d_ff: 64               # feed-forward width (reference MAT: = d_model)
       std_init: 1.0          # initial log-std parameter
     mlp:                     # MLPTeamPolicy kwargs
       hidden: [256, 256]     # hidden widths
@@ -63,7 +63,8 @@ collector:
 train:
   epochs: 500                # total PPO epochs (collect + update) over all curriculum stages (paper: 1000 + 1000)
   checkpoint_every: 25       # write checkpoints/last.pt every N epochs (and at stage ends)
-  torch_threads: 1           # torch intra-op threads; 1 leaves the cores to the 2 simulation threads
+  torch_threads: 1           # torch threads while collecting: 1 leaves the cores to the 2 simulation threads
+  update_threads: 2          # torch threads during the PPO update (the simulation threads are idle then)
 
 eval:
   episodes: 16               # deterministic evaluation episodes at the end of each stage (0 disables)

@@ -42,7 +42,7 @@ class MatConfig:
     d_model: int = 64
     n_heads: int = 1
     n_blocks: int = 1
-    d_ff: int = 256
+    d_ff: int = 64
     std_init: float = 1.0
 
 
@@ -116,6 +116,7 @@ class TrainConfig:
     epochs: int = 500
     checkpoint_every: int = 25
     torch_threads: int = 1
+    update_threads: int = 2
 
 
 @dataclass
@@ -229,6 +230,9 @@ class Config:
             errs.append(f"algo.lr_schedule={a.lr_schedule!r} unknown; expected 'adaptive' or 'fixed'")
         if a.loss_critic_type not in ("l2", "l1", "smooth_l1"):
             errs.append(f"algo.loss_critic_type={a.loss_critic_type!r} unknown; expected l2, l1 or smooth_l1")
+        if self.train.torch_threads < 1 or self.train.update_threads < 1:
+            errs.append(f"train.torch_threads and train.update_threads must be >= 1, got "
+                        f"{self.train.torch_threads}, {self.train.update_threads}")
         if self.train.epochs < 1:
             errs.append(f"train.epochs must be >= 1, got {self.train.epochs}")
         if self.eval.episodes < 0 or self.eval.num_envs < 1:

@@ -375,7 +375,9 @@ class Experiment:
                     data = data.reshape(cfg.collector.num_envs, -1)
                 metrics = self.collection_metrics(data)
                 t1 = time.perf_counter()
+                torch.set_num_threads(cfg.train.update_threads)  # the simulation threads idle meanwhile
                 metrics.update(ppo_step(self.trainers, data))
+                torch.set_num_threads(cfg.train.torch_threads)
                 if cfg.collector.num_workers > 1:
                     collector.update_policy_weights_()
                 t_train = time.perf_counter() - t1

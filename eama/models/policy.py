@@ -21,6 +21,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import InteractionType, TensorDictModuleBase, interaction_type
 from torch import nn
 
+SHARED_VALUE = "_value_from_dist"  # one-shot hand-over from get_dist to the critic in the loss
 _DETERMINISTIC = {InteractionType.DETERMINISTIC, InteractionType.MODE, InteractionType.MEAN, InteractionType.MEDIAN}
 
 
@@ -55,8 +56,14 @@ class TeamActor(TensorDictModuleBase):
         return tensordict
 
     def get_dist(self, tensordict: TensorDictBase):
-        """Distribution of the stored actions, one teacher-forced pass (batch [*B, n])."""
-        dist, _ = self.model.dist(tensordict.get(self.obs_key), tensordict.get(self.action_key))
+        """Distribution of the stored actions, one teacher-forced pass (batch [*B, n]).
+
+        The value computed in the same pass is left in `tensordict` under (team, SHARED_VALUE):
+        ClipPPOLoss hands the same tensordict to the critic next, which then skips a second
+        encoder pass (MAT's value head sits on the encoder).
+        """
+        dist, value = self.model.dist(tensordict.get(self.obs_key), tensordict.get(self.action_key))
+        tensordict.set((self.team, SHARED_VALUE), value)
         return dist
 
 
@@ -73,5 +80,8 @@ class TeamCritic(TensorDictModuleBase):
         self.out_keys = [self.value_key]
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        tensordict.set(self.value_key, model_value(self.model, tensordict.get(self.obs_key)))
+        value = tensordict.pop((self.team, SHARED_VALUE), None)  # from get_dist on this same batch
+        if value is None:
+            value = model_value(self.model, tensordict.get(self.obs_key))
+        tensordict.set(self.value_key, value)
         return tensordict

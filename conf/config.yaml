@@ -61,7 +61,7 @@ collector:
   num_workers: 1             # >1: TorchRL MultiSyncCollector, one process per worker with num_envs/num_workers envs each
 
 train:
-  epochs: 500                # total PPO epochs (collect + update) over all curriculum stages (paper: 1000 + 1000)
+  epochs: 800                # total PPO epochs (collect + update) over all curriculum stages (paper: 1000 + 1000)
   checkpoint_every: 25       # write checkpoints/last.pt every N epochs (and at stage ends)
   torch_threads: 1           # torch threads while collecting: 1 leaves the cores to the 2 simulation threads
   update_threads: 2          # torch threads during the PPO update (the simulation threads are idle then)

@@ -113,7 +113,7 @@ class CurriculumConfig:
 
 @dataclass
 class TrainConfig:
-    epochs: int = 500
+    epochs: int = 800
     checkpoint_every: int = 25
     torch_threads: int = 1
     update_threads: int = 2

@@ -52,7 +52,7 @@ def test_overrides_mean_what_they_say():
     assert [p["stages"] for p in cfg.phases()] == [{"ants": "stage1", "bugs": "composite"},
                                                    {"ants": "stage2", "bugs": "composite"}]
     cfg = compose_config(["stage=composite", "curriculum=none"])
-    assert cfg.phases() == [{"name": "main", "epochs": 500, "stages": {"ants": "composite", "bugs": "composite"}}]
+    assert cfg.phases() == [{"name": "main", "epochs": 800, "stages": {"ants": "composite", "bugs": "composite"}}]
     assert compose_config(["scenario.num_ants=4", "scenario.num_bugs=2"]).scenario.label == "4a2b"
 
 

@@ -6,7 +6,7 @@ collector:
 algo:
   minibatch_size: 1024       # 4 minibatches per mini-epoch
 train:
-  epochs: 500                # 250 stage-1 + 250 stage-2 epochs (about 2M frames, ~15-20 min on 2 cores)
+  epochs: 800                # 400 stage-1 + 400 stage-2 epochs (3.3M frames, ~17-25 min on 2 cores)
   checkpoint_every: 25       # checkpoint cadence
 eval:
   episodes: 16               # deterministic episodes after each stage

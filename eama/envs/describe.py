@@ -206,15 +206,16 @@ def agent_metrics(agent: AgentConfig, physics: PhysicsConfig | None = None, gait
 
 
 # ---------------------------------------------------------------------------- balance
-def arena_contest(scenario: str, episodes: int = 8, seed: int = 0, **overrides) -> dict:
-    """Full arena episodes with every agent on the scripted ChasePolicy; outcome counts."""
+def arena_contest(scenario: str, episodes: int = 8, seed: int = 0, ants: str = "chase", bugs: str = "chase",
+                  **overrides) -> dict:
+    """Full arena episodes, every agent on the scripted ChasePolicy with its team's strategy; outcome counts."""
     import torch
     from tqdm import tqdm
 
     from eama.envs import OUTCOME_ANTS, OUTCOME_BUGS, OUTCOME_DRAW, make_env
 
     env = make_env(scenario, num_envs=episodes, seed=seed, **overrides)
-    policy = gaits.ChasePolicy(env)
+    policy = gaits.ChasePolicy(env, strategies={"ants": ants, "bugs": bugs})
     td = env.reset()
     outcome = torch.zeros(episodes, dtype=torch.long)
     finished = torch.zeros(episodes, dtype=torch.bool)
@@ -230,9 +231,45 @@ def arena_contest(scenario: str, episodes: int = 8, seed: int = 0, **overrides) 
             break
         td = td.exclude("done", "terminated", "truncated")  # no auto-reset: keep stepping the live ones
     env.close()
-    return {"scenario": scenario, "episodes": episodes,
+    return {"scenario": scenario, "episodes": episodes, "ants_strategy": ants, "bugs_strategy": bugs,
             "ants": int((outcome == OUTCOME_ANTS).sum()), "bugs": int((outcome == OUTCOME_BUGS).sum()),
             "draw": int((outcome == OUTCOME_DRAW).sum()), "mean_length": float(length.float().mean())}
+
+
+def group_push_resistance(num_ants: int, spacing: float = 1.0, cfg: EnvConfig | None = None,
+                          max_force: float = 300.0) -> float:
+    """Static team push test: `num_ants` standing ants in a column (torsos `spacing` apart, legs just
+    touching), a slowly ramped horizontal force on the front ant pushing it into the others; the
+    force [N] at which the REAR ant has moved 0.15 m (the whole column gives way)."""
+    from eama.envs.world import build_world
+
+    cfg = dataclasses.replace(cfg or EnvConfig(), num_ants=num_ants, num_bugs=1)
+    world = build_world(cfg)
+    m = world.model
+    d = mujoco.MjData(m)
+    prefix = {"ants": "ant", "bugs": "bug"}
+    layouts = [gaits.leg_layout(m, f"{prefix[a.team]}{a.index}/", a.joint_range) for a in world.agents]
+    for a, lay in zip(world.agents, layouts):
+        if a.team == "ants":
+            pos = [-a.index * spacing, 0.0, cfg.ant.spawn_height]
+        else:
+            pos = [30.0, 0.0, cfg.bug.spawn_height]  # the world needs a bug: keep it far away
+        d.qpos[a.qpos[:3]] = pos
+        d.qpos[a.qpos[3:7]] = [1, 0, 0, 0]
+        d.qpos[a.qpos[7:]] = gaits.standing_pose(lay)
+    d.ctrl[:] = np.concatenate([gaits.standing_pose(lay) for lay in layouts])
+    mujoco.mj_step(m, d, nstep=int(round(1.0 / cfg.physics.timestep)))  # settle 1 s
+    front, rear = world.agents[0].torso, world.agents[num_ants - 1].torso
+    start = d.xpos[rear, :2].copy()
+    dt = cfg.physics.timestep * cfg.physics.substeps
+    force = 0.0
+    while force < max_force:
+        force += PUSH_RATE * dt
+        d.xfrc_applied[front, :3] = [-force, 0.0, 0.0]
+        mujoco.mj_step(m, d, nstep=cfg.physics.substeps)
+        if np.linalg.norm(d.xpos[rear, :2] - start) >= PUSH_DISPLACEMENT:
+            return force
+    raise RuntimeError(f"group push test: {max_force} N did not move a column of {num_ants} ants")
 
 
 def push_contest(num_ants: int, seconds: float = 6.0, cfg: EnvConfig | None = None) -> dict:
@@ -345,9 +382,15 @@ def describe(out: str | Path = "outputs/agents.png", episodes: int = 8, balance:
     result["chart"] = str(path)
     print(f"chart: {path}")
     if balance:
+        groups = {n: group_push_resistance(n, cfg=cfg) for n in (1, 2, 3)}
         pushes = [push_contest(n, cfg=cfg) for n in tqdm((1, 2, 3), desc="push contests", leave=False, file=sys.stderr)]
         arenas = [arena_contest(s, episodes=episodes) for s in ("1a1b", "2a1b", "3a1b")]
-        result["push_contests"], result["arena_contests"] = pushes, arenas
+        result["group_push"], result["push_contests"], result["arena_contests"] = groups, pushes, arenas
+        bug_push = metrics["bugs"]["push"]
+        print("static team push test (force to move a column of standing ants 0.15 m) vs the bug's push resistance:")
+        for n, f in groups.items():
+            verdict = "ants hold" if f > 1.05 * bug_push else ("even" if f > 0.95 * bug_push else "bug wins")
+            print(f"  {n} ant(s): {f:5.1f} N vs bug {bug_push:5.1f} N  ({f / bug_push:.2f}x: {verdict})")
         print("push contest (no ring, 6 s, everybody walks at the other team): bug displacement, > 0 = pushed back")
         for p in pushes:
             print(f"  {p['num_ants']} ant(s) vs 1 bug: bug dx = {p['bug_dx']:+.2f} m")

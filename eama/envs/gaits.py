@@ -108,16 +108,31 @@ def yaw_of(quat: np.ndarray) -> np.ndarray:
     return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
+STRATEGIES = ("chase", "hold")
+
+
 class ChasePolicy:
-    """Scripted `td -> td` policy: each living agent walks at the nearest living opponent.
+    """Scripted `td -> td` policy. Per team, a strategy:
+    - "chase": each living agent walks at the nearest living opponent;
+    - "hold": the team packs the centre: agent i walks to its own spot on a small circle round
+      the origin (radius `hold_radius`, equal angles) and stands braced once within 0.15 m of it.
 
     Works with any `SumoEnv` (reads `env.sim.state_t`, `env.alive`, `env.step_count`), so it can
     stand in wherever a trained policy will go (render, evaluation).
     """
 
-    def __init__(self, env, params: dict | None = None) -> None:
+    def __init__(self, env, params: dict | None = None, strategies: dict | None = None,
+                 hold_radius: float = 0.5) -> None:
         self.env = env
         world = env.world
+        self.strategies = {"ants": "chase", "bugs": "chase", **(strategies or {})}
+        for team, name in self.strategies.items():
+            if name not in STRATEGIES:
+                raise ValueError(f"unknown strategy {name!r} for {team}; expected one of {STRATEGIES}")
+        sizes = {t: sum(a.team == t for a in world.agents) for t in ("ants", "bugs")}
+        self.spots = np.array([[hold_radius * math.cos(2 * math.pi * a.index / sizes[a.team]),
+                                hold_radius * math.sin(2 * math.pi * a.index / sizes[a.team])]
+                               if sizes[a.team] > 1 else [0.0, 0.0] for a in world.agents])
         self.params = {t: dict(GAIT_PARAMS[t], **((params or {}).get(t, {}))) for t in GAIT_PARAMS}
         prefix = {"ants": "ant", "bugs": "bug"}
         self.layouts = [leg_layout(world.model, f"{prefix[a.team]}{a.index}/", a.joint_range) for a in world.agents]
@@ -142,8 +157,11 @@ class ChasePolicy:
             dist = np.where(opp, np.linalg.norm(d, axis=-1), np.inf)
             j = dist.argmin(1)
             target = d[np.arange(len(j)), j]
-            heading_world = np.arctan2(target[:, 1], target[:, 0])
             has_target = np.isfinite(dist.min(1))
+            if self.strategies[self.teams[g]] == "hold":
+                target = self.spots[g][None, :] - xy[:, g]
+                has_target = np.linalg.norm(target, axis=-1) > 0.15  # close enough: stand braced
+            heading_world = np.arctan2(target[:, 1], target[:, 0])
             out.append(gait_targets(layout, t, heading_world - yaw[:, g], active=has_target,
                                     **self.params[self.teams[g]]))
         return out

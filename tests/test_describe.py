@@ -1,0 +1,134 @@
+"""Agent metrics of `eama.envs.describe` and the scripted gaits, against hand-derived values."""
+import dataclasses
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from eama.envs import describe, gaits, make_env
+from eama.envs.agents import ASSETS, default_ant, default_bug
+
+G = 9.81
+
+
+def _hand_mass(xml: str, density: float) -> float:
+    """Sum of geom volumes x density, from the MJCF text: spheres 4/3 pi r^3, capsules pi r^2 L + 4/3 pi r^3
+    (MuJoCo does not subtract overlaps)."""
+    volume = 0.0
+    for geom in ET.parse(ASSETS / xml).getroot().find("worldbody").iter("geom"):
+        r = float(geom.get("size").split()[0])
+        if geom.get("type") == "sphere":
+            volume += 4 / 3 * math.pi * r**3
+        else:
+            a = np.array(geom.get("fromto").split(), dtype=float)
+            length = np.linalg.norm(a[3:] - a[:3])
+            volume += math.pi * r**2 * length + 4 / 3 * math.pi * r**3
+    return volume * density
+
+
+def _hand_footprint(xml: str) -> float:
+    """Planar reach of leg 0 in the standing pose: thigh + hip segment flat, foot tilted down by the
+    stance ankle angle, plus the capsule radius (the torso stays level when standing)."""
+    root = ET.parse(ASSETS / xml).getroot()
+    seg = {g.get("name"): np.array(g.get("fromto").split(), dtype=float) for g in root.iter("geom") if g.get("fromto")}
+    r = float(next(g for g in root.iter("geom") if g.get("name") == "leg0_foot").get("size"))
+    lo, hi = (float(v) for v in next(j for j in root.iter("joint") if j.get("name") == "ankle_0").get("range").split())
+    alpha = hi - gaits.STANCE * (hi - lo)
+    length = lambda k: np.linalg.norm(seg[k][3:] - seg[k][:3])  # noqa: E731
+    knee = length("leg0_thigh") + length("leg0_hip")
+    return max(knee, knee + length("leg0_foot") * math.cos(alpha)) + r
+
+
+@pytest.fixture(scope="module")
+def metrics():
+    return {"ant": describe.agent_metrics(default_ant(), gait=False),
+            "bug": describe.agent_metrics(default_bug(), gait=False)}
+
+
+@pytest.mark.parametrize("kind", ["ant", "bug"])
+def test_mass_is_geom_volume_times_density(metrics, kind):
+    cfg = default_ant() if kind == "ant" else default_bug()
+    assert metrics[kind]["mass"] == pytest.approx(_hand_mass(cfg.xml, cfg.density), rel=1e-6)
+
+
+@pytest.mark.parametrize("kind,dof", [("ant", 8), ("bug", 12)])
+def test_total_torque_is_actuators_times_limit(metrics, kind, dof):
+    cfg = default_ant() if kind == "ant" else default_bug()
+    assert metrics[kind]["dof"] == dof
+    assert metrics[kind]["total_torque"] == pytest.approx(dof * cfg.max_torque)
+    stronger = dataclasses.replace(cfg, max_torque=cfg.max_torque + 2.0)
+    model = describe.single_agent_model(stronger)
+    assert np.abs(model.actuator_forcerange).max(1).sum() == pytest.approx(dof * (cfg.max_torque + 2.0))
+
+
+@pytest.mark.parametrize("kind", ["ant", "bug"])
+def test_footprint_matches_leg_geometry(metrics, kind):
+    cfg = default_ant() if kind == "ant" else default_bug()
+    assert metrics[kind]["footprint"] == pytest.approx(_hand_footprint(cfg.xml), abs=0.02)
+
+
+@pytest.mark.parametrize("kind", ["ant", "bug"])
+def test_push_resistance_is_about_sliding_friction(metrics, kind):
+    # Floor and geoms have friction 1: a braced agent slides once the push exceeds ~ mu m g.
+    weight = metrics[kind]["mass"] * G
+    assert 0.95 * weight <= metrics[kind]["push"] <= 1.2 * weight
+
+
+def test_single_ant_column_equals_single_push(metrics):
+    assert describe.group_push_resistance(1) == pytest.approx(metrics["ant"]["push"], rel=0.1)
+
+
+def test_joint_speed_grows_with_torque():
+    weak = describe.measure_joint_speed(describe._Rig(dataclasses.replace(default_ant(), max_torque=2.0)))
+    strong = describe.measure_joint_speed(describe._Rig(dataclasses.replace(default_ant(), max_torque=8.0)))
+    assert 0 < weak < strong
+
+
+def test_gait_targets_stay_in_joint_range_and_actions_invert_env_mapping():
+    env = make_env("1a1b", num_envs=1)
+    for agent in env.world.agents:
+        prefix = agent.name[:3].lower() + f"{agent.index}/"
+        lay = gaits.leg_layout(env.world.model, prefix, agent.joint_range)
+        assert len(lay.angle) == len(agent.ctrl) // 2
+        t = np.linspace(0, 2, 50)
+        q = gaits.gait_targets(lay, t, np.full(50, 0.3), **gaits.GAIT_PARAMS[agent.team])
+        assert (q >= lay.lo - 1e-12).all() and (q <= lay.hi + 1e-12).all()
+        a = gaits.to_action(q, lay)
+        np.testing.assert_allclose(lay.lo + (a + 1) / 2 * (lay.hi - lay.lo), q, atol=1e-12)
+    # Ant leg angles are the XML diagonals (45, 135, -135, -45 degrees).
+    ant = env.world.agents[0]
+    lay = gaits.leg_layout(env.world.model, "ant0/", ant.joint_range)
+    np.testing.assert_allclose(np.degrees(lay.angle), [45, 135, -135, -45], atol=1e-6)
+
+
+def test_chase_policy_closes_the_distance():
+    env = make_env("1a1b", num_envs=2, seed=3)
+    policy = gaits.ChasePolicy(env)
+    td = env.reset()
+    xy = lambda: env.sim.state_t[:, env.obs_builder.root_pos[:, :2]]  # noqa: E731
+    start = (xy()[:, 0] - xy()[:, 1]).norm(dim=-1)
+    for _ in range(120):  # 2 s
+        td = env.step(policy(td))["next"]
+    end = (xy()[:, 0] - xy()[:, 1]).norm(dim=-1)
+    assert (end < start - 0.8).all(), (start, end)
+
+
+def test_unknown_strategy_is_rejected():
+    env = make_env("1a1b", num_envs=1)
+    with pytest.raises(ValueError, match="unknown strategy 'flee'"):
+        gaits.ChasePolicy(env, strategies={"ants": "flee"})
+
+
+def test_chart_written_and_small(tmp_path, metrics):
+    out = describe.plot_figure1({"ants": metrics["ant"], "bugs": metrics["bug"]}, tmp_path / "fig1.png")
+    assert out.exists() and out.stat().st_size < 300_000
+    from PIL import Image
+
+    assert Image.open(out).size == (800, 336)  # figsize 10 x 4.2 in at 80 dpi
+
+
+def test_cli_rejects_bad_episodes(capsys):
+    with pytest.raises(SystemExit):
+        describe.main(["--episodes", "0"])
+    assert "--episodes must be >= 1" in capsys.readouterr().err

@@ -3,6 +3,7 @@
 Three-stage IG attribution of a MAT team from a checkpoint. Modes:
   single     one decision step (`step=`) across `episodes` parallel envs
   case       one episode (env `case_env` of a rollout), six snapshots uniformly over its length
+             (render=true draws them with the offscreen MuJoCo renderer, else a schematic)
   aggregate  all timesteps of `episodes` episodes, or every `keep_every`-th, optionally capped at
              `max_samples` rows drawn at random; the subsampling is recorded in the output
 Writes OUT/attribution_<mode>.npz (arrays + JSON meta), figures (PNG), summary.txt, meta.json.
@@ -14,6 +15,7 @@ import os
 # Before torch loads OpenMP: on a busy 2-core box its default spin-wait makes the many small
 # ops of a per-snapshot run ~10x slower (the Makefile exports the same).
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; must precede the first mujoco import
 
 import json  # noqa: E402
 import sys  # noqa: E402
@@ -28,7 +30,7 @@ DEFAULTS = {
     "checkpoint": "", "team": "ants", "mode": "aggregate", "episodes": 64, "seed": 0, "steps": 50,
     "rule": "riemann_right", "keep_every": 1, "max_steps": 0, "max_samples": 0, "step": 100, "case_env": 0,
     "batch_size": 1024, "stage1_chunk": 8192, "stage3_chunk": 512, "stage3": True, "deterministic": True,
-    "figures": True, "out": "", "threads": 0, "progress": True, "deletion_random": 8,
+    "figures": True, "render": False, "out": "", "threads": 0, "progress": True, "deletion_random": 8,
 }
 
 
@@ -87,15 +89,23 @@ def _samples(cfg, ckpt, rng):
         return ro.obs[row][ok], ro.start_obs[ok], ro.alive[row][ok], desc, {"steps": [t]}
     if mode == "case":
         n_env = max(cfg["case_env"] + 1, 1)
-        ro = collect(ckpt, team, n_env, seed=cfg["seed"], max_steps=cfg["max_steps"] or None, keep_every=1,
-                     deterministic=cfg["deterministic"], progress=cfg["progress"])
         e = cfg["case_env"]
+        ro = collect(ckpt, team, n_env, seed=cfg["seed"], max_steps=cfg["max_steps"] or None, keep_every=1,
+                     deterministic=cfg["deterministic"], progress=cfg["progress"], record_env=e)
         length = int(ro.lengths[e])
         snaps = uniform_snapshots(length, 6)
         desc = f"case study: env {e} of seed {cfg['seed']}, episode length {length}, snapshots at steps {snaps}"
         idx = torch.tensor(snaps)
-        return (ro.obs[idx, e], ro.start_obs[e].expand(len(snaps), -1, -1), ro.alive[idx, e], desc,
-                {"steps": snaps, "length": length})
+        extra = {"steps": snaps, "length": length, "rendered": False}
+        if cfg["render"] and cfg["figures"]:
+            from eama.attribution.rollout import render_states
+            try:
+                extra["_frames"] = render_states(ckpt["scenario"], ro.states[idx], snaps)
+                extra["rendered"] = True
+            except Exception as err:  # no GL context here: fall back to the schematic, say why
+                extra["render_error"] = f"{type(err).__name__}: {err}"
+                print(f"rendering failed ({extra['render_error']}); drawing schematics instead", file=sys.stderr)
+        return (ro.obs[idx, e], ro.start_obs[e].expand(len(snaps), -1, -1), ro.alive[idx, e], desc, extra)
     if mode == "aggregate":
         ro = collect(ckpt, team, cfg["episodes"], seed=cfg["seed"], max_steps=cfg["max_steps"] or None,
                      keep_every=cfg["keep_every"], deterministic=cfg["deterministic"], progress=cfg["progress"])
@@ -130,6 +140,7 @@ def run(cfg: dict, samples=None):
     rng = np.random.default_rng(cfg["seed"])
     t0 = time.perf_counter()
     obs, base, alive, desc, extra = samples if samples is not None else _samples(cfg, ckpt, rng)
+    frames = extra.pop("_frames", None)
     t_roll = time.perf_counter() - t0
     groups = quat_groups(ckpt["num_ants"], ckpt["num_bugs"], cfg["team"], trained.obs_dim)
     st = _settings(cfg)
@@ -165,11 +176,11 @@ def run(cfg: dict, samples=None):
     save_npz(out / f"attribution_{cfg['mode']}.npz", arrays, meta)
     (out / "meta.json").write_text(json.dumps(meta, indent=1, default=str))
     if cfg["figures"]:
-        write_figures(arrays, meta, out, _labels(ckpt, cfg["team"], trained), obs=obs)
+        write_figures(arrays, meta, out, _labels(ckpt, cfg["team"], trained), obs=obs, frames=frames)
     return arrays, meta, out
 
 
-def write_figures(arrays, meta, out: Path, labels, obs=None):
+def write_figures(arrays, meta, out: Path, labels, obs=None, frames=None):
     import matplotlib.pyplot as plt
 
     from eama.attribution import figures as F
@@ -198,15 +209,15 @@ def write_figures(arrays, meta, out: Path, labels, obs=None):
         for a in range(n):
             m1 = [arrays["stage1"][s, a].reshape(A, -1) for s in range(len(steps))]
             F.case_figure(snaps, m1, f"Stage 1, {agents[a]}: action dims x w_ij", xlabels=F.w_labels(n, h),
-                          ylabels=[f"a{d}" for d in range(A)]).savefig(out / f"case_stage1_{agents[a]}.png", dpi=110)
+                          ylabels=[f"a{d}" for d in range(A)], images=frames).savefig(out / f"case_stage1_{agents[a]}.png", dpi=110)
             m2 = [arrays["stage2"][s, :, a].reshape(-1, arrays["stage2"].shape[-1]) for s in range(len(steps))]
             F.case_figure(snaps, m2, f"Stage 2, {agents[a]}: w_{a + 1}j rows x feature dims",
-                          ylabels=[f"w{a + 1}{j + 1}" for j in range(n)] * h).savefig(
+                          ylabels=[f"w{a + 1}{j + 1}" for j in range(n)] * h, images=frames).savefig(
                 out / f"case_stage2_{agents[a]}.png", dpi=110)
             if meta["config"]["stage3"]:
                 m3 = [stage3_map(arrays["stage3_via_q"][s], arrays["stage3_via_k"][s], 0, a, a) for s in range(len(steps))]
-                F.case_figure(snaps, m3, f"Stage 3, {agents[a]}: c_{a + 1}{a + 1} dims x obs^{a + 1} (q- and k-terms)"
-                              ).savefig(out / f"case_stage3_{agents[a]}.png", dpi=110)
+                F.case_figure(snaps, m3, f"Stage 3, {agents[a]}: c_{a + 1}{a + 1} dims x obs^{a + 1} (q- and k-terms)",
+                              images=frames).savefig(out / f"case_stage3_{agents[a]}.png", dpi=110)
         text = "\n\n".join(f"snapshot {s + 1} (t={steps[s]}):\n" + summarize(
             {k: v[s] for k, v in arrays.items() if k != "snapshot_obs"}, agents, labels) for s in range(len(steps)))
     plt.close("all")

@@ -68,8 +68,11 @@ def test_cli_single_and_case(ckpt_path, tmp_path):
                              "out": str(tmp_path / "s"), "progress": False, "figures": False})
     assert meta["samples"] == 2 and "t=2" in meta["subsampling"]
     arrays, meta, out = run({"checkpoint": str(ckpt_path), "mode": "case", "max_steps": 12, "steps": 3,
-                             "out": str(tmp_path / "c"), "progress": False})
+                             "out": str(tmp_path / "c"), "progress": False, "render": True})
     assert meta["steps"] == [0, 2, 4, 7, 9, 11] and arrays["stage1"].shape[0] == 6
+    # rendering needs MUJOCO_GL=egl before mujoco's first import (the notebook test checks the frames in a
+    # fresh process); in-process it may fall back to schematics, and must then say why
+    assert meta["rendered"] or "OpenGL" in meta["render_error"]
     assert np.abs(arrays["stage3_via_q"][0]).max() == 0  # t = 0 is the baseline itself
     assert (out / "case_stage3_Ant1.png").exists()
 
@@ -85,3 +88,5 @@ def test_notebooks_execute(name, ckpt_path, tmp_path, monkeypatch):
     text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
     assert "Stage 1 top w_" in text
     assert (tmp_path / "out" / "summary.txt").exists()
+    if name == "case_study.ipynb":
+        assert "rendered: True" in text  # offscreen frames above the heatmaps

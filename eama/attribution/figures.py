@@ -33,7 +33,7 @@ def stage1_figure(stage1: np.ndarray, agents: Sequence[str], title: str = "Stage
     fig, axes = plt.subplots(1, n, figsize=(1.2 + 0.45 * h * n * n * n, 0.35 * A + 1.6), squeeze=False)
     for a, ax in enumerate(axes[0]):
         m = stage1[a].reshape(A, -1)
-        im = ax.imshow(m, cmap="RdBu_r", norm=_div_norm(m), aspect="auto")
+        im = ax.imshow(m, cmap="RdBu_r", norm=_div_norm(m), aspect="auto", interpolation="nearest")
         ax.set_xticks(range(m.shape[1]), w_labels(n, h), rotation=90, fontsize=7)
         ax.set_yticks(range(A), [f"a{d}" for d in range(A)], fontsize=7)
         ax.set_title(agents[a], fontsize=9)
@@ -142,7 +142,7 @@ def case_figure(snapshots: Sequence[dict], maps: Sequence[np.ndarray], map_title
             s = snapshots[c]
             snapshot_axes(axes[0, c], s["positions"], s["radius"], s["colors"], s.get("title", ""))
         m = maps[c]
-        axes[1, c].imshow(m, cmap="RdBu_r", norm=_div_norm(m), aspect="auto")
+        axes[1, c].imshow(m, cmap="RdBu_r", norm=_div_norm(m), aspect="auto", interpolation="nearest")
         if xlabels is not None:
             axes[1, c].set_xticks(range(len(xlabels)), xlabels, rotation=90, fontsize=5)
         if ylabels is not None:

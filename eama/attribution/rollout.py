@@ -24,6 +24,7 @@ class Rollout:
     start_obs: torch.Tensor  # [N, n, F] observation at episode start
     lengths: torch.Tensor  # [N] steps until the episode ended (max_steps if it did not)
     keep_every: int
+    states: torch.Tensor | None = None  # [T, nstate] physics state of env `record_env` (for rendering)
 
     def flat(self):
         """(obs [M, n, F], baseline [M, n, F], alive [M, n], step [M], env [M]) over valid rows."""
@@ -43,9 +44,11 @@ def team_models(ckpt: dict) -> dict[str, nn.Module]:
 
 @torch.no_grad()
 def collect(ckpt: dict, team: str, num_envs: int, seed: int = 0, max_steps: int | None = None,
-            keep_every: int = 1, deterministic: bool = True, progress: bool = False, **env_overrides) -> Rollout:
+            keep_every: int = 1, deterministic: bool = True, progress: bool = False, record_env: int | None = None,
+            **env_overrides) -> Rollout:
     """Run `num_envs` episodes in parallel until all ended (or `max_steps`), keeping every
-    `keep_every`-th step (step 0 included) of `team`'s observations."""
+    `keep_every`-th step (step 0 included) of `team`'s observations; with `record_env`, also that
+    env's physics state at the kept steps (to render snapshots afterwards)."""
     from eama.envs import make_env
 
     if keep_every < 1:
@@ -56,7 +59,7 @@ def collect(ckpt: dict, team: str, num_envs: int, seed: int = 0, max_steps: int 
         raise KeyError(f"team {team!r} not in checkpoint; teams: {sorted(models)}")
     horizon = max_steps if max_steps is not None else env.cfg.arena.episode_steps + 1
     td = env.reset()
-    obs_k, alive_k, steps_k, valid_k = [], [], [], []
+    obs_k, alive_k, steps_k, valid_k, states_k = [], [], [], [], []
     start = td[team, "observation"].clone()
     running = torch.ones(num_envs, dtype=torch.bool)
     lengths = torch.full((num_envs,), horizon, dtype=torch.long)
@@ -71,6 +74,8 @@ def collect(ckpt: dict, team: str, num_envs: int, seed: int = 0, max_steps: int 
                 alive_k.append(td[team, "alive"].squeeze(-1).clone())
                 steps_k.append(t)
                 valid_k.append(running.clone())
+                if record_env is not None:
+                    states_k.append(env.sim.state_t[record_env].clone())
             for name, m in models.items():
                 td[name, "action"] = m.act(td[name, "observation"], deterministic=deterministic)[0].clamp(-1, 1)
             td = env.step(td)["next"]
@@ -82,7 +87,28 @@ def collect(ckpt: dict, team: str, num_envs: int, seed: int = 0, max_steps: int 
     finally:
         env.close()
     return Rollout(torch.stack(obs_k), torch.stack(alive_k), torch.tensor(steps_k), torch.stack(valid_k),
-                   start, lengths, keep_every)
+                   start, lengths, keep_every, torch.stack(states_k) if states_k else None)
+
+
+def render_states(scenario: str, states: torch.Tensor, steps, width: int = 320, height: int = 240) -> list:
+    """Offscreen frames [H, W, 3] of recorded physics states (ring drawn at each step's radius)."""
+    from eama.envs import make_env
+    from eama.envs.render import ArenaRenderer
+
+    env = make_env(scenario, num_envs=1, seed=0)
+    env.reset()
+    renderer = ArenaRenderer(env, width=width, height=height)
+    frames = []
+    try:
+        for state, t in zip(states, steps):
+            # the renderer reads the env's current state and step: point them at the recorded ones
+            env.sim.state_t[0] = state
+            env.step_count[0] = int(t)
+            frames.append(renderer.render(0))
+    finally:
+        renderer.close()
+        env.close()
+    return frames
 
 
 def uniform_snapshots(length: int, count: int = 6) -> list[int]:

@@ -1,0 +1,17 @@
+# @package _global_
+# Paper Section 5.2 (Curriculum Ablation / Robustness): curriculum vs non-curriculum (composite) MLP teams.
+# python -m eama.train -m --config-dir experiments +sweep=curriculum_ablation experiment=paper
+# Each job is one run folder under runs/; compare with experiments/plot_curves.py --group teams.ants.curriculum.
+teams:
+  ants:
+    stage: composite         # the reward of non-curriculum ants
+  bugs:
+    stage: composite         # the reward of non-curriculum bugs
+hydra:
+  sweeper:
+    params:
+      arch: mlp                                   # Section 5.2 uses MLPs for both teams
+      teams.ants.curriculum: true,false           # curriculum vs composite ants
+      teams.bugs.curriculum: true,false           # facing non-curriculum (ablation) or curriculum (robustness) bugs
+      scenario: 2a1b,3a1b,3a2b                    # the three settings
+      seed: 0,1,2                                 # seeds

@@ -104,13 +104,14 @@ def evaluate_checkpoints(ants: str, bugs: str, episodes: int = 32, num_envs: int
         raise CheckpointError(f"the ants checkpoint is for {ck['ants']['scenario']!r} but the bugs one for "
                               f"{ck['bugs']['scenario']!r}; both teams must come from the same scenario")
     scenario = ck["ants"]["scenario"]
+    if env_overrides is None:  # the arena the ants were trained in (e.g. shorter smoke episodes)
+        env_overrides = dict(ck["ants"].get("config", {}).get("scenario", {}).get("env", {}) or {})
     torch.manual_seed(seed)
     actors, archs = {}, {}
     for t in TEAMS:
         actors[t], archs[t] = load_team_actor(ck[t], t)
     policy = TensorDictSequential(actors["ants"], actors["bugs"])
-    env = make_env(scenario, num_envs=num_envs, seed=seed, ants_reward=reward, bugs_reward=reward,
-                   **(env_overrides or {}))
+    env = make_env(scenario, num_envs=num_envs, seed=seed, ants_reward=reward, bugs_reward=reward, **env_overrides)
     try:
         summary = play_episodes(env, policy, episodes)
     finally:
@@ -123,21 +124,29 @@ def evaluate_checkpoints(ants: str, bugs: str, episodes: int = 32, num_envs: int
     return summary
 
 
-def render_episode(scenario: str, policy, out_dir: str, seed: int = 0, env_overrides: dict | None = None):
-    """Video + snapshot strip of one deterministic episode via eama.envs.render; None if unavailable."""
+def render_episode(scenario: str, policy, out_dir: str, seed: int = 0, env_overrides: dict | None = None,
+                   every: int = 4, fps: int = 15) -> dict | None:
+    """Video + snapshot strip of one deterministic episode (eama.envs.render); None if unavailable.
+
+    Returns {"video": path, "strip": path}. Rendering needs an offscreen GL (MUJOCO_GL=egl); a
+    failure is reported on stderr and never loses a training run.
+    """
     try:
         from eama.envs import render as render_mod  # written by the arena issue
-    except ImportError:
-        print("eama.evaluate: eama.envs.render not available; no video written", file=sys.stderr)
-        return None
-    fn = getattr(render_mod, "render_episode", None)
-    if fn is None:
-        print("eama.evaluate: eama.envs.render has no render_episode(); no video written", file=sys.stderr)
+        from eama.envs import make_env
+    except ImportError as err:
+        print(f"eama.evaluate: eama.envs.render not available ({err}); no video written", file=sys.stderr)
         return None
     try:
-        with set_exploration_type(ExplorationType.DETERMINISTIC):
-            return fn(scenario=scenario, policy=policy, out_dir=out_dir, seed=seed, **(env_overrides or {}))
-    except Exception as err:  # rendering needs EGL/OSMesa; never lose a training run to it
+        env = make_env(scenario, num_envs=1, seed=seed, **(env_overrides or {}))
+        try:
+            with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+                ep = render_mod.render_episode(env, policy, every=every, progress=False)
+        finally:
+            env.close()
+        paths = render_mod.write_outputs(ep, Path(out_dir) / "episode", fps=fps)
+        return {k: str(v) for k, v in paths.items()}
+    except Exception as err:  # noqa: BLE001 - rendering is optional output
         print(f"eama.evaluate: rendering failed ({type(err).__name__}: {err}); no video written", file=sys.stderr)
         return None
 
@@ -152,7 +161,7 @@ def _format(summary: dict) -> str:
         lines.append(f"  mean length {summary['mean_length']:.1f}, ants return {summary['mean_ants_return']:.2f}, "
                      f"bugs return {summary['mean_bugs_return']:.2f}")
     if summary.get("video"):
-        lines.append(f"  video: {summary['video']}")
+        lines.append(f"  video: {summary['video'].get('video')}  strip: {summary['video'].get('strip')}")
     return "\n".join(lines)
 
 

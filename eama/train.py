@@ -29,7 +29,9 @@ def main(cfg: DictConfig) -> float:
     print(f"curves     : {summary.get('curves')}")
     print(f"metrics    : {summary['metrics']}")
     print(f"checkpoint : {summary['checkpoint']}")
-    print(f"video      : {summary.get('video') or '(none: eama.envs.render unavailable or eval.video=false)'}")
+    video = summary.get("video") or {}
+    print(f"video      : {video.get('video') or '(none: rendering unavailable or eval.video=false)'}")
+    print(f"snapshots  : {video.get('strip') or '(none)'}")
     for ph in summary["phases"]:
         ev = ph.get("eval", {})
         if ev:

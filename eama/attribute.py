@@ -175,16 +175,37 @@ def run(cfg: dict, samples=None):
                             "stage3_via_k: to obs feature f of agent j (key, through k_j)"}
     save_npz(out / f"attribution_{cfg['mode']}.npz", arrays, meta)
     (out / "meta.json").write_text(json.dumps(meta, indent=1, default=str))
+    labels = _labels(ckpt, cfg["team"], trained)
+    (out / "summary.txt").write_text(summary_text(arrays, meta, labels))
     if cfg["figures"]:
-        write_figures(arrays, meta, out, _labels(ckpt, cfg["team"], trained), obs=obs, frames=frames)
+        write_figures(arrays, meta, out, labels, obs=obs, frames=frames)
     return arrays, meta, out
+
+
+def summary_text(arrays, meta, labels) -> str:
+    """The paper-style summary (per snapshot in case mode) plus the deletion check."""
+    from eama.attribution.summary import summarize
+    agents = meta["agents"]
+    if meta["config"]["mode"] != "case":
+        text = summarize(arrays, agents, labels)
+        dele = meta["diagnostics"].get("deletion", {})
+    else:
+        steps = meta["steps"]
+        text = "\n\n".join(f"snapshot {s + 1} (t={steps[s]}):\n" + summarize(
+            {k: v[s] for k, v in arrays.items() if k != "snapshot_obs"}, agents, labels) for s in range(len(steps)))
+        dele = {}
+    for k, d in dele.items():
+        text += (f"\ndeletion check k={k}: action change (L2) top-k logits -> baseline "
+                 f"{np.round(d['top_k_change'], 4).tolist()} vs k random {np.round(d['random_k_change'], 4).tolist()} "
+                 f"(fraction of draws top > random {np.round(d['frac_top_beats_random'], 3).tolist()})")
+    return f"{meta['subsampling']}\n\n{text}\n"
 
 
 def write_figures(arrays, meta, out: Path, labels, obs=None, frames=None):
     import matplotlib.pyplot as plt
 
     from eama.attribution import figures as F
-    from eama.attribution.summary import stage3_map, summarize, top_logits
+    from eama.attribution.summary import stage3_map, top_logits
     agents, n = meta["agents"], len(meta["agents"])
     if meta["config"]["mode"] != "case":
         F.stage1_figure(arrays["stage1"], agents).savefig(out / "stage1.png", dpi=120)
@@ -196,7 +217,6 @@ def write_figures(arrays, meta, out: Path, labels, obs=None, frames=None):
                 pairs = [(a, a)] + ([(i, j)] if (i, j) != (a, a) else [])
                 F.stage3_figure(arrays["stage3_via_q"], arrays["stage3_via_k"], pairs, labels, agents).savefig(
                     out / f"stage3_{agents[a]}.png", dpi=110)
-        text = summarize(arrays, agents, labels)
     else:
         steps = meta["steps"]
         try:
@@ -218,17 +238,7 @@ def write_figures(arrays, meta, out: Path, labels, obs=None, frames=None):
                 m3 = [stage3_map(arrays["stage3_via_q"][s], arrays["stage3_via_k"][s], 0, a, a) for s in range(len(steps))]
                 F.case_figure(snaps, m3, f"Stage 3, {agents[a]}: c_{a + 1}{a + 1} dims x obs^{a + 1} (q- and k-terms)",
                               images=frames).savefig(out / f"case_stage3_{agents[a]}.png", dpi=110)
-        text = "\n\n".join(f"snapshot {s + 1} (t={steps[s]}):\n" + summarize(
-            {k: v[s] for k, v in arrays.items() if k != "snapshot_obs"}, agents, labels) for s in range(len(steps)))
     plt.close("all")
-    dele = meta["diagnostics"].get("deletion", {}) if isinstance(meta["diagnostics"], dict) else {}
-    for k, d in dele.items():
-        text += (f"\ndeletion check k={k}: action change (L2) top-k logits -> baseline "
-                 f"{np.round(d['top_k_change'], 4).tolist()} vs k random {np.round(d['random_k_change'], 4).tolist()} "
-                 f"(fraction of draws top > random {np.round(d['frac_top_beats_random'], 3).tolist()})")
-    text = f"{meta['subsampling']}\n\n{text}\n"
-    (out / "summary.txt").write_text(text)
-    return text
 
 
 def main(argv: list[str] | None = None) -> None:

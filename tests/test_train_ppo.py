@@ -153,6 +153,11 @@ def test_frozen_team_is_not_updated_and_minibatch_too_large_fails():
     b0 = [p.clone() for p in bugs.model.parameters()]
     m = ppo_step(trs, data)
     assert "train/ants/loss_objective" in m and "train/bugs/loss_objective" not in m
+    # Diagnostics: Gaussian entropy near its analytic value at init (std 0.5), non-negative KL.
+    import math
+    assert m["train/ants/policy_entropy"] == pytest.approx(ACT * (0.5 * math.log(2 * math.pi * math.e) + math.log(0.5)),
+                                                           abs=0.05)
+    assert m["train/ants/kl"] >= 0 and 0 <= m["train/ants/clip_fraction"] <= 1
     assert any((x != y).any() for x, y in zip(a0, ants.model.parameters()))
     assert all((x == y).all() for x, y in zip(b0, bugs.model.parameters()))
     with pytest.raises(ValueError, match="minibatch_size=100 is larger than the batch"):

@@ -41,6 +41,7 @@ class _ClipPPOLoss(ClipPPOLoss):
     def _log_weight(self, tensordict, adv_shape):
         log_weight, dist, kl_approx, log_is_weight = super()._log_weight(tensordict, adv_shape)
         self.last_log_weight = log_weight.detach()
+        self.last_entropy = dist.entropy().detach().mean()  # analytic for the Gaussian heads; logged
         return log_weight, dist, kl_approx, log_is_weight
 
 
@@ -205,6 +206,7 @@ class TeamPPO:
                 kl = float(masked_kl(self.loss.last_log_weight, batch.get(k["mask"])))
                 kls.append(kl)
                 stats.setdefault("kl", []).append(kl)
+                stats.setdefault("policy_entropy", []).append(float(self.loss.last_entropy))
                 for key in ("loss_objective", "loss_critic", "loss_entropy", "entropy", "clip_fraction", "kl_approx"):
                     if key in out.keys():
                         stats.setdefault(key, []).append(float(out[key].detach()))

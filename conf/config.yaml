@@ -1,6 +1,6 @@
 # Main config of `python -m eama.train` (schema: eama/config.py::Config; unknown keys fail).
 # With no overrides it runs the laptop job: a two-stage curriculum, 2 ants vs 1 bug, MAT both teams.
-defaults:
+defaults:                    # composition order
   - _self_                   # values below are defaults; the groups and the experiment preset override them
   - scenario: 2a1b           # team sizes: 2a1b | 3a1b | 3a2b (any m vs n: scenario.num_ants=4 scenario.num_bugs=2)
   - arch: mat                # sets BOTH teams' architecture: mat | mlp (one team: teams.bugs.arch=mlp)
@@ -19,7 +19,7 @@ runs_root: runs              # parent of auto-named run folders
 resume: null                 # path of a run folder or checkpoint to continue (counters, weights, optimisers, RNG)
 
 teams:                       # per-team settings; team names are the env's ("ants", "bugs")
-  ants:
+  ants:                      # the ants team
     arch: mat                # mat | mlp (the arch group sets both; override one team with teams.ants.arch=...)
     stage: composite         # reward used when this team is off the curriculum (curriculum=false or curriculum=none)
     curriculum: true         # follow the curriculum's stages (stage1 -> stage2); false keeps `stage` throughout
@@ -37,7 +37,7 @@ teams:                       # per-team settings; team names are the env's ("ant
       centralised_critic: false  # true: critic sees all teammates' observations
       std_init: 0.5          # initial action std (state-independent)
       activation: elu        # elu | tanh | relu | gelu
-  bugs:
+  bugs:                      # the bugs team
     arch: mat                # mat | mlp
     stage: composite         # reward when off the curriculum
     curriculum: true         # follow the curriculum's stages
@@ -56,26 +56,26 @@ teams:                       # per-team settings; team names are the env's ("ant
       std_init: 0.5          # initial action std
       activation: elu        # activation
 
-collector:
+collector:                   # data collection
   num_envs: 64               # parallel envs in one batched EnvBase (paper: 1024)
   num_workers: 1             # >1: TorchRL MultiSyncCollector, one process per worker with num_envs/num_workers envs each
 
-train:
+train:                       # loop length and threads
   epochs: 800                # total PPO epochs (collect + update) over all curriculum stages (paper: 1000 + 1000)
   checkpoint_every: 25       # write checkpoints/last.pt every N epochs (and at stage ends)
   torch_threads: 1           # torch threads while collecting: 1 leaves the cores to the 2 simulation threads
   update_threads: 2          # torch threads during the PPO update (the simulation threads are idle then)
 
-eval:
+eval:                        # deterministic evaluation
   episodes: 16               # deterministic evaluation episodes at the end of each stage (0 disables)
   num_envs: 16               # envs used for evaluation
   every: 0                   # also evaluate every N epochs (0: only at stage ends)
   video: true                # render one evaluation episode to the run folder when eama.envs.render exists
 
-hydra:
-  run:
+hydra:                       # Hydra's own settings
+  run:                       # single runs
     dir: .                   # run folders are made by eama (runs/...), not by Hydra
-  sweep:
+  sweep:                     # multirun
     dir: multirun            # multirun (-m) bookkeeping only; each job still gets its own runs/... folder
     subdir: ${hydra.job.num}  # one subfolder per job
   output_subdir: null        # no .hydra/ folder in the cwd (the resolved config goes to the run folder)

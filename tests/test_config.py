@@ -76,3 +76,17 @@ def test_overrides_mean_what_they_say():
 def test_bad_inputs_fail_clearly(overrides, exc, match):
     with pytest.raises(exc, match=match):
         compose_config(overrides)
+
+
+def test_every_yaml_key_is_commented():
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    files = sorted((root / "conf").rglob("*.yaml")) + sorted((root / "experiments" / "sweep").glob("*.yaml"))
+    assert len(files) >= 15
+    key = re.compile(r"^\s*(- )?[A-Za-z_@+/][\w.@/+-]*:")
+    missing = [f"{f.relative_to(root)}:{i}: {line.strip()}" for f in files
+               for i, line in enumerate(f.read_text().splitlines(), 1)
+               if key.match(line) and "#" not in line]
+    assert not missing, "YAML keys without a comment:\n" + "\n".join(missing)

@@ -2,14 +2,14 @@
 # Paper Section 5.2 (Curriculum Ablation / Robustness): curriculum vs non-curriculum (composite) MLP teams.
 # python -m eama.train -m --config-dir experiments +sweep=curriculum_ablation experiment=paper
 # Each job is one run folder under runs/; compare with experiments/plot_curves.py --group teams.ants.curriculum.
-teams:
-  ants:
+teams:                       # per-team settings
+  ants:                      # the ants team
     stage: composite         # the reward of non-curriculum ants
-  bugs:
+  bugs:                      # the bugs team
     stage: composite         # the reward of non-curriculum bugs
-hydra:
-  sweeper:
-    params:
+hydra:                       # Hydra's own settings
+  sweeper:                   # the basic sweeper
+    params:                  # the grid (one job per combination)
       arch: mlp                                   # Section 5.2 uses MLPs for both teams
       teams.ants.curriculum: true,false           # curriculum vs composite ants
       teams.bugs.curriculum: true,false           # facing non-curriculum (ablation) or curriculum (robustness) bugs

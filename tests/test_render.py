@@ -37,8 +37,9 @@ def _ring_samples(img, radius_px):
     return img[rows, cols].astype(int)
 
 
-def _saturated(px):
-    return (px.max(-1) - px.min(-1)) > 60  # the floor is grey; ring and agents are coloured
+def _ring_like(px):
+    """The floor is mid grey (channels < 200, nearly equal); the ring is white to red: bright or saturated."""
+    return (px.min(-1) > 200) | ((px.max(-1) - px.min(-1)) > 60)
 
 
 def test_ring_drawn_at_current_radius_with_radius_colour(top_down):
@@ -52,12 +53,12 @@ def test_ring_drawn_at_current_radius_with_radius_colour(top_down):
     assert img0.shape == (H, W, 3) and img0.dtype == np.uint8
     outer0, inner0 = _ring_samples(img0, 4.5 * ppm), _ring_samples(img0, 2.25 * ppm)
     outer1, inner1 = _ring_samples(img1, 4.5 * ppm), _ring_samples(img1, 2.25 * ppm)
-    assert _saturated(outer0).mean() > 0.9 and _saturated(inner0).mean() < 0.1
-    assert _saturated(inner1).mean() > 0.9 and _saturated(outer1).mean() < 0.1
-    # Colour: green at R0; half-way to red at R0 / 2 (red channel up, green down).
-    c0, c1 = outer0[_saturated(outer0)].mean(0), inner1[_saturated(inner1)].mean(0)
-    assert c0[1] > c0[0] + 80 and c0[1] > c0[2] + 80
-    assert c1[0] > c0[0] + 50 and c1[1] < c0[1] - 40 and c1[2] < c1[0] - 60
+    assert _ring_like(outer0).mean() > 0.9 and _ring_like(inner0).mean() < 0.1
+    assert _ring_like(inner1).mean() > 0.9 and _ring_like(outer1).mean() < 0.1
+    # Colour: white at R0; half-way to red at R0 / 2 (red stays high, green and blue drop).
+    c0, c1 = outer0[_ring_like(outer0)].mean(0), inner1[_ring_like(inner1)].mean(0)
+    assert c0.min() > 200 and c0.max() - c0.min() < 30
+    assert c1[0] > 200 and c1[1] < c0[1] - 50 and c1[2] < c0[2] - 50
     np.testing.assert_allclose(render.ring_color(2.25, 4.5), (render.RING_START + render.RING_END) / 2)
 
 

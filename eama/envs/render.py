@@ -5,7 +5,7 @@
         [frames=6] [format=mp4|gif]
 
 Writes `<out>.mp4` (or .gif) and `<out>_strip.png`. The ring is drawn at the current radius (its
-colour goes from green at R0 to red near 0), every agent has its own colour (legend: Ant 0/1/..,
+colour goes from white at R0 to red near 0), every agent has its own colour (legend: Ant 0/1/..,
 Bug 0/1/..), and each strip panel is labelled with its timestep. The camera is fixed on the ring,
 so eliminated agents (parked 40 m out by the env) leave the picture.
 
@@ -33,9 +33,9 @@ import torch  # noqa: E402
 
 # Warm colours for ants, cool for bugs: each agent distinct, each team recognisable.
 ANT_COLORS = ((0.89, 0.10, 0.11), (1.00, 0.50, 0.00), (0.95, 0.85, 0.15), (0.65, 0.34, 0.16), (0.97, 0.51, 0.75))
-BUG_COLORS = ((0.22, 0.49, 0.72), (0.30, 0.69, 0.29), (0.60, 0.31, 0.64), (0.10, 0.75, 0.80), (0.40, 0.40, 0.40))
-RING_START = np.array([0.2, 0.85, 0.2])  # ring colour at the initial radius
-RING_END = np.array([0.9, 0.1, 0.1])  # ... and as the radius goes to 0
+BUG_COLORS = ((0.22, 0.49, 0.72), (0.60, 0.31, 0.64), (0.10, 0.70, 0.70), (0.20, 0.25, 0.55), (0.40, 0.40, 0.40))
+RING_START = np.array([0.95, 0.95, 0.95])  # ring colour at the initial radius (white) ...
+RING_END = np.array([0.85, 0.05, 0.05])  # ... reddening as the radius goes to 0
 RING_SEGMENTS = 96
 RING_WIDTH = 0.05  # capsule radius of the ring segments [m]
 POLICIES = ("scripted", "random", "zero")
@@ -70,7 +70,7 @@ class Episode:
 class ArenaRenderer:
     """Offscreen renderer of one env of a `SumoEnv` batch, on a recoloured copy of its model."""
 
-    def __init__(self, env, width: int = 480, height: int = 360, elevation: float = -55.0, azimuth: float = 90.0,
+    def __init__(self, env, width: int = 480, height: int = 360, elevation: float = -60.0, azimuth: float = 90.0,
                  distance: float | None = None) -> None:
         for label, value in (("width", width), ("height", height)):
             if not isinstance(value, int) or value < 16:
@@ -100,7 +100,7 @@ class ArenaRenderer:
         # Fit the whole initial ring (plus a leg's length) in the smaller field of view.
         fovy = math.radians(self.model.vis.global_.fovy)
         half = min(fovy, 2 * math.atan(math.tan(fovy / 2) * width / height)) / 2
-        self.camera.distance = distance if distance is not None else (r0 + 0.8) / math.tan(half)
+        self.camera.distance = distance if distance is not None else (r0 + 0.7) / math.tan(half)
         self.radius0 = r0
 
     def render(self, env_index: int = 0) -> np.ndarray:
@@ -159,7 +159,7 @@ def make_policy(name: str, env, seed: int = 0) -> Policy:
 
 
 def render_episode(env, policy: Policy, steps: int | None = None, every: int = 1, env_index: int = 0,
-                   width: int = 480, height: int = 360, elevation: float = -55.0, progress: bool = True,
+                   width: int = 480, height: int = 360, elevation: float = -60.0, progress: bool = True,
                    renderer: ArenaRenderer | None = None) -> Episode:
     """Reset `env`, run `policy` (td -> td with the actions) for up to `steps` control steps (default:
     the episode length) or until env `env_index` is done, rendering every `every` steps (and the
@@ -230,7 +230,7 @@ def strip_indices(n_frames: int, panels: int) -> list[int]:
     return np.linspace(0, n_frames - 1, panels).round().astype(int).tolist()
 
 
-def write_strip(ep: Episode, path: str | Path, panels: int = 6, dpi: int = 80) -> Path:
+def write_strip(ep: Episode, path: str | Path, panels: int = 6, dpi: int = 100) -> Path:
     """Figure-7-style strip: `panels` snapshots in a row, each titled with its timestep, legend below."""
     import matplotlib
 
@@ -240,7 +240,7 @@ def write_strip(ep: Episode, path: str | Path, panels: int = 6, dpi: int = 80) -
 
     idx = strip_indices(len(ep.frames), panels)
     h, w = ep.frames[0].shape[:2]
-    panel_w = 2.2
+    panel_w = 2.6  # inches per panel
     fig, axes = plt.subplots(1, panels, figsize=(panel_w * panels, panel_w * h / w + 0.75), dpi=dpi, squeeze=False)
     for ax, i in zip(axes[0], idx):
         ax.imshow(ep.frames[i])
@@ -287,7 +287,7 @@ def write_outputs(ep: Episode, out: str | Path, fps: int = 15, strip_frames: int
 _ARGS = {"scenario": str, "steps": int, "policy": str, "seed": int, "out": str, "fps": int, "every": int,
          "width": int, "height": int, "frames": int, "format": str, "elevation": float}
 _DEFAULTS = {"scenario": "3a2b", "steps": None, "policy": "scripted", "seed": 0, "out": None, "fps": 15, "every": 4,
-             "width": 480, "height": 360, "frames": 6, "format": "mp4", "elevation": -55.0}
+             "width": 480, "height": 360, "frames": 6, "format": "mp4", "elevation": -60.0}
 
 
 def parse_args(argv: list[str]) -> dict:

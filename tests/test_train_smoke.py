@@ -183,3 +183,17 @@ def test_cli_train_multirun_and_bad_input(tmp_path):
     assert not (tmp_path / "x").exists()
     r = _cli("-m", "eama.evaluate", "ants=/nonexistent.pt", "bugs=/nonexistent.pt")
     assert r.returncode != 0 and "does not exist" in r.stderr
+
+
+def test_bench_train_prints_final_json(capsys):
+    from eama.bench.train import main
+
+    main(["scenario=2a1b", "arch=mat", "bugs_arch=mlp", "num_envs=4", "horizon=8", "minibatch_size=16",
+          "mini_epochs=1", "epochs=1"])
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    res = json.loads(last)
+    assert res["ratio"] == pytest.approx(res["train_frames_per_s"] / res["env_frames_per_s"], rel=1e-2)
+    assert res["env_frames_per_s"] > 0 and res["peak_rss_mb"] > 0
+    assert res["decode"]["ants"]["arch"] == "mat" and res["decode"]["ants"]["act_ms"] > 0
+    assert "autoregressive_over_teacher_forced" in res["decode"]["ants"]
+    assert res["decode"]["bugs"]["arch"] == "mlp"

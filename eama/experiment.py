@@ -167,6 +167,9 @@ class Experiment:
             self.trainers[team].load_state_dict(entry)
         self.counters.update(ck["counters"])
         set_rng_state(ck["rng"])
+        print(f"eama: resuming {ck['_path']} at epoch {self.counters['epoch']} "
+              f"(phase {self.counters['phase_index']}, frames {self.counters['frames']}); "
+              "the configuration comes from the checkpoint", file=sys.stderr)
 
     # ------------------------------------------------------------------ checkpoints
     def checkpoint(self) -> dict:
@@ -352,9 +355,9 @@ class Experiment:
                 pbar.close()
             self._close_loggers()
         summary["checkpoint"] = str(self.run_dir / "checkpoints" / "last.pt")
-        summary["metrics"] = str(self._csv_path)
+        summary["metrics"] = str(self._csv_path) if cfg.logger.csv else None
         summary["counters"] = dict(c)
-        summary["curves"] = plot_curves(self.run_dir)
+        summary["curves"] = plot_curves(self.run_dir) if cfg.logger.csv else None
         if cfg.eval.video:
             from eama.evaluate import render_episode
 

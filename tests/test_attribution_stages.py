@@ -83,6 +83,12 @@ def test_stage1_chunk_and_order_independent(models, data):
     perm = torch.tensor([2, 0, 3, 1])
     torch.testing.assert_close(stage1(trained, init, obs[perm], steps=6, chunk_size=7).attr, full[perm],
                                rtol=1e-12, atol=1e-14)
+    o2 = obs.clone()
+    o2[2] += torch.randn(N_AG, OBS, dtype=torch.float64)  # another env changes: no leakage into the rest
+    other = stage1(trained, init, o2, steps=6, chunk_size=5).attr
+    keep = torch.arange(4) != 2
+    torch.testing.assert_close(other[keep], full[keep], rtol=1e-12, atol=1e-14)
+    assert (other[2] - full[2]).abs().max() > 1e-6
 
 
 def test_stage2_sums_to_logits(models, data):

@@ -33,7 +33,7 @@ teams:                       # per-team settings; team names are the env's ("ant
       d_ff: 64               # feed-forward width: d_model, as the reference MAT (1x-wide MLP); 4x cheaper than 256
       std_init: 1.0          # initial log-std parameter of MAT (std = sigmoid(log_std) * 0.5, about 0.37)
     mlp:                     # MLPTeamPolicy kwargs (baseline)
-      hidden: [256, 256]     # hidden widths of actor and critic
+      hidden: [128, 128]     # hidden widths of actor and critic (74k parameters in 3a2b, MAT has 88k; [256, 256] = 214k)
       centralised_critic: false  # true: critic sees all teammates' observations
       std_init: 0.5          # initial action std (state-independent)
       activation: elu        # elu | tanh | relu | gelu
@@ -51,7 +51,7 @@ teams:                       # per-team settings; team names are the env's ("ant
       d_ff: 64               # feed-forward width (reference MAT: = d_model)
       std_init: 1.0          # initial log-std parameter
     mlp:                     # MLPTeamPolicy kwargs
-      hidden: [256, 256]     # hidden widths
+      hidden: [128, 128]     # hidden widths
       centralised_critic: false  # critic sees all teammates' observations
       std_init: 0.5          # initial action std
       activation: elu        # activation

@@ -48,7 +48,7 @@ class MatConfig:
 
 @dataclass
 class MlpConfig:
-    hidden: List[int] = field(default_factory=lambda: [256, 256])
+    hidden: List[int] = field(default_factory=lambda: [128, 128])
     centralised_critic: bool = False
     std_init: float = 0.5
     activation: str = "elu"

@@ -55,7 +55,7 @@ class MLPTeamPolicy(nn.Module):
         obs_dim: int,
         act_dim: int,
         n_agents: int,
-        hidden: Sequence[int] = (256, 256),
+        hidden: Sequence[int] = (128, 128),
         centralised_critic: bool = False,
         std_init: float = 0.5,
         activation: str = "elu",

@@ -90,3 +90,28 @@ def test_every_yaml_key_is_commented():
                for i, line in enumerate(f.read_text().splitlines(), 1)
                if key.match(line) and "#" not in line]
     assert not missing, "YAML keys without a comment:\n" + "\n".join(missing)
+
+
+@pytest.mark.parametrize("sweep", ["arch_ablation", "curriculum_ablation", "laptop_seeds", "smoke_grid"])
+def test_sweep_configs_compose(sweep):
+    """experiments/sweep/*.yaml (used with --config-dir experiments +sweep=NAME): the file composes and every
+    value of every swept parameter composes with it."""
+    import os
+    from pathlib import Path
+
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from eama.config import to_config
+
+    root = Path(__file__).resolve().parent.parent
+    extra = [f"+sweep={sweep}", f"hydra.searchpath=[file://{root / 'experiments'}]"]
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(str(root / "conf"), version_base="1.3"):
+        base = compose("config", overrides=extra, return_hydra_config=True)
+        params = dict(base.hydra.sweeper.params)
+        assert params
+        for key, values in params.items():
+            for v in str(values).split(","):
+                to_config(compose("config", overrides=extra + [f"{key}={v}"]))
+    GlobalHydra.instance().clear()

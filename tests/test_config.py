@@ -96,7 +96,6 @@ def test_every_yaml_key_is_commented():
 def test_sweep_configs_compose(sweep):
     """experiments/sweep/*.yaml (used with --config-dir experiments +sweep=NAME): the file composes and every
     value of every swept parameter composes with it."""
-    import os
     from pathlib import Path
 
     from hydra import compose, initialize_config_dir

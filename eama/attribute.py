@@ -216,7 +216,7 @@ def write_figures(arrays, meta, out: Path, labels, obs=None, frames=None):
                 _, i, j, _ = top_logits(arrays["stage1"], a, 1)[0]
                 pairs = [(a, a)] + ([(i, j)] if (i, j) != (a, a) else [])
                 F.stage3_figure(arrays["stage3_via_q"], arrays["stage3_via_k"], pairs, labels, agents).savefig(
-                    out / f"stage3_{agents[a]}.png", dpi=110)
+                    out / f"stage3_{agents[a]}.png", dpi=160)
     else:
         steps = meta["steps"]
         try:

@@ -57,33 +57,41 @@ def stage2_figure(stage2: np.ndarray, title: str = "Stage 2: mean c_ij = q_i*k_j
     return fig
 
 
-def _category_strip(ax, labels: ObsLabels):
+def _category_strip(ax, labels: ObsLabels, names: bool = True):
+    """Colour strip of the observation categories; every index named (tiny font, coloured by category)."""
     cats = list(CATEGORY_COLORS)
-    codes = np.array([[cats.index(c) if c in cats else cats.index("unknown") for c in labels.categories]])
+    cat_of = [c if c in cats else "unknown" for c in labels.categories]
+    codes = np.array([[cats.index(c) for c in cat_of]])
     ax.imshow(codes, cmap=ListedColormap([CATEGORY_COLORS[c] for c in cats]), vmin=-0.5, vmax=len(cats) - 0.5,
-              aspect="auto")
+              aspect="auto", interpolation="nearest")
     ax.set_yticks([])
-    # tick the first index of every named block (where the owner/category changes)
-    starts = [0] + [i for i in range(1, len(labels.names)) if labels.categories[i] != labels.categories[i - 1]]
-    ax.set_xticks(starts, [f"{i}" for i in starts], fontsize=6)
+    if names:
+        ax.set_xticks(range(len(labels.names)), [f"{i} {nm}" for i, nm in enumerate(labels.names)], rotation=90,
+                      fontsize=3.2)
+        for tick, c in zip(ax.get_xticklabels(), cat_of):
+            tick.set_color(CATEGORY_COLORS[c])
+    else:  # the first index of every block where the category changes
+        starts = [0] + [i for i in range(1, len(cat_of)) if cat_of[i] != cat_of[i - 1]]
+        ax.set_xticks(starts, [f"{i}" for i in starts], fontsize=6)
 
 
 def stage3_panel(fig, gs_cell, m: np.ndarray, labels: ObsLabels, title: str, top_obs: int = 5):
     """One d_k x obs heatmap with a category strip underneath and the top-|.| obs indices named."""
-    sub = gs_cell.subgridspec(2, 2, height_ratios=[12, 1], width_ratios=[60, 1], hspace=0.08, wspace=0.02)
+    # third row: room for the rotated observation names under the strip
+    sub = gs_cell.subgridspec(3, 2, height_ratios=[12, 1, 4.5], width_ratios=[60, 1], hspace=0.06, wspace=0.02)
     ax = fig.add_subplot(sub[0, 0])
     im = ax.imshow(m, cmap="RdBu_r", norm=_div_norm(m), aspect="auto", interpolation="nearest")
     ax.set_ylabel("feature dim")
     ax.set_xticks([])
     top = np.argsort(-np.abs(m).sum(0))[:top_obs]
-    ax.set_title(title + "\ntop obs (sum |.| over dims): " + "; ".join(labels.describe(int(i)) for i in top),
+    ax.set_title(title + "\ntop obs (sum |.| over dims): " + "; ".join(labels.describe(int(i)) for i in top)
+                 + "\nobservation axis colour: " + ", ".join(
+                     f"{c}={CATEGORY_COLORS[c].split(':')[1]}" for c in ("self", "teammate", "opponent", "rule")),
                  fontsize=8)
     fig.colorbar(im, cax=fig.add_subplot(sub[0, 1]))
     strip = fig.add_subplot(sub[1, 0])
     _category_strip(strip, labels)
-    strip.set_xlabel("observation index (colour: " + ", ".join(
-        f"{c}={CATEGORY_COLORS[c].split(':')[1]}" for c in ("self", "teammate", "opponent", "rule")) + ")",
-        fontsize=7)
+    strip.set_ylabel("category", fontsize=6, rotation=0, ha="right", va="center")
     return ax
 
 
@@ -101,8 +109,8 @@ def stage3_figure(via_q: np.ndarray, via_k: np.ndarray, pairs: Sequence[tuple[in
                            f"c_{i + 1}{j + 1} <- obs^{i + 1} via q_{i + 1} ({agents[i]}'s observation)"))
             panels.append((via_k[head, i, j], labels_of_agent[j],
                            f"c_{i + 1}{j + 1} <- obs^{j + 1} via k_{j + 1} ({agents[j]}'s observation)"))
-    fig = plt.figure(figsize=(12, 3.3 * len(panels)))
-    gs = fig.add_gridspec(len(panels), 1, hspace=0.55, left=0.06, right=0.96, top=0.93, bottom=0.05)
+    fig = plt.figure(figsize=(16, 5.0 * len(panels)))
+    gs = fig.add_gridspec(len(panels), 1, hspace=0.25, left=0.05, right=0.97, top=0.95, bottom=0.01)
     for r, (m, lab, title) in enumerate(panels):
         stage3_panel(fig, gs[r], m, lab, "Stage 3: " + title)
     return fig

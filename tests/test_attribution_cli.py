@@ -90,3 +90,26 @@ def test_notebooks_execute(name, ckpt_path, tmp_path, monkeypatch):
     assert (tmp_path / "out" / "summary.txt").exists()
     if name == "case_study.ipynb":
         assert "rendered: True" in text  # offscreen frames above the heatmaps
+
+
+def test_summary_reads_the_arrays():
+    from eama.attribution.layout import ObsLabels
+    from eama.attribution.summary import summarize
+    n, A, dk, F = 2, 3, 4, 6
+    st1 = np.zeros((n, A, 1, n, n))
+    st1[0, :, 0, 0, 1] = [0.5, -0.4, 0.1]  # agent 0's strongest logit: w_12 (|IG| sum 1.0)
+    st1[0, :, 0, 0, 0] = 0.2
+    st1[1, :, 0, 1, 1] = 0.3
+    st2 = np.zeros((1, n, n, dk))
+    st2[0, 0, 1] = [0.1, -0.9, 0.5, 0.0]  # signed ranking 2, 0, 3; by |.|: 1, 2, 0
+    vq, vk = np.zeros((1, n, n, dk, F)), np.zeros((1, n, n, dk, F))
+    vq[0, 0, 1, 2] = [0, 0, 0, 5, -7, 1]  # feature 2 of w_12 via q_1: obs 4 then 3
+    vk[0, 0, 1, 2] = [9, 0, 0, 0, 0, 0]  # ... via k_2: obs 0 first
+    labels = [ObsLabels([f"a{a}f{i}" for i in range(F)], ["self"] * F) for a in range(n)]
+    text = summarize({"stage1": st1, "stage2": st2, "stage3_via_q": vq, "stage3_via_k": vk}, ["Ant0", "Ant1"],
+                     labels, n_dims=3, n_obs=2)
+    assert "Ant0: Stage 1 top w_12 (mean |IG| over action dims 1)" in text
+    assert "Stage 2 features 2, 0, 3 of c_12 (largest mean c; by |mean c|: 1, 2, 0)" in text
+    assert "feature 2 of w_12 -> obs^1 via q_1 {4, 3} (4: a0f4, 3: a0f3)" in text
+    assert "feature 2 of w_12 -> obs^2 via k_2 {0," in text and "0: a1f0" in text
+    assert "Ant1: Stage 1 top w_22" in text

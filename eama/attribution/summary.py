@@ -34,9 +34,12 @@ def summarize(arrays: dict, agents: Sequence[str], labels_of_agent: Sequence[Obs
     for a, name in enumerate(agents):
         for h, i, j, score in top_logits(st1, a, n_logits):
             w = f"w_{i + 1}{j + 1}" + (f" (head {h})" if st2.shape[0] > 1 else "")
-            dims = np.argsort(-np.abs(st2[h, i, j]))[:n_dims]
+            # the paper ranks dims by their (signed) mean contribution to w_ij; |.| ranking shown beside it
+            dims = np.argsort(-st2[h, i, j])[:n_dims]
+            dims_abs = np.argsort(-np.abs(st2[h, i, j]))[:n_dims]
             line = (f"{name}: Stage 1 top {w} (mean |IG| over action dims {score:.3g}); "
-                    f"Stage 2 features {', '.join(str(int(d)) for d in dims)} of c_{i + 1}{j + 1}")
+                    f"Stage 2 features {', '.join(str(int(d)) for d in dims)} of c_{i + 1}{j + 1} "
+                    f"(largest mean c; by |mean c|: {', '.join(str(int(d)) for d in dims_abs)})")
             lines.append(line)
             if has3:
                 for d in dims:

@@ -30,7 +30,7 @@ DEFAULTS = {
     "checkpoint": "", "team": "ants", "mode": "aggregate", "episodes": 64, "seed": 0, "steps": 50,
     "rule": "riemann_right", "keep_every": 1, "max_steps": 0, "max_samples": 0, "step": 100, "case_env": 0,
     "batch_size": 1024, "stage1_chunk": 8192, "stage3_chunk": 512, "stage3": True, "deterministic": True,
-    "figures": True, "render": False, "out": "", "threads": 0, "progress": True, "deletion_random": 8,
+    "figures": True, "render": False, "out": "", "dtype": "float32", "threads": 0, "progress": True, "deletion_random": 8,
 }
 
 
@@ -149,7 +149,11 @@ def run(cfg: dict, samples=None):
     if cfg["progress"]:
         from tqdm.auto import tqdm
         bar = tqdm(total=obs.shape[0], desc="attribution", unit="sample")
-    obs, base = obs.to(torch.float32), base.to(torch.float32)
+    if cfg["dtype"] not in ("float32", "float64"):
+        raise SystemExit(f"dtype must be float32 or float64, got {cfg['dtype']!r}")
+    dtype = getattr(torch, cfg["dtype"])
+    trained, init = trained.to(dtype), init.to(dtype)  # float64: completeness checks below float32 rounding
+    obs, base = obs.to(dtype), base.to(dtype)
     if cfg["mode"] == "case":  # per snapshot, no averaging across snapshots
         per = []
         for s in range(obs.shape[0]):

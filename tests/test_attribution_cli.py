@@ -64,9 +64,13 @@ def test_run_on_given_samples_and_subsampling_is_stated(ckpt_path, tmp_path):
 
 
 def test_cli_single_and_case(ckpt_path, tmp_path):
-    arrays, meta, out = run({"checkpoint": str(ckpt_path), "mode": "single", "step": 2, "episodes": 2, "steps": 3,
-                             "out": str(tmp_path / "s"), "progress": False, "figures": False})
+    arrays, meta, out = run({"checkpoint": str(ckpt_path), "mode": "single", "step": 2, "episodes": 2, "steps": 16,
+                             "rule": "gausslegendre", "dtype": "float64", "out": str(tmp_path / "s"),
+                             "progress": False, "figures": False})
     assert meta["samples"] == 2 and "t=2" in meta["subsampling"]
+    d = meta["diagnostics"]  # end to end on env observations: completeness at float64 precision
+    assert d["stage1_completeness_max_abs_err"] < 1e-9 < d["stage1_max_abs_gap"]
+    assert d["stage3_completeness_max_abs_err_of_mean"] < 1e-4 * d["stage3_max_abs_gap_of_mean"]
     arrays, meta, out = run({"checkpoint": str(ckpt_path), "mode": "case", "max_steps": 12, "steps": 3,
                              "out": str(tmp_path / "c"), "progress": False, "render": True})
     assert meta["steps"] == [0, 2, 4, 7, 9, 11] and arrays["stage1"].shape[0] == 6

@@ -38,8 +38,8 @@ def _ring_samples(img, radius_px):
 
 
 def _ring_like(px):
-    """The floor is mid grey (channels < 200, nearly equal); the ring is white to red: bright or saturated."""
-    return (px.min(-1) > 200) | ((px.max(-1) - px.min(-1)) > 60)
+    """The floor is mid grey (all channels < 170); the ring is white to red: some channel > 200."""
+    return px.max(-1) > 200
 
 
 def test_ring_drawn_at_current_radius_with_radius_colour(top_down):

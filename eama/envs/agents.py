@@ -2,7 +2,10 @@
 
 Geometry lives in the MJCF files under assets/; mass, actuation and spawn settings here.
 The defaults are chosen so that one bug beats one ant but cooperating ants can win; the
-measured evidence is printed by `python -m eama.envs.describe` (see docs/environment.md).
+measured evidence is printed by `python -m eama.envs.describe` and kept in docs/agents.md.
+Measured with these defaults (docs/agents.md): ant 0.91 kg, push resistance 9.5 N, peak hip
+speed 23 rad/s; bug 1.78 kg, 17 N, 6 rad/s. In full arena episodes with scripted chasing agents
+one bug beats one ant 16/16, while 3 ants beat one bug 16/16.
 """
 from __future__ import annotations
 
@@ -27,10 +30,14 @@ class AgentConfig:
 
 
 def default_ant() -> AgentConfig:
+    # Light (density 5 on the nv_ant geometry: 0.91 kg), stiff fast servos but a low torque cap.
     return AgentConfig(xml="ant.xml", kp=40.0, kv=1.0, max_torque=6.0, density=5.0,
                        spawn_height=0.75, termination_height=0.31)
 
 
 def default_bug() -> AgentConfig:
-    return AgentConfig(xml="bug.xml", kp=40.0, kv=3.0, max_torque=15.0, density=6.0,
+    # Bulky (RoboSumo bug x1.15, density 6: 1.78 kg) with a high torque cap but soft, well-damped
+    # servos: strong and slow. kp is the balance knob: at kp 40 one bug also beat three scripted
+    # ants (0/16 ant wins); at kp 20 three ants win 16/16 and one ant still loses 16/16.
+    return AgentConfig(xml="bug.xml", kp=20.0, kv=3.0, max_torque=15.0, density=6.0,
                        spawn_height=0.6, termination_height=0.31)

@@ -15,10 +15,14 @@ the arena uses (`world._agent_spec`, so overrides of `AgentConfig` carry over):
 Also printed, not charted: top speed [m/s] of the scripted gait (eama.envs.gaits, best of a few
 cycle frequencies, heading held by yaw feedback).
 
-Balance: full arena episodes (`make_env`, shrinking ring, all rules) in 1a1b, 2a1b and 3a1b with
-every agent running the scripted `ChasePolicy` (walk at the nearest living opponent), plus a
-ring-free push contest (ants lined up against one bug, everybody walking at the other team):
-how far the bug is pushed back.
+Balance:
+- static team push test: the force that moves a column of 1, 2, 3 standing ants 0.15 m, against
+  the bug's push resistance;
+- full arena episodes (`make_env`, shrinking ring, all rules) in 1a1b, 2a1b, 3a1b and 3a2b with
+  every agent running the scripted `ChasePolicy` (walk at the nearest living opponent; also
+  3a1b with the ants holding the centre): win counts;
+- a ring-free push contest (a column of ants against one bug, everybody walking at the other
+  team): how far the bug is pushed back in 6 s.
 """
 from __future__ import annotations
 
@@ -48,6 +52,8 @@ METRICS = (  # key, label, unit
     ("push", "push resistance", "N"),
 )
 TYPE_NAMES = {"ants": "Ant", "bugs": "Bug"}
+# (scenario, ants' scripted strategy) of the balance episodes; the bugs always chase.
+ARENA_CONTESTS = (("1a1b", "chase"), ("2a1b", "chase"), ("3a1b", "chase"), ("3a2b", "chase"), ("3a1b", "hold"))
 
 
 # ---------------------------------------------------------------------------- one-agent worlds
@@ -360,8 +366,8 @@ def machine_info() -> str:
     return f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()}, mujoco {mujoco.__version__}"
 
 
-def describe(out: str | Path = "outputs/agents.png", episodes: int = 8, balance: bool = True,
-             cfg: EnvConfig | None = None) -> dict:
+def describe(out: str | Path = "outputs/agents.png", episodes: int = 16, balance: bool = True,
+             cfg: EnvConfig | None = None, seed: int = 0) -> dict:
     from tqdm import tqdm
 
     cfg = cfg or EnvConfig()
@@ -384,7 +390,7 @@ def describe(out: str | Path = "outputs/agents.png", episodes: int = 8, balance:
     if balance:
         groups = {n: group_push_resistance(n, cfg=cfg) for n in (1, 2, 3)}
         pushes = [push_contest(n, cfg=cfg) for n in tqdm((1, 2, 3), desc="push contests", leave=False, file=sys.stderr)]
-        arenas = [arena_contest(s, episodes=episodes) for s in ("1a1b", "2a1b", "3a1b")]
+        arenas = [arena_contest(s, episodes=episodes, seed=seed, ants=strategy) for s, strategy in ARENA_CONTESTS]
         result["group_push"], result["push_contests"], result["arena_contests"] = groups, pushes, arenas
         bug_push = metrics["bugs"]["push"]
         print("static team push test (force to move a column of standing ants 0.15 m) vs the bug's push resistance:")
@@ -394,23 +400,24 @@ def describe(out: str | Path = "outputs/agents.png", episodes: int = 8, balance:
         print("push contest (no ring, 6 s, everybody walks at the other team): bug displacement, > 0 = pushed back")
         for p in pushes:
             print(f"  {p['num_ants']} ant(s) vs 1 bug: bug dx = {p['bug_dx']:+.2f} m")
-        print(f"arena episodes ({episodes} per scenario, scripted chase policy for everyone): wins")
+        print(f"arena episodes ({episodes} per scenario, seed {seed}, scripted ChasePolicy; bugs chase): wins")
         for r in arenas:
-            print(f"  {r['scenario']}: ants {r['ants']}, bugs {r['bugs']}, draws {r['draw']}, "
-                  f"mean length {r['mean_length']:.0f} steps")
+            print(f"  {r['scenario']} ants {r['ants_strategy']:<5}: ants {r['ants']}, bugs {r['bugs']}, "
+                  f"draws {r['draw']}, mean length {r['mean_length']:.0f} steps")
     return result
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m eama.envs.describe", description=__doc__.split("\n")[0])
     parser.add_argument("--out", default="outputs/agents.png", help="where to save the Figure-1 chart (PNG)")
-    parser.add_argument("--episodes", type=int, default=8, help="arena episodes per balance scenario")
+    parser.add_argument("--episodes", type=int, default=16, help="arena episodes per balance scenario")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the arena episodes")
     parser.add_argument("--no-balance", action="store_true", help="skip the balance contests")
     parser.add_argument("--json", default=None, help="also write all numbers to this JSON file")
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
-    result = describe(args.out, episodes=args.episodes, balance=not args.no_balance)
+    result = describe(args.out, episodes=args.episodes, balance=not args.no_balance, seed=args.seed)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(result, indent=2, default=str))

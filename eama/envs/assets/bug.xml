@@ -8,7 +8,7 @@
   <default>
     <joint limited="true" armature="0.01" damping="0.1"/>
     <geom contype="1" conaffinity="1" condim="3" friction="1 0.5 0.5" density="5.0" solref="0.01 1"/>
-    <position kp="40" kv="3.0" forcerange="-15 15" ctrllimited="true"/>
+    <position kp="20" kv="3.0" forcerange="-15 15" ctrllimited="true"/>
   </default>
   <worldbody>
     <body name="torso" pos="0 0 0.75">

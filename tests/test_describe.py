@@ -132,3 +132,16 @@ def test_cli_rejects_bad_episodes(capsys):
     with pytest.raises(SystemExit):
         describe.main(["--episodes", "0"])
     assert "--episodes must be >= 1" in capsys.readouterr().err
+
+
+def test_arena_contest_counts_every_episode():
+    # Short episodes (T = 150) keep it fast; every episode must end in exactly one outcome.
+    r = describe.arena_contest("1a1b", episodes=3, seed=0, arena__episode_steps=150)
+    assert r["ants"] + r["bugs"] + r["draw"] == 3
+    assert 0 < r["mean_length"] <= 150
+
+
+def test_push_contest_one_ant_is_pushed_back():
+    # One scripted bug walks through one scripted ant (docs/agents.md): its x goes down.
+    r = describe.push_contest(1, seconds=3.0)
+    assert r["bug_dx"] < -0.3

@@ -101,10 +101,7 @@ def render_states(scenario: str, states: torch.Tensor, steps, width: int = 320, 
     frames = []
     try:
         for state, t in zip(states, steps):
-            # the renderer reads the env's current state and step: point them at the recorded ones
-            env.sim.state_t[0] = state
-            env.step_count[0] = int(t)
-            frames.append(renderer.render(0))
+            frames.append(renderer.render_state(state, int(t)))
     finally:
         renderer.close()
         env.close()

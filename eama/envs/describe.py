@@ -3,7 +3,7 @@
     python -m eama.envs.describe [--out outputs/agents.png] [--episodes 8] [--no-balance] [--json PATH]
 
 Five metrics per agent type, each measured on a one-agent world built from the same config
-the arena uses (`world._agent_spec`, so overrides of `AgentConfig` carry over):
+the arena uses (`world.agent_spec`, so overrides of `AgentConfig` carry over):
 - mass [kg]: subtree mass of the torso in the compiled model;
 - footprint radius [m]: after settling in the standing pose, the largest planar distance from
   the torso centre to any point of the agent's geoms;
@@ -59,7 +59,7 @@ ARENA_CONTESTS = (("1a1b", "chase"), ("2a1b", "chase"), ("3a1b", "chase"), ("3a2
 # ---------------------------------------------------------------------------- one-agent worlds
 def single_agent_model(agent: AgentConfig, physics: PhysicsConfig | None = None) -> mujoco.MjModel:
     """A floor plus one agent, built exactly like an arena agent (prefix "a/")."""
-    from eama.envs.world import _agent_spec  # the arena's own per-agent construction
+    from eama.envs.world import agent_spec  # the arena's own per-agent construction
 
     physics = physics or PhysicsConfig()
     spec = mujoco.MjSpec()
@@ -70,7 +70,7 @@ def single_agent_model(agent: AgentConfig, physics: PhysicsConfig | None = None)
                               "rk4": mujoco.mjtIntegrator.mjINT_RK4}[physics.integrator]
     spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[50, 50, 0.1], contype=1,
                             conaffinity=1, condim=3, friction=[1, 0.5, 0.5])
-    spec.attach(_agent_spec(agent), prefix="a/", frame=spec.worldbody.add_frame())
+    spec.attach(agent_spec(agent), prefix="a/", frame=spec.worldbody.add_frame())
     return spec.compile()
 
 

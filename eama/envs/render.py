@@ -105,10 +105,14 @@ class ArenaRenderer:
 
     def render(self, env_index: int = 0) -> np.ndarray:
         """Current state of env `env_index` with the ring at its current radius: [H, W, 3] uint8."""
-        state = self.env.sim.state_t[env_index].numpy()
+        return self.render_state(self.env.sim.state_t[env_index], int(self.env.step_count[env_index]))
+
+    def render_state(self, state, step: int) -> np.ndarray:
+        """A recorded full-physics state (as in `env.sim.state_t[b]`) at control step `step`."""
+        state = np.asarray(state, dtype=np.float64)
         mujoco.mj_setState(self.model, self.data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
         mujoco.mj_forward(self.model, self.data)
-        radius = float(self.env.radius(self.env.step_count[env_index:env_index + 1])[0])
+        radius = float(self.env.radius(torch.tensor([step]))[0])
         self.renderer.update_scene(self.data, camera=self.camera)
         self.add_ring(radius)
         return self.renderer.render().copy()

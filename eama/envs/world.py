@@ -41,7 +41,7 @@ class World:
         return [a for a in self.agents if a.team == team]
 
 
-def _agent_spec(cfg: AgentConfig) -> mujoco.MjSpec:
+def agent_spec(cfg: AgentConfig) -> mujoco.MjSpec:
     spec = mujoco.MjSpec.from_file(str(ASSETS / cfg.xml))
     for geom in spec.geoms:
         geom.density = cfg.density
@@ -77,7 +77,7 @@ def build_world(cfg: EnvConfig) -> World:
     world.add_light(name="sun", pos=[0, 0, 12], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, diffuse=[0.8, 0.8, 0.8])
 
     for team in TEAMS:
-        child = _agent_spec(cfg.agent_config(team))
+        child = agent_spec(cfg.agent_config(team))
         for i in range(cfg.team_sizes[team]):
             frame = world.add_frame(pos=[0, 0, 0])
             spec.attach(child, prefix=f"{_PREFIX[team]}{i}/", frame=frame)

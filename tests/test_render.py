@@ -129,7 +129,7 @@ def test_strip_indices_uniform():
 
 
 def test_bad_arguments():
-    with pytest.raises(SystemExit, match="unknown argument 'colour'"):
+    with pytest.raises(SystemExit, match="unknown key 'colour'"):
         render.parse_args(["colour=red"])
     with pytest.raises(SystemExit, match="not key=value"):
         render.parse_args(["3a2b"])

@@ -31,6 +31,8 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
+from eama.cli import parse_overrides  # noqa: E402
+
 # Warm colours for ants, cool for bugs: each agent distinct, each team recognisable.
 ANT_COLORS = ((0.89, 0.10, 0.11), (1.00, 0.50, 0.00), (0.95, 0.85, 0.15), (0.65, 0.34, 0.16), (0.97, 0.51, 0.75))
 BUG_COLORS = ((0.22, 0.49, 0.72), (0.60, 0.31, 0.64), (0.10, 0.70, 0.70), (0.20, 0.25, 0.55), (0.40, 0.40, 0.40))
@@ -295,17 +297,7 @@ _DEFAULTS = {"scenario": "3a2b", "steps": None, "policy": "scripted", "seed": 0,
 
 
 def parse_args(argv: list[str]) -> dict:
-    args = dict(_DEFAULTS)
-    for item in argv:
-        if "=" not in item:
-            raise SystemExit(f"render: argument {item!r} is not key=value; known keys: {', '.join(_ARGS)}")
-        key, value = item.split("=", 1)
-        if key not in _ARGS:
-            raise SystemExit(f"render: unknown argument {key!r}; known keys: {', '.join(_ARGS)}")
-        try:
-            args[key] = _ARGS[key](value)
-        except ValueError:
-            raise SystemExit(f"render: {key}={value!r} is not a valid {_ARGS[key].__name__}") from None
+    args = parse_overrides(argv, _DEFAULTS, types=_ARGS, prog="render")
     if args["policy"] not in POLICIES:
         raise SystemExit(f"render: unknown policy {args['policy']!r}; expected one of {', '.join(POLICIES)}")
     if args["out"] is None:

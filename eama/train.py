@@ -35,8 +35,9 @@ def main(cfg: DictConfig) -> float:
     for ph in summary["phases"]:
         ev = ph.get("eval", {})
         if ev:
+            lo, hi = ev.get("eval/ants_win_ci95") or (float("nan"), float("nan"))
             print(f"eval after {ph['name']}: ants win {ev.get('eval/ants_win_rate', float('nan')):.2f} "
-                  f"(95% CI {ev.get('eval/ants_win_ci95')}), bugs win {ev.get('eval/bugs_win_rate', float('nan')):.2f}, "
+                  f"(95% CI {lo:.2f}-{hi:.2f}), bugs win {ev.get('eval/bugs_win_rate', float('nan')):.2f}, "
                   f"draw {ev.get('eval/draw_rate', float('nan')):.2f} over {ev.get('eval/episodes')} episodes")
     # Multirun sweepers (e.g. Optuna) can optimise the returned value: the final ants win rate.
     last = summary["phases"][-1].get("eval", {}) if summary["phases"] else {}

@@ -142,7 +142,9 @@ class Experiment:
                                   "overwritten (pick another run_dir, or resume=<folder> to continue it)")
         else:
             stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-            arch = f"{cfg.teams.ants.arch}-{cfg.teams.bugs.arch}"
+            # "<arch>" for a team on the curriculum, "<arch>.<stage>" for one on a fixed reward.
+            arch = "-".join(tc.arch if (tc.curriculum and cfg.curriculum.name == "two_stage") else f"{tc.arch}.{tc.stage}"
+                            for tc in (cfg.teams.ants, cfg.teams.bugs))
             base = Path(cfg.runs_root) / f"{cfg.experiment}-{self.scenario}-{arch}-s{cfg.seed}-{stamp}"
             p, i = base, 1
             while p.exists():  # same second, same settings (multirun): never reuse a folder

@@ -48,6 +48,8 @@ def test_defaults_are_the_laptop_two_stage_curriculum_and_table1():
 def test_overrides_mean_what_they_say():
     cfg = compose_config(["arch=mat", "teams.bugs.arch=mlp", "scenario=3a2b"])
     assert (cfg.teams.ants.arch, cfg.teams.bugs.arch, cfg.scenario.label) == ("mat", "mlp", "3a2b")
+    cfg = compose_config(["teams.bugs.arch=mlp", "arch=mat"])  # order does not matter
+    assert (cfg.teams.ants.arch, cfg.teams.bugs.arch) == ("mat", "mlp")
     cfg = compose_config(["teams.bugs.curriculum=false", "teams.bugs.stage=composite"])
     assert [p["stages"] for p in cfg.phases()] == [{"ants": "stage1", "bugs": "composite"},
                                                    {"ants": "stage2", "bugs": "composite"}]

@@ -44,7 +44,8 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("runs", nargs="+", type=Path, help="run folders holding metrics.csv")
     ap.add_argument("--metrics", nargs="+", default=DEFAULT_METRICS, help="metric names to plot")
-    ap.add_argument("--group", default=None, help="config key to group runs by (e.g. teams.ants.arch)")
+    ap.add_argument("--group", nargs="+", default=None,
+                    help="config key(s) to group runs by (e.g. teams.ants.arch teams.ants.curriculum)")
     ap.add_argument("--smooth", type=int, default=10, help="moving-average window in epochs")
     ap.add_argument("--out", type=Path, default=Path("curves.png"), help="output image")
     args = ap.parse_args(argv)
@@ -59,7 +60,7 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(f"plot_curves: none of {[str(r) for r in args.runs]} holds a metrics.csv")
     groups: dict[str, list[Path]] = {}
     for r in runs:
-        key = str(_config_value(r, args.group)) if args.group else r.name
+        key = " ".join(f"{g.split('.')[-1]}={_config_value(r, g)}" for g in args.group) if args.group else r.name
         groups.setdefault(key, []).append(r)
     fig, axes = plt.subplots(1, len(args.metrics), figsize=(4.3 * len(args.metrics), 3.3), squeeze=False)
     for ax, name in zip(axes[0], args.metrics):

@@ -99,13 +99,17 @@ class TeamPPO:
         )
         self.loss.loss_mask_key = k["mask"]
         self.value_norm = RunningNorm(1)
-        self.optimizer = torch.optim.Adam(policy.model.parameters(), lr=self.lr)
+        self.optimizer = self._make_optimizer()
 
     # -- state -------------------------------------------------------------------------------
+    def _make_optimizer(self) -> torch.optim.Adam:
+        # foreach: one kernel per op over all parameters (the per-tensor loop is the CPU default)
+        return torch.optim.Adam(self.policy.model.parameters(), lr=self.lr, foreach=True)
+
     def reset_optimizer(self) -> None:
         """Fresh Adam state, learning rate and return statistics (curriculum stage switch)."""
         self.lr = self.base_lr
-        self.optimizer = torch.optim.Adam(self.policy.model.parameters(), lr=self.lr)
+        self.optimizer = self._make_optimizer()
         self.value_norm = RunningNorm(1)
 
     def state_dict(self) -> dict:

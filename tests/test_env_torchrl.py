@@ -75,30 +75,42 @@ def test_out_of_range_actions_are_clipped_to_bounds():
 
 @pytest.mark.parametrize("poison", [float("nan"), 1e6])
 def test_divergent_world_is_reset_and_others_carry_on(poison):
+    """The diverged world reports a truncated step from its last finite state; the reset that
+    follows (as in a collector) respawns only it; the other worlds match a clean twin exactly."""
     def run(inject):
         env = make_env("2a1b", num_envs=3, seed=4)
         td = env.reset()
         g = torch.Generator().manual_seed(0)
-        outs = []
+        steps, roots = [], []
         for t in range(6):
             for team in ("ants", "bugs"):
                 td[team, "action"] = torch.rand(env.action_spec[team, "action"].shape, generator=g) * 2 - 1
             if inject and t == 3:
                 env.sim.state_t[1, env.world.qvel_offset + 2] = poison
-            td = env.step(td)
-            outs.append(td["next"].clone())
-            td = env.step_mdp(td)
-        return env, outs
+            pre = env.sim.state_t.clone()
+            td, root = env.step_and_maybe_reset(td)
+            steps.append((td["next"].clone(), pre))
+            roots.append(root.clone())
+            td = root
+        return env, steps, roots
 
-    env, poisoned = run(True)
-    _, clean = run(False)
-    hit = poisoned[3]
+    env, poisoned, roots = run(True)
+    _, clean, _ = run(False)
+    hit, pre = poisoned[3]
     assert hit["physics_reset"][:, 0].tolist() == [False, True, False]
     assert hit["truncated"][:, 0].tolist() == [False, True, False]
-    assert hit["done"][1].item() and hit["episode_step"][1].item() == 0
+    assert hit["done"][:, 0].tolist() == [False, True, False] and not hit["terminated"][1].item()
+    assert (hit["ants", "reward"][1] == 0).all() and (hit["bugs", "reward"][1] == 0).all()
+    # The truncated step's next observation is finite: the pre-step state when that is finite (a
+    # value bootstrap then reads a real state), else a fresh spawn (a corrupted input state).
     assert torch.isfinite(hit["ants", "observation"]).all()
+    xy = pre[1, env.obs_builder.root_pos[:2, :2]].to(torch.float32)
+    kept = torch.allclose(hit["ants", "observation"][1, :, 0:2], xy, atol=1e-6)
+    assert kept == bool(torch.isfinite(pre[1]).all())
+    # The collector-style reset respawned it: a fresh episode.
+    assert roots[3]["episode_step"][1].item() == 0 and roots[3]["episode_step"][0].item() == 4
     assert env.physics_resets_total == 1
-    for a, b in zip(poisoned, clean):
+    for (a, _), (b, _) in zip(poisoned, clean):
         for i in (0, 2):
             assert torch.equal(a["ants", "observation"][i], b["ants", "observation"][i])
 

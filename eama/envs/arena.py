@@ -10,11 +10,14 @@ Rules (paper section 5.1, appendices A.2/A.3):
 - the episode ends when a team is wiped out or at t = T (the game is over at T: `terminated`).
   Outcome: 1 ants win, 2 bugs win, 3 draw (both wiped out at the same step, or both alive at T).
 - a world whose physics diverges (non-finite state, |qvel| > max_qvel, or MuJoCo's own reset)
-  is reset on the spot and reported as truncated with `physics_reset` = True; others carry on.
+  keeps its pre-step state (respawned at once if even that is not finite) and is reported
+  truncated (done) with `physics_reset` = True and zero rewards, so the collector's reset
+  respawns it; the other worlds carry on untouched.
 """
 from __future__ import annotations
 
 import math
+import secrets
 
 import numpy as np
 import torch
@@ -141,7 +144,8 @@ class SumoEnv(EnvBase):
                                    shape=(B,))
 
     def _set_seed(self, seed: int | None) -> None:
-        self.rng.manual_seed(int(seed) if seed is not None else int(torch.seed() % (2**63)))
+        # seed=None: fresh entropy without touching torch's global generator
+        self.rng.manual_seed(int(seed) if seed is not None else secrets.randbits(63))
 
     # ------------------------------------------------------------------ physics helpers
     def radius(self, step: torch.Tensor) -> torch.Tensor:
@@ -229,11 +233,15 @@ class SumoEnv(EnvBase):
         ctrl = self._actions_to_ctrl(tensordict)
         expected_time = self.sim.state_t[:, 0] + self.cfg.physics.substeps * self.cfg.physics.timestep
         self.sim.set_control(ctrl)
-        self.sim.step()
-        diverged = self._check_divergence(expected_time)
+        self.sim.advance()
+        diverged = self._diverged(self.sim.next_state_t, expected_time)
+        self.sim.commit(~diverged)  # diverged worlds keep their pre-step state ...
+        if diverged.any():
+            self.physics_resets_total += int(diverged.sum())
+            corrupt = diverged & ~torch.isfinite(self.sim.state_t).all(1)
+            self._reset_worlds(corrupt)  # ... unless that was not finite either (a corrupted input)
 
         self.step_count += 1
-        self.step_count[diverged] = 0  # those worlds were just respawned
         radius = self.radius(self.step_count)
         alive_before = self.alive.clone()
         state = self.sim.state_t
@@ -276,16 +284,11 @@ class SumoEnv(EnvBase):
         return out.to(self.device) if self.device != torch.device("cpu") else out
 
     # ------------------------------------------------------------------ step pieces
-    def _check_divergence(self, expected_time: torch.Tensor) -> torch.Tensor:
-        """Worlds whose physics blew up this step are reset in place; returns the mask [B]."""
-        state = self.sim.state_t
+    def _diverged(self, state: torch.Tensor, expected_time: torch.Tensor) -> torch.Tensor:
+        """[B] worlds whose physics blew up: non-finite, too fast, or reset by MuJoCo itself."""
         qvel = state[:, self._qvel_idx]
         bad = ~torch.isfinite(state).all(1) | (qvel.abs().amax(1) > self.cfg.physics.max_qvel)
-        bad |= (state[:, 0] - expected_time).abs() > 0.5 * self.cfg.physics.timestep  # MuJoCo's own reset
-        if bad.any():
-            self.physics_resets_total += int(bad.sum())
-            self._reset_worlds(bad)
-        return bad
+        return bad | ((state[:, 0] - expected_time).abs() > 0.5 * self.cfg.physics.timestep)
 
     def _eliminate(self, out_now: torch.Tensor) -> None:
         """Freeze what others observe of the newly eliminated agents, then park their bodies."""

@@ -23,7 +23,7 @@ class TeamFrame:
     joint_pos: torch.Tensor  # [B, n, nj] scaled to [-1, 1] by the joint limits
     torque: torch.Tensor  # [B, n, nj] actuator torque, averaged over the substeps
     opp_xy: torch.Tensor  # [B, n_opp, 2] opponents' planar positions now
-    opp_alive: torch.Tensor  # [B, n_opp] bool, opponents in play after this step
+    opp_alive: torch.Tensor  # [B, n_opp] bool, opponents in play at the start of this step
     rank: torch.Tensor  # [B, n] elimination rank (1 = best), 0 while undecided
     finished: torch.Tensor  # [B, n] bool: the agent's own termination happened at this step
     n_total: int  # agentNum: all agents of both teams

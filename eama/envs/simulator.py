@@ -33,16 +33,29 @@ class BatchedSimulator:
         self.state_t = torch.from_numpy(self.state)
         self.ctrl_t = torch.from_numpy(self.ctrl)
         self.sensordata_t = torch.from_numpy(self.sensordata)
+        self.next_state_t = torch.from_numpy(self._out_state[:, -1])  # end of the last step (a view)
 
     def set_control(self, ctrl: torch.Tensor) -> None:
         """ctrl [B, nu] position targets, held for every substep."""
         self.ctrl_t.copy_(ctrl.to(torch.float64).unsqueeze(1).expand_as(self.ctrl_t))
 
-    def step(self) -> None:
-        """Advance every world by `substeps` physics steps (one C call, threads release the GIL)."""
+    def advance(self) -> None:
+        """Run `substeps` physics steps for every world (one C call; threads release the GIL).
+
+        The result lands in `next_state_t`; `state` is unchanged until `commit`."""
         self._rollout.rollout(self._models, self._datas, self.state, self.ctrl, control_spec=mujoco.mjtState.mjSTATE_CTRL.value,
                               skip_checks=True, nstep=self.substeps, state=self._out_state, sensordata=self.sensordata)
-        np.copyto(self.state, self._out_state[:, -1])
+
+    def commit(self, keep: torch.Tensor | None = None) -> None:
+        """Adopt the advanced state, for all worlds or only those in `keep` [B] bool."""
+        if keep is None:
+            np.copyto(self.state, self._out_state[:, -1])
+        else:
+            np.copyto(self.state, self._out_state[:, -1], where=keep.numpy()[:, None])
+
+    def step(self) -> None:
+        self.advance()
+        self.commit()
 
     def close(self) -> None:
         self._rollout.close()

@@ -162,3 +162,30 @@ def test_frozen_team_is_not_updated_and_minibatch_too_large_fails():
     assert all((x == y).all() for x, y in zip(b0, bugs.model.parameters()))
     with pytest.raises(ValueError, match="minibatch_size=100 is larger than the batch"):
         TeamPPO(ants, AlgoConfig(minibatch_size=100)).update(data)
+
+
+def test_frozen_team_value_norm_and_weights_stay_bit_identical():
+    ants = _policy("mlp")
+    bugs = make_team_policy("mlp", "bugs", {"obs_dim": OBS, "act_dim": ACT, "n_agents": N}, hidden=[8])
+    data = _batch(ants)
+    d2 = _batch(bugs, team="bugs")
+    data["bugs"] = d2["bugs"]
+    data["next", "bugs"] = d2["next", "bugs"]
+    trs = {"ants": TeamPPO(ants, AlgoConfig(minibatch_size=8)),
+           "bugs": TeamPPO(bugs, AlgoConfig(minibatch_size=8), frozen=True)}
+    # A non-trivial frozen normaliser, as loaded from a checkpoint (fresh one: mean 0, var 1, count 0).
+    trs["bugs"].value_norm.update(torch.tensor([[1.0], [3.0], [8.0]]))
+    norm0 = {k: v.clone() for k, v in trs["bugs"].value_norm.state_dict().items()}
+    model0 = {k: v.clone() for k, v in bugs.model.state_dict().items()}  # parameters and obs statistics
+    bugs_value0 = data["bugs", "state_value"].clone()
+    ants_norm0 = {k: v.clone() for k, v in trs["ants"].value_norm.state_dict().items()}
+    m = ppo_step(trs, data)
+    for k, v in trs["bugs"].value_norm.state_dict().items():
+        assert torch.equal(v, norm0[k]), k
+    for k, v in bugs.model.state_dict().items():
+        assert torch.equal(v, model0[k]), k
+    assert not any(k.startswith("train/bugs/") for k in m)  # no critic pass, no diagnostics
+    assert ("bugs", "advantage") not in data.keys(True) and torch.equal(data["bugs", "state_value"], bugs_value0)
+    # The trained team's normaliser did absorb the batch's live targets (B*T*N - B*(T-3) of them).
+    assert float(trs["ants"].value_norm.count) == float(ants_norm0["count"]) + B * T * N - B * (T - 3)
+    assert "train/ants/explained_variance" in m

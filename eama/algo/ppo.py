@@ -235,9 +235,15 @@ class TeamPPO:
 
 def ppo_step(trainers: dict[str, TeamPPO], data: TensorDictBase, generator: torch.Generator | None = None
              ) -> dict[str, Any]:
-    """Advantages for every team, then updates for the non-frozen ones. Returns metrics by name."""
+    """Advantages and updates for the non-frozen teams. Returns metrics by name.
+
+    A frozen team is left untouched: no advantages (they would update its value normaliser, which
+    its checkpoint saves, and cost a critic pass), no update, no observation statistics.
+    """
     metrics: dict[str, Any] = {}
     for team, tr in trainers.items():
+        if tr.frozen:
+            continue
         tr.compute_advantages(data)
         k = tr.keys
         metrics[f"train/{team}/explained_variance"] = tr.explained_variance(

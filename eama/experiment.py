@@ -40,6 +40,10 @@ from eama.models import TeamPolicy, make_team_policy
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
 
+RECENT = 200  # episodes in the logged win/draw/loss window (checkpointed as counters["recent_outcomes"])
+INIT_ONLY_KWARGS = frozenset({"std_init"})  # model kwargs that only shape the initialisation
+
+
 class RunDirError(FileExistsError):
     """The run folder exists and is not empty (runs are never overwritten)."""
 
@@ -86,7 +90,7 @@ class Experiment:
                     raise CheckpointError(f"teams.{team}.init_from={src!r} holds a {ck['teams'][team]['arch']!r} "
                                           f"model but teams.{team}.arch={cfg.team(team).arch!r}")
                 self.init_ckpts[team] = ck
-        self.run_dir = self._make_run_dir()
+        self._run_dir_path()  # an explicit run_dir that is taken fails here, before any work
         torch.set_num_threads(cfg.train.torch_threads)
         self._seed(cfg.seed)
 
@@ -95,20 +99,22 @@ class Experiment:
         self.team_sizes = dict(env.team_sizes)
         self.episode_steps = env.cfg.arena.episode_steps
 
-        # ---- modules -----------------------------------------------------------------------
+        # ---- modules (init_from weights loaded and checked before the run folder exists) ----
         self.policies: dict[str, TeamPolicy] = {}
         self.init_states: dict[str, dict] = {}
-        for team in TEAMS:
-            tc = cfg.team(team)
-            pol = make_team_policy(tc.arch, team, env, **tc.model_kwargs())
-            self.init_states[team] = copy.deepcopy(pol.model.state_dict())
-            if team in self.init_ckpts:
-                entry = self.init_ckpts[team]["teams"][team]
-                self._load_model(pol, entry, team)
-                # Keep the original initialisation (the attribution baseline) of the loaded lineage.
-                self.init_states[team] = entry["init_model_state"]
-            self.policies[team] = pol
-        env.close()
+        try:
+            for team in TEAMS:
+                tc = cfg.team(team)
+                pol = make_team_policy(tc.arch, team, env, **tc.model_kwargs())
+                self.init_states[team] = copy.deepcopy(pol.model.state_dict())
+                if team in self.init_ckpts:
+                    entry = self.init_ckpts[team]["teams"][team]
+                    self._load_model(pol, entry, team, source=self.init_ckpts[team]["_path"])
+                    # Keep the original initialisation (the attribution baseline) of the loaded lineage.
+                    self.init_states[team] = entry["init_model_state"]
+                self.policies[team] = pol
+        finally:
+            env.close()
         self.policy = TensorDictSequential(*(self.policies[t].actor for t in TEAMS))
 
         # ---- loss / optimisers ------------------------------------------------------------
@@ -116,9 +122,10 @@ class Experiment:
                          for t in TEAMS}
         self.counters = {"epoch": 0, "frames": 0, "phase_index": 0, "phase_epoch": 0, "episodes": 0,
                          "wall_time_s": 0.0}
+        self._recent: collections.deque = collections.deque(maxlen=RECENT)  # recent episode outcomes
         if self.resume_ckpt is not None:
             self._restore(self.resume_ckpt)
-        self._recent: collections.deque = collections.deque(maxlen=200)  # recent episode outcomes
+        self.run_dir = self._make_run_dir()  # only now, with everything built and checked
         self._loggers_open = False
 
     # ------------------------------------------------------------------ construction helpers
@@ -131,7 +138,9 @@ class Experiment:
         np.random.seed(seed)
         torch.manual_seed(seed)
 
-    def _make_run_dir(self) -> Path:
+    def _run_dir_path(self) -> Path | None:
+        """The run folder this run will use (None: auto-named at creation); nothing is created.
+        Raises RunDirError for an explicit run_dir that exists and is not empty."""
         cfg = self.cfg
         if self.resume_ckpt is not None:
             return Path(self.resume_ckpt.get("run_dir") or Path(self.resume_ckpt["_path"]).parent.parent)
@@ -140,7 +149,13 @@ class Experiment:
             if p.exists() and (not p.is_dir() or any(p.iterdir())):
                 raise RunDirError(f"run folder {str(p)!r} already exists and is not empty; runs are never "
                                   "overwritten (pick another run_dir, or resume=<folder> to continue it)")
-        else:
+            return p
+        return None
+
+    def _make_run_dir(self) -> Path:
+        cfg = self.cfg
+        p = self._run_dir_path()  # checked again: it may have filled up while the models were built
+        if p is None:
             stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
             # "<arch>" for a team on the curriculum, "<arch>.<stage>" for one on a fixed reward.
             arch = "-".join(tc.arch if (tc.curriculum and cfg.curriculum.name == "two_stage") else f"{tc.arch}.{tc.stage}"
@@ -153,13 +168,24 @@ class Experiment:
         return p
 
     @staticmethod
-    def _load_model(pol: TeamPolicy, entry: dict, team: str) -> None:
-        if dict(entry["model_kwargs"]) != dict(pol.model_kwargs):
-            diff = {k: (entry["model_kwargs"].get(k), pol.model_kwargs.get(k))
-                    for k in set(entry["model_kwargs"]) | set(pol.model_kwargs)
-                    if entry["model_kwargs"].get(k) != pol.model_kwargs.get(k)}
-            raise CheckpointError(f"team {team!r}: checkpoint model differs from this config's (checkpoint, config): {diff}")
-        pol.model.load_state_dict(entry["model_state"])
+    def _load_model(pol: TeamPolicy, entry: dict, team: str, source: str | None = None) -> None:
+        """Load a checkpoint entry's weights into `pol`; CheckpointError if the models differ.
+
+        Constructor kwargs in INIT_ONLY_KWARGS (std_init: the initial log-std, overwritten by the
+        loaded weights) are not compared; checkpoints written by mat_checkpoint() omit them.
+        """
+        where = f" ({source})" if source else ""
+        ck_kw = {k: v for k, v in dict(entry["model_kwargs"]).items() if k not in INIT_ONLY_KWARGS}
+        cfg_kw = {k: v for k, v in dict(pol.model_kwargs).items() if k not in INIT_ONLY_KWARGS}
+        if ck_kw != cfg_kw:
+            diff = {k: (ck_kw.get(k), cfg_kw.get(k)) for k in set(ck_kw) | set(cfg_kw) if ck_kw.get(k) != cfg_kw.get(k)}
+            raise CheckpointError(f"team {team!r}{where}: checkpoint model differs from this config's "
+                                  f"(checkpoint, config): {diff}")
+        try:
+            pol.model.load_state_dict(entry["model_state"])
+        except RuntimeError as err:
+            raise CheckpointError(f"team {team!r}{where}: checkpoint weights do not fit this config's model: "
+                                  f"{err}") from None
 
     def _restore(self, ck: dict) -> None:
         for team in TEAMS:
@@ -167,7 +193,10 @@ class Experiment:
             self._load_model(self.policies[team], entry, team)
             self.init_states[team] = entry["init_model_state"]
             self.trainers[team].load_state_dict(entry)
-        self.counters.update(ck["counters"])
+        counters = dict(ck["counters"])
+        self._recent.clear()
+        self._recent.extend(counters.pop("recent_outcomes", []))
+        self.counters.update(counters)
         set_rng_state(ck["rng"])
         print(f"eama: resuming {ck['_path']} at epoch {self.counters['epoch']} "
               f"(phase {self.counters['phase_index']}, frames {self.counters['frames']}); "
@@ -183,7 +212,7 @@ class Experiment:
                         "stage": self._stages.get(t) if hasattr(self, "_stages") else None}
         return {"format": FORMAT, "scenario": self.scenario, "num_ants": self.team_sizes["ants"],
                 "num_bugs": self.team_sizes["bugs"], "config": self.cfg.to_dict(), "teams": teams,
-                "counters": dict(self.counters), "rng": rng_state(), "run_dir": str(self.run_dir)}
+                "counters": {**self.counters, "recent_outcomes": list(self._recent)}, "rng": rng_state(), "run_dir": str(self.run_dir)}
 
     def save(self, name: str = "last") -> Path:
         return save_checkpoint(self.checkpoint(), self.run_dir / "checkpoints" / f"{name}.pt")

@@ -87,10 +87,32 @@ def test_resume_continues_a_killed_run(tmp_path, monkeypatch):
     assert ck["counters"]["epoch"] == 2 and ck["counters"]["frames"] == 64
     resumed = Experiment.from_overrides([f"resume={tmp_path / 'r'}"])
     assert resumed.run_dir == tmp_path / "r" and resumed.counters["epoch"] == 2
-    for t in ("ants", "bugs"):  # weights and optimiser state restored
+    for t in ("ants", "bugs"):  # weights, optimiser state, value statistics and learning rate restored
+        entry = ck["teams"][t]
         for k, v in resumed.policies[t].model.state_dict().items():
-            assert torch.equal(v, ck["teams"][t]["model_state"][k])
-        assert resumed.trainers[t].optimizer.state_dict()["state"].keys() == ck["teams"][t]["optimizer_state"]["state"].keys()
+            assert torch.equal(v, entry["model_state"][k])
+        tr = resumed.trainers[t]
+        saved = entry["optimizer_state"]["state"]
+        assert saved and tr.optimizer.state_dict()["state"].keys() == saved.keys()
+        # Adam's moments live per parameter: compare them against the checkpoint tensor by tensor.
+        params = list(resumed.policies[t].model.parameters())
+        for i, st_saved in saved.items():
+            st = tr.optimizer.state[params[i]]
+            for key in ("exp_avg", "exp_avg_sq", "step"):
+                assert torch.equal(torch.as_tensor(st[key]), torch.as_tensor(st_saved[key])), (t, i, key)
+        assert any(saved[i]["exp_avg"].abs().sum() > 0 for i in saved)  # two epochs of updates: not fresh
+        vn = entry["value_norm_state"]
+        assert float(vn["count"]) > 0  # two batches of targets absorbed
+        for k, v in tr.value_norm.state_dict().items():
+            assert torch.equal(v, vn[k]), (t, k)
+        assert tr.lr == entry["lr"] and all(g["lr"] == entry["lr"] for g in tr.optimizer.param_groups)
+    # The logged win/draw/loss window (last 200 episodes) continues instead of restarting.
+    saved_window = ck["counters"]["recent_outcomes"]
+    assert saved_window and set(saved_window) <= {1, 2, 3}  # 4 envs x 16-step episodes: >= 4 finished
+    logged = dict(read_metrics(tmp_path / "r")["collection/ants_win_rate"])[2]
+    assert logged == pytest.approx(sum(o == 1 for o in saved_window) / len(saved_window), abs=1e-5)
+    assert list(resumed._recent) == saved_window
+    assert "recent_outcomes" not in resumed.counters
     summary = resumed.run()
     assert summary["counters"]["epoch"] == 4 and summary["counters"]["frames"] == 4 * 32
     epochs = {e for e, _ in read_metrics(tmp_path / "r")["train/ants/loss_objective"]}
@@ -123,6 +145,9 @@ def test_bad_checkpoints_fail_before_any_work(tmp_path):
         (["scenario=3a2b", "arch=mlp", f"teams.ants.init_from={summary['checkpoint']}"],
          "built for scenario '2a1b', this run is '3a2b'"),
         (["arch=mat", f"teams.ants.init_from={summary['checkpoint']}"], "holds a 'mlp' model"),
+        # Same arch, other sizes: caught when the weights are loaded, still before the run folder exists.
+        (["arch=mlp", "teams.ants.mlp.hidden=[16]", f"teams.ants.init_from={summary['checkpoint']}"],
+         r"checkpoint model differs from this config's .*'hidden': \(\[32\], \[16\]\)"),
         ([f"resume={tmp_path / 'nothing'}"], "does not exist"),
     ]
     for i, (over, match) in enumerate(cases):
@@ -130,6 +155,28 @@ def test_bad_checkpoints_fail_before_any_work(tmp_path):
         with pytest.raises(CheckpointError, match=match):
             Experiment.from_overrides(["experiment=smoke", f"run_dir={run}", *over])
         assert not run.exists()  # nothing was created
+    # ... so the corrected command can reuse the same run_dir (no RunDirError).
+    ok = Experiment.from_overrides(["experiment=smoke", f"run_dir={tmp_path / 'bad5'}", *SMALL, "arch=mlp",
+                                    f"teams.ants.init_from={summary['checkpoint']}"])
+    assert ok.run_dir == tmp_path / "bad5" and (ok.run_dir / "checkpoints").is_dir()
+
+
+def test_synthetic_mat_checkpoint_as_init_from(tmp_path):
+    """Checkpoints written by mat_checkpoint() (synthetic / notebook ones) omit std_init: still loadable."""
+    from eama.attribution.synthetic import synthetic_checkpoint
+
+    path = tmp_path / "synthetic.pt"
+    ck = synthetic_checkpoint(path, scenario="2a1b", d_model=16)  # d_ff defaults to d_model
+    assert "std_init" not in ck["teams"]["ants"]["model_kwargs"]
+    exp = Experiment.from_overrides(["experiment=smoke", f"run_dir={tmp_path / 'run'}", *SMALL, "arch=mat",
+                                     "teams.ants.mat.d_ff=16", "teams.ants.mat.std_init=0.3",
+                                     f"teams.ants.init_from={path}"])
+    entry = ck["teams"]["ants"]
+    for k, v in exp.policies["ants"].model.state_dict().items():
+        assert torch.equal(v, entry["model_state"][k]), k
+        assert torch.equal(exp.init_states["ants"][k], entry["init_model_state"][k]), k
+    # The loaded log_std wins over std_init=0.3 (synthetic_checkpoint perturbs the init's 1.0).
+    assert not torch.allclose(exp.policies["ants"].model.log_std, torch.full((8,), 0.3))
 
 
 def test_init_from_and_frozen_team(tmp_path):

@@ -34,13 +34,27 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
 
 @torch.no_grad()
 def play_episodes(env, policy, episodes: int, max_steps: int | None = None) -> dict[str, Any]:
-    """Play until `episodes` episodes finished; per-episode outcome, length and mean per-agent returns."""
+    """Play until `episodes` episodes are counted; per-episode outcome, length, mean per-agent returns, ranks.
+
+    Which episodes count never depends on how long they last or how they end: env i of the B
+    auto-resetting envs counts only its own first episodes, ceil(episodes / B) at most, taken round by
+    round (every env's k-th episode before any env's (k+1)-th; the last round truncated in env order).
+    Keeping the first `episodes` done events instead would let a quick second episode in one env
+    displace a long first one in another, under-counting long games (draws last to T).
+    An episode cut short by a physics reset (root "physics_reset", outcome 0) is no game result: it
+    is skipped ("physics_resets_skipped") and that env plays one more, so the rates add up to 1.
+    Results carry "env" and "episode" (index among that env's counted episodes).
+    """
     teams = list(env.team_sizes)
     B = env.batch_size[0]
-    max_steps = max_steps or (env.cfg.arena.episode_steps + 1) * (1 + episodes // max(B, 1) + 1)
+    rounds, rem = divmod(episodes, B)
+    need = [rounds + (i < rem) for i in range(B)]  # per-env quota: round-major, last round in env order
+    per_env = max(need)
+    max_steps = max_steps or (env.cfg.arena.episode_steps + 1) * (per_env + 2)
     ret = {t: torch.zeros(B, env.team_sizes[t]) for t in teams}
     length = torch.zeros(B, dtype=torch.long)
-    results: list[dict] = []
+    counted: list[list[dict]] = [[] for _ in range(B)]
+    skipped = 0
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         td = env.reset()
         for _ in range(max_steps):
@@ -53,18 +67,30 @@ def play_episodes(env, policy, episodes: int, max_steps: int | None = None) -> d
             done = nxt["done"].reshape(B).cpu()
             if done.any():
                 outcome = nxt["outcome"].reshape(B).cpu()
+                reset = nxt.get("physics_reset", torch.zeros(B, dtype=torch.bool)).reshape(B).cpu()
                 for i in done.nonzero().flatten().tolist():
-                    if len(results) < episodes:
-                        results.append({"outcome": int(outcome[i]), "length": int(length[i]),
-                                        **{f"{t}_return": float(ret[t][i].mean()) for t in teams},
-                                        **{f"{t}_rank": float(nxt[t, "rank"][i].float().mean()) for t in teams}})
+                    if len(counted[i]) < need[i]:
+                        if bool(reset[i]) or int(outcome[i]) == 0:
+                            skipped += 1
+                        else:
+                            counted[i].append({
+                                "outcome": int(outcome[i]), "length": int(length[i]),
+                                **{f"{t}_return": float(ret[t][i].mean()) for t in teams},
+                                **{f"{t}_rank": float(nxt[t, "rank"][i].float().mean()) for t in teams},
+                                "env": i, "episode": len(counted[i])})
                     for t in teams:
                         ret[t][i] = 0
                     length[i] = 0
             td = td_next
-            if len(results) >= episodes:
+            if all(len(c) >= n for c, n in zip(counted, need)):
                 break
-    return summarize(results)
+    results = [counted[i][k] for k in range(per_env) for i in range(B) if k < len(counted[i])]
+    out = summarize(results)
+    out["physics_resets_skipped"] = skipped
+    return out
+
+
+NOT_AVERAGED = ("outcome", "env", "episode")
 
 
 def summarize(results: list[dict]) -> dict[str, Any]:
@@ -77,7 +103,7 @@ def summarize(results: list[dict]) -> dict[str, Any]:
         out[f"{name}_ci95"] = [lo, hi]
     if n:
         for key in results[0]:
-            if key != "outcome":
+            if key not in NOT_AVERAGED:
                 out[f"mean_{key}"] = sum(r[key] for r in results) / n
     out["results"] = results
     return out
@@ -157,6 +183,8 @@ def _format(summary: dict) -> str:
     for name in OUTCOMES.values():
         lo, hi = summary[f"{name}_ci95"]
         lines.append(f"  {name:9s} {summary[name + '_rate']:.3f}  (95% CI {lo:.3f}-{hi:.3f})")
+    if summary.get("physics_resets_skipped"):
+        lines.append(f"  {summary['physics_resets_skipped']} episode(s) cut short by a physics reset skipped (replaced)")
     if n:
         lines.append(f"  mean length {summary['mean_length']:.1f}, ants return {summary['mean_ants_return']:.2f}, "
                      f"bugs return {summary['mean_bugs_return']:.2f}")

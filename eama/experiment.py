@@ -347,6 +347,7 @@ class Experiment:
         for k in ("ants_win_rate", "bugs_win_rate", "draw_rate", "mean_length", "mean_ants_return", "mean_bugs_return"):
             if k in s:
                 out[f"eval/{k.replace('mean_', '')}"] = s[k]
+        out["eval/physics_resets_skipped"] = s["physics_resets_skipped"]
         out["eval/ants_win_ci95"] = s.get("ants_win_ci95")
         return out
 

@@ -70,24 +70,36 @@ def load_checkpoint(path: str | os.PathLike, scenario: str | None = None, teams:
         ckpt = torch.load(p, map_location="cpu", weights_only=False)
     except (RuntimeError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, OSError, ValueError) as err:
         raise CheckpointError(f"checkpoint {str(p)!r} is corrupt or not a torch file: {err}") from None
+    check_checkpoint(ckpt, scenario, teams, where=str(p))
+    ckpt["_path"] = str(p)
+    return ckpt
+
+
+def check_checkpoint(ckpt: Any, scenario: str | None = None, teams: list[str] | None = None,
+                     where: str = "<in memory>") -> dict:
+    """The checks of `load_checkpoint` on an already loaded object (`where` names it in messages)."""
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         got = ckpt.get("format") if isinstance(ckpt, dict) else type(ckpt).__name__
-        raise CheckpointError(f"checkpoint {str(p)!r} has format {got!r}; expected {FORMAT!r}")
+        raise CheckpointError(f"checkpoint {where!r} has format {got!r}; expected {FORMAT!r}")
     missing = [k for k in REQUIRED if k not in ckpt]
     if missing:
-        raise CheckpointError(f"checkpoint {str(p)!r} lacks {missing}")
+        raise CheckpointError(f"checkpoint {where!r} lacks {missing}")
     if scenario is not None and ckpt["scenario"] != scenario:
         raise CheckpointError(
-            f"checkpoint {str(p)!r} was built for scenario {ckpt['scenario']!r}, this run is {scenario!r} "
+            f"checkpoint {where!r} was built for scenario {ckpt['scenario']!r}, this run is {scenario!r} "
             "(observation sizes differ between scenarios)")
     for team in teams or []:
         if team not in ckpt["teams"]:
-            raise CheckpointError(f"checkpoint {str(p)!r} has no team {team!r}; it holds {sorted(ckpt['teams'])}")
+            raise CheckpointError(f"checkpoint {where!r} has no team {team!r}; it holds {sorted(ckpt['teams'])}")
         lack = [k for k in TEAM_REQUIRED if k not in ckpt["teams"][team]]
         if lack:
-            raise CheckpointError(f"checkpoint {str(p)!r} team {team!r} lacks {lack}")
-    ckpt["_path"] = str(p)
+            raise CheckpointError(f"checkpoint {where!r} team {team!r} lacks {lack}")
     return ckpt
+
+
+def env_overrides(ckpt: dict) -> dict[str, Any]:
+    """The `make_env` overrides of the arena the checkpoint was trained in (config.scenario.env)."""
+    return dict(((ckpt.get("config") or {}).get("scenario") or {}).get("env") or {})
 
 
 def rng_state() -> dict[str, Any]:

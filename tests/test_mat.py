@@ -4,6 +4,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from eama.checkpoint import FORMAT, CheckpointError
 from eama.models.mat import MultiAgentTransformer, mat_checkpoint, mat_from_checkpoint
 
 OBS, ACT = 11, 3
@@ -197,7 +198,19 @@ def test_checkpoint_round_trip(tmp_path):
     assert torch.equal(i2.obs_norm.mean, trained.obs_norm.mean)  # shared data statistic
     with pytest.raises(ValueError, match="arch 'mlp'.*needs arch 'mat'"):
         mat_from_checkpoint(ckpt, "bugs")
-    with pytest.raises(KeyError, match="teams present"):
+    with pytest.raises(CheckpointError, match="has no team 'spiders'; it holds"):
         mat_from_checkpoint(ckpt, "spiders")
-    with pytest.raises(ValueError, match="eama-checkpoint-v1"):
+    with pytest.raises(CheckpointError, match="expected 'eama-checkpoint-v1'"):
         mat_from_checkpoint({"format": "other"}, "ants")
+    # the project loader's errors (eama.checkpoint.load_checkpoint), not a bare torch.load
+    with pytest.raises(CheckpointError, match="does not exist"):
+        mat_from_checkpoint(tmp_path / "nothing.pt", "ants")
+    (tmp_path / "bad.pt").write_bytes(b"garbage")
+    with pytest.raises(CheckpointError, match="corrupt or not a torch file"):
+        mat_from_checkpoint(tmp_path / "bad.pt", "ants")
+    # a run folder resolves to its checkpoints/last.pt
+    (tmp_path / "run" / "checkpoints").mkdir(parents=True)
+    torch.save(ckpt, tmp_path / "run" / "checkpoints" / "last.pt")
+    t3, _ = mat_from_checkpoint(tmp_path / "run", "ants")
+    assert torch.equal(t3.enc_blocks[0].attn.q_proj.weight, trained.enc_blocks[0].attn.q_proj.weight)
+    assert ckpt["format"] == FORMAT  # mat_checkpoint writes the project format

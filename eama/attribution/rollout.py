@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from eama.models import build_model
+from eama.checkpoint import team_model
 
 
 @dataclass
@@ -33,13 +33,8 @@ class Rollout:
 
 
 def team_models(ckpt: dict) -> dict[str, nn.Module]:
-    """Trained models of every team in the checkpoint, eval mode."""
-    out = {}
-    for team, entry in ckpt["teams"].items():
-        m = build_model(entry["arch"], entry["model_kwargs"])
-        m.load_state_dict(entry["model_state"])
-        out[team] = m.eval()
-    return out
+    """Trained models of every team in the checkpoint (eama.checkpoint.team_model), eval mode."""
+    return {team: team_model(ckpt, team)[0].eval() for team in ckpt["teams"]}
 
 
 @torch.no_grad()
@@ -48,7 +43,8 @@ def collect(ckpt: dict, team: str, num_envs: int, seed: int = 0, max_steps: int 
             **env_overrides) -> Rollout:
     """Run `num_envs` episodes in parallel until all ended (or `max_steps`), keeping every
     `keep_every`-th step (step 0 included) of `team`'s observations; with `record_env`, also that
-    env's physics state at the kept steps (to render snapshots afterwards)."""
+    env's physics state at the kept steps (to render snapshots afterwards).
+    `env_overrides` go to `make_env`: pass the checkpoint's arena (`eama.checkpoint.env_overrides`)."""
     from eama.envs import make_env
 
     if keep_every < 1:
@@ -90,12 +86,14 @@ def collect(ckpt: dict, team: str, num_envs: int, seed: int = 0, max_steps: int 
                    start, lengths, keep_every, torch.stack(states_k) if states_k else None)
 
 
-def render_states(scenario: str, states: torch.Tensor, steps, width: int = 320, height: int = 240) -> list:
-    """Offscreen frames [H, W, 3] of recorded physics states (ring drawn at each step's radius)."""
+def render_states(scenario: str, states: torch.Tensor, steps, width: int = 320, height: int = 240,
+                  **env_overrides) -> list:
+    """Offscreen frames [H, W, 3] of recorded physics states (ring drawn at each step's radius);
+    `env_overrides` as in `collect` (the arena the states came from)."""
     from eama.envs import make_env
     from eama.envs.render import ArenaRenderer
 
-    env = make_env(scenario, num_envs=1, seed=0)
+    env = make_env(scenario, num_envs=1, seed=0, **env_overrides)
     env.reset()
     renderer = ArenaRenderer(env, width=width, height=height)
     frames = []
@@ -106,10 +104,3 @@ def render_states(scenario: str, states: torch.Tensor, steps, width: int = 320, 
         renderer.close()
         env.close()
     return frames
-
-
-def uniform_snapshots(length: int, count: int = 6) -> list[int]:
-    """`count` timesteps spread uniformly over an episode of `length` steps (first and last included)."""
-    if length < 1:
-        raise ValueError(f"episode length must be >= 1, got {length}")
-    return sorted({round(i * (length - 1) / max(count - 1, 1)) for i in range(count)})

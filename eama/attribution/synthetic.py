@@ -7,6 +7,7 @@ from pathlib import Path
 
 import torch
 
+from eama.checkpoint import FORMAT
 from eama.models.mat import MultiAgentTransformer, mat_checkpoint
 
 SCENARIOS = {"2a1b": (2, 1), "3a1b": (3, 1), "3a2b": (3, 2)}
@@ -69,7 +70,7 @@ def synthetic_checkpoint(path: str | Path | None = None, scenario: str = "3a2b",
         init = MultiAgentTransformer(od, act, n, d_model=d_model)
         trained = perturbed_copy(init, gain=gain, seed=seed + 10)
         teams[t] = mat_checkpoint(trained, init, scenario, num_ants, num_bugs, team=t)["teams"][t]
-    ckpt = {"format": "eama-checkpoint-v1", "scenario": scenario, "num_ants": num_ants, "num_bugs": num_bugs,
+    ckpt = {"format": FORMAT, "scenario": scenario, "num_ants": num_ants, "num_bugs": num_bugs,
             "config": {"synthetic": True, "seed": seed}, "teams": teams}
     if path is not None:
         torch.save(ckpt, path)

@@ -15,7 +15,6 @@ Shapes: observations are [*B, n, obs_dim] (any number of leading batch dims), ac
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any, NamedTuple
 
 import torch
@@ -23,8 +22,6 @@ from torch import nn
 from torch.distributions import Independent, Normal
 
 from eama.models.normalization import RunningNorm
-
-CHECKPOINT_FORMAT = "eama-checkpoint-v1"
 
 # Orthogonal gains. Small gains on attention projections and output heads make the
 # initial network's attention logits ~1e-4 (effectively uniform attention), which the
@@ -265,36 +262,27 @@ class MultiAgentTransformer(nn.Module):
         return self._autoregress(self.encode(obs, logits_override).rep, lambda m: m)
 
 
-# -- checkpoints ----------------------------------------------------------------------------
-def _load(ckpt_or_path) -> dict:
-    if isinstance(ckpt_or_path, (str, Path)):
-        ckpt = torch.load(ckpt_or_path, map_location="cpu", weights_only=False)
-    else:
-        ckpt = ckpt_or_path
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
-        got = ckpt.get("format") if isinstance(ckpt, dict) else type(ckpt).__name__
-        raise ValueError(f"not an {CHECKPOINT_FORMAT!r} checkpoint (format={got!r})")
-    return ckpt
-
-
+# -- checkpoints (thin wrappers over eama.checkpoint, the one format and loader) ------------
 def mat_from_checkpoint(ckpt_or_path, team: str) -> tuple[MultiAgentTransformer, MultiAgentTransformer]:
     """(trained_model, init_model) of `team` ("ants"/"bugs"), both in eval mode on CPU.
 
+    `ckpt_or_path`: a path or run folder (read with `eama.checkpoint.load_checkpoint`) or an
+    already loaded checkpoint dict (checked the same way). Raises `CheckpointError` (a
+    ValueError) for a missing/corrupt/foreign checkpoint or team, ValueError for a non-MAT team.
     The init model carries the parameters saved at initialisation (the Stage-1 baseline); it
     shares the trained model's observation normaliser, so both see identical normalised inputs.
     """
-    ckpt = _load(ckpt_or_path)
-    teams = ckpt.get("teams", {})
-    if team not in teams:
-        raise KeyError(f"team {team!r} not in checkpoint; teams present: {sorted(teams)}")
-    entry = teams[team]
-    if entry.get("arch") != "mat":
-        raise ValueError(f"team {team!r} has arch {entry.get('arch')!r}; attribution needs arch 'mat'")
-    kwargs = dict(entry["model_kwargs"])
-    trained = MultiAgentTransformer(**kwargs)
-    trained.load_state_dict(entry["model_state"])
-    init = MultiAgentTransformer(**kwargs)
-    init.load_state_dict(entry["init_model_state"])
+    from eama.checkpoint import check_checkpoint, load_checkpoint, team_model
+
+    if isinstance(ckpt_or_path, dict):
+        ckpt = check_checkpoint(ckpt_or_path, teams=[team])
+    else:
+        ckpt = load_checkpoint(ckpt_or_path, teams=[team])
+    arch = ckpt["teams"][team]["arch"]
+    if arch != "mat":
+        raise ValueError(f"team {team!r} has arch {arch!r}; attribution needs arch 'mat'")
+    trained, _ = team_model(ckpt, team, "model_state")
+    init, _ = team_model(ckpt, team, "init_model_state")
     # The normaliser is a data statistic, not a learned parameter: use the trained one in both.
     init.obs_norm.load_state_dict(trained.obs_norm.state_dict())
     return trained.eval(), init.eval()
@@ -303,9 +291,12 @@ def mat_from_checkpoint(ckpt_or_path, team: str) -> tuple[MultiAgentTransformer,
 def mat_checkpoint(trained: MultiAgentTransformer, init: MultiAgentTransformer, scenario: str,
                    num_ants: int, num_bugs: int, team: str = "ants", config: dict | None = None,
                    other_teams: dict | None = None) -> dict:
-    """A checkpoint dict in the project format holding one MAT team (used for tests/notebooks)."""
+    """A checkpoint dict in the project format (eama.checkpoint.FORMAT) holding one MAT team
+    (used for tests/notebooks)."""
+    from eama.checkpoint import FORMAT
+
     teams = dict(other_teams or {})
     teams[team] = {"arch": "mat", "model_kwargs": trained.model_kwargs(),
                    "model_state": trained.state_dict(), "init_model_state": init.state_dict()}
-    return {"format": CHECKPOINT_FORMAT, "scenario": scenario, "num_ants": num_ants, "num_bugs": num_bugs,
+    return {"format": FORMAT, "scenario": scenario, "num_ants": num_ants, "num_bugs": num_bugs,
             "config": dict(config or {}), "teams": teams}

@@ -99,15 +99,17 @@ def stage3_figure(via_q: np.ndarray, via_k: np.ndarray, pairs: Sequence[tuple[in
                   labels_of_agent: Sequence[ObsLabels], agents: Sequence[str], head: int = 0):
     """Stage 3 heatmaps for the (i, j) pairs (0-based). For i == j the map is via_q + via_k, all on
     agent i's observation; for i != j two maps: the q-term (agent i's obs) and k-term (agent j's)."""
+    from eama.attribution.summary import stage3_map
+
     panels = []
     for i, j in pairs:
         if i == j:
-            panels.append((via_q[head, i, i] + via_k[head, i, i], labels_of_agent[i],
+            panels.append((stage3_map(via_q, via_k, head, i, i), labels_of_agent[i],
                            f"c_{i + 1}{j + 1} <- obs^{i + 1} ({agents[i]}'s observation; q- and k-terms)"))
         else:
-            panels.append((via_q[head, i, j], labels_of_agent[i],
+            panels.append((stage3_map(via_q, via_k, head, i, j, "query"), labels_of_agent[i],
                            f"c_{i + 1}{j + 1} <- obs^{i + 1} via q_{i + 1} ({agents[i]}'s observation)"))
-            panels.append((via_k[head, i, j], labels_of_agent[j],
+            panels.append((stage3_map(via_q, via_k, head, i, j, "key"), labels_of_agent[j],
                            f"c_{i + 1}{j + 1} <- obs^{j + 1} via k_{j + 1} ({agents[j]}'s observation)"))
     fig = plt.figure(figsize=(16, 5.0 * len(panels)))
     gs = fig.add_gridspec(len(panels), 1, hspace=0.25, left=0.05, right=0.97, top=0.95, bottom=0.01)

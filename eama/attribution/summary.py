@@ -21,6 +21,8 @@ def top_logits(stage1: np.ndarray, agent: int, k: int = 1) -> list[tuple[int, in
 
 def stage3_map(via_q, via_k, head, i, j, side: str = "query") -> np.ndarray:
     """[d_k, obs] map of c_ij: 'query' side = obs of agent i (q-term, plus k-term if i == j), 'key' = obs of j."""
+    if side not in ("query", "key"):
+        raise ValueError(f"side must be 'query' or 'key', got {side!r}")
     if i == j:
         return via_q[head, i, j] + via_k[head, i, j]
     return via_q[head, i, j] if side == "query" else via_k[head, i, j]
@@ -31,7 +33,11 @@ def summarize(arrays: dict, agents: Sequence[str], labels_of_agent: Sequence[Obs
     st1, st2 = arrays["stage1"], arrays["stage2"]
     has3 = "stage3_via_q" in arrays and np.abs(arrays["stage3_via_q"]).sum() > 0
     lines = []
+    counts = arrays.get("count_acting")
     for a, name in enumerate(agents):
+        if counts is not None and np.ndim(counts) == 1 and counts[a] == 0:
+            lines.append(f"{name}: no sample where it is alive (eliminated); nothing to attribute")
+            continue
         for h, i, j, score in top_logits(st1, a, n_logits):
             w = f"w_{i + 1}{j + 1}" + (f" (head {h})" if st2.shape[0] > 1 else "")
             # the paper ranks dims by their (signed) mean contribution to w_ij; |.| ranking shown beside it

@@ -54,12 +54,45 @@ def test_stage1_completeness_orders(models, data):
     e40, _ = err("riemann_right", 40)
     assert 1.7 < e10 / e20 < 2.3 and 1.7 < e20 / e40 < 2.3  # O(1/S)
     assert err("gausslegendre", 16)[0] < 1e-10
-    # the gap is what the model says: actions with trained vs init logits
-    with torch.no_grad():
-        a = trained.deterministic_actions(obs)
-        a0 = trained.deterministic_actions(obs, logits_override=init.encode(obs).logits)
-    torch.testing.assert_close(s1.gap, a - a0)
     assert s1.gap.abs().max() > 1e-3
+
+
+def _with_block0_attention(model, weights_of):
+    """A copy of `model` whose encoder block-0 attention uses softmax(weights_of()) written out here
+    (v, out projections of `model`), bypassing the model's logits_override path entirely."""
+    import copy
+    hybrid = copy.deepcopy(model)
+    att = hybrid.enc_blocks[0].attn
+
+    def forward(query_in, kv_in, logits_override=None):
+        assert logits_override is None
+        v = att.v_proj(kv_in).unflatten(-1, (att.n_heads, att.d_k)).transpose(-2, -3)
+        w = weights_of()
+        out = (torch.softmax(w, dim=-1) @ v).transpose(-2, -3).flatten(-2)
+        return att.out_proj(out), w, None, None
+
+    att.forward = forward
+    return hybrid
+
+
+def test_stage1_gap_against_an_independent_forward(models, data):
+    """gap = a(obs) of the trained net - a(obs) of the trained net whose block-0 attention weights are
+    softmax of the logits of a separately rebuilt init network (plain forward, no override)."""
+    trained, init = models
+    obs = data[0]
+    s1 = stage1(trained, init, obs, steps=4)
+    fresh = MultiAgentTransformer(**init.model_kwargs()).double()
+    fresh.load_state_dict(init.state_dict())
+    with torch.no_grad():
+        w0 = fresh.encode(obs).logits
+        w = trained.encode(obs).logits
+        a = trained.deterministic_actions(obs)
+        # the hand-written attention reproduces the trained net with its own logits ...
+        torch.testing.assert_close(_with_block0_attention(trained, lambda: w).deterministic_actions(obs), a,
+                                   rtol=1e-12, atol=1e-13)
+        a0 = _with_block0_attention(trained, lambda: w0).deterministic_actions(obs)
+    torch.testing.assert_close(s1.gap, a - a0, rtol=1e-10, atol=1e-12)
+    assert (a - a0).abs().max() > 1e-3
 
 
 def test_stage1_agrees_with_captum(models, data):
@@ -214,6 +247,28 @@ def test_deletion_check(models, data):
     assert math.isclose(res["per_agent"][0]["top_k_change"], float(ch), rel_tol=1e-10)
     with pytest.raises(ValueError, match="k must be in"):
         deletion_check(trained, s1, obs, k=L + 1)
+
+
+def test_deletion_check_leaves_out_dead_agents(models, data):
+    trained, init = models
+    obs = data[0]
+    s1 = stage1(trained, init, obs, steps=8)
+    L = s1.logits[0].numel()
+    alive = torch.ones(4, N_AG, dtype=torch.bool)
+    alive[[0, 2], 1] = False  # agent 1 eliminated in samples 0 and 2
+    res = deletion_check(trained, s1, obs, k=1, n_random=2, alive=alive)
+    # agent 1's top-1 change by hand, over its alive samples 1 and 3 only
+    imp = s1.attr[:, 1].abs().sum(1).reshape(4, L)
+    ws = s1.logits.clone().reshape(4, L)
+    idx = imp.argmax(1)
+    ws[torch.arange(4), idx] = s1.baseline_logits.reshape(4, L)[torch.arange(4), idx]
+    with torch.no_grad():
+        ch = (trained.deterministic_actions(obs, ws.reshape(s1.logits.shape))[:, 1]
+              - trained.deterministic_actions(obs)[:, 1]).norm(dim=-1)
+    a1 = res["per_agent"][1]
+    assert a1["count"] == 2 and res["per_agent"][0]["count"] == 4
+    assert math.isclose(a1["top_k_change"], float(ch[[1, 3]].mean()), rel_tol=1e-10)
+    assert not math.isclose(a1["top_k_change"], float(ch.mean()), rel_tol=1e-6)
 
 
 def test_bad_obs_named(models):

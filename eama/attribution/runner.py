@@ -1,8 +1,10 @@
 """Run the three stages over many samples in batches and aggregate them.
 
-Means are over samples where the relevant agent is alive: the acting agent for Stage 1, the
-query agent i for Stages 2 and 3 (an eliminated agent's frozen observation says nothing about
-a decision). Everything accumulates as sums and counts, so memory does not grow with the
+Means are over samples where the relevant agent is alive: the acting agent for Stage 1 and the
+deletion check, the query agent i for Stages 2 and 3 (an eliminated agent's frozen observation
+says nothing about a decision). Stage-3 means also leave out samples whose observation IS their
+Stage-3 baseline (t = 0 of an episode: every Stage-3 attribution is exactly zero there, so they
+would only dilute the means); `count_stage3` / diagnostics say how many remain. Everything accumulates as sums and counts, so memory does not grow with the
 number of samples and batches can come from any number of episodes.
 """
 from __future__ import annotations
@@ -43,6 +45,8 @@ class Aggregate:
     w_sum: torch.Tensor = None
     w0_sum: torch.Tensor = None
     q_count: torch.Tensor = None
+    s3_count: torch.Tensor = None
+    s3_at_baseline: int = 0
     s3_q_sum: torch.Tensor = None
     s3_k_sum: torch.Tensor = None
     s3_gap_sum: torch.Tensor = None
@@ -57,7 +61,7 @@ class Aggregate:
         z = lambda *s: torch.zeros(*s, dtype=torch.float64)  # noqa: E731
         self.s1_sum, self.s1_count = z(n, A, h, n, n), z(n)
         self.c_sum, self.c_abs_sum, self.w_sum, self.w0_sum = z(h, n, n, dk), z(h, n, n, dk), z(h, n, n), z(h, n, n)
-        self.q_count = z(n)
+        self.q_count, self.s3_count = z(n), z(n)
         self.s3_q_sum, self.s3_k_sum, self.s3_gap_sum = z(h, n, n, dk, F), z(h, n, n, dk, F), z(h, n, n, dk)
 
     def add(self, trained, init, obs, baseline, alive, cfg: StageSettings, quat_groups=None, timer=None):
@@ -79,29 +83,37 @@ class Aggregate:
         self.w0_sum += torch.einsum("mi,mhij->hij", alive, s1.baseline_logits.to(torch.float64))
         self.q_count += alive.sum(0)
         if cfg.stage3:
+            moved = (obs != baseline).flatten(1).any(1)  # False: the sample is its own baseline (t = 0)
+            self.s3_at_baseline += int((~moved).sum())
+            w3 = alive * moved.to(torch.float64).unsqueeze(1)
+            self.s3_count += w3.sum(0)
             with tick("stage3"):
                 s3 = stage3(trained, obs, baseline, quat_groups=quat_groups, steps=cfg.steps, rule=cfg.rule,
-                            chunk_size=cfg.stage3_chunk, reduce="sum", query_weight=alive.to(obs.dtype))
+                            chunk_size=cfg.stage3_chunk, reduce="sum", query_weight=w3.to(obs.dtype))
             self.s3_q_sum += s3.via_q.to(torch.float64)
             self.s3_k_sum += s3.via_k.to(torch.float64)
-            self.s3_gap_sum += torch.einsum("mi,mhijk->hijk", alive, s3.gap.to(torch.float64))
+            self.s3_gap_sum += torch.einsum("mi,mhijk->hijk", w3, s3.gap.to(torch.float64))
         with tick("deletion"):
             for k in cfg.deletion_k:
                 if k > s1.logits[0].numel():
                     continue
-                d = deletion_check(trained, s1, obs, k=k, n_random=cfg.deletion_random, seed=self.n_samples)
-                acc = self.deletion.setdefault(k, {"top": np.zeros(trained.n_agents), "rand": np.zeros(trained.n_agents),
-                                                   "beats": np.zeros(trained.n_agents), "n": 0})
-                for a in d["per_agent"]:
-                    acc["top"][a["agent"]] += a["top_k_change"] * obs.shape[0]
-                    acc["rand"][a["agent"]] += a["random_k_change"] * obs.shape[0]
-                    acc["beats"][a["agent"]] += a["frac_top_beats_random"] * obs.shape[0]
-                acc["n"] += obs.shape[0]
+                d = deletion_check(trained, s1, obs, k=k, n_random=cfg.deletion_random, seed=self.n_samples,
+                                   alive=alive.bool())
+                z = np.zeros(trained.n_agents)
+                acc = self.deletion.setdefault(k, {"top": z.copy(), "rand": z.copy(), "beats": z.copy(), "n": z.copy()})
+                for a in d["per_agent"]:  # means over the rows where the acting agent is alive
+                    c = a["count"]
+                    if c:
+                        acc["top"][a["agent"]] += a["top_k_change"] * c
+                        acc["rand"][a["agent"]] += a["random_k_change"] * c
+                        acc["beats"][a["agent"]] += a["frac_top_beats_random"] * c
+                        acc["n"][a["agent"]] += c
         self.n_samples += obs.shape[0]
 
     def arrays(self) -> dict[str, np.ndarray]:
         c1 = self.s1_count.clamp_min(1)
         cq = self.q_count.clamp_min(1)
+        c3 = self.s3_count.clamp_min(1)
         per_i4 = cq.reshape(1, -1, 1, 1)
         out = {
             "stage1": self.s1_sum / c1.reshape(-1, 1, 1, 1, 1),  # [n act, A, h, n i, n j]
@@ -109,10 +121,10 @@ class Aggregate:
             "stage2_abs": self.c_abs_sum / per_i4,
             "logits": self.w_sum / cq.reshape(1, -1, 1),
             "baseline_logits": self.w0_sum / cq.reshape(1, -1, 1),
-            "stage3_via_q": self.s3_q_sum / cq.reshape(1, -1, 1, 1, 1),  # to agent i's obs
-            "stage3_via_k": self.s3_k_sum / cq.reshape(1, -1, 1, 1, 1),  # to agent j's obs
-            "stage3_gap": self.s3_gap_sum / per_i4,
-            "count_acting": self.s1_count, "count_query": self.q_count,
+            "stage3_via_q": self.s3_q_sum / c3.reshape(1, -1, 1, 1, 1),  # to agent i's obs
+            "stage3_via_k": self.s3_k_sum / c3.reshape(1, -1, 1, 1, 1),  # to agent j's obs
+            "stage3_gap": self.s3_gap_sum / c3.reshape(1, -1, 1, 1),
+            "count_acting": self.s1_count, "count_query": self.q_count, "count_stage3": self.s3_count,
         }
         return {k: v.numpy() for k, v in out.items()}
 
@@ -121,10 +133,11 @@ class Aggregate:
         s3_err = np.abs(a["stage3_via_q"].sum(-1) + a["stage3_via_k"].sum(-1) - a["stage3_gap"]).max()
         dele = {}
         for k, acc in self.deletion.items():
-            n = max(acc["n"], 1)
+            n = np.maximum(acc["n"], 1)
             dele[str(k)] = {"top_k_change": (acc["top"] / n).tolist(), "random_k_change": (acc["rand"] / n).tolist(),
-                            "frac_top_beats_random": (acc["beats"] / n).tolist()}
+                            "frac_top_beats_random": (acc["beats"] / n).tolist(), "count": acc["n"].tolist()}
         return {"samples": self.n_samples,
+                "stage3_samples_at_baseline_left_out": self.s3_at_baseline,
                 "stage1_completeness_max_abs_err": self.s1_err, "stage1_max_abs_gap": self.s1_gap_max,
                 "stage3_completeness_max_abs_err_of_mean": float(s3_err),
                 "stage3_max_abs_gap_of_mean": float(np.abs(a["stage3_gap"]).max()),

@@ -161,16 +161,22 @@ def stage3(model: MultiAgentTransformer, obs: torch.Tensor, baseline_obs: torch.
 
 # -- deletion check -------------------------------------------------------------------------
 def deletion_check(model: MultiAgentTransformer, s1: Stage1Result, obs: torch.Tensor, k: int = 1,
-                   n_random: int = 8, seed: int = 0) -> dict:
+                   n_random: int = 8, seed: int = 0, alive: torch.Tensor | None = None) -> dict:
     """Replace, per sample and acting agent, the k logits with the largest Stage-1 |IG| (summed
     over action dims) by their baseline values, and compare the change of that agent's action
     (L2) with replacing k logits chosen at random (n_random draws). A faithful attribution
-    gives top-k changes larger than random ones."""
+    gives top-k changes larger than random ones.
+
+    alive: optional [N, n] flags; agent a's means are over the samples where it is alive (as the
+    stage means are), and `count` says how many; with none alive its changes are NaN."""
     N, n = obs.shape[0], model.n_agents
     w, w0 = s1.logits, s1.baseline_logits
     L = w[0].numel()
     if not 1 <= k <= L:
         raise ValueError(f"k must be in [1, {L}] (number of logits), got {k}")
+    if alive is not None and alive.shape != (N, n):
+        raise ValueError(f"alive must be [N={N}, n_agents={n}], got {tuple(alive.shape)}")
+    keep_rows = torch.ones(N, n, dtype=torch.bool) if alive is None else alive.bool()
     g = torch.Generator().manual_seed(seed)
     with torch.no_grad():
         a_full = model.deterministic_actions(obs, logits_override=w)
@@ -187,7 +193,10 @@ def deletion_check(model: MultiAgentTransformer, s1: Stage1Result, obs: torch.Te
             c_top = change(top, agent)
             c_rand = torch.stack([change(torch.zeros(N, L, dtype=torch.bool).scatter_(
                 1, torch.rand(N, L, generator=g).argsort(1)[:, :k], True), agent) for _ in range(n_random)])
+            rows = keep_rows[:, agent]
+            c_top, c_rand = c_top[rows], c_rand[:, rows]
             out["per_agent"].append({
-                "agent": agent, "top_k_change": float(c_top.mean()), "random_k_change": float(c_rand.mean()),
+                "agent": agent, "count": int(rows.sum()), "top_k_change": float(c_top.mean()),
+                "random_k_change": float(c_rand.mean()),
                 "frac_top_beats_random": float((c_top.unsqueeze(0) > c_rand).float().mean())})
     return out

@@ -1,11 +1,15 @@
 """`python -m eama.attribute checkpoint=PATH team=ants mode=aggregate episodes=64 keep_every=10 ...`
 
-Three-stage IG attribution of a MAT team from a checkpoint. Modes:
-  single     one decision step (`step=`) across `episodes` parallel envs
+Three-stage IG attribution of a MAT team from a checkpoint (a file or run folder, read with
+eama.checkpoint.load_checkpoint). Rollouts run in the arena the checkpoint was trained in
+(its config.scenario.env overrides, e.g. arena__episode_steps). Modes:
+  single     one decision step (`step=`) across `episodes` parallel envs (default N = 1024, as the paper)
   case       one episode (env `case_env` of a rollout), six snapshots uniformly over its length
              (render=true draws them with the offscreen MuJoCo renderer, else a schematic)
   aggregate  all timesteps of `episodes` episodes, or every `keep_every`-th, optionally capped at
-             `max_samples` rows drawn at random; the subsampling is recorded in the output
+             `max_samples` rows drawn at random; the subsampling is recorded in the output.
+             Defaults are bounded (episodes=64 keep_every=10 max_samples=2048, ~3 CPU-minutes);
+             `keep_every=1 max_samples=0` takes every timestep.
 Writes OUT/attribution_<mode>.npz (arrays + JSON meta), figures (PNG), summary.txt, meta.json.
 """
 from __future__ import annotations
@@ -27,11 +31,30 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 DEFAULTS = {
-    "checkpoint": "", "team": "ants", "mode": "aggregate", "episodes": 64, "seed": 0, "steps": 50,
-    "rule": "riemann_right", "keep_every": 1, "max_steps": 0, "max_samples": 0, "step": 100, "case_env": 0,
+    "checkpoint": "", "team": "ants", "mode": "aggregate", "episodes": None, "seed": 0, "steps": 50,
+    "rule": "riemann_right", "keep_every": None, "max_steps": 0, "max_samples": None, "step": 100, "case_env": 0,
     "batch_size": 1024, "stage1_chunk": 8192, "stage3_chunk": 512, "stage3": True, "deterministic": True,
     "figures": True, "render": False, "out": "", "dtype": "float32", "threads": 0, "progress": True, "deletion_random": 8,
 }
+
+TYPES = {"episodes": int, "keep_every": int, "max_samples": int}
+# What an unset (None) `episodes` / `keep_every` / `max_samples` means, per mode. single: the paper's
+# N = 1024 envs at one step. aggregate: bounded by default (64 episodes, every 10th step, at most
+# 2048 rows drawn at random: ~3 CPU-minutes at S = 50); max_samples=0 means no cap.
+MODE_DEFAULTS = {"single": {"episodes": 1024, "keep_every": 1, "max_samples": 0},
+                 "case": {"episodes": 1, "keep_every": 1, "max_samples": 0},
+                 "aggregate": {"episodes": 64, "keep_every": 10, "max_samples": 2048}}
+
+
+def resolve(cfg: dict) -> dict:
+    """DEFAULTS, then `cfg`, then the mode's defaults for the keys left unset (None)."""
+    cfg = {**DEFAULTS, **cfg}
+    if cfg["mode"] not in MODE_DEFAULTS:
+        raise SystemExit(f"unknown mode {cfg['mode']!r}; expected single, case or aggregate")
+    for k, v in MODE_DEFAULTS[cfg["mode"]].items():
+        if cfg[k] is None:
+            cfg[k] = v
+    return cfg
 
 
 def _timer(times: dict):
@@ -73,34 +96,39 @@ def _labels(ckpt, team, model):
 
 def _samples(cfg, ckpt, rng):
     """(obs, baseline, alive, description, extra) for the mode, from env rollouts."""
-    from eama.attribution.rollout import collect, uniform_snapshots
+    from eama.attribution.rollout import collect
+    from eama.checkpoint import env_overrides
     mode, team = cfg["mode"], cfg["team"]
+    env = env_overrides(ckpt)  # the arena the checkpoint was trained in
     if mode == "single":
         t = cfg["step"]
         ro = collect(ckpt, team, cfg["episodes"], seed=cfg["seed"], max_steps=t + 1, keep_every=max(t, 1),
-                     deterministic=cfg["deterministic"], progress=cfg["progress"])
+                     deterministic=cfg["deterministic"], progress=cfg["progress"], **env)
         row = int((ro.steps == t).nonzero()[0]) if (ro.steps == t).any() else None
         if row is None:
-            raise SystemExit(f"step {t} was not reached")
+            raise SystemExit(f"step {t} was not reached: every episode ended before it (longest "
+                             f"{int(ro.lengths.max())} steps in this arena, overrides {env or 'none'}); "
+                             "choose a smaller step=")
         ok = ro.valid[row]
         if not ok.any():
             raise SystemExit(f"every episode ended before step {t}; choose a smaller step=")
         desc = f"single decision step t={t} across {int(ok.sum())} of {cfg['episodes']} envs (others had ended)"
-        return ro.obs[row][ok], ro.start_obs[ok], ro.alive[row][ok], desc, {"steps": [t]}
+        return ro.obs[row][ok], ro.start_obs[ok], ro.alive[row][ok], desc, {"steps": [t], "_keep_obs": True}
     if mode == "case":
         n_env = max(cfg["case_env"] + 1, 1)
         e = cfg["case_env"]
         ro = collect(ckpt, team, n_env, seed=cfg["seed"], max_steps=cfg["max_steps"] or None, keep_every=1,
-                     deterministic=cfg["deterministic"], progress=cfg["progress"], record_env=e)
+                     deterministic=cfg["deterministic"], progress=cfg["progress"], record_env=e, **env)
+        from eama.envs.render import strip_indices
         length = int(ro.lengths[e])
-        snaps = uniform_snapshots(length, 6)
+        snaps = strip_indices(length, min(6, length))
         desc = f"case study: env {e} of seed {cfg['seed']}, episode length {length}, snapshots at steps {snaps}"
         idx = torch.tensor(snaps)
         extra = {"steps": snaps, "length": length, "rendered": False}
         if cfg["render"] and cfg["figures"]:
             from eama.attribution.rollout import render_states
             try:
-                extra["_frames"] = render_states(ckpt["scenario"], ro.states[idx], snaps)
+                extra["_frames"] = render_states(ckpt["scenario"], ro.states[idx], snaps, **env)
                 extra["rendered"] = True
             except Exception as err:  # no GL context here: fall back to the schematic, say why
                 extra["render_error"] = f"{type(err).__name__}: {err}"
@@ -108,8 +136,8 @@ def _samples(cfg, ckpt, rng):
         return (ro.obs[idx, e], ro.start_obs[e].expand(len(snaps), -1, -1), ro.alive[idx, e], desc, extra)
     if mode == "aggregate":
         ro = collect(ckpt, team, cfg["episodes"], seed=cfg["seed"], max_steps=cfg["max_steps"] or None,
-                     keep_every=cfg["keep_every"], deterministic=cfg["deterministic"], progress=cfg["progress"])
-        obs, base, alive, steps, env = ro.flat()
+                     keep_every=cfg["keep_every"], deterministic=cfg["deterministic"], progress=cfg["progress"], **env)
+        obs, base, alive, steps, _ = ro.flat()
         total = obs.shape[0]
         desc = (f"aggregate over {cfg['episodes']} episodes (lengths {int(ro.lengths.min())}-{int(ro.lengths.max())}), "
                 f"every {cfg['keep_every']}-th timestep: {total} (episode, timestep) rows")
@@ -117,6 +145,11 @@ def _samples(cfg, ckpt, rng):
             pick = torch.from_numpy(rng.choice(total, cfg["max_samples"], replace=False)).sort().values
             obs, base, alive = obs[pick], base[pick], alive[pick]
             desc += f", of which {cfg['max_samples']} drawn uniformly at random (seed {cfg['seed']})"
+            steps = steps[pick]
+        at0 = int((steps == 0).sum())
+        if cfg["stage3"]:
+            desc += (f"; {at0} of them at t=0, where the observation is the Stage-3 baseline, are left out of "
+                     "the Stage-3 means (their Stage-3 attribution is exactly zero)")
         return obs, base, alive, desc, {"episode_lengths": ro.lengths.tolist()}
     raise SystemExit(f"unknown mode {mode!r}; expected single, case or aggregate")
 
@@ -126,14 +159,15 @@ def run(cfg: dict, samples=None):
     extra) bypasses the environment. Returns (arrays, meta, out_dir)."""
     from eama.attribution.layout import agent_names, quat_groups
     from eama.attribution.runner import Aggregate, run_batches, save_npz
+    from eama.checkpoint import env_overrides, load_checkpoint
     from eama.models.mat import mat_from_checkpoint
 
-    cfg = {**DEFAULTS, **cfg}
+    cfg = resolve(cfg)
     if not cfg["checkpoint"]:
-        raise SystemExit("checkpoint=PATH is required (an eama-checkpoint-v1 file)")
+        raise SystemExit("checkpoint=PATH is required (an eama-checkpoint-v1 file or a run folder)")
     if cfg["threads"]:
         torch.set_num_threads(cfg["threads"])
-    ckpt = torch.load(cfg["checkpoint"], map_location="cpu", weights_only=False)
+    ckpt = load_checkpoint(cfg["checkpoint"], teams=[cfg["team"]])  # CheckpointError if missing/corrupt
     trained, init = mat_from_checkpoint(ckpt, cfg["team"])
     out = Path(cfg["out"] or f"attribution_out/{Path(cfg['checkpoint']).stem}_{cfg['team']}_{cfg['mode']}")
     out.mkdir(parents=True, exist_ok=True)
@@ -141,6 +175,7 @@ def run(cfg: dict, samples=None):
     t0 = time.perf_counter()
     obs, base, alive, desc, extra = samples if samples is not None else _samples(cfg, ckpt, rng)
     frames = extra.pop("_frames", None)
+    keep_obs = extra.pop("_keep_obs", False)
     t_roll = time.perf_counter() - t0
     groups = quat_groups(ckpt["num_ants"], ckpt["num_bugs"], cfg["team"], trained.obs_dim)
     st = _settings(cfg)
@@ -168,10 +203,13 @@ def run(cfg: dict, samples=None):
     else:
         agg = run_batches(trained, init, obs, base, alive, st, groups, progress=bar, timer=_timer(times))
         arrays, diag = agg.arrays(), agg.diagnostics()
+        if keep_obs:  # single mode: the attributed observations (one step of N envs) beside the results
+            arrays["sample_obs"] = obs.numpy()
     if bar is not None:
         bar.close()
     agents = agent_names(cfg["team"], trained.n_agents)
-    meta = {"config": cfg, "scenario": ckpt["scenario"], "num_ants": ckpt["num_ants"], "num_bugs": ckpt["num_bugs"],
+    meta = {"config": cfg, "checkpoint_path": ckpt["_path"], "env_overrides": env_overrides(ckpt),
+            "scenario": ckpt["scenario"], "num_ants": ckpt["num_ants"], "num_bugs": ckpt["num_bugs"],
             "agents": agents, "samples": int(obs.shape[0]), "subsampling": desc, **extra, "quat_groups": groups,
             "seconds": {"rollout": t_roll, **times}, "diagnostics": diag,
             "index_convention": "arrays 0-based [.., h, i(query), j(key), ..]; labels w_ij 1-based as in the paper",
@@ -247,8 +285,12 @@ def write_figures(arrays, meta, out: Path, labels, obs=None, frames=None):
 
 def main(argv: list[str] | None = None) -> None:
     from eama.bench import parse_overrides
-    cfg = parse_overrides(list(sys.argv[1:] if argv is None else argv), DEFAULTS)
-    arrays, meta, out = run(cfg)
+    from eama.checkpoint import CheckpointError
+    cfg = parse_overrides(list(sys.argv[1:] if argv is None else argv), DEFAULTS, TYPES, prog="eama.attribute")
+    try:
+        arrays, meta, out = run(cfg)
+    except CheckpointError as err:
+        raise SystemExit(f"eama.attribute: {err}") from None
     print((out / "summary.txt").read_text())
     print(f"wrote {out}")
 

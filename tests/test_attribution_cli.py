@@ -117,3 +117,75 @@ def test_summary_reads_the_arrays():
     assert "feature 2 of w_12 -> obs^1 via q_1 {4, 3} (4: a0f4, 3: a0f3)" in text
     assert "feature 2 of w_12 -> obs^2 via k_2 {0," in text and "0: a1f0" in text
     assert "Ant1: Stage 1 top w_22" in text
+
+
+def test_stage3_means_leave_out_rows_at_their_baseline(ckpt_path, tmp_path):
+    """A t=0 row (observation == Stage-3 baseline) has Stage-3 attribution exactly zero: the Stage-3
+    means must equal those of the other rows alone, while Stages 1-2 still count it."""
+    g = torch.Generator().manual_seed(3)
+    obs, base = torch.randn(2, 4, 2, 94, generator=g)
+    obs[0] = base[0]  # row 0 is its own baseline
+    alive = torch.ones(4, 2, dtype=torch.bool)
+    cfg = {"checkpoint": str(ckpt_path), "mode": "single", "steps": 3, "progress": False, "figures": False}
+    full, meta, _ = run({**cfg, "out": str(tmp_path / "a")}, samples=(obs, base, alive, "rows", {}))
+    rest, _, _ = run({**cfg, "out": str(tmp_path / "b")}, samples=(obs[1:], base[1:], alive[1:], "rows", {}))
+    for k in ("stage3_via_q", "stage3_via_k", "stage3_gap"):
+        np.testing.assert_allclose(full[k], rest[k], rtol=1e-5, atol=1e-9)
+    assert np.abs(rest["stage3_via_q"]).max() > 0
+    assert full["count_stage3"].tolist() == [3, 3] and full["count_query"].tolist() == [4, 4]
+    assert meta["diagnostics"]["stage3_samples_at_baseline_left_out"] == 1
+
+
+def test_mode_defaults_single_is_the_papers_n_and_aggregate_is_bounded(ckpt_path):
+    from eama.attribute import DEFAULTS, TYPES, resolve
+    from eama.cli import parse_overrides
+    assert resolve({"mode": "single"})["episodes"] == 1024  # issue 4: N = 1024 environments
+    agg = resolve({"mode": "aggregate"})
+    assert (agg["episodes"], agg["keep_every"], agg["max_samples"]) == (64, 10, 2048)
+    # explicit values win, including "no cap"
+    cfg = resolve(parse_overrides(["mode=aggregate", "episodes=5", "keep_every=1", "max_samples=0"], DEFAULTS, TYPES))
+    assert (cfg["episodes"], cfg["keep_every"], cfg["max_samples"]) == (5, 1, 0)
+    with pytest.raises(SystemExit, match="unknown mode"):
+        resolve({"mode": "bogus"})
+
+
+def test_cli_checkpoint_errors_are_the_loaders(tmp_path):
+    with pytest.raises(SystemExit, match="does not exist"):
+        main([f"checkpoint={tmp_path / 'none.pt'}", "mode=single"])
+    (tmp_path / "bad.pt").write_bytes(b"not a torch file")
+    with pytest.raises(SystemExit, match="corrupt or not a torch file"):
+        main([f"checkpoint={tmp_path / 'bad.pt'}", "mode=single"])
+
+
+def test_layout_is_the_envs():
+    from eama.attribution.layout import obs_labels, quat_groups
+    from eama.envs import observation_layout, quaternion_groups
+    lab = obs_labels(3, 2, "bugs", 1, 156)
+    lay = observation_layout(3, 2, "bugs", 1)
+    assert lab.names == [e.name for e in lay] and lab.categories == [e.category for e in lay]
+    assert quat_groups(3, 2, "bugs", 156) == [list(x) for x in quaternion_groups(3, 2, "bugs", 0)]
+    with pytest.raises(ValueError, match="has 156 dims but the model takes 150"):
+        obs_labels(3, 2, "ants", 0, 150)  # no silent generic labels for a mismatched model
+    with pytest.raises(ValueError, match="has 156 dims"):
+        quat_groups(3, 2, "ants", 150)
+
+
+def test_stage3_figure_panels_are_stage3_map():
+    import matplotlib
+    matplotlib.use("Agg")
+    from eama.attribution import figures as F
+    from eama.attribution.layout import ObsLabels
+    from eama.attribution.summary import stage3_map
+    rng = np.random.default_rng(0)
+    vq, vk = rng.normal(size=(2, 1, 2, 2, 3, 5))
+    labels = [ObsLabels([f"f{i}" for i in range(5)], ["self"] * 5)] * 2
+    seen = []
+    orig = F.stage3_panel
+    try:
+        F.stage3_panel = lambda fig, spec, m, lab, title: seen.append(m)
+        F.stage3_figure(vq, vk, [(0, 0), (0, 1)], labels, ["Ant0", "Ant1"])
+    finally:
+        F.stage3_panel = orig
+    expect = [stage3_map(vq, vk, 0, 0, 0), stage3_map(vq, vk, 0, 0, 1, "query"), stage3_map(vq, vk, 0, 0, 1, "key")]
+    assert len(seen) == 3 and all(np.array_equal(a, b) for a, b in zip(seen, expect))
+    np.testing.assert_array_equal(expect[0], vq[0, 0, 0] + vk[0, 0, 0])

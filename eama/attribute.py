@@ -51,9 +51,12 @@ def resolve(cfg: dict) -> dict:
     cfg = {**DEFAULTS, **cfg}
     if cfg["mode"] not in MODE_DEFAULTS:
         raise SystemExit(f"unknown mode {cfg['mode']!r}; expected single, case or aggregate")
+    used = []
     for k, v in MODE_DEFAULTS[cfg["mode"]].items():
         if cfg[k] is None:
             cfg[k] = v
+            used.append(k)
+    cfg["mode_defaults_used"] = used  # stated in the output
     return cfg
 
 
@@ -112,7 +115,8 @@ def _samples(cfg, ckpt, rng):
         ok = ro.valid[row]
         if not ok.any():
             raise SystemExit(f"every episode ended before step {t}; choose a smaller step=")
-        desc = f"single decision step t={t} across {int(ok.sum())} of {cfg['episodes']} envs (others had ended)"
+        desc = (f"single decision step t={t} across {int(ok.sum())} of {cfg['episodes']} envs (others had ended)"
+                + (" [default N=1024]" if "episodes" in cfg["mode_defaults_used"] else ""))
         return ro.obs[row][ok], ro.start_obs[ok], ro.alive[row][ok], desc, {"steps": [t], "_keep_obs": True}
     if mode == "case":
         n_env = max(cfg["case_env"] + 1, 1)
@@ -146,6 +150,9 @@ def _samples(cfg, ckpt, rng):
             obs, base, alive = obs[pick], base[pick], alive[pick]
             desc += f", of which {cfg['max_samples']} drawn uniformly at random (seed {cfg['seed']})"
             steps = steps[pick]
+        if cfg["mode_defaults_used"]:
+            desc += " [bounded aggregate defaults: " + ", ".join(
+                f"{k}={cfg[k]}" for k in cfg["mode_defaults_used"]) + "; set them to change]"
         at0 = int((steps == 0).sum())
         if cfg["stage3"]:
             desc += (f"; {at0} of them at t=0, where the observation is the Stage-3 baseline, are left out of "

@@ -29,6 +29,7 @@ def test_cli_aggregate(ckpt_path, tmp_path, capsys):
     assert arrays["stage1"].shape == (2, 8, 1, 2, 2)  # acting agent, action dim, head, i, j
     assert arrays["stage3_via_q"].shape == (1, 2, 2, 8, 94)
     assert meta["samples"] == 4 and "every 3-th timestep" in meta["subsampling"]  # steps 0 and 3 of 2 episodes
+    assert "bounded aggregate defaults: max_samples=2048" in meta["subsampling"]
     np.testing.assert_allclose(arrays["stage2"].sum(-1), arrays["logits"], rtol=1e-5, atol=1e-7)
     assert {"stage1.png", "stage2.png", "stage3_Ant0.png", "summary.txt"} <= {p.name for p in out.iterdir()}
     text = capsys.readouterr().out
@@ -142,6 +143,7 @@ def test_mode_defaults_single_is_the_papers_n_and_aggregate_is_bounded(ckpt_path
     assert resolve({"mode": "single"})["episodes"] == 1024  # issue 4: N = 1024 environments
     agg = resolve({"mode": "aggregate"})
     assert (agg["episodes"], agg["keep_every"], agg["max_samples"]) == (64, 10, 2048)
+    assert agg["mode_defaults_used"] == ["episodes", "keep_every", "max_samples"]  # stated in the output
     # explicit values win, including "no cap"
     cfg = resolve(parse_overrides(["mode=aggregate", "episodes=5", "keep_every=1", "max_samples=0"], DEFAULTS, TYPES))
     assert (cfg["episodes"], cfg["keep_every"], cfg["max_samples"]) == (5, 1, 0)

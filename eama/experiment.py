@@ -284,11 +284,20 @@ class Experiment:
     def _reset_episode_stats(self, num_envs: int) -> None:
         self._ret = {t: torch.zeros(num_envs, n) for t, n in self.team_sizes.items()}
         self._len = torch.zeros(num_envs, dtype=torch.long)
+        # episode step (1-based) of each team's first elimination in the running episode; 0: none yet
+        self._first_out = {t: torch.zeros(num_envs, dtype=torch.long) for t in self.team_sizes}
 
     @torch.no_grad()
     def collection_metrics(self, data: TensorDictBase) -> dict[str, float]:
         """Per-team reward (live agent-steps) and reward terms; finished episodes' returns, length,
-        outcome and elimination ranks; win/draw/loss rates over the last 200 episodes."""
+        outcome and elimination ranks; win/draw/loss rates over the last 200 episodes.
+
+        Elimination order, from the (team, "alive") transitions (alive at t, not alive at t+1) of the
+        episodes finished this epoch with a game result (physics resets left out), tracked across
+        batches: collection/first_out_{ants,bugs} (fraction of episodes whose first elimination
+        includes an agent of that team; a simultaneous ant and bug elimination counts for both),
+        collection/first_out_none (no elimination at all), and collection/{team}/first_elimination_step
+        (mean episode step of the team's first elimination, over the episodes in which it lost one)."""
         m: dict[str, float] = {}
         nxt = data["next"]
         B, T = data.batch_size[:2]
@@ -308,6 +317,10 @@ class Experiment:
             for t in TEAMS:
                 self._ret[t] += nxt[t, "reward"][:, s, :, 0]
             self._len += 1
+            for t in TEAMS:
+                out = (data[t, "alive"][:, s].bool() & ~nxt[t, "alive"][:, s].bool()).flatten(1).any(1)
+                first = out & (self._first_out[t] == 0)
+                self._first_out[t][first] = self._len[first]
             d = done[:, s]
             if d.any():
                 idx = d.nonzero().flatten()
@@ -317,10 +330,19 @@ class Experiment:
                     self._ret[t][idx] = 0
                 finished["episode_length"] += self._len[idx].tolist()
                 self._len[idx] = 0
-                for o in outcome[idx, s].tolist():
+                for i, o in zip(idx.tolist(), outcome[idx, s].tolist()):
                     if o != 0:  # 0: aborted by a physics reset, not a game result
                         self._recent.append(o)
                         finished["outcome"].append(o)
+                        first = {t: int(self._first_out[t][i]) for t in TEAMS}
+                        earliest = min((v for v in first.values() if v > 0), default=0)
+                        for t in TEAMS:
+                            finished[f"first_out_{t}"].append(float(earliest > 0 and first[t] == earliest))
+                            if first[t] > 0:
+                                finished[f"{t}/first_elimination_step"].append(first[t])
+                        finished["first_out_none"].append(float(earliest == 0))
+                for t in TEAMS:
+                    self._first_out[t][idx] = 0
         self.counters["episodes"] += len(finished["episode_length"])
         for k, v in finished.items():
             if k != "outcome" and v:

@@ -45,6 +45,7 @@ def test_smoke_trains_and_writes_checkpoint(tmp_path, scenario, arch):
     metrics = read_metrics(run)
     assert "collection/ants/reward/center_progress" in metrics  # stage-1 term
     assert "collection/bugs/reward/chase" in metrics  # stage-2 term
+    assert {"collection/first_out_ants", "collection/first_out_bugs", "collection/first_out_none"} <= set(metrics)
     assert {e for e, _ in metrics["train/ants/loss_objective"]} == {1, 2}
     assert "eval/ants_win_rate" in metrics
 
@@ -239,7 +240,8 @@ def test_bench_train_prints_final_json(capsys):
           "mini_epochs=1", "epochs=1"])
     last = capsys.readouterr().out.strip().splitlines()[-1]
     res = json.loads(last)
-    assert res["ratio"] == pytest.approx(res["train_frames_per_s"] / res["env_frames_per_s"], rel=1e-2)
+    # "ratio" is rounded to 3 decimals (and the rates to 0.1): a slow single epoch gives ratios ~0.003
+    assert res["ratio"] == pytest.approx(res["train_frames_per_s"] / res["env_frames_per_s"], rel=1e-2, abs=1e-3)
     assert res["env_frames_per_s"] > 0 and res["peak_rss_mb"] > 0
     assert res["decode"]["ants"]["arch"] == "mat" and res["decode"]["ants"]["act_ms"] > 0
     assert "autoregressive_over_teacher_forced" in res["decode"]["ants"]

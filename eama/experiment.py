@@ -318,7 +318,7 @@ class Experiment:
                 self._ret[t] += nxt[t, "reward"][:, s, :, 0]
             self._len += 1
             for t in TEAMS:
-                out = (data[t, "alive"][:, s].bool() & ~nxt[t, "alive"][:, s].bool()).flatten(1).any(1)
+                out = (data[t, "alive"][:, s].bool() & ~nxt[t, "alive"][:, s].bool()).flatten(1).any(1).cpu()
                 first = out & (self._first_out[t] == 0)
                 self._first_out[t][first] = self._len[first]
             d = done[:, s]

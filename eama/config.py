@@ -7,18 +7,17 @@ before any work starts. docs/training.md explains each choice.
 """
 from __future__ import annotations
 
-import re
 from dataclasses import asdict, dataclass, field
 from typing import Any, Dict, List, Optional
 
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-ARCHS = ("mat", "mlp")
-STAGES = ("stage1", "stage2", "composite")
+from eama.envs.config import REWARD_PRESETS, TEAMS, parse_scenario
+from eama.models import ARCHS
+
+STAGES = tuple(REWARD_PRESETS)  # stage1, stage2, composite: a stage is a reward preset
 CURRICULA = ("none", "two_stage")
-TEAMS = ("ants", "bugs")
-_SCENARIO_RE = re.compile(r"^(\d+)a(\d+)b$")
 
 
 class ConfigError(ValueError):
@@ -184,11 +183,13 @@ class Config:
         if s.num_ants < 1 or s.num_bugs < 1:
             errs.append(f"scenario needs >= 1 ant and >= 1 bug, got num_ants={s.num_ants}, num_bugs={s.num_bugs}")
         if s.name is not None:
-            m = _SCENARIO_RE.match(str(s.name))
-            if not m:
-                errs.append(f"unknown scenario {s.name!r}; expected '{{m}}a{{n}}b' such as 2a1b, 3a1b, 3a2b")
-            elif (int(m[1]), int(m[2])) != (s.num_ants, s.num_bugs):
-                errs.append(f"scenario.name={s.name!r} disagrees with num_ants={s.num_ants}, num_bugs={s.num_bugs}")
+            try:
+                counts = parse_scenario(s.name)
+            except ValueError as err:
+                errs.append(str(err))
+            else:
+                if counts != (s.num_ants, s.num_bugs):
+                    errs.append(f"scenario.name={s.name!r} disagrees with num_ants={s.num_ants}, num_bugs={s.num_bugs}")
         for t in TEAMS:
             tc = self.team(t)
             if tc.arch not in ARCHS:

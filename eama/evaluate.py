@@ -17,7 +17,8 @@ import torch
 from tensordict.nn import TensorDictSequential
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-TEAMS = ("ants", "bugs")
+from eama.envs.config import TEAMS
+
 OUTCOMES = {1: "ants_win", 2: "bugs_win", 3: "draw"}
 
 

@@ -159,7 +159,7 @@ def render_episode(scenario: str, policy, out_dir: str, seed: int = 0, env_overr
     failure is reported on stderr and never loses a training run.
     """
     try:
-        from eama.envs import render as render_mod  # written by the arena issue
+        from eama.envs import render as render_mod
         from eama.envs import make_env
     except ImportError as err:
         print(f"eama.evaluate: eama.envs.render not available ({err}); no video written", file=sys.stderr)
@@ -171,7 +171,8 @@ def render_episode(scenario: str, policy, out_dir: str, seed: int = 0, env_overr
                 ep = render_mod.render_episode(env, policy, every=every, progress=False)
         finally:
             env.close()
-        paths = render_mod.write_outputs(ep, Path(out_dir) / "episode", fps=fps)
+        # A short episode (smoke runs) gets as many strip panels as it has frames, up to 6.
+        paths = render_mod.write_outputs(ep, Path(out_dir) / "episode", fps=fps, strip_frames=min(6, len(ep.frames)))
         return {k: str(v) for k, v in paths.items()}
     except Exception as err:  # noqa: BLE001 - rendering is optional output
         print(f"eama.evaluate: rendering failed ({type(err).__name__}: {err}); no video written", file=sys.stderr)

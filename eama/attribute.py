@@ -14,21 +14,14 @@ Writes OUT/attribution_<mode>.npz (arrays + JSON meta), figures (PNG), summary.t
 """
 from __future__ import annotations
 
-import os
-
-# Before torch loads OpenMP: on a busy 2-core box its default spin-wait makes the many small
-# ops of a per-snapshot run ~10x slower (the Makefile exports the same).
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; must precede the first mujoco import
-
-import json  # noqa: E402
-import sys  # noqa: E402
+import json
+import sys
 import time
-from contextlib import contextmanager  # noqa: E402
-from pathlib import Path  # noqa: E402
+from contextlib import contextmanager
+from pathlib import Path
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
+import numpy as np
+import torch
 
 DEFAULTS = {
     "checkpoint": "", "team": "ants", "mode": "aggregate", "episodes": None, "seed": 0, "steps": 50,

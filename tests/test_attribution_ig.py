@@ -6,7 +6,7 @@ import torch
 from captum.attr import IntegratedGradients
 
 from eama.attribution.ig import endpoint_gap, integrated_gradients
-from eama.attribution.paths import LinearPath, SlerpPath
+from eama.attribution.paths import SlerpPath
 from eama.attribution.quadrature import quadrature
 
 

@@ -1,7 +1,6 @@
 """eama.evaluate.play_episodes on scripted episodes: the counted sample does not depend on episode
 lengths, and episodes cut short by a physics reset are skipped (and replaced)."""
 import pytest
-import torch
 
 from eama.envs import OUTCOME_ANTS, OUTCOME_DRAW, make_env
 from eama.evaluate import play_episodes

@@ -82,7 +82,6 @@ def main(overrides: list[str]) -> None:
     # Training: real policies + PPO for both teams on every batch.
     col = exp._make_collector(stages)
     exp._reset_episode_stats(args["num_envs"])
-    collect_time = {"s": 0.0}
 
     def learn(data):
         exp.collection_metrics(data)

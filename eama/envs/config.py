@@ -9,7 +9,7 @@ import dataclasses
 import re
 from dataclasses import dataclass, field
 
-from eama.envs.agents import ASSETS, AgentConfig, default_ant, default_bug  # noqa: F401
+from eama.envs.agents import AgentConfig, default_ant, default_bug
 
 TEAMS = ("ants", "bugs")
 

@@ -125,7 +125,7 @@ def measure_push(rig: _Rig, direction: float = 0.0, max_force: float = 200.0) ->
     """Force [N] at which a slowly ramped horizontal push has moved the standing torso 0.15 m."""
     rig.reset()
     rig.settle(1.0)
-    m, d = rig.model, rig.data
+    d = rig.data
     start = d.xpos[rig.torso, :2].copy()
     unit = np.array([math.cos(direction), math.sin(direction), 0.0])
     stand = gaits.standing_pose(rig.layout)

@@ -19,19 +19,16 @@ from __future__ import annotations
 
 import copy
 import math
-import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen; must be set before mujoco makes a context
+import mujoco
+import numpy as np
+import torch
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-
-from eama.cli import parse_overrides  # noqa: E402
+from eama.cli import parse_overrides
 
 # Warm colours for ants, cool for bugs: each agent distinct, each team recognisable.
 ANT_COLORS = ((0.89, 0.10, 0.11), (1.00, 0.50, 0.00), (0.95, 0.85, 0.15), (0.65, 0.34, 0.16), (0.97, 0.51, 0.75))

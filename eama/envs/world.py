@@ -10,7 +10,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from eama.envs.config import ASSETS, TEAMS, AgentConfig, EnvConfig
+from eama.envs.agents import ASSETS, AgentConfig
+from eama.envs.config import TEAMS, EnvConfig
 
 _PREFIX = {"ants": "ant", "bugs": "bug"}
 

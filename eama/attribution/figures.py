@@ -111,8 +111,10 @@ def stage3_figure(via_q: np.ndarray, via_k: np.ndarray, pairs: Sequence[tuple[in
                            f"c_{i + 1}{j + 1} <- obs^{i + 1} via q_{i + 1} ({agents[i]}'s observation)"))
             panels.append((stage3_map(via_q, via_k, head, i, j, "key"), labels_of_agent[j],
                            f"c_{i + 1}{j + 1} <- obs^{j + 1} via k_{j + 1} ({agents[j]}'s observation)"))
-    fig = plt.figure(figsize=(16, 5.0 * len(panels)))
-    gs = fig.add_gridspec(len(panels), 1, hspace=0.25, left=0.05, right=0.97, top=0.95, bottom=0.01)
+    height = 5.0 * len(panels)
+    fig = plt.figure(figsize=(16, height))
+    # keep ~0.8 inch above the first panel for its three-line title
+    gs = fig.add_gridspec(len(panels), 1, hspace=0.25, left=0.05, right=0.93, top=1 - 0.8 / height, bottom=0.01)
     for r, (m, lab, title) in enumerate(panels):
         stage3_panel(fig, gs[r], m, lab, "Stage 3: " + title)
     return fig

@@ -336,4 +336,4 @@ class SumoEnv(EnvBase):
 
     def close(self, *, raise_if_closed: bool = True) -> None:
         self.sim.close()
-        super().close(raise_if_closed=raise_if_closed) if "raise_if_closed" in EnvBase.close.__code__.co_varnames else super().close()
+        super().close(raise_if_closed=raise_if_closed)

@@ -140,15 +140,21 @@ def test_adaptive_lr_rule():
     assert tr.lr == pytest.approx(1e-3)
 
 
-def test_frozen_team_is_not_updated_and_minibatch_too_large_fails():
-    ants, bugs = _policy("mlp"), make_team_policy("mlp", "bugs", {"obs_dim": OBS, "act_dim": ACT, "n_agents": N},
-                                                  hidden=[8])
+def _learning_ants_frozen_bugs():
+    """MLP ants that learn and MLP bugs that are frozen, on one two-team batch."""
+    ants = _policy("mlp")
+    bugs = make_team_policy("mlp", "bugs", {"obs_dim": OBS, "act_dim": ACT, "n_agents": N}, hidden=[8])
     data = _batch(ants)
     d2 = _batch(bugs, team="bugs")
     data["bugs"] = d2["bugs"]
     data["next", "bugs"] = d2["next", "bugs"]
     trs = {"ants": TeamPPO(ants, AlgoConfig(minibatch_size=8)),
            "bugs": TeamPPO(bugs, AlgoConfig(minibatch_size=8), frozen=True)}
+    return ants, bugs, data, trs
+
+
+def test_frozen_team_is_not_updated_and_minibatch_too_large_fails():
+    ants, bugs, data, trs = _learning_ants_frozen_bugs()
     a0 = [p.clone() for p in ants.model.parameters()]
     b0 = [p.clone() for p in bugs.model.parameters()]
     m = ppo_step(trs, data)
@@ -165,14 +171,7 @@ def test_frozen_team_is_not_updated_and_minibatch_too_large_fails():
 
 
 def test_frozen_team_value_norm_and_weights_stay_bit_identical():
-    ants = _policy("mlp")
-    bugs = make_team_policy("mlp", "bugs", {"obs_dim": OBS, "act_dim": ACT, "n_agents": N}, hidden=[8])
-    data = _batch(ants)
-    d2 = _batch(bugs, team="bugs")
-    data["bugs"] = d2["bugs"]
-    data["next", "bugs"] = d2["next", "bugs"]
-    trs = {"ants": TeamPPO(ants, AlgoConfig(minibatch_size=8)),
-           "bugs": TeamPPO(bugs, AlgoConfig(minibatch_size=8), frozen=True)}
+    ants, bugs, data, trs = _learning_ants_frozen_bugs()
     # A non-trivial frozen normaliser, as loaded from a checkpoint (fresh one: mean 0, var 1, count 0).
     trs["bugs"].value_norm.update(torch.tensor([[1.0], [3.0], [8.0]]))
     norm0 = {k: v.clone() for k, v in trs["bugs"].value_norm.state_dict().items()}

@@ -227,6 +227,19 @@ def test_stage3_reduce_chunk_order(models, data):
     assert (p3.via_q[0] - per.via_q[0]).abs().max() > 1e-6
 
 
+def _top1_change_by_hand(trained, s1, obs, agent):
+    """Per-sample action change of `agent` when its most attributed logit is set to the baseline."""
+    B = s1.logits.shape[0]
+    L = s1.logits[0].numel()
+    imp = s1.attr[:, agent].abs().sum(1).reshape(B, L)
+    ws = s1.logits.clone().reshape(B, L)
+    idx = imp.argmax(1)
+    ws[torch.arange(B), idx] = s1.baseline_logits.reshape(B, L)[torch.arange(B), idx]
+    with torch.no_grad():
+        return (trained.deterministic_actions(obs, ws.reshape(s1.logits.shape))[:, agent]
+                - trained.deterministic_actions(obs)[:, agent]).norm(dim=-1)
+
+
 def test_deletion_check(models, data):
     trained, init = models
     obs = data[0]
@@ -237,13 +250,7 @@ def test_deletion_check(models, data):
         assert math.isclose(a["top_k_change"], a["random_k_change"], rel_tol=1e-12)
     res = deletion_check(trained, s1, obs, k=1, n_random=3)
     # top-1 by hand for agent 0
-    imp = s1.attr[:, 0].abs().sum(1).reshape(4, L)
-    ws = s1.logits.clone().reshape(4, L)
-    idx = imp.argmax(1)
-    ws[torch.arange(4), idx] = s1.baseline_logits.reshape(4, L)[torch.arange(4), idx]
-    with torch.no_grad():
-        ch = (trained.deterministic_actions(obs, ws.reshape(s1.logits.shape))[:, 0]
-              - trained.deterministic_actions(obs)[:, 0]).norm(dim=-1).mean()
+    ch = _top1_change_by_hand(trained, s1, obs, agent=0).mean()
     assert math.isclose(res["per_agent"][0]["top_k_change"], float(ch), rel_tol=1e-10)
     with pytest.raises(ValueError, match="k must be in"):
         deletion_check(trained, s1, obs, k=L + 1)
@@ -253,18 +260,11 @@ def test_deletion_check_leaves_out_dead_agents(models, data):
     trained, init = models
     obs = data[0]
     s1 = stage1(trained, init, obs, steps=8)
-    L = s1.logits[0].numel()
     alive = torch.ones(4, N_AG, dtype=torch.bool)
     alive[[0, 2], 1] = False  # agent 1 eliminated in samples 0 and 2
     res = deletion_check(trained, s1, obs, k=1, n_random=2, alive=alive)
     # agent 1's top-1 change by hand, over its alive samples 1 and 3 only
-    imp = s1.attr[:, 1].abs().sum(1).reshape(4, L)
-    ws = s1.logits.clone().reshape(4, L)
-    idx = imp.argmax(1)
-    ws[torch.arange(4), idx] = s1.baseline_logits.reshape(4, L)[torch.arange(4), idx]
-    with torch.no_grad():
-        ch = (trained.deterministic_actions(obs, ws.reshape(s1.logits.shape))[:, 1]
-              - trained.deterministic_actions(obs)[:, 1]).norm(dim=-1)
+    ch = _top1_change_by_hand(trained, s1, obs, agent=1)
     a1 = res["per_agent"][1]
     assert a1["count"] == 2 and res["per_agent"][0]["count"] == 4
     assert math.isclose(a1["top_k_change"], float(ch[[1, 3]].mean()), rel_tol=1e-10)

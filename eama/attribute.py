@@ -8,7 +8,7 @@ eama.checkpoint.load_checkpoint). Rollouts run in the arena the checkpoint was t
              (render=true draws them with the offscreen MuJoCo renderer, else a schematic)
   aggregate  all timesteps of `episodes` episodes, or every `keep_every`-th, optionally capped at
              `max_samples` rows drawn at random; the subsampling is recorded in the output.
-             Defaults are bounded (episodes=64 keep_every=10 max_samples=2048, ~3 CPU-minutes);
+             Defaults are bounded (episodes=64 keep_every=10 max_samples=2048, ~2.5 CPU-minutes);
              `keep_every=1 max_samples=0` takes every timestep.
 Writes OUT/attribution_<mode>.npz (arrays + JSON meta), figures (PNG), summary.txt, meta.json.
 """
@@ -33,7 +33,7 @@ DEFAULTS = {
 TYPES = {"episodes": int, "keep_every": int, "max_samples": int}
 # What an unset (None) `episodes` / `keep_every` / `max_samples` means, per mode. single: the paper's
 # N = 1024 envs at one step. aggregate: bounded by default (64 episodes, every 10th step, at most
-# 2048 rows drawn at random: ~3 CPU-minutes at S = 50); max_samples=0 means no cap.
+# 2048 rows drawn at random: ~2.5 CPU-minutes at S = 50); max_samples=0 means no cap.
 MODE_DEFAULTS = {"single": {"episodes": 1024, "keep_every": 1, "max_samples": 0},
                  "case": {"episodes": 1, "keep_every": 1, "max_samples": 0},
                  "aggregate": {"episodes": 64, "keep_every": 10, "max_samples": 2048}}

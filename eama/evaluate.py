@@ -42,7 +42,7 @@ def play_episodes(env, policy, episodes: int, max_steps: int | None = None) -> d
     round (every env's k-th episode before any env's (k+1)-th; the last round truncated in env order).
     Keeping the first `episodes` done events instead would let a quick second episode in one env
     displace a long first one in another, under-counting long games (draws last to T).
-    An episode cut short by a physics reset (root "physics_reset", outcome 0) is no game result: it
+    An episode cut short by a physics reset (root "physics_reset") is no game result: it
     is skipped ("physics_resets_skipped") and that env plays one more, so the rates add up to 1.
     Results carry "env" and "episode" (index among that env's counted episodes).
     """
@@ -122,6 +122,7 @@ def evaluate_checkpoints(ants: str, bugs: str, episodes: int = 32, num_envs: int
                          reward: str = "composite", video: bool = True, out: str | None = None,
                          env_overrides: dict | None = None) -> dict[str, Any]:
     from eama.checkpoint import CheckpointError, load_checkpoint
+    from eama.checkpoint import env_overrides as checkpoint_env_overrides
     from eama.envs import make_env
 
     if episodes < 1 or num_envs < 1:
@@ -132,7 +133,7 @@ def evaluate_checkpoints(ants: str, bugs: str, episodes: int = 32, num_envs: int
                               f"{ck['bugs']['scenario']!r}; both teams must come from the same scenario")
     scenario = ck["ants"]["scenario"]
     if env_overrides is None:  # the arena the ants were trained in (e.g. shorter smoke episodes)
-        env_overrides = dict(ck["ants"].get("config", {}).get("scenario", {}).get("env", {}) or {})
+        env_overrides = checkpoint_env_overrides(ck["ants"])
     torch.manual_seed(seed)
     actors, archs = {}, {}
     for t in TEAMS:

@@ -392,7 +392,8 @@ class Experiment:
                 self._stages = phase["stages"]
                 if pi > 0 and c["phase_epoch"] == 0 and cfg.curriculum.reset_optimizer:
                     for tr in self.trainers.values():
-                        tr.reset_optimizer()
+                        if not tr.frozen:  # a frozen team is left untouched
+                            tr.reset_optimizer()
                 if c["phase_epoch"] < phase["epochs"]:
                     self._run_phase(phase, pbar)
                 c["phase_index"], c["phase_epoch"] = pi + 1, 0

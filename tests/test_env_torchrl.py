@@ -126,3 +126,22 @@ def test_long_random_rollout_is_stable():
         z = obs[..., 2]
         assert z.max() < 3.0 and z.min() > 0.0
     assert data["next", "done"].sum() >= 4
+
+
+def test_divergence_on_the_last_step_is_truncated_not_a_result():
+    env = make_env("2a1b", num_envs=2, arena__episode_steps=3, seed=0)
+    td = env.reset()
+    for g, (x, y) in enumerate([(0.3, 0.0), (-0.3, 0.4), (0.0, -0.4)]):
+        for b in range(2):
+            env.sim.state_t[b, env.world.qpos_offset + env.world.agents[g].qpos[:2]] = torch.tensor(
+                [x, y], dtype=torch.float64)
+    td = env.action_spec.zero()
+    for t in range(3):
+        if t == 2:
+            env.sim.state_t[1, env.world.qvel_offset + 2] = 1e6
+        nxt = env.step(td)["next"]
+    # env 0 reaches T: a draw that terminates; env 1 diverged on that step: truncated, no outcome.
+    assert nxt["terminated"][:, 0].tolist() == [True, False]
+    assert nxt["truncated"][:, 0].tolist() == [False, True]
+    assert nxt["done"][:, 0].tolist() == [True, True]
+    assert nxt["outcome"][:, 0].tolist() == [3, 0]

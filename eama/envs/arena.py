@@ -256,7 +256,8 @@ class SumoEnv(EnvBase):
         self.alive = alive_after
 
         team_alive = {t: alive_after[:, self._team_agents[t]].any(1) for t in TEAMS}
-        over = ~team_alive["ants"] | ~team_alive["bugs"] | (self.step_count >= T)
+        # a diverged world is no game result, even on the last step: it is truncated, not over
+        over = (~team_alive["ants"] | ~team_alive["bugs"] | (self.step_count >= T)) & ~diverged
         survivors_final = over[:, None] & alive_after
         self.rank = torch.where(survivors_final, torch.ones_like(self.rank), self.rank)
         finished = out_now | survivors_final

@@ -34,7 +34,8 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
 
 
 @torch.no_grad()
-def play_episodes(env, policy, episodes: int, max_steps: int | None = None) -> dict[str, Any]:
+def play_episodes(env, policy, episodes: int, max_steps: int | None = None, progress: str | None = None
+                  ) -> dict[str, Any]:
     """Play until `episodes` episodes are counted; per-episode outcome, length, mean per-agent returns, ranks.
 
     Which episodes count never depends on how long they last or how they end: env i of the B
@@ -45,6 +46,7 @@ def play_episodes(env, policy, episodes: int, max_steps: int | None = None) -> d
     An episode cut short by a physics reset (root "physics_reset") is no game result: it
     is skipped ("physics_resets_skipped") and that env plays one more, so the rates add up to 1.
     Results carry "env" and "episode" (index among that env's counted episodes).
+    `progress`: a label for a progress bar over env steps (none when None).
     """
     teams = list(env.team_sizes)
     B = env.batch_size[0]
@@ -58,7 +60,12 @@ def play_episodes(env, policy, episodes: int, max_steps: int | None = None) -> d
     skipped = 0
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         td = env.reset()
-        for _ in range(max_steps):
+        steps = range(max_steps)
+        if progress is not None:
+            from tqdm import tqdm
+
+            steps = tqdm(steps, desc=progress, leave=False, file=sys.stderr)
+        for _ in steps:
             td = policy(td)
             td, td_next = env.step_and_maybe_reset(td)
             nxt = td["next"]

@@ -27,6 +27,7 @@ Balance:
 from __future__ import annotations
 
 import argparse
+import collections
 import dataclasses
 import json
 import math
@@ -215,31 +216,19 @@ def agent_metrics(agent: AgentConfig, physics: PhysicsConfig | None = None, gait
 def arena_contest(scenario: str, episodes: int = 8, seed: int = 0, ants: str = "chase", bugs: str = "chase",
                   **overrides) -> dict:
     """Full arena episodes, every agent on the scripted ChasePolicy with its team's strategy; outcome counts."""
-    import torch
-    from tqdm import tqdm
-
     from eama.envs import OUTCOME_ANTS, OUTCOME_BUGS, OUTCOME_DRAW, make_env
+    from eama.evaluate import play_episodes  # one counted episode per world, physics resets skipped
 
     env = make_env(scenario, num_envs=episodes, seed=seed, **overrides)
-    policy = gaits.ChasePolicy(env, strategies={"ants": ants, "bugs": bugs})
-    td = env.reset()
-    outcome = torch.zeros(episodes, dtype=torch.long)
-    finished = torch.zeros(episodes, dtype=torch.bool)
-    length = torch.zeros(episodes, dtype=torch.long)
-    T = env.cfg.arena.episode_steps
-    for _ in tqdm(range(T), desc=f"arena {scenario}", leave=False, file=sys.stderr):
-        td = env.step(policy(td))["next"]
-        done = td["done"].squeeze(-1) & ~finished
-        outcome[done] = td["outcome"].squeeze(-1)[done]
-        length[done] = td["episode_step"].squeeze(-1)[done]
-        finished |= done
-        if finished.all():
-            break
-        td = td.exclude("done", "terminated", "truncated")  # no auto-reset: keep stepping the live ones
-    env.close()
+    try:
+        policy = gaits.ChasePolicy(env, strategies={"ants": ants, "bugs": bugs})
+        s = play_episodes(env, policy, episodes, progress=f"arena {scenario}")
+    finally:
+        env.close()
+    count = collections.Counter(r["outcome"] for r in s["results"])
     return {"scenario": scenario, "episodes": episodes, "ants_strategy": ants, "bugs_strategy": bugs,
-            "ants": int((outcome == OUTCOME_ANTS).sum()), "bugs": int((outcome == OUTCOME_BUGS).sum()),
-            "draw": int((outcome == OUTCOME_DRAW).sum()), "mean_length": float(length.float().mean())}
+            "ants": count[OUTCOME_ANTS], "bugs": count[OUTCOME_BUGS], "draw": count[OUTCOME_DRAW],
+            "mean_length": float(s["mean_length"])}
 
 
 def group_push_resistance(num_ants: int, spacing: float = 1.0, cfg: EnvConfig | None = None,

@@ -468,13 +468,20 @@ class Experiment:
             collector.shutdown()
 
 
-def read_metrics(run_dir: str | os.PathLike) -> dict[str, list[tuple[int, float]]]:
-    """metrics.csv (long format) -> {name: [(epoch, value), ...]}."""
+def read_metrics(run_dir: str | os.PathLike, phase: str | None = None) -> dict[str, list[tuple[int, float]]]:
+    """metrics.csv (long format) -> {name: [(epoch, value), ...]}, optionally of one curriculum phase."""
     out: dict[str, list[tuple[int, float]]] = collections.defaultdict(list)
     with open(Path(run_dir) / "metrics.csv") as f:
         for row in csv.DictReader(f):
-            out[row["name"]].append((int(row["epoch"]), float(row["value"])))
+            if phase is None or row["phase"] == phase:
+                out[row["name"]].append((int(row["epoch"]), float(row["value"])))
     return out
+
+
+def metric_phases(run_dir: str | os.PathLike) -> list[str]:
+    """The curriculum phases logged in metrics.csv, in order of appearance."""
+    with open(Path(run_dir) / "metrics.csv") as f:
+        return list(dict.fromkeys(row["phase"] for row in csv.DictReader(f)))
 
 
 def plot_curves(run_dir: str | os.PathLike, out: str | os.PathLike | None = None) -> str | None:
@@ -508,5 +515,5 @@ def plot_curves(run_dir: str | os.PathLike, out: str | os.PathLike | None = None
     return str(path)
 
 
-__all__ = ["Experiment", "compose_config", "make_env_fn", "plot_curves", "read_metrics", "RunDirError",
+__all__ = ["Experiment", "compose_config", "make_env_fn", "metric_phases", "plot_curves", "read_metrics", "RunDirError",
            "ConfigError", "CheckpointError"]

@@ -9,11 +9,12 @@ episode length), and the deterministic evaluation after the phase.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
-from collections import defaultdict
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from eama.experiment import metric_phases, read_metrics  # noqa: E402
 
 METRICS = ["collection/ants/reward", "collection/bugs/reward", "collection/ants/episode_reward",
            "collection/bugs/episode_reward", "collection/ants_win_rate", "collection/bugs_win_rate",
@@ -22,12 +23,9 @@ EVAL = ["eval/ants_win_rate", "eval/bugs_win_rate", "eval/draw_rate", "eval/leng
 
 
 def phase_table(run: Path, window: int) -> dict:
-    rows: dict[str, dict[str, list[tuple[int, float]]]] = defaultdict(lambda: defaultdict(list))
-    with open(run / "metrics.csv") as f:
-        for r in csv.DictReader(f):
-            rows[r["phase"]][r["name"]].append((int(r["epoch"]), float(r["value"])))
     out = {}
-    for phase, m in rows.items():
+    for phase in metric_phases(run):
+        m = read_metrics(run, phase)
         entry = {}
         for name in METRICS:
             if name in m:

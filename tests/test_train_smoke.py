@@ -246,3 +246,10 @@ def test_bench_train_prints_final_json(capsys):
     assert res["decode"]["ants"]["arch"] == "mat" and res["decode"]["ants"]["act_ms"] > 0
     assert "autoregressive_over_teacher_forced" in res["decode"]["ants"]
     assert res["decode"]["bugs"]["arch"] == "mlp"
+    # The per-epoch breakdown agrees with the rates it came from (4 envs x 8 steps = 32 frames per epoch),
+    # and removing the rollout and overheads can only raise the ratio.
+    parts = res["epoch_s"]
+    assert parts["total"] == pytest.approx(32 / res["train_frames_per_s"], rel=1e-2)
+    assert parts["simulate"] == pytest.approx(32 / res["env_frames_per_s"], rel=1e-2)
+    assert parts["update_ants"] > 0 and parts["update_bugs"] > 0 and parts["advantages"] > 0
+    assert res["ratio_bound_free_rollout"] >= res["ratio"] - 1e-3

@@ -22,6 +22,7 @@ Choices the paper leaves open (docs/training.md):
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import torch
@@ -235,12 +236,14 @@ class TeamPPO:
 
 def ppo_step(trainers: dict[str, TeamPPO], data: TensorDictBase, generator: torch.Generator | None = None
              ) -> dict[str, Any]:
-    """Advantages and updates for the non-frozen teams. Returns metrics by name.
+    """Advantages and updates for the non-frozen teams. Returns metrics by name (with the
+    seconds spent: time/advantages_s, time/{team}/update_s).
 
     A frozen team is left untouched: no advantages (they would update its value normaliser, which
     its checkpoint saves, and cost a critic pass), no update, no observation statistics.
     """
     metrics: dict[str, Any] = {}
+    t0 = time.perf_counter()
     for team, tr in trainers.items():
         if tr.frozen:
             continue
@@ -248,12 +251,15 @@ def ppo_step(trainers: dict[str, TeamPPO], data: TensorDictBase, generator: torc
         k = tr.keys
         metrics[f"train/{team}/explained_variance"] = tr.explained_variance(
             data.get(k["value"]), data.get(k["value_target"]), data.get(k["mask"]).bool())
+    metrics["time/advantages_s"] = time.perf_counter() - t0
     for team, tr in trainers.items():
         if tr.frozen:
             continue
+        t0 = time.perf_counter()
         for key, v in tr.update(data, generator).items():
             metrics[f"train/{team}/{key}"] = v
         tr.update_obs_norm(data)
+        metrics[f"time/{team}/update_s"] = time.perf_counter() - t0
     return metrics
 
 

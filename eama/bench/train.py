@@ -6,6 +6,9 @@
   learning costs no more than simulating.
 - MAT autoregressive decoding cost: ms per rollout call (`act`, n decoder passes) vs the
   teacher-forced loss pass (`dist`, one decoder pass) vs the encoder alone, per team.
+- Seconds per epoch by part (simulation, the policy's share of collection, advantages, each
+  team's PPO update, the rest) and `ratio_bound_free_rollout` = simulate / (simulate + advantages
+  + updates): the ratio the loop could reach if rollout inference and overheads cost nothing.
 - Peak resident memory of the process (ru_maxrss).
 Defaults are the laptop preset (64 envs x horizon 64, minibatch 1024, 4 mini-epochs).
 Last line: one JSON object.
@@ -83,17 +86,34 @@ def main(overrides: list[str]) -> None:
     col = exp._make_collector(stages)
     exp._reset_episode_stats(args["num_envs"])
 
+    marks, parts = [time.perf_counter()], []  # per epoch: collection end/learning end, and seconds by part
+
     def learn(data):
+        t_in = time.perf_counter()
         exp.collection_metrics(data)
         torch.set_num_threads(exp.cfg.train.update_threads)
-        ppo_step(exp.trainers, data)
+        m = ppo_step(exp.trainers, data)
         torch.set_num_threads(exp.cfg.train.torch_threads)
         if args["num_workers"] > 1:
             col.update_policy_weights_()
+        parts.append({"collect": t_in - marks[-1], "advantages": m["time/advantages_s"],
+                      **{f"update_{t}": m[f"time/{t}/update_s"] for t in exp.trainers if f"time/{t}/update_s" in m}})
+        marks.append(time.perf_counter())
 
     t_train, f_train = _timed_batches(col, args["epochs"], args["warmup"], learn)
     col.shutdown()
     train_fps = f_train / t_train
+    # Where an epoch's time goes (timed epochs only): simulation alone (from the random-action
+    # run), the policy's share of collection, advantages, each team's update, everything else.
+    timed = parts[args["warmup"]:]
+    epoch = {key: sum(p[key] for p in timed) / len(timed) for key in timed[0]}
+    sim = t_env / args["epochs"] * (f_train / len(timed)) / (f_env / args["epochs"])  # same frames per epoch
+    update = sum(v for key, v in epoch.items() if key.startswith("update_"))
+    epoch_s = {"total": t_train / len(timed), "simulate": sim, "policy_in_collection": epoch["collect"] - sim,
+               **{key: v for key, v in epoch.items() if key != "collect"}}
+    epoch_s["other"] = epoch_s["total"] - epoch["collect"] - epoch["advantages"] - update
+    # The best ratio learning could reach if rollout inference and all overheads were free.
+    ratio_bound = sim / (sim + update + epoch["advantages"])
 
     # Decoding cost per team on a rollout-sized batch [num_envs, n, obs].
     decode = {}
@@ -115,7 +135,11 @@ def main(overrides: list[str]) -> None:
               "bugs_arch": exp.cfg.teams.bugs.arch, "num_envs": args["num_envs"], "horizon": args["horizon"],
               "num_workers": args["num_workers"], "threads": args["threads"], "epochs": args["epochs"],
               "env_frames_per_s": round(env_fps, 1), "train_frames_per_s": round(train_fps, 1),
-              "ratio": round(train_fps / env_fps, 3), "decode": decode, "peak_rss_mb": round(peak_mb, 1)}
+              "ratio": round(train_fps / env_fps, 3),
+              "epoch_s": {k: round(v, 4) for k, v in epoch_s.items()},
+              "ratio_bound_free_rollout": round(ratio_bound, 3), "decode": decode, "peak_rss_mb": round(peak_mb, 1)}
     print(f"env {env_fps:.0f} frames/s, train {train_fps:.0f} frames/s, ratio {train_fps / env_fps:.2f}, "
           f"peak RSS {peak_mb:.0f} MB")
+    print("seconds per epoch: " + ", ".join(f"{k} {v:.3f}" for k, v in epoch_s.items())
+          + f"; ratio with a free rollout <= {ratio_bound:.2f}")
     print(json.dumps(result))

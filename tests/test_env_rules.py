@@ -130,6 +130,20 @@ def test_partial_reset_leaves_other_envs_untouched():
     assert out["episode_step"][:, 0].tolist() == [5, 0, 5, 5]
 
 
+def test_a_team_reset_entry_alone_resets_only_its_worlds():
+    env = make_env("2a1b", num_envs=3, seed=3)
+    env.reset()
+    td = env.action_spec.zero()
+    for _ in range(4):
+        env.step(td)
+    before = env.sim.state_t.clone()
+    team = torch.zeros(3, 1, 1, dtype=torch.bool)
+    team[2] = True  # the bugs of world 2 ask for a reset; no root entry
+    env.reset(TensorDict({"bugs": TensorDict({"_reset": team}, batch_size=[3])}, batch_size=[3]))
+    assert env.step_count.tolist() == [4, 4, 0]
+    assert torch.equal(env.sim.state_t[:2], before[:2])
+
+
 def test_reset_clears_agent_done_and_ranks():
     env = make_env("2a1b", num_envs=1)
     env.reset()
@@ -146,7 +160,8 @@ def test_spawn_near_border_at_equal_angles():
     env.reset()
     xy = env.sim.state_t[:, env.obs_builder.root_pos[:, :2]]
     r = xy.norm(dim=-1)
-    assert (r <= 4.5 - 0.25 + 1e-9).all() and (r >= 4.5 - 1.25 - 1e-9).all()
+    r1 = 4.5 * (1 - 1 / 1000)  # the ring after the first step
+    assert (r <= r1 - 0.25 + 1e-9).all() and (r >= r1 - 1.25 - 1e-9).all()
     angle = torch.atan2(xy[..., 1], xy[..., 0])
     gaps = torch.remainder(angle[:, 1:] - angle[:, :-1], 2 * torch.pi)
     assert torch.allclose(gaps, torch.full_like(gaps, 2 * torch.pi / 5), atol=1e-6)
@@ -171,3 +186,12 @@ def test_same_seed_same_rollout_and_other_seed_differs():
     a, b, c = run(0), run(0), run(1)
     assert torch.equal(a, b)
     assert not torch.allclose(a, c)
+
+
+def test_short_arena_eliminates_nobody_on_the_first_step():
+    # T = 16: the ring shrinks 0.28 m per step, more than the 0.25 m spawn margin measured from R0
+    # would leave; the margin is measured from R(1), so an agent at rest is still in after step 1.
+    env = make_env("3a2b", num_envs=128, seed=0, arena__episode_steps=16)
+    env.reset()
+    td = env.step(env.action_spec.zero())
+    assert td["next", "ants", "alive"].all() and td["next", "bugs", "alive"].all()

@@ -47,6 +47,41 @@ def test_invalid_num_envs_and_override():
         make_env("2a1b", arena__radiuss=3.0)
 
 
+@pytest.mark.parametrize("override, message", [
+    ({"physics__max_qvel": -1.0}, "physics.max_qvel must be a finite number > 0"),
+    ({"physics__nthread": 0}, "physics.nthread must be an integer >= 1"),
+    ({"arena__episode_steps": 2.5}, "arena.episode_steps must be an integer >= 1"),
+    ({"arena__radius": float("nan")}, "arena.radius must be a finite number > 0"),
+    ({"arena__spawn_margin": (2.0, 1.0)}, "arena.spawn_margin must be"),
+    ({"arena__spawn_margin": (0.0, 6.0)}, "arena.spawn_margin must be"),
+    ({"arena__spawn_margin": (-0.1, 1.0)}, "arena.spawn_margin must be"),
+    ({"arena__joint_limit_tolerance": -1.0}, "arena.joint_limit_tolerance must be in"),
+    ({"ants_reward__r_win": float("nan")}, "finite"),
+    ({"bugs_reward__scales": {"chase": float("inf")}}, "finite"),
+])
+def test_out_of_range_settings_fail_before_building(override, message):
+    with pytest.raises(ValueError, match=message):
+        make_env("2a1b", **override)
+
+
+def test_reward_preset_shortcut_and_term_scales_compose_in_any_order():
+    a = make_env("2a1b", ants_reward__scales={"chase": 3.0}, ants_reward="stage2")
+    b = make_env("2a1b", ants_reward="stage2", ants_reward__scales={"chase": 3.0})
+    assert a.reward_scales["ants"] == b.reward_scales["ants"] == {"chase": 3.0}
+
+
+def test_wide_rings_park_eliminated_agents_outside_them():
+    from tests.envtools import place, step
+
+    env = make_env("2a1b", num_envs=1, arena__radius=30.0)
+    env.reset()
+    place(env, 0, 0, 31.0, 0.0)  # Ant0 leaves a 30 m ring
+    assert not step(env)["ants", "alive"][0, 0, 0]
+    a0 = env.world.agents[0]
+    parked = env.sim.state_t[0, env.world.qpos_offset + a0.qpos[:2]].norm().item()
+    assert parked > 31.0  # not parked inside the ring (40 m would be)
+
+
 def test_bad_actions_are_rejected_with_clear_errors():
     env = make_env("2a1b", num_envs=2)
     td = env.rand_action(env.reset())

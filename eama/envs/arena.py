@@ -32,7 +32,7 @@ from eama.envs.simulator import BatchedSimulator
 from eama.envs.world import build_world
 
 OUTCOME_ONGOING, OUTCOME_ANTS, OUTCOME_BUGS, OUTCOME_DRAW = 0, 1, 2, 3
-PARK_RADIUS = 40.0  # [m] where eliminated agents are parked, far outside any ring
+PARK_RADIUS = 40.0  # [m] where eliminated agents are parked (further for rings wider than 15 m)
 
 
 def _flag(shape) -> Categorical:
@@ -107,12 +107,13 @@ class SumoEnv(EnvBase):
         self._root_qpos = torch.as_tensor(np.stack([qo + a.qpos[:7] for a in world.agents]))  # [A, 7]
         self._qpos_owner = self._state_owner[self._qpos_idx]
         self._qvel_owner = self._state_owner[self._qvel_idx]
-        # Neutral pose (mid joint range) and the parking pose of every agent.
+        # Neutral pose (mid joint range) and the parking pose of every agent, well outside the ring.
+        self.park_radius = max(PARK_RADIUS, 2.0 * self.cfg.arena.radius + 10.0)
         park, neutral = [], []
         for g, a in enumerate(world.agents):
             mid = a.joint_range.mean(1)
             angle = 2 * math.pi * g / A
-            park.append(np.concatenate([[PARK_RADIUS * math.cos(angle), PARK_RADIUS * math.sin(angle),
+            park.append(np.concatenate([[self.park_radius * math.cos(angle), self.park_radius * math.sin(angle),
                                          self.cfg.agent_config(a.team).spawn_height, 1, 0, 0, 0], mid]))
             neutral.append(mid)
         self._park_qpos = torch.as_tensor(np.concatenate(park))
@@ -162,7 +163,8 @@ class SumoEnv(EnvBase):
         phase = torch.rand(k, 1, generator=g, dtype=torch.float64) * 2 * math.pi
         angle = phase + 2 * math.pi * torch.arange(A, dtype=torch.float64) / A  # equal angles, random phase
         lo, hi = self.cfg.arena.spawn_margin
-        r = R0 - lo - torch.rand(k, A, generator=g, dtype=torch.float64) * (hi - lo)
+        r1 = R0 * (1.0 - 1.0 / self.cfg.arena.episode_steps)  # the ring after the first step
+        r = r1 - lo - torch.rand(k, A, generator=g, dtype=torch.float64) * (hi - lo)
         yaw = (torch.rand(k, A, generator=g, dtype=torch.float64) * 2 - 1) * math.pi
         noise = (torch.rand(k, self._neutral_joints.numel(), generator=g, dtype=torch.float64) * 2 - 1)
         joints = torch.clamp(self._neutral_joints + noise * self._joint_noise, self._ctrl_lo,
@@ -186,8 +188,15 @@ class SumoEnv(EnvBase):
 
     # ------------------------------------------------------------------ TorchRL API
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
-        if tensordict is not None and "_reset" in tensordict.keys():
-            mask = tensordict.get("_reset").reshape(self.num_envs).to("cpu")
+        # A world is reset when the root or any team asks for it (a world holds both teams, so a
+        # team cannot be reset alone); no `_reset` entry at all resets every world.
+        keys = [k for k in ("_reset", *((t, "_reset") for t in TEAMS))
+                if tensordict is not None and k in tensordict.keys(include_nested=True)]
+        if keys:
+            mask = torch.zeros(self.num_envs, dtype=torch.bool)
+            for k in keys:
+                flag = tensordict.get(k).to("cpu")
+                mask |= flag.reshape(self.num_envs, -1).any(-1)
         else:
             mask = torch.ones(self.num_envs, dtype=torch.bool)
         self._reset_worlds(mask)

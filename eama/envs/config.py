@@ -6,6 +6,7 @@ Every field has a documented default; `make_env(..., **overrides)` reaches them 
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 from dataclasses import dataclass, field
 
@@ -27,7 +28,7 @@ class PhysicsConfig:
 class ArenaConfig:
     radius: float = 4.5  # initial ring radius R0 [m]
     episode_steps: int = 1000  # T: R(t) = R0 (1 - t / T) [control steps]
-    spawn_margin: tuple[float, float] = (0.25, 1.25)  # spawn radius R0 - U(lo, hi): near the border, never out at t=1
+    spawn_margin: tuple[float, float] = (0.25, 1.25)  # spawn radius R(1) - U(lo, hi): near the border, inside the ring at t=1
     dof_velocity_scale: float = 0.2  # joint velocities are observed x this
     joint_limit_tolerance: float = 0.01  # |scaled joint pos| >= 1 - tol counts as "at its limit"
 
@@ -58,8 +59,11 @@ class RewardConfig:
         unknown = set(self.scales) - set(TERMS)
         if unknown:
             raise ValueError(f"unknown reward term(s) {sorted(unknown)}; expected some of {sorted(TERMS)}")
-        merged = {**REWARD_PRESETS[self.preset], **self.scales}
-        return {k: float(v) for k, v in merged.items() if v != 0}
+        merged = {k: float(v) for k, v in {**REWARD_PRESETS[self.preset], **self.scales}.items()}
+        bad = {k: v for k, v in merged.items() if not math.isfinite(v)}
+        if bad or not math.isfinite(self.r_win):
+            raise ValueError(f"reward scales and r_win must be finite numbers, got {bad or {'r_win': self.r_win}}")
+        return {k: v for k, v in merged.items() if v != 0}
 
 
 @dataclass
@@ -78,10 +82,22 @@ class EnvConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-        if self.physics.substeps < 1 or self.physics.timestep <= 0:
-            raise ValueError("physics.substeps must be >= 1 and physics.timestep > 0")
-        if self.arena.episode_steps < 1 or self.arena.radius <= 0:
-            raise ValueError("arena.episode_steps must be >= 1 and arena.radius > 0")
+        p, a = self.physics, self.arena
+        for name, value in (("physics.substeps", p.substeps), ("physics.nthread", p.nthread),
+                            ("arena.episode_steps", a.episode_steps)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        for name, value in (("physics.timestep", p.timestep), ("physics.max_qvel", p.max_qvel),
+                            ("arena.radius", a.radius), ("arena.dof_velocity_scale", a.dof_velocity_scale)):
+            if not math.isfinite(value) or value <= 0:
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        if not 0 <= a.joint_limit_tolerance < 1:
+            raise ValueError(f"arena.joint_limit_tolerance must be in [0, 1), got {a.joint_limit_tolerance!r}")
+        r1 = a.radius * (1 - 1 / a.episode_steps)  # the ring after the first step
+        margin = tuple(a.spawn_margin)
+        if len(margin) != 2 or not 0 <= margin[0] <= margin[1] < r1:
+            raise ValueError(f"arena.spawn_margin must be (lo, hi) with 0 <= lo <= hi < R(1) = {r1:.3f} m "
+                             f"(spawn radius R(1) - U(lo, hi)), got {tuple(a.spawn_margin)!r}")
 
     @property
     def team_sizes(self) -> dict[str, int]:
@@ -103,9 +119,14 @@ class EnvConfig:
         """
         num_ants, num_bugs = parse_scenario(scenario)
         cfg = cls(num_ants=num_ants, num_bugs=num_bugs)
-        for key, value in overrides.items():
-            path = key.replace("__", ".").split(".")
-            if path[0] in ("ants_reward", "bugs_reward") and isinstance(value, str) and len(path) == 1:
+        paths = [(key.replace("__", ".").split("."), value, key) for key, value in overrides.items()]
+        # A preset shortcut replaces the whole RewardConfig, so it goes first: per-term overrides of
+        # the same team then apply on top of it whatever order they were written in.
+        shortcut = lambda path, value: path[0] in ("ants_reward", "bugs_reward") and len(path) == 1 \
+            and isinstance(value, str)  # noqa: E731
+        paths.sort(key=lambda item: not shortcut(item[0], item[1]))
+        for path, value, key in paths:
+            if shortcut(path, value):
                 value = RewardConfig(preset=value)
             _set_path(cfg, path, value, key)
         cfg.__post_init__()

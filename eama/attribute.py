@@ -15,6 +15,7 @@ Writes OUT/attribution_<mode>.npz (arrays + JSON meta), figures (PNG), summary.t
 from __future__ import annotations
 
 import json
+import numbers
 import sys
 import time
 from contextlib import contextmanager
@@ -28,6 +29,7 @@ DEFAULTS = {
     "rule": "riemann_right", "keep_every": None, "max_steps": 0, "max_samples": None, "step": 100, "case_env": 0,
     "batch_size": 1024, "stage1_chunk": 8192, "stage3_chunk": 512, "stage3": True, "deterministic": True,
     "figures": True, "render": False, "out": "", "dtype": "float32", "threads": 0, "progress": True, "deletion_random": 8,
+    "deletion_k": [1, 2, 3],
 }
 
 TYPES = {"episodes": int, "keep_every": int, "max_samples": int}
@@ -39,8 +41,54 @@ MODE_DEFAULTS = {"single": {"episodes": 1024, "keep_every": 1, "max_samples": 0}
                  "aggregate": {"episodes": 64, "keep_every": 10, "max_samples": 2048}}
 
 
+# Integer options: (smallest allowed value, what it means / what the bound is for).
+INT_OPTIONS = {
+    "episodes": (1, "parallel episodes of the rollout"), "seed": (0, "rollout / subsampling seed"),
+    "steps": (1, "IG quadrature steps"), "keep_every": (1, "keep every k-th timestep"),
+    "max_steps": (0, "0: until every episode ends"), "max_samples": (0, "0: no cap"),
+    "step": (0, "the decision step of single mode"), "case_env": (0, "env index of the case study"),
+    "batch_size": (1, "samples per stage call"), "stage1_chunk": (1, "path points per forward"),
+    "stage3_chunk": (1, "path points per forward"), "threads": (0, "0: torch's default"),
+    "deletion_random": (1, "random draws per deletion check"),
+}
+BOOL_OPTIONS = ("stage3", "deterministic", "figures", "render", "progress")
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
+
+
+def validate(cfg: dict) -> None:
+    """Check every option's type and range (SystemExit naming the option, the value and what is
+    expected), so a bad value stops before any rollout or attribution work."""
+    for key, (lo, what) in INT_OPTIONS.items():
+        v = cfg[key]
+        if not _is_int(v) or v < lo:
+            raise SystemExit(f"{key} must be an integer >= {lo} ({what}), got {v!r}")
+        cfg[key] = int(v)
+    ks = cfg["deletion_k"]
+    if not isinstance(ks, (list, tuple)) or not all(_is_int(k) and k >= 1 for k in ks):
+        raise SystemExit(f"deletion_k must be a list of integers >= 1 (logits replaced by the deletion check; "
+                         f"empty: no check), got {ks!r}")
+    cfg["deletion_k"] = [int(k) for k in ks]
+    for key in BOOL_OPTIONS:
+        if not isinstance(cfg[key], bool):
+            raise SystemExit(f"{key} must be true or false, got {cfg[key]!r}")
+    from eama.attribution.quadrature import RULES
+    if cfg["rule"] not in RULES:
+        raise SystemExit(f"rule must be one of {', '.join(RULES)}, got {cfg['rule']!r}")
+    if cfg["rule"] == "trapezoid" and cfg["steps"] < 2:
+        raise SystemExit(f"steps must be an integer >= 2 with rule=trapezoid, got {cfg['steps']!r}")
+    if cfg["dtype"] not in ("float32", "float64"):
+        raise SystemExit(f"dtype must be float32 or float64, got {cfg['dtype']!r}")
+    for key in ("checkpoint", "team", "out"):
+        if not isinstance(cfg[key], (str, Path)):
+            raise SystemExit(f"{key} must be a string, got {cfg[key]!r}")
+
+
 def resolve(cfg: dict) -> dict:
-    """DEFAULTS, then `cfg`, then the mode's defaults for the keys left unset (None)."""
+    """DEFAULTS, then `cfg`, then the mode's defaults for the keys left unset (None); every option
+    is then checked (`validate`)."""
     cfg = {**DEFAULTS, **cfg}
     if cfg["mode"] not in MODE_DEFAULTS:
         raise SystemExit(f"unknown mode {cfg['mode']!r}; expected single, case or aggregate")
@@ -50,6 +98,7 @@ def resolve(cfg: dict) -> dict:
             cfg[k] = v
             used.append(k)
     cfg["mode_defaults_used"] = used  # stated in the output
+    validate(cfg)
     return cfg
 
 
@@ -66,7 +115,7 @@ def _settings(cfg):
     from eama.attribution.runner import StageSettings
     return StageSettings(steps=cfg["steps"], rule=cfg["rule"], stage1_chunk=cfg["stage1_chunk"],
                          stage3_chunk=cfg["stage3_chunk"], batch_size=cfg["batch_size"], stage3=cfg["stage3"],
-                         deletion_random=cfg["deletion_random"])
+                         deletion_random=cfg["deletion_random"], deletion_k=tuple(cfg["deletion_k"]))
 
 
 def snapshot_info(obs_agent0: torch.Tensor, num_ants: int, num_bugs: int, team: str, title: str = "") -> dict:
@@ -184,8 +233,6 @@ def run(cfg: dict, samples=None):
     if cfg["progress"]:
         from tqdm.auto import tqdm
         bar = tqdm(total=obs.shape[0], desc="attribution", unit="sample")
-    if cfg["dtype"] not in ("float32", "float64"):
-        raise SystemExit(f"dtype must be float32 or float64, got {cfg['dtype']!r}")
     dtype = getattr(torch, cfg["dtype"])
     trained, init = trained.to(dtype), init.to(dtype)  # float64: completeness checks below float32 rounding
     obs, base = obs.to(dtype), base.to(dtype)
@@ -236,10 +283,15 @@ def summary_text(arrays, meta, labels) -> str:
         text = "\n\n".join(f"snapshot {s + 1} (t={steps[s]}):\n" + summarize(
             {k: v[s] for k, v in arrays.items() if k != "snapshot_obs"}, agents, labels) for s in range(len(steps)))
         dele = {}
+    if dele:
+        text += ("\ndeletion check: top-k and random-k logits both among those that can affect the agent's action "
+                 "(decoding is causal: rows i <= a with one encoder block), random ones excluding the top-k; nan: fewer "
+                 "than k such logits outside the top-k")
     for k, d in dele.items():
         text += (f"\ndeletion check k={k}: action change (L2) top-k logits -> baseline "
                  f"{np.round(d['top_k_change'], 4).tolist()} vs k random {np.round(d['random_k_change'], 4).tolist()} "
-                 f"(fraction of draws top > random {np.round(d['frac_top_beats_random'], 3).tolist()})")
+                 f"(fraction of draws top > random {np.round(d['frac_top_beats_random'], 3).tolist()}; "
+                 f"eligible logits {d.get('eligible_logits', '?')})")
     return f"{meta['subsampling']}\n\n{text}\n"
 
 

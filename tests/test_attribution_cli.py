@@ -34,6 +34,13 @@ def test_cli_aggregate(ckpt_path, tmp_path, capsys):
     assert {"stage1.png", "stage2.png", "stage3_Ant0.png", "summary.txt"} <= {p.name for p in out.iterdir()}
     text = capsys.readouterr().out
     assert "Stage 1 top w_" in text and "deletion check k=1" in text and "-> obs^" in text
+    # deletion check: Ant0 can only be moved by w_11, w_12 (causal decoding), Ant1 by all 4 logits;
+    # k = 2 leaves Ant0 no logit outside its top-2 to draw (NaN), Ant1 exactly its other two
+    dele = meta["diagnostics"]["deletion"]
+    assert dele["1"]["eligible_logits"] == [2, 4] and dele["2"]["random_pool"] == [0, 2]
+    assert np.isnan(dele["2"]["random_k_change"][0]) and np.isfinite(dele["2"]["random_k_change"][1])
+    assert np.isfinite(dele["2"]["top_k_change"]).all() and np.isnan(dele["3"]["random_k_change"]).all()
+    assert "eligible logits [2, 4]" in text
 
 
 def test_cli_rejects_bad_input(ckpt_path):
@@ -149,6 +156,55 @@ def test_mode_defaults_single_is_the_papers_n_and_aggregate_is_bounded(ckpt_path
     assert (cfg["episodes"], cfg["keep_every"], cfg["max_samples"]) == (5, 1, 0)
     with pytest.raises(SystemExit, match="unknown mode"):
         resolve({"mode": "bogus"})
+
+
+BAD_OPTIONS = [  # (CLI argument, message): every one must stop before the checkpoint is read or a rollout starts
+    ("deletion_random=0", r"deletion_random must be an integer >= 1 \(random draws per deletion check\), got 0"),
+    ("step=-1", "step must be an integer >= 0"), ("batch_size=0", "batch_size must be an integer >= 1"),
+    ("max_samples=-1", r"max_samples must be an integer >= 0 \(0: no cap\), got -1"),
+    ("episodes=0", "episodes must be an integer >= 1"), ("steps=0", "steps must be an integer >= 1"),
+    ("keep_every=0", "keep_every must be an integer >= 1"), ("max_steps=-2", "max_steps must be an integer >= 0"),
+    ("stage1_chunk=0", "stage1_chunk must be an integer >= 1"),
+    ("stage3_chunk=-5", "stage3_chunk must be an integer >= 1"),
+    ("case_env=-1", "case_env must be an integer >= 0"), ("threads=-1", "threads must be an integer >= 0"),
+    ("seed=-3", "seed must be an integer >= 0"),
+    ("deletion_k=1,0", r"deletion_k must be a list of integers >= 1.*got \[1, 0\]"),
+    ("rule=simpson", "rule must be one of riemann_right"), ("dtype=float16", "dtype must be float32 or float64"),
+    ("rule=trapezoid steps=1", "steps must be an integer >= 2 with rule=trapezoid"),
+]
+
+
+@pytest.mark.parametrize("args,message", BAD_OPTIONS)
+def test_bad_options_stop_before_any_work(args, message, ckpt_path, monkeypatch):
+    import eama.attribution.rollout
+    import eama.checkpoint
+
+    def no_work(*a, **k):
+        raise AssertionError("work started before the options were checked")
+    monkeypatch.setattr(eama.checkpoint, "load_checkpoint", no_work)
+    monkeypatch.setattr(eama.attribution.rollout, "collect", no_work)
+    for mode in ("single", "aggregate", "case"):
+        with pytest.raises(SystemExit, match=message):
+            main([f"checkpoint={ckpt_path}", f"mode={mode}", "progress=false", *args.split()])
+
+
+def test_bad_option_types_from_python(ckpt_path):
+    from eama.attribute import resolve
+    for cfg, message in [({"seed": "0"}, "seed must be an integer >= 0 .*got '0'"),
+                         ({"steps": 2.5}, "steps must be an integer >= 1 .*got 2.5"),
+                         ({"episodes": True}, "episodes must be an integer >= 1 .*got True"),
+                         ({"deletion_k": 2}, "deletion_k must be a list of integers"),
+                         ({"progress": "no"}, "progress must be true or false, got 'no'"),
+                         ({"checkpoint": None}, "checkpoint must be a string")]:
+        with pytest.raises(SystemExit, match=message):
+            resolve({"mode": "single", **cfg})
+    cfg = resolve({"mode": "aggregate", "episodes": np.int64(3), "deletion_k": (2,)})  # numpy ints, tuples are fine
+    assert type(cfg["episodes"]) is int and cfg["deletion_k"] == [2]
+    from eama.attribution.runner import StageSettings
+    with pytest.raises(ValueError, match="batch_size must be an integer >= 1, got 0"):
+        StageSettings(batch_size=0)
+    with pytest.raises(ValueError, match="deletion_k must be a list of integers >= 1"):
+        StageSettings(deletion_k=(1, 0))
 
 
 def test_cli_checkpoint_errors_are_the_loaders(tmp_path):

@@ -6,7 +6,8 @@ import torch
 from captum.attr import IntegratedGradients
 
 from eama.attribution.paths import SlerpPath
-from eama.attribution.stages import deletion_check, stage1, stage1_forward, stage2, stage3, top_dims
+from eama.attribution.stages import (Stage1Result, action_logit_mask, deletion_check, deletion_sets, stage1,
+                                     stage1_forward, stage2, stage3, top_dims)
 from eama.attribution.synthetic import perturbed_copy, synthetic_observations
 from eama.models.mat import MultiAgentTransformer
 
@@ -240,20 +241,145 @@ def _top1_change_by_hand(trained, s1, obs, agent):
                 - trained.deterministic_actions(obs)[:, agent]).norm(dim=-1)
 
 
+def _change_by_hand(model, obs, logits, baseline_logits, mask, agent):
+    """Per-sample L2 change of `agent`'s action when the logits under `mask` (broadcast to the
+    logits' shape) take their baseline values."""
+    ws = torch.where(mask.expand_as(logits), baseline_logits, logits)
+    with torch.no_grad():
+        return (model.deterministic_actions(obs, ws)[:, agent]
+                - model.deterministic_actions(obs, logits)[:, agent]).norm(dim=-1)
+
+
 def test_deletion_check(models, data):
     trained, init = models
     obs = data[0]
     s1 = stage1(trained, init, obs, steps=8)
     L = s1.logits[0].numel()
-    res = deletion_check(trained, s1, obs, k=L, n_random=2)
-    for a in res["per_agent"]:  # replacing every logit: top and random coincide
-        assert math.isclose(a["top_k_change"], a["random_k_change"], rel_tol=1e-12)
+    h = trained.n_heads
+    for agent in range(N_AG):
+        E = h * N_AG * (agent + 1)  # rows 0..agent, every key, every head
+        res = deletion_check(trained, s1, obs, k=E, n_random=2)["per_agent"][agent]
+        assert res["eligible"] == E and res["random_pool"] == 0
+        # replacing every logit the agent can depend on == replacing all L of them (by hand)
+        every = _change_by_hand(trained, obs, s1.logits, s1.baseline_logits, torch.ones(1, dtype=torch.bool), agent)
+        assert math.isclose(res["top_k_change"], float(every.mean()), rel_tol=1e-10)
+        assert math.isnan(res["random_k_change"]) and math.isnan(res["frac_top_beats_random"])  # nothing left to draw
     res = deletion_check(trained, s1, obs, k=1, n_random=3)
     # top-1 by hand for agent 0
     ch = _top1_change_by_hand(trained, s1, obs, agent=0).mean()
     assert math.isclose(res["per_agent"][0]["top_k_change"], float(ch), rel_tol=1e-10)
-    with pytest.raises(ValueError, match="k must be in"):
+    with pytest.raises(ValueError, match="k must be an integer in"):
         deletion_check(trained, s1, obs, k=L + 1)
+    with pytest.raises(ValueError, match="n_random must be an integer >= 1, got 0"):
+        deletion_check(trained, s1, obs, k=1, n_random=0)
+
+
+def test_action_ignores_logits_of_later_rows(models, data):
+    """The causality the deletion check's random baseline relies on, checked directly: agent a's
+    action is exactly unchanged when only logits of rows i > a (query agents after a) are replaced,
+    by anything, and changes when a row <= a is; its Stage-1 IG on rows > a is exactly 0."""
+    trained, init = models
+    obs = data[0]
+    s1 = stage1(trained, init, obs, steps=4)
+    w = s1.logits
+    g = torch.Generator().manual_seed(5)
+    junk = torch.randn(w.shape, generator=g, dtype=w.dtype) * 3
+    with torch.no_grad():
+        a_full = trained.deterministic_actions(obs, w)
+        for agent in range(N_AG):
+            later = torch.zeros(w.shape[1:], dtype=torch.bool)
+            later[:, agent + 1:] = True
+            assert torch.equal(action_logit_mask(trained, agent), ~later)
+            moved = trained.deterministic_actions(obs, torch.where(later, junk, w))
+            assert torch.equal(moved[:, agent], a_full[:, agent])  # bit for bit
+            assert not s1.attr[:, agent][..., agent + 1:, :].any()  # exactly zero IG on rows > agent
+            for i in range(agent + 1):  # every row <= agent matters
+                row = torch.zeros(w.shape[1:], dtype=torch.bool)
+                row[:, i] = True
+                d = trained.deterministic_actions(obs, torch.where(row, junk, w))[:, agent] - a_full[:, agent]
+                assert d.norm(dim=-1).min() > 1e-8
+    # two encoder blocks mix all rows: every logit can move every action, and the mask says so
+    torch.manual_seed(2)
+    deep = perturbed_copy(MultiAgentTransformer(OBS, ACT, N_AG, d_model=D, n_blocks=2).double(), gain=0.8, seed=4)
+    with torch.no_grad():
+        wd = deep.encode(obs).logits
+        later = torch.zeros(wd.shape[1:], dtype=torch.bool)
+        later[:, 1:] = True
+        moved = deep.deterministic_actions(obs, torch.where(later, junk[:, :1].expand_as(wd), wd))
+        assert (moved[:, 0] - deep.deterministic_actions(obs, wd)[:, 0]).norm(dim=-1).min() > 1e-8
+    assert bool(action_logit_mask(deep, 0).all())
+
+
+def test_deletion_sets_only_hold_logits_that_can_move_the_action(models, data):
+    """Every random draw for agent a lies in rows i <= a (agent 0: row 0 only), has exactly k
+    logits, never overlaps the top-k, and over many draws covers every eligible non-top logit;
+    the top-k lie in rows <= a too, even if (hand-made) attributions elsewhere were larger."""
+    trained, init = models
+    obs = data[0]
+    s1 = stage1(trained, init, obs, steps=4)
+    N, h = obs.shape[0], trained.n_heads
+    shape = (N, h, N_AG, N_AG)
+    g = torch.Generator().manual_seed(0)
+    for k in (1, 2, 3):
+        for agent in range(N_AG):
+            sets = deletion_sets(trained, s1, agent, k, 64, g)
+            rows_ok = torch.zeros(h, N_AG, N_AG, dtype=torch.bool)
+            rows_ok[:, :agent + 1] = True
+            assert torch.equal(sets.eligible, rows_ok.flatten())
+            assert sets.top.sum(1).eq(k).all() and not (sets.top & ~rows_ok.flatten()).any()
+            assert sets.random.sum(-1).eq(k).all()
+            assert not (sets.random.reshape(64, *shape)[..., agent + 1:, :]).any()  # no row > agent, ever
+            assert not (sets.random & sets.top).any()
+            assert torch.equal(sets.random.any(0), rows_ok.flatten() & ~sets.top)  # every candidate gets drawn
+    # hand-made attributions that (impossibly) favour row 2 for agent 0: the top-1 still comes from row 0
+    fake = s1.attr.clone()
+    fake[:, 0, :, :, 2, :] = 100.0
+    sets = deletion_sets(trained, Stage1Result(fake, s1.logits, s1.baseline_logits, s1.gap), 0, 1, 4, g)
+    top = sets.top.reshape(shape)
+    assert top[:, :, 0].sum() == N and not top[:, :, 1:].any()
+
+
+def test_deletion_random_baseline_by_hand():
+    """2 agents, 1 head: agent 0's action depends on w_11 and w_12 only, so with k = 1 the random
+    logit is always the one of the two that is not the top-1: random_k_change is that logit's change,
+    exactly (sampling among all 4 logits would mix in w_21, w_22, whose change is exactly 0).
+    Agent 1 (4 eligible logits, k = 2) has exactly one random pair (the complement of its top-2)."""
+    torch.manual_seed(1)
+    init = MultiAgentTransformer(OBS, ACT, 2, d_model=D).double()
+    trained = perturbed_copy(init, gain=0.8, seed=7)
+    obs = synthetic_observations(6, 2, OBS, seed=2, dtype=torch.float64)[0]
+    s1 = stage1(trained, init, obs, steps=8)
+    w, w0 = s1.logits, s1.baseline_logits
+    for agent, k in ((0, 1), (1, 2)):
+        res = deletion_check(trained, s1, obs, k=k, n_random=5, seed=3)["per_agent"][agent]
+        imp = s1.attr[:, agent].abs().sum(1)[:, 0]  # [N, i, j]
+        rows = imp[:, :agent + 1].reshape(6, -1)
+        top_idx = rows.topk(k, dim=1).indices
+        top = torch.zeros_like(rows, dtype=torch.bool).scatter_(1, top_idx, True)
+        other = ~top
+        pad = torch.zeros(6, (1 - agent) * 2, dtype=torch.bool)  # rows > agent: never replaced
+        as_mask = lambda m: torch.cat([m, pad], 1).reshape(6, 1, 2, 2)  # noqa: E731
+        c_top = _change_by_hand(trained, obs, w, w0, as_mask(top), agent)
+        c_other = _change_by_hand(trained, obs, w, w0, as_mask(other), agent)
+        assert res["eligible"] == 2 * (agent + 1) and res["random_pool"] == k
+        assert math.isclose(res["top_k_change"], float(c_top.mean()), rel_tol=1e-10)
+        assert math.isclose(res["random_k_change"], float(c_other.mean()), rel_tol=1e-10)
+        assert math.isclose(res["frac_top_beats_random"], float((c_top > c_other).double().mean()), rel_tol=1e-12)
+        assert c_other.min() > 0  # a random draw never lands on a logit with no effect
+
+
+def test_deletion_check_nan_when_too_few_candidates(models, data):
+    """1 head, 3 agents: agent 0 has 3 eligible logits, so k = 2 leaves 1 for a random pair: NaN,
+    while agents 1 (6) and 2 (9) still draw."""
+    torch.manual_seed(0)
+    init = MultiAgentTransformer(OBS, ACT, N_AG, d_model=D).double()
+    trained = perturbed_copy(init, gain=0.8, seed=3)
+    obs = data[0]
+    s1 = stage1(trained, init, obs, steps=4)
+    res = deletion_check(trained, s1, obs, k=2, n_random=2)["per_agent"]
+    assert [a["eligible"] for a in res] == [3, 6, 9] and [a["random_pool"] for a in res] == [1, 4, 7]
+    assert math.isfinite(res[0]["top_k_change"]) and math.isnan(res[0]["random_k_change"])
+    assert all(math.isfinite(a["random_k_change"]) and math.isfinite(a["frac_top_beats_random"]) for a in res[1:])
 
 
 def test_deletion_check_leaves_out_dead_agents(models, data):

@@ -28,9 +28,18 @@ class StageSettings:
     stage1_chunk: int = 8192  # path points per forward
     stage3_chunk: int = 512
     batch_size: int = 1024  # samples per stage call
-    deletion_k: Sequence[int] = (1, 2, 3)
+    deletion_k: Sequence[int] = (1, 2, 3)  # k > the number of logits is skipped
     deletion_random: int = 8
     stage3: bool = True
+
+    def __post_init__(self):
+        for name in ("steps", "stage1_chunk", "stage3_chunk", "batch_size", "deletion_random"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+        ks = self.deletion_k
+        if not isinstance(ks, (list, tuple)) or any(isinstance(k, bool) or not isinstance(k, int) or k < 1 for k in ks):
+            raise ValueError(f"deletion_k must be a list of integers >= 1 (empty: no deletion check), got {ks!r}")
 
 
 @dataclass
@@ -100,14 +109,19 @@ class Aggregate:
                 d = deletion_check(trained, s1, obs, k=k, n_random=cfg.deletion_random, seed=self.n_samples,
                                    alive=alive.bool())
                 z = np.zeros(trained.n_agents)
-                acc = self.deletion.setdefault(k, {"top": z.copy(), "rand": z.copy(), "beats": z.copy(), "n": z.copy()})
+                acc = self.deletion.setdefault(k, {"top": z.copy(), "rand": z.copy(), "beats": z.copy(), "n": z.copy(),
+                                                   "n_top": z.copy(), "n_rand": z.copy(), "eligible": z.copy()})
                 for a in d["per_agent"]:  # means over the rows where the acting agent is alive
-                    c = a["count"]
-                    if c:
-                        acc["top"][a["agent"]] += a["top_k_change"] * c
-                        acc["rand"][a["agent"]] += a["random_k_change"] * c
-                        acc["beats"][a["agent"]] += a["frac_top_beats_random"] * c
-                        acc["n"][a["agent"]] += c
+                    c, i = a["count"], a["agent"]
+                    acc["n"][i] += c
+                    acc["eligible"][i] = a["eligible"]
+                    if c and math.isfinite(a["top_k_change"]):
+                        acc["top"][i] += a["top_k_change"] * c
+                        acc["n_top"][i] += c
+                    if c and math.isfinite(a["random_k_change"]):  # NaN: fewer than k eligible logits outside the top-k
+                        acc["rand"][i] += a["random_k_change"] * c
+                        acc["beats"][i] += a["frac_top_beats_random"] * c
+                        acc["n_rand"][i] += c
         self.n_samples += obs.shape[0]
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -131,11 +145,16 @@ class Aggregate:
     def diagnostics(self) -> dict:
         a = self.arrays()
         s3_err = np.abs(a["stage3_via_q"].sum(-1) + a["stage3_via_k"].sum(-1) - a["stage3_gap"]).max()
+        def mean(total, n):  # NaN where nothing was accumulated (none alive, or no random draw possible)
+            return np.where(n > 0, total / np.maximum(n, 1), np.nan).tolist()
+
         dele = {}
         for k, acc in self.deletion.items():
-            n = np.maximum(acc["n"], 1)
-            dele[str(k)] = {"top_k_change": (acc["top"] / n).tolist(), "random_k_change": (acc["rand"] / n).tolist(),
-                            "frac_top_beats_random": (acc["beats"] / n).tolist(), "count": acc["n"].tolist()}
+            dele[str(k)] = {"top_k_change": mean(acc["top"], acc["n_top"]),
+                            "random_k_change": mean(acc["rand"], acc["n_rand"]),
+                            "frac_top_beats_random": mean(acc["beats"], acc["n_rand"]), "count": acc["n"].tolist(),
+                            "eligible_logits": acc["eligible"].astype(int).tolist(),
+                            "random_pool": np.maximum(acc["eligible"] - k, 0).astype(int).tolist()}
         return {"samples": self.n_samples,
                 "stage3_samples_at_baseline_left_out": self.s3_at_baseline,
                 "stage1_completeness_max_abs_err": self.s1_err, "stage1_max_abs_gap": self.s1_gap_max,

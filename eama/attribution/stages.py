@@ -160,24 +160,88 @@ def stage3(model: MultiAgentTransformer, obs: torch.Tensor, baseline_obs: torch.
 
 
 # -- deletion check -------------------------------------------------------------------------
+def action_logit_mask(model: MultiAgentTransformer, agent: int) -> torch.Tensor:
+    """[h, n(i), n(j)] bool: the encoder-block-0 logits that agent `agent`'s deterministic action
+    can depend on at all.
+
+    Decoding is causal: agent a's action is a function of the encoder outputs rep_0..rep_a (its own
+    and, through the actions of agents < a, theirs). With one encoder block rep_i depends on logit
+    row i only (the softmax over j of w_i.), so only rows i <= a (every key j, every head) can
+    move agent a's action; replacing w_ij with i > a changes it by exactly 0. With n_blocks > 1
+    the later encoder blocks mix all rows, so every logit can matter."""
+    h, n = model.n_heads, model.n_agents
+    if not 0 <= agent < n:
+        raise ValueError(f"agent must be in [0, {n - 1}], got {agent}")
+    mask = torch.zeros(h, n, n, dtype=torch.bool)
+    if model.n_blocks == 1:
+        mask[:, :agent + 1] = True
+    else:
+        mask[:] = True
+    return mask
+
+
+@dataclass
+class DeletionSets:
+    """The logits the deletion check replaces for one acting agent, as [.., N, L] masks over the
+    flattened [h, n, n] logits (True = replaced by its baseline value)."""
+    eligible: torch.Tensor  # [L]: logits that can affect the agent's action (action_logit_mask)
+    top: torch.Tensor | None  # [N, L]: the k eligible logits with the largest |IG|; None if k > eligible
+    random: torch.Tensor | None  # [n_random, N, L]: k eligible non-top logits per draw; None if too few
+
+
+def deletion_sets(model: MultiAgentTransformer, s1: Stage1Result, agent: int, k: int, n_random: int,
+                  generator: torch.Generator) -> DeletionSets:
+    """Top-k and random-k sets for `agent`, both drawn from the logits that can affect its action
+    (rows i <= agent with one encoder block; see action_logit_mask). Random sets exclude the top-k
+    of the same sample, so the comparison is top-k against k other logits that could matter.
+    A logit outside the eligible set has an exactly-zero attribution and an exactly-zero effect, so
+    drawing it would only pull the random baseline towards zero."""
+    N = s1.logits.shape[0]
+    eligible = action_logit_mask(model, agent).flatten()
+    L, E = eligible.numel(), int(eligible.sum())
+    if k > E:
+        return DeletionSets(eligible, None, None)
+    imp = s1.attr[:, agent].abs().sum(1).reshape(N, L).masked_fill(~eligible, float("-inf"))
+    top = torch.zeros(N, L, dtype=torch.bool)
+    top.scatter_(1, imp.topk(k, dim=1).indices, True)
+    if E - k < k:
+        return DeletionSets(eligible, top, None)
+    pool = eligible & ~top  # [N, L], E - k per row
+    rand = torch.zeros(n_random, N, L, dtype=torch.bool)
+    for r in range(n_random):  # uniform k-subset of the pool: the k smallest uniforms among pool entries
+        u = torch.rand(N, L, generator=generator).masked_fill(~pool, 2.0)
+        rand[r].scatter_(1, u.argsort(1)[:, :k], True)
+    return DeletionSets(eligible, top, rand)
+
+
 def deletion_check(model: MultiAgentTransformer, s1: Stage1Result, obs: torch.Tensor, k: int = 1,
                    n_random: int = 8, seed: int = 0, alive: torch.Tensor | None = None) -> dict:
     """Replace, per sample and acting agent, the k logits with the largest Stage-1 |IG| (summed
     over action dims) by their baseline values, and compare the change of that agent's action
-    (L2) with replacing k logits chosen at random (n_random draws). A faithful attribution
-    gives top-k changes larger than random ones.
+    (L2) with replacing k other logits chosen at random (n_random draws). Both sets come from the
+    logits that can affect that agent's action (`action_logit_mask`: rows i <= a; decoding is
+    causal), and the random ones exclude the top-k. A faithful attribution gives top-k changes
+    larger than random ones.
+
+    Per agent: `eligible` (logits that can affect it) and `random_pool` (eligible minus k). With
+    k > eligible every change is NaN; with fewer than k logits in the pool the random change and
+    `frac_top_beats_random` are NaN (e.g. agent 0 of a 1-head team has n eligible logits, so k = 2
+    of 3 agents leaves 1).
 
     alive: optional [N, n] flags; agent a's means are over the samples where it is alive (as the
     stage means are), and `count` says how many; with none alive its changes are NaN."""
     N, n = obs.shape[0], model.n_agents
     w, w0 = s1.logits, s1.baseline_logits
     L = w[0].numel()
-    if not 1 <= k <= L:
-        raise ValueError(f"k must be in [1, {L}] (number of logits), got {k}")
+    if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= L:
+        raise ValueError(f"k must be an integer in [1, {L}] (number of logits), got {k!r}")
+    if isinstance(n_random, bool) or not isinstance(n_random, int) or n_random < 1:
+        raise ValueError(f"n_random must be an integer >= 1, got {n_random!r}")
     if alive is not None and alive.shape != (N, n):
         raise ValueError(f"alive must be [N={N}, n_agents={n}], got {tuple(alive.shape)}")
     keep_rows = torch.ones(N, n, dtype=torch.bool) if alive is None else alive.bool()
     g = torch.Generator().manual_seed(seed)
+    nan = float("nan")
     with torch.no_grad():
         a_full = model.deterministic_actions(obs, logits_override=w)
 
@@ -187,16 +251,17 @@ def deletion_check(model: MultiAgentTransformer, s1: Stage1Result, obs: torch.Te
 
         out = {"k": k, "n_random": n_random, "per_agent": []}
         for agent in range(n):
-            imp = s1.attr[:, agent].abs().sum(1).reshape(N, L)
-            top = torch.zeros(N, L, dtype=torch.bool)
-            top.scatter_(1, imp.topk(k, dim=1).indices, True)
-            c_top = change(top, agent)
-            c_rand = torch.stack([change(torch.zeros(N, L, dtype=torch.bool).scatter_(
-                1, torch.rand(N, L, generator=g).argsort(1)[:, :k], True), agent) for _ in range(n_random)])
+            sets = deletion_sets(model, s1, agent, k, n_random, g)
             rows = keep_rows[:, agent]
-            c_top, c_rand = c_top[rows], c_rand[:, rows]
-            out["per_agent"].append({
-                "agent": agent, "count": int(rows.sum()), "top_k_change": float(c_top.mean()),
-                "random_k_change": float(c_rand.mean()),
-                "frac_top_beats_random": float((c_top.unsqueeze(0) > c_rand).float().mean())})
+            E = int(sets.eligible.sum())
+            res = {"agent": agent, "count": int(rows.sum()), "eligible": E, "random_pool": max(E - k, 0),
+                   "top_k_change": nan, "random_k_change": nan, "frac_top_beats_random": nan}
+            if sets.top is not None:
+                c_top = change(sets.top, agent)[rows]
+                res["top_k_change"] = float(c_top.mean())
+                if sets.random is not None:
+                    c_rand = torch.stack([change(m, agent) for m in sets.random])[:, rows]
+                    res["random_k_change"] = float(c_rand.mean())
+                    res["frac_top_beats_random"] = float((c_top.unsqueeze(0) > c_rand).float().mean())
+            out["per_agent"].append(res)
     return out

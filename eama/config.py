@@ -164,7 +164,7 @@ class Config:
     def phases(self) -> list[dict]:
         """[{name, epochs, stages: {team: stage}}] in order; a team off the curriculum keeps its stage."""
         c, e = self.curriculum, self.train.epochs
-        if c.name == "none":
+        if c.name == "none" or not any(self.team(t).curriculum for t in TEAMS):  # nobody changes stage
             return [{"name": "main", "epochs": e, "stages": {t: self.team(t).stage for t in TEAMS}}]
         n1 = max(1, int(round(e * c.stage1_fraction)))
         out = []

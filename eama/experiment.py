@@ -391,8 +391,9 @@ class Experiment:
                 phase = self.phases[pi]
                 self._stages = phase["stages"]
                 if pi > 0 and c["phase_epoch"] == 0 and cfg.curriculum.reset_optimizer:
-                    for tr in self.trainers.values():
-                        if not tr.frozen:  # a frozen team is left untouched
+                    for team, tr in self.trainers.items():
+                        # only a team whose reward changes starts afresh; frozen teams are left untouched
+                        if not tr.frozen and phase["stages"][team] != self.phases[pi - 1]["stages"][team]:
                             tr.reset_optimizer()
                 if c["phase_epoch"] < phase["epochs"]:
                     self._run_phase(phase, pbar)

@@ -53,6 +53,9 @@ def test_overrides_mean_what_they_say():
     cfg = compose_config(["teams.bugs.curriculum=false", "teams.bugs.stage=composite"])
     assert [p["stages"] for p in cfg.phases()] == [{"ants": "stage1", "bugs": "composite"},
                                                    {"ants": "stage2", "bugs": "composite"}]
+    # Nobody on the curriculum: one phase, whatever the curriculum group says.
+    cfg = compose_config(["stage=composite"])
+    assert cfg.phases() == [{"name": "main", "epochs": 800, "stages": {"ants": "composite", "bugs": "composite"}}]
     cfg = compose_config(["stage=composite", "curriculum=none"])
     assert cfg.phases() == [{"name": "main", "epochs": 800, "stages": {"ants": "composite", "bugs": "composite"}}]
     assert compose_config(["scenario.num_ants=4", "scenario.num_bugs=2"]).scenario.label == "4a2b"

@@ -53,6 +53,22 @@ def test_update_lowers_loss_on_fixed_batch(arch):
     assert total() < before - 1e-3
 
 
+def test_critic_term_is_rl_games_half_c_squared_error_over_live_steps():
+    # rl_games (the paper's code): loss = policy + 0.5 * c * (v - R)^2, with c = 2 in Table 1.
+    pol = _policy("mlp")
+    tr = TeamPPO(pol, AlgoConfig(minibatch_size=B * T, critic_coeff=2.0, clip_value=False))
+    data = _batch(pol, dead_agent=1, dead_from=3)
+    tr.compute_advantages(data)
+    flat = data.reshape(-1)
+    out = tr.loss(flat)
+    with torch.no_grad():
+        v = pol.model.value(flat["ants", "observation"])
+    live = flat["ants", "alive"]
+    sq = (v - flat["ants", "value_target"]).square()
+    by_hand = 0.5 * 2.0 * sq[live].mean()
+    assert float(out["loss_critic"]) == pytest.approx(float(by_hand), rel=1e-5)
+
+
 def test_eliminated_agent_steps_have_zero_gradient():
     pol = _policy("mlp")
     tr = TeamPPO(pol, AlgoConfig(minibatch_size=B * T, entropy_coeff=0.01))

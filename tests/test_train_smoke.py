@@ -192,6 +192,19 @@ def test_init_from_and_frozen_team(tmp_path):
     assert "train/bugs/loss_objective" not in read_metrics(summary["run_dir"])
 
 
+def test_stage_switch_resets_only_the_teams_whose_reward_changes(tmp_path):
+    # smoke: 32 frames per epoch, minibatch 16, 2 mini-epochs -> 4 Adam steps per epoch; 1 + 1 epochs.
+    _, summary = smoke(tmp_path, "arch=mlp", "teams.bugs.curriculum=false", "teams.bugs.stage=composite")
+    ck = load_checkpoint(summary["checkpoint"])
+
+    def adam_steps(team):
+        return {int(s["step"]) for s in ck["teams"][team]["optimizer_state"]["state"].values()}
+
+    assert adam_steps("ants") == {4}  # stage1 -> stage2: fresh Adam at the switch
+    assert adam_steps("bugs") == {8}  # composite throughout: carried on
+    assert ck["teams"]["bugs"]["value_norm_state"]["count"] > ck["teams"]["ants"]["value_norm_state"]["count"]
+
+
 def test_evaluate_any_pair_of_checkpoints(tmp_path):
     from eama.evaluate import evaluate_checkpoints, wilson_interval
 

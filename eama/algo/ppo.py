@@ -13,6 +13,8 @@ Choices the paper leaves open (docs/training.md):
   return statistics are updated with this batch's live targets, then targets and old values are
   expressed in the updated units (so the clipped value loss compares like with like).
 - Advantages are standardised over the whole batch's live agent-steps (as the reference MAT does).
+- Critic coefficient in rl_games' convention (the paper's public code): loss = policy + 0.5 * c *
+  (v - R)^2, so ClipPPOLoss (c * (v - R)^2) gets 0.5 * algo.critic_coeff.
 - Adaptive learning rate (rl_games rule, Table 1 "KL threshold 0.008"): after each mini-epoch,
   with KL = mean over live agent-steps of (r - 1) - log r (non-negative, unlike TorchRL's
   kl_approx, which is also logged), lr /= 1.5 if its mean KL > 2 x threshold, lr *= 1.5 if < threshold / 2, clamped to [lr_min, lr_max].
@@ -87,7 +89,7 @@ class TeamPPO:
             clip_epsilon=algo.clip_epsilon,
             entropy_bonus=algo.entropy_coeff > 0,
             entropy_coeff=algo.entropy_coeff,
-            critic_coeff=algo.critic_coeff,
+            critic_coeff=0.5 * algo.critic_coeff,  # rl_games' 0.5 * c * (v - R)^2: Table 1's c = 2 means it
             normalize_advantage=False,  # done here over the whole batch, live steps only
             clip_value=algo.clip_epsilon if algo.clip_value else None,
             loss_critic_type=algo.loss_critic_type,

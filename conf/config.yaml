@@ -13,7 +13,7 @@ defaults:                    # composition order
 
 experiment: laptop           # name of the preset (set by the experiment group; used in run-folder names)
 seed: 0                      # seeds torch, numpy, python and the env
-device: cpu                  # torch device for models and env
+device: cpu                  # cpu only: no GPU path is built or tested in this version (anything else fails validation)
 run_dir: null                # run folder; null = <runs_root>/<experiment>-<scenario>-<arch>-s<seed>-<time>; an existing non-empty folder is refused
 runs_root: runs              # parent of auto-named run folders
 resume: null                 # path of a run folder or checkpoint to continue (counters, weights, optimisers, RNG)

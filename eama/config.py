@@ -15,6 +15,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from eama.envs.config import REWARD_PRESETS, TEAMS, parse_scenario
 from eama.models import ARCHS
+from eama.models.mlp import ACTIVATIONS as MLP_ACTIVATIONS
 
 STAGES = tuple(REWARD_PRESETS)  # stage1, stage2, composite: a stage is a reward preset
 CURRICULA = ("none", "two_stage")
@@ -224,9 +225,34 @@ class Config:
                 f"algo.minibatch_size={a.minibatch_size} is larger than the batch "
                 f"(collector.num_envs x algo.horizon = {self.collector.num_envs} x {a.horizon} = {self.frames_per_batch})"
             )
-        for k in ("lr", "gamma", "lmbda", "clip_epsilon"):
-            if getattr(a, k) <= 0:
+        for k in ("lr", "clip_epsilon", "kl_threshold", "max_grad_norm", "lr_min", "lr_max"):
+            if not getattr(a, k) > 0:  # also catches NaN
                 errs.append(f"algo.{k} must be > 0, got {getattr(a, k)}")
+        for k in ("gamma", "lmbda"):
+            if not 0 < getattr(a, k) <= 1:
+                errs.append(f"algo.{k} must be in (0, 1], got {getattr(a, k)}")
+        for k in ("critic_coeff", "entropy_coeff"):
+            if not getattr(a, k) >= 0:
+                errs.append(f"algo.{k} must be >= 0, got {getattr(a, k)}")
+        if a.lr_min > a.lr_max:
+            errs.append(f"algo.lr_min={a.lr_min} must not exceed algo.lr_max={a.lr_max}")
+        for t in TEAMS:
+            tc = self.team(t)
+            if min(tc.mat.n_heads, tc.mat.n_blocks, tc.mat.d_model, tc.mat.d_ff) < 1:
+                errs.append(f"teams.{t}.mat: d_model, n_heads, n_blocks and d_ff must be >= 1, got {tc.mat}")
+            if not tc.mlp.hidden or min(tc.mlp.hidden) < 1:
+                errs.append(f"teams.{t}.mlp.hidden must be a non-empty list of widths >= 1, got {tc.mlp.hidden}")
+            if tc.mlp.activation not in MLP_ACTIVATIONS:
+                errs.append(f"teams.{t}.mlp.activation={tc.mlp.activation!r} unknown; expected one of "
+                            f"{sorted(MLP_ACTIVATIONS)}")
+            if not tc.mlp.std_init > 0:
+                errs.append(f"teams.{t}.mlp.std_init must be > 0, got {tc.mlp.std_init}")
+        if self.train.checkpoint_every < 0 or self.eval.every < 0:
+            errs.append(f"train.checkpoint_every and eval.every must be >= 0 (0: off), got "
+                        f"{self.train.checkpoint_every}, {self.eval.every}")
+        if self.device != "cpu":
+            errs.append(f"device={self.device!r}: models, learner and arena run on the CPU in this version "
+                        "(no GPU path is built or tested); use device=cpu")
         if a.lr_schedule not in ("adaptive", "fixed"):
             errs.append(f"algo.lr_schedule={a.lr_schedule!r} unknown; expected 'adaptive' or 'fixed'")
         if a.loss_critic_type not in ("l2", "l1", "smooth_l1"):

@@ -61,6 +61,18 @@ def compose_config(overrides: list[str] | None = None) -> Config:
     return to_config(cfg)
 
 
+def check_resume_overrides(overrides: list[str]) -> None:
+    """`resume=` continues a run with the configuration saved in its checkpoint: any other
+    override would be ignored, so it is an error (ConfigError) rather than silently dropped."""
+    keys = [o.split("=", 1)[0].lstrip("+~") for o in overrides]
+    if "resume" in keys:
+        extra = [o for o, k in zip(overrides, keys) if k != "resume" and not k.startswith("hydra")]
+        if extra:
+            raise ConfigError(f"resume= continues a run with its saved configuration; these overrides would be "
+                              f"ignored: {extra}. Drop them, or start a new run from the checkpoint with "
+                              "teams.<team>.init_from=<checkpoint>")
+
+
 def make_env_fn(cfg: Config, stages: dict[str, str], num_envs: int, seed: int):
     """A picklable env constructor (multi-process collectors call it in each worker)."""
     from eama.envs import make_env
@@ -131,6 +143,7 @@ class Experiment:
     # ------------------------------------------------------------------ construction helpers
     @classmethod
     def from_overrides(cls, overrides: list[str] | None = None) -> "Experiment":
+        check_resume_overrides(overrides or [])
         return cls(compose_config(overrides))
 
     def _seed(self, seed: int) -> None:
@@ -142,8 +155,8 @@ class Experiment:
         """The run folder this run will use (None: auto-named at creation); nothing is created.
         Raises RunDirError for an explicit run_dir that exists and is not empty."""
         cfg = self.cfg
-        if self.resume_ckpt is not None:
-            return Path(self.resume_ckpt.get("run_dir") or Path(self.resume_ckpt["_path"]).parent.parent)
+        if self.resume_ckpt is not None:  # the folder that holds the checkpoint, wherever it was moved
+            return Path(self.resume_ckpt["_path"]).resolve().parent.parent
         if cfg.run_dir:
             p = Path(cfg.run_dir)
             if p.exists() and (not p.is_dir() or any(p.iterdir())):
@@ -249,6 +262,8 @@ class Experiment:
         except Exception:  # the JSON copy is authoritative
             pass
         self._csv_path = self.run_dir / "metrics.csv"
+        if self.resume_ckpt is not None and self._csv_path.exists():
+            self._truncate_metrics(self.counters["epoch"])
         new = not self._csv_path.exists()
         self._csv_file = open(self._csv_path, "a", newline="") if cfg.logger.csv else None
         if self._csv_file is not None:
@@ -262,6 +277,21 @@ class Experiment:
             self._wandb = wandb.init(project=cfg.logger.project, mode=cfg.logger.wandb_mode, dir=str(self.run_dir),
                                      name=self.run_dir.name, config=cfg.to_dict(), reinit="finish_previous")
         self._loggers_open = True
+
+    def _truncate_metrics(self, epoch: int) -> None:
+        """Drop the rows a killed run logged after its last checkpoint (epochs > `epoch`): the
+        resumed run logs those epochs again. Rewritten atomically (temp file + os.replace)."""
+        with open(self._csv_path, newline="") as f:
+            rows = list(csv.reader(f))
+        keep = rows[:1] + [r for r in rows[1:] if r and int(r[0]) <= epoch]
+        if len(keep) == len(rows):
+            return
+        tmp = self._csv_path.with_suffix(".csv.tmp")
+        with open(tmp, "w", newline="") as f:
+            csv.writer(f).writerows(keep)
+        os.replace(tmp, self._csv_path)
+        print(f"eama: metrics.csv: dropped {len(rows) - len(keep)} rows logged after epoch {epoch} "
+              "(the last checkpoint); they are logged again", file=sys.stderr)
 
     def log(self, metrics: dict[str, Any], phase: str) -> None:
         c = self.counters
@@ -498,7 +528,7 @@ def plot_curves(run_dir: str | os.PathLike, out: str | os.PathLike | None = None
     panels = [("collection/{team}/reward", "reward per live agent-step"),
               ("collection/ants_win_rate", "ants win rate (last 200 episodes)"),
               ("collection/episode_length", "episode length"),
-              ("train/{team}/kl_approx", "approx. KL")]
+              ("train/{team}/kl", "KL (live agent-steps; drives the lr)")]
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.2))
     for ax, (key, title) in zip(axes, panels):
         for team in (TEAMS if "{team}" in key else (None,)):

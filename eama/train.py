@@ -18,12 +18,17 @@ from eama.config import ConfigError, to_config
 
 @hydra.main(config_path="../conf", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float:
-    from eama.experiment import Experiment, RunDirError
+    from hydra.core.hydra_config import HydraConfig
+
+    from eama.experiment import Experiment, RunDirError, check_resume_overrides
 
     try:
+        check_resume_overrides(list(HydraConfig.get().overrides.task))
         exp = Experiment(to_config(cfg))
     except (ConfigError, CheckpointError, RunDirError) as err:
         sys.exit(f"eama.train: {err}")
+    except ValueError as err:  # a model or env setting the config checks could not see
+        sys.exit(f"eama.train: invalid setting: {err}")
     summary = exp.run()
     print(f"\nrun folder : {summary['run_dir']}")
     print(f"curves     : {summary.get('curves')}")

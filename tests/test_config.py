@@ -77,6 +77,19 @@ def test_overrides_mean_what_they_say():
     (["algo.lr_schedule=cosine"], ConfigError, "lr_schedule='cosine' unknown"),
     (["teams.ants.colour=red"], ConfigCompositionException, "teams.ants.colour"),
     (["+teams.ants.colour=red"], ConfigError, "colour"),
+    (["algo.gamma=1.5"], ConfigError, r"algo.gamma must be in \(0, 1\], got 1.5"),
+    (["algo.lmbda=0"], ConfigError, r"algo.lmbda must be in \(0, 1\]"),
+    (["algo.kl_threshold=-1"], ConfigError, "algo.kl_threshold must be > 0"),
+    (["algo.max_grad_norm=0"], ConfigError, "algo.max_grad_norm must be > 0"),
+    (["algo.lr_min=0.1", "algo.lr_max=0.01"], ConfigError, "algo.lr_min=0.1 must not exceed algo.lr_max=0.01"),
+    (["algo.critic_coeff=-2"], ConfigError, "algo.critic_coeff must be >= 0"),
+    (["algo.entropy_coeff=-0.1"], ConfigError, "algo.entropy_coeff must be >= 0"),
+    (["train.checkpoint_every=-1"], ConfigError, "train.checkpoint_every and eval.every must be >= 0"),
+    (["eval.every=-5"], ConfigError, "train.checkpoint_every and eval.every must be >= 0"),
+    (["teams.ants.mlp.activation=foo"], ConfigError, r"teams.ants.mlp.activation='foo' unknown; expected one of \['elu'"),
+    (["teams.bugs.mat.n_heads=0"], ConfigError, "teams.bugs.mat: d_model, n_heads, n_blocks and d_ff must be >= 1"),
+    (["teams.bugs.mlp.hidden=[]"], ConfigError, "teams.bugs.mlp.hidden must be a non-empty list"),
+    (["device=cuda"], ConfigError, "device='cuda': models, learner and arena run on the CPU"),
 ])
 def test_bad_inputs_fail_clearly(overrides, exc, match):
     with pytest.raises(exc, match=match):

@@ -21,6 +21,9 @@ def test_rollout_log_prob_equals_get_dist(arch, n):
     """The log-prob written at rollout (autoregressive for MAT) equals ClipPPOLoss's get_dist one
     (one teacher-forced pass) on the stored actions."""
     pol = make_team_policy(arch, "bugs", {"obs_dim": 9, "act_dim": 12, "n_agents": n}, **SMALL[arch])
+    with torch.no_grad():  # trained-scale weights: at the 0.01-gain init later agents barely see earlier actions
+        for p in pol.model.parameters():
+            p.add_(torch.randn_like(p) * 0.3)
     td = _td("bugs", 6, n, 9)
     pol.actor(td)
     assert td["bugs", "action"].shape == (6, n, 12)

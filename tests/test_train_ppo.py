@@ -69,6 +69,21 @@ def test_critic_term_is_rl_games_half_c_squared_error_over_live_steps():
     assert float(out["loss_critic"]) == pytest.approx(float(by_hand), rel=1e-5)
 
 
+def test_a_non_finite_minibatch_is_skipped_not_applied():
+    pol = _policy("mlp")
+    tr = TeamPPO(pol, AlgoConfig(minibatch_size=B * T, mini_epochs=2, lr_schedule="fixed"))
+    data = _batch(pol)
+    tr.compute_advantages(data)
+    data["ants", "advantage"][0, 0, 0] = float("nan")  # poisons the (single) minibatch's loss
+    before = [p.clone() for p in pol.model.parameters()]
+    res = tr.update(data)
+    assert res["nonfinite_steps"] == 2.0  # both mini-epochs skipped
+    assert all(torch.equal(a, b) for a, b in zip(before, pol.model.parameters()))
+    data["ants", "advantage"][0, 0, 0] = 0.0
+    assert tr.update(data)["nonfinite_steps"] == 0.0
+    assert any(not torch.equal(a, b) for a, b in zip(before, pol.model.parameters()))
+
+
 def test_eliminated_agent_steps_have_zero_gradient():
     pol = _policy("mlp")
     tr = TeamPPO(pol, AlgoConfig(minibatch_size=B * T, entropy_coeff=0.01))
@@ -151,9 +166,12 @@ def test_adaptive_lr_rule():
     tr.update(data)  # KL far below threshold / 2 -> lr * 1.5
     assert tr.lr == pytest.approx(1.5e-3)
     assert tr.optimizer.param_groups[0]["lr"] == pytest.approx(1.5e-3)
-    tr.algo = AlgoConfig(minibatch_size=B * T, mini_epochs=1, kl_threshold=1e-12, lr_min=1e-3)
-    tr.update(data)  # KL above 2x threshold -> lr / 1.5, clamped at lr_min
-    assert tr.lr == pytest.approx(1e-3)
+    tr.algo = AlgoConfig(minibatch_size=B * T, mini_epochs=1, kl_threshold=1e-12, lr_min=1.2e-3)
+    tr.update(data)  # KL above 2x threshold -> 1.5e-3 / 1.5 = 1e-3, clamped at lr_min
+    assert tr.lr == pytest.approx(1.2e-3)
+    tr.algo = AlgoConfig(minibatch_size=B * T, mini_epochs=1, kl_threshold=1e9, lr_max=1.5e-3)
+    tr.update(data)  # KL far below -> 1.8e-3, clamped at lr_max
+    assert tr.lr == pytest.approx(1.5e-3) and tr.optimizer.param_groups[0]["lr"] == pytest.approx(1.5e-3)
 
 
 def _learning_ants_frozen_bugs():

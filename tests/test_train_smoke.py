@@ -87,7 +87,7 @@ def test_resume_continues_a_killed_run(tmp_path, monkeypatch):
     ck = load_checkpoint(tmp_path / "r")
     assert ck["counters"]["epoch"] == 2 and ck["counters"]["frames"] == 64
     resumed = Experiment.from_overrides([f"resume={tmp_path / 'r'}"])
-    assert resumed.run_dir == tmp_path / "r" and resumed.counters["epoch"] == 2
+    assert resumed.run_dir == (tmp_path / "r").resolve() and resumed.counters["epoch"] == 2
     for t in ("ants", "bugs"):  # weights, optimiser state, value statistics and learning rate restored
         entry = ck["teams"][t]
         for k, v in resumed.policies[t].model.state_dict().items():
@@ -118,6 +118,38 @@ def test_resume_continues_a_killed_run(tmp_path, monkeypatch):
     assert summary["counters"]["epoch"] == 4 and summary["counters"]["frames"] == 4 * 32
     epochs = {e for e, _ in read_metrics(tmp_path / "r")["train/ants/loss_objective"]}
     assert epochs == {1, 2, 3, 4}
+
+
+def test_resume_after_a_late_kill_logs_every_epoch_once_in_the_folder_it_was_given(tmp_path, monkeypatch):
+    import shutil
+
+    from eama.config import ConfigError
+
+    over = ["train.epochs=5", "curriculum=none", "train.checkpoint_every=2"]
+    exp = Experiment.from_overrides(["experiment=smoke", f"run_dir={tmp_path / 'r'}", *SMALL, *over])
+    real_log = Experiment.log
+
+    def dying_log(self, metrics, phase):
+        if self.counters["epoch"] == 4 and "time/collect_s" in metrics:
+            raise KeyboardInterrupt  # epoch 3 is logged, but the last checkpoint is epoch 2's
+        real_log(self, metrics, phase)
+
+    monkeypatch.setattr(Experiment, "log", dying_log)
+    with pytest.raises(KeyboardInterrupt):
+        exp.run()
+    monkeypatch.setattr(Experiment, "log", real_log)
+    assert load_checkpoint(tmp_path / "r")["counters"]["epoch"] == 2
+    assert [e for e, _ in read_metrics(tmp_path / "r")["train/ants/loss_objective"]] == [1, 2, 3]
+    # Resume a moved copy: it continues in the copy, and the original stays as it was.
+    shutil.copytree(tmp_path / "r", tmp_path / "copy")
+    original = (tmp_path / "r" / "metrics.csv").read_text()
+    with pytest.raises(ConfigError, match="these overrides would be ignored"):
+        Experiment.from_overrides([f"resume={tmp_path / 'copy'}", "train.epochs=50"])
+    resumed = Experiment.from_overrides([f"resume={tmp_path / 'copy'}"])
+    assert resumed.run_dir == (tmp_path / "copy").resolve()
+    resumed.run()
+    assert [e for e, _ in read_metrics(tmp_path / "copy")["train/ants/loss_objective"]] == [1, 2, 3, 4, 5]
+    assert (tmp_path / "r" / "metrics.csv").read_text() == original
 
 
 def test_existing_run_folder_is_never_overwritten(tmp_path):
@@ -226,6 +258,33 @@ def test_multiprocess_collector(tmp_path):
     exp, summary = smoke(tmp_path, "arch=mlp", "collector.num_workers=2", "train.epochs=2")
     assert summary["counters"]["frames"] == 64
     assert {e for e, _ in read_metrics(summary["run_dir"])["train/bugs/loss_objective"]} == {1, 2}
+
+
+def test_multiprocess_workers_act_with_the_updated_weights(tmp_path):
+    import copy
+
+    from eama.algo.ppo import ppo_step
+
+    exp = Experiment.from_overrides(["experiment=smoke", f"run_dir={tmp_path / 'w'}", *SMALL, "arch=mlp",
+                                     "collector.num_workers=2"])
+    col = exp._make_collector(exp.phases[0]["stages"])
+    exp._reset_episode_stats(4)
+    try:
+        it = iter(col)
+        ppo_step(exp.trainers, next(it).reshape(4, -1))
+        before = {t: copy.deepcopy(exp.policies[t].model) for t in ("ants", "bugs")}
+        ppo_step(exp.trainers, next(it).reshape(4, -1))  # the weights move again ...
+        col.update_policy_weights_()  # ... and reach the workers
+        data = next(it)
+    finally:
+        col.shutdown()
+    for t in ("ants", "bugs"):
+        obs, act, stored = data[t, "observation"], data[t, "action"], data[t, "action_log_prob"]
+        with torch.no_grad():
+            now = exp.policies[t].model.dist(obs, act)[0].log_prob(act)
+            old = before[t].dist(obs, act)[0].log_prob(act)
+        torch.testing.assert_close(stored, now, rtol=1e-4, atol=1e-4)
+        assert (stored - old).abs().max() > 1e-3  # the previous weights would not explain the batch
 
 
 def _cli(*args, cwd=ROOT):

@@ -199,6 +199,7 @@ class TeamPPO:
         stats: dict[str, list[float]] = {}
         model = self.policy.model
         params = [p for p in model.parameters() if p.requires_grad]
+        skipped = 0
         for _ in range(self.algo.mini_epochs):
             perm = torch.randperm(n, generator=generator)
             kls = []
@@ -209,7 +210,10 @@ class TeamPPO:
                 self.optimizer.zero_grad(set_to_none=True)
                 total.backward()
                 grad_norm = torch.nn.utils.clip_grad_norm_(params, self.algo.max_grad_norm)
-                self.optimizer.step()
+                if torch.isfinite(total) and torch.isfinite(grad_norm):
+                    self.optimizer.step()
+                else:  # never apply a non-finite step: the weights (and checkpoints) stay finite
+                    skipped += 1
                 kl = float(masked_kl(self.loss.last_log_weight, batch.get(k["mask"])))
                 kls.append(kl)
                 stats.setdefault("kl", []).append(kl)
@@ -227,6 +231,7 @@ class TeamPPO:
                     self.set_lr(min(self.lr * 1.5, self.algo.lr_max))
         res = {key: sum(v) / len(v) for key, v in stats.items()}
         res["lr"] = self.lr
+        res["nonfinite_steps"] = float(skipped)  # minibatch steps skipped for a non-finite loss or gradient
         return res
 
     @torch.no_grad()
@@ -264,6 +269,3 @@ def ppo_step(trainers: dict[str, TeamPPO], data: TensorDictBase, generator: torc
         metrics[f"time/{team}/update_s"] = time.perf_counter() - t0
     return metrics
 
-
-def is_finite(metrics: dict[str, Any]) -> bool:
-    return all(not isinstance(v, float) or math.isfinite(v) for k, v in metrics.items() if "explained" not in k)

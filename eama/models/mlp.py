@@ -19,7 +19,7 @@ from torch.distributions import Independent, Normal
 
 from eama.models.normalization import RunningNorm
 
-_ACTIVATIONS = {"elu": nn.ELU, "tanh": nn.Tanh, "relu": nn.ReLU, "gelu": nn.GELU}
+ACTIVATIONS = {"elu": nn.ELU, "tanh": nn.Tanh, "relu": nn.ReLU, "gelu": nn.GELU}
 
 
 def _mlp(in_dim: int, hidden: Sequence[int], out_dim: int, activation: str, out_gain: float) -> nn.Sequential:
@@ -29,7 +29,7 @@ def _mlp(in_dim: int, hidden: Sequence[int], out_dim: int, activation: str, out_
         lin = nn.Linear(dim, h)
         nn.init.orthogonal_(lin.weight, math.sqrt(2))
         nn.init.zeros_(lin.bias)
-        layers += [lin, _ACTIVATIONS[activation]()]
+        layers += [lin, ACTIVATIONS[activation]()]
         dim = h
     head = nn.Linear(dim, out_dim)
     # Small policy-head gain keeps initial means near 0 (actions centred in [-1, 1]).
@@ -61,8 +61,8 @@ class MLPTeamPolicy(nn.Module):
         activation: str = "elu",
     ) -> None:
         super().__init__()
-        if activation not in _ACTIVATIONS:
-            raise ValueError(f"MLPTeamPolicy: unknown activation {activation!r}; expected one of {sorted(_ACTIVATIONS)}")
+        if activation not in ACTIVATIONS:
+            raise ValueError(f"MLPTeamPolicy: unknown activation {activation!r}; expected one of {sorted(ACTIVATIONS)}")
         if std_init <= 0:
             raise ValueError(f"MLPTeamPolicy: std_init must be > 0, got {std_init}")
         self.obs_dim, self.act_dim, self.n_agents = int(obs_dim), int(act_dim), int(n_agents)

@@ -149,6 +149,25 @@ def test_root_done_ends_every_agents_trace():
     torch.testing.assert_close(data["ants", "advantage"][:, 2, 1], r[:, 2, 1] - v[:, 2, 1])
 
 
+def test_truncation_ends_the_trace_but_bootstraps_the_value():
+    # A truncated step (root done, not terminated: a diverged world) stops GAE but keeps
+    # gamma * V(s_{t+1}); a terminated one drops it.
+    pol = _policy("mlp")
+    tr = TeamPPO(pol, AlgoConfig(minibatch_size=4, value_norm=False, normalize_advantage=False, gamma=0.9, lmbda=0.8))
+    data = _batch(pol, dead_agent=0, dead_from=T)
+    data["next", "done"][:, 2] = True  # truncated at t=2
+    v = data["ants", "state_value"].clone()
+    with torch.no_grad():
+        nv = pol.model.value(data["next", "ants", "observation"])
+    r = data["next", "ants", "reward"]
+    tr.compute_advantages(data)
+    adv = data["ants", "advantage"]
+    d2 = r[:, 2, 1] + 0.9 * nv[:, 2, 1] - v[:, 2, 1]
+    torch.testing.assert_close(adv[:, 2, 1], d2)  # bootstrapped, nothing from t=3 on
+    d1 = r[:, 1, 1] + 0.9 * nv[:, 1, 1] - v[:, 1, 1]
+    torch.testing.assert_close(adv[:, 1, 1], d1 + 0.9 * 0.8 * d2)
+
+
 def test_advantage_normalised_over_live_steps_only():
     pol = _policy("mlp")
     tr = TeamPPO(pol, AlgoConfig(minibatch_size=4))

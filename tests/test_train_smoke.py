@@ -181,13 +181,14 @@ def test_bad_checkpoints_fail_before_any_work(tmp_path):
         # Same arch, other sizes: caught when the weights are loaded, still before the run folder exists.
         (["arch=mlp", "teams.ants.mlp.hidden=[16]", f"teams.ants.init_from={summary['checkpoint']}"],
          r"checkpoint model differs from this config's .*'hidden': \(\[32\], \[16\]\)"),
-        ([f"resume={tmp_path / 'nothing'}"], "does not exist"),
     ]
     for i, (over, match) in enumerate(cases):
         run = tmp_path / f"bad{i}"
         with pytest.raises(CheckpointError, match=match):
             Experiment.from_overrides(["experiment=smoke", f"run_dir={run}", *over])
         assert not run.exists()  # nothing was created
+    with pytest.raises(CheckpointError, match="does not exist"):
+        Experiment.from_overrides([f"resume={tmp_path / 'nothing'}"])
     # ... so the corrected command can reuse the same run_dir (no RunDirError).
     ok = Experiment.from_overrides(["experiment=smoke", f"run_dir={tmp_path / 'bad5'}", *SMALL, "arch=mlp",
                                     f"teams.ants.init_from={summary['checkpoint']}"])

@@ -197,7 +197,7 @@ class Config:
                 errs.append(f"teams.{t}.arch={tc.arch!r} unknown; expected one of {list(ARCHS)}")
             if tc.stage not in STAGES:
                 errs.append(f"teams.{t}.stage={tc.stage!r} unknown; expected one of {list(STAGES)}")
-            if tc.lr is not None and tc.lr <= 0:
+            if tc.lr is not None and not tc.lr > 0:  # also catches NaN
                 errs.append(f"teams.{t}.lr must be > 0, got {tc.lr}")
             if tc.mat.d_model % max(tc.mat.n_heads, 1) != 0:
                 errs.append(f"teams.{t}.mat.d_model={tc.mat.d_model} not divisible by n_heads={tc.mat.n_heads}")

@@ -64,13 +64,43 @@ def compose_config(overrides: list[str] | None = None) -> Config:
 def check_resume_overrides(overrides: list[str]) -> None:
     """`resume=` continues a run with the configuration saved in its checkpoint: any other
     override would be ignored, so it is an error (ConfigError) rather than silently dropped."""
-    keys = [o.split("=", 1)[0].lstrip("+~") for o in overrides]
-    if "resume" in keys:
+    keys = [o.split("=", 1)[0].lstrip("+") for o in overrides]
+    values = [o.split("=", 1)[1] if "=" in o else "" for o in overrides]
+    if any(k == "resume" and v not in ("", "null") for k, v in zip(keys, values)):
         extra = [o for o, k in zip(overrides, keys) if k != "resume" and not k.startswith("hydra")]
         if extra:
             raise ConfigError(f"resume= continues a run with its saved configuration; these overrides would be "
                               f"ignored: {extra}. Drop them, or start a new run from the checkpoint with "
                               "teams.<team>.init_from=<checkpoint>")
+
+
+def _load_resumable(path: str) -> dict:
+    """The checkpoint `resume=` continues from (a run folder or a file in its checkpoints/), checked
+    so that resuming cannot write outside that run or discard results it holds (CheckpointError)."""
+    ck = load_checkpoint(path)
+    p = Path(ck["_path"]).resolve()
+    if p.parent.name != "checkpoints":
+        raise CheckpointError(f"resume={path!r}: {str(p)!r} is not in a run folder's checkpoints/; resume takes "
+                              "a run folder or <run>/checkpoints/<name>.pt (use init_from= to start a new run from "
+                              "a loose checkpoint)")
+    last = p.parent / "last.pt"
+    if last.exists() and last.resolve() != p:
+        ahead = load_checkpoint(last)["counters"]["epoch"]
+        if ahead > ck["counters"]["epoch"]:
+            raise CheckpointError(f"resume={path!r} is at epoch {ck['counters']['epoch']} but this run's last.pt is "
+                                  f"at epoch {ahead}: resuming would drop and overwrite the later results; resume "
+                                  "the run folder itself, or start a new run from this checkpoint with init_from=")
+    saved = ck.get("phases")
+    now = from_dict(ck["config"]).phases()
+    if saved is not None and saved != now:
+        raise CheckpointError(f"resume={path!r}: the checkpoint's curriculum phases {saved} differ from the ones "
+                              f"this version derives from its configuration {now}; start a new run with init_from=")
+    c, total = ck["counters"], sum(ph["epochs"] for ph in now)
+    if saved is None and (c["phase_index"] > len(now) or (c["phase_index"] == len(now) and c["epoch"] < total)):
+        raise CheckpointError(f"resume={path!r}: the checkpoint is in phase {ck['counters']['phase_index']} of a "
+                              f"curriculum this version runs in {len(now)} phase(s) (an older checkpoint); start "
+                              "a new run with init_from=")
+    return ck
 
 
 def make_env_fn(cfg: Config, stages: dict[str, str], num_envs: int, seed: int):
@@ -86,7 +116,7 @@ class Experiment:
         # ---- config: everything that can fail is checked here, before any work -------------
         self.resume_ckpt = None
         if cfg.resume:
-            self.resume_ckpt = load_checkpoint(cfg.resume)
+            self.resume_ckpt = _load_resumable(cfg.resume)
             resume_path = cfg.resume
             cfg = from_dict(self.resume_ckpt["config"])
             cfg.resume = resume_path
@@ -225,7 +255,8 @@ class Experiment:
                         "stage": self._stages.get(t) if hasattr(self, "_stages") else None}
         return {"format": FORMAT, "scenario": self.scenario, "num_ants": self.team_sizes["ants"],
                 "num_bugs": self.team_sizes["bugs"], "config": self.cfg.to_dict(), "teams": teams,
-                "counters": {**self.counters, "recent_outcomes": list(self._recent)}, "rng": rng_state(), "run_dir": str(self.run_dir)}
+                "counters": {**self.counters, "recent_outcomes": list(self._recent)}, "rng": rng_state(),
+                "run_dir": str(self.run_dir), "phases": self.phases}
 
     def save(self, name: str = "last") -> Path:
         return save_checkpoint(self.checkpoint(), self.run_dir / "checkpoints" / f"{name}.pt")

@@ -241,3 +241,15 @@ def test_frozen_team_value_norm_and_weights_stay_bit_identical():
     # The trained team's normaliser did absorb the batch's live targets (B*T*N - B*(T-3) of them).
     assert float(trs["ants"].value_norm.count) == float(ants_norm0["count"]) + B * T * N - B * (T - 3)
     assert "train/ants/explained_variance" in m
+
+
+def test_running_norm_leaves_non_finite_rows_out_and_says_how_many():
+    from eama.models.normalization import RunningNorm
+
+    norm = RunningNorm(2)
+    x = torch.tensor([[1.0, 2.0], [float("nan"), 0.0], [3.0, 6.0], [0.0, float("inf")]])
+    assert norm.update(x) == 2
+    # Statistics of the two finite rows only, by hand: mean (2, 4), population var (1, 4).
+    torch.testing.assert_close(norm.mean, torch.tensor([2.0, 4.0]))
+    torch.testing.assert_close(norm.var, torch.tensor([1.0, 4.0]))
+    assert float(norm.count) == 2.0

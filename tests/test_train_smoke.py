@@ -152,6 +152,37 @@ def test_resume_after_a_late_kill_logs_every_epoch_once_in_the_folder_it_was_giv
     assert (tmp_path / "r" / "metrics.csv").read_text() == original
 
 
+def test_resume_refuses_what_would_write_elsewhere_or_discard_results(tmp_path):
+    import shutil
+
+    from eama.experiment import check_resume_overrides
+
+    _, summary = smoke(tmp_path, "arch=mlp", name="done")  # finished: stage1.pt at epoch 1, last.pt at 2
+    ckdir = Path(summary["run_dir"]) / "checkpoints"
+    with pytest.raises(CheckpointError, match="at epoch 1 but this run's last.pt is at epoch 2"):
+        Experiment.from_overrides([f"resume={ckdir / 'stage1.pt'}"])
+    loose = tmp_path / "loose" / "ck.pt"
+    loose.parent.mkdir()
+    shutil.copy(ckdir / "last.pt", loose)
+    with pytest.raises(CheckpointError, match="not in a run folder's checkpoints/"):
+        Experiment.from_overrides([f"resume={loose}"])
+    assert sorted(p.name for p in loose.parent.iterdir()) == ["ck.pt"]  # nothing written next to it
+    # A checkpoint whose saved phases disagree with the ones derived now (e.g. an older version's).
+    ck = torch.load(ckdir / "last.pt", weights_only=False)
+    ck["phases"] = [{"name": "main", "epochs": 2, "stages": {"ants": "composite", "bugs": "composite"}}]
+    torch.save(ck, ckdir / "last.pt")
+    with pytest.raises(CheckpointError, match="curriculum phases"):
+        Experiment.from_overrides([f"resume={ckdir.parent}"])
+    del ck["phases"]  # a pre-"phases" checkpoint claiming to be in a phase this version does not have
+    ck["counters"]["phase_index"] = 3
+    torch.save(ck, ckdir / "last.pt")
+    with pytest.raises(CheckpointError, match="in phase 3 of a curriculum this version runs in 2"):
+        Experiment.from_overrides([f"resume={ckdir.parent}"])
+    # "no resume" spelled out is not a resume: other overrides are fine with it.
+    for spelled in ("resume=null", "resume=", "~resume"):
+        check_resume_overrides([spelled, "train.epochs=3"])
+
+
 def test_existing_run_folder_is_never_overwritten(tmp_path):
     run = tmp_path / "taken"
     run.mkdir()

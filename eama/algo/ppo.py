@@ -102,6 +102,7 @@ class TeamPPO:
         )
         self.loss.loss_mask_key = k["mask"]
         self.value_norm = RunningNorm(1)
+        self.nonfinite_rows = 0  # return targets with NaN/inf left out of value_norm in the last batch
         self.optimizer = self._make_optimizer()
 
     # -- state -------------------------------------------------------------------------------
@@ -148,6 +149,7 @@ class TeamPPO:
         ("next", "done"/"terminated") at the root.
         """
         k = self.keys
+        self.nonfinite_rows = 0
         nxt = data.get("next")
         alive = data.get(k["mask"]).bool()  # [B, T, n, 1]
         shape = alive.shape
@@ -168,7 +170,7 @@ class TeamPPO:
         if self.algo.value_norm and live.any():
             old_value = data.get(k["value"])
             old_value_real = value
-            self.value_norm.update(target[live].unsqueeze(-1))
+            self.nonfinite_rows = self.value_norm.update(target[live].unsqueeze(-1))
             data.set(k["value"], self._norm(old_value_real).to(old_value.dtype))
         if self.algo.normalize_advantage and live.sum() > 1:
             a = adv[live]
@@ -235,10 +237,10 @@ class TeamPPO:
         return res
 
     @torch.no_grad()
-    def update_obs_norm(self, data: TensorDictBase) -> None:
+    def update_obs_norm(self, data: TensorDictBase) -> int:
         obs = data.get(self.keys["obs"])
         live = data.get(self.keys["mask"]).bool().squeeze(-1)
-        self.policy.model.obs_norm.update(obs[live])
+        return self.policy.model.obs_norm.update(obs[live])
 
 
 def ppo_step(trainers: dict[str, TeamPPO], data: TensorDictBase, generator: torch.Generator | None = None
@@ -265,7 +267,8 @@ def ppo_step(trainers: dict[str, TeamPPO], data: TensorDictBase, generator: torc
         t0 = time.perf_counter()
         for key, v in tr.update(data, generator).items():
             metrics[f"train/{team}/{key}"] = v
-        tr.update_obs_norm(data)
+        # rows with NaN/inf left out of the return and observation statistics (0 in a healthy run)
+        metrics[f"train/{team}/nonfinite_rows"] = float(tr.nonfinite_rows + tr.update_obs_norm(data))
         metrics[f"time/{team}/update_s"] = time.perf_counter() - t0
     return metrics
 

@@ -24,10 +24,16 @@ class RunningNorm(nn.Module):
         self.register_buffer("count", torch.zeros((), dtype=torch.float64))
 
     @torch.no_grad()
-    def update(self, x: torch.Tensor) -> None:
+    def update(self, x: torch.Tensor) -> int:
+        """Merge the rows of `x` [..., dim]; rows holding a NaN/inf are left out (one bad sample
+        would poison the statistics for good). Returns how many rows were left out."""
         x = x.reshape(-1, x.shape[-1]).to(self.mean.dtype)
+        finite = torch.isfinite(x).all(1)
+        dropped = int((~finite).sum())
+        if dropped:
+            x = x[finite]
         if x.shape[0] == 0:
-            return
+            return dropped
         b_count = x.shape[0]
         b_mean = x.mean(0)
         b_var = x.var(0, unbiased=False)
@@ -41,6 +47,7 @@ class RunningNorm(nn.Module):
         self.mean.copy_(new_mean)
         self.var.copy_(m2 / total.to(self.mean.dtype))
         self.count.copy_(total)
+        return dropped
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return (x - self.mean) / torch.sqrt(self.var + self.eps)

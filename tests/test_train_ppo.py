@@ -114,17 +114,22 @@ def test_eliminated_agent_steps_have_zero_gradient():
         torch.testing.assert_close(a, b)
 
 
-def test_gae_bootstraps_to_zero_at_elimination_and_never_crosses_it():
+def _raw_gae(dead_from, truncate_at=None):
+    """GAE (gamma 0.9, lambda 0.8, no normalisation) on a hand-built batch: (data, V(s_t), V(s_t+1), r, A)."""
     pol = _policy("mlp")
-    algo = AlgoConfig(minibatch_size=4, value_norm=False, normalize_advantage=False, gamma=0.9, lmbda=0.8)
-    tr = TeamPPO(pol, algo)
-    data = _batch(pol, dead_agent=0, dead_from=3)
+    tr = TeamPPO(pol, AlgoConfig(minibatch_size=4, value_norm=False, normalize_advantage=False, gamma=0.9, lmbda=0.8))
+    data = _batch(pol, dead_agent=0, dead_from=dead_from)
+    if truncate_at is not None:
+        data["next", "done"][:, truncate_at] = True  # root done without terminated: truncation
     v = data["ants", "state_value"].clone()
     with torch.no_grad():
         nv = pol.model.value(data["next", "ants", "observation"])
-    r = data["next", "ants", "reward"]
     tr.compute_advantages(data)
-    adv = data["ants", "advantage"]
+    return data, v, nv, data["next", "ants", "reward"], data["ants", "advantage"]
+
+
+def test_gae_bootstraps_to_zero_at_elimination_and_never_crosses_it():
+    data, v, nv, r, adv = _raw_gae(dead_from=3)
     # Agent 0 terminates at t=2: delta_2 = r_2 - V_2 (no bootstrap), advantage_2 = delta_2.
     torch.testing.assert_close(adv[:, 2, 0], r[:, 2, 0] - v[:, 2, 0])
     # t=1: delta_1 + gamma*lambda*A_2, with V(s_2) bootstrapped (not terminal yet).
@@ -152,16 +157,7 @@ def test_root_done_ends_every_agents_trace():
 def test_truncation_ends_the_trace_but_bootstraps_the_value():
     # A truncated step (root done, not terminated: a diverged world) stops GAE but keeps
     # gamma * V(s_{t+1}); a terminated one drops it.
-    pol = _policy("mlp")
-    tr = TeamPPO(pol, AlgoConfig(minibatch_size=4, value_norm=False, normalize_advantage=False, gamma=0.9, lmbda=0.8))
-    data = _batch(pol, dead_agent=0, dead_from=T)
-    data["next", "done"][:, 2] = True  # truncated at t=2
-    v = data["ants", "state_value"].clone()
-    with torch.no_grad():
-        nv = pol.model.value(data["next", "ants", "observation"])
-    r = data["next", "ants", "reward"]
-    tr.compute_advantages(data)
-    adv = data["ants", "advantage"]
+    _, v, nv, r, adv = _raw_gae(dead_from=T, truncate_at=2)
     d2 = r[:, 2, 1] + 0.9 * nv[:, 2, 1] - v[:, 2, 1]
     torch.testing.assert_close(adv[:, 2, 1], d2)  # bootstrapped, nothing from t=3 on
     d1 = r[:, 1, 1] + 0.9 * nv[:, 1, 1] - v[:, 1, 1]

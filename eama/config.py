@@ -201,6 +201,15 @@ class Config:
                 errs.append(f"teams.{t}.lr must be > 0, got {tc.lr}")
             if tc.mat.d_model % max(tc.mat.n_heads, 1) != 0:
                 errs.append(f"teams.{t}.mat.d_model={tc.mat.d_model} not divisible by n_heads={tc.mat.n_heads}")
+            if min(tc.mat.n_heads, tc.mat.n_blocks, tc.mat.d_model, tc.mat.d_ff) < 1:
+                errs.append(f"teams.{t}.mat: d_model, n_heads, n_blocks and d_ff must be >= 1, got {tc.mat}")
+            if not tc.mlp.hidden or min(tc.mlp.hidden) < 1:
+                errs.append(f"teams.{t}.mlp.hidden must be a non-empty list of widths >= 1, got {tc.mlp.hidden}")
+            if tc.mlp.activation not in MLP_ACTIVATIONS:
+                errs.append(f"teams.{t}.mlp.activation={tc.mlp.activation!r} unknown; expected one of "
+                            f"{sorted(MLP_ACTIVATIONS)}")
+            if not tc.mlp.std_init > 0:
+                errs.append(f"teams.{t}.mlp.std_init must be > 0, got {tc.mlp.std_init}")
         if self.curriculum.name not in CURRICULA:
             errs.append(f"curriculum={self.curriculum.name!r} unknown; expected one of {list(CURRICULA)}")
         if not 0.0 < self.curriculum.stage1_fraction <= 1.0:
@@ -236,17 +245,6 @@ class Config:
                 errs.append(f"algo.{k} must be >= 0, got {getattr(a, k)}")
         if a.lr_min > a.lr_max:
             errs.append(f"algo.lr_min={a.lr_min} must not exceed algo.lr_max={a.lr_max}")
-        for t in TEAMS:
-            tc = self.team(t)
-            if min(tc.mat.n_heads, tc.mat.n_blocks, tc.mat.d_model, tc.mat.d_ff) < 1:
-                errs.append(f"teams.{t}.mat: d_model, n_heads, n_blocks and d_ff must be >= 1, got {tc.mat}")
-            if not tc.mlp.hidden or min(tc.mlp.hidden) < 1:
-                errs.append(f"teams.{t}.mlp.hidden must be a non-empty list of widths >= 1, got {tc.mlp.hidden}")
-            if tc.mlp.activation not in MLP_ACTIVATIONS:
-                errs.append(f"teams.{t}.mlp.activation={tc.mlp.activation!r} unknown; expected one of "
-                            f"{sorted(MLP_ACTIVATIONS)}")
-            if not tc.mlp.std_init > 0:
-                errs.append(f"teams.{t}.mlp.std_init must be > 0, got {tc.mlp.std_init}")
         if self.train.checkpoint_every < 0 or self.eval.every < 0:
             errs.append(f"train.checkpoint_every and eval.every must be >= 0 (0: off), got "
                         f"{self.train.checkpoint_every}, {self.eval.every}")

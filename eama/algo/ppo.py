@@ -23,7 +23,6 @@ Choices the paper leaves open (docs/training.md):
 """
 from __future__ import annotations
 
-import math
 import time
 from typing import Any
 
@@ -102,7 +101,6 @@ class TeamPPO:
         )
         self.loss.loss_mask_key = k["mask"]
         self.value_norm = RunningNorm(1)
-        self.nonfinite_rows = 0  # return targets with NaN/inf left out of value_norm in the last batch
         self.optimizer = self._make_optimizer()
 
     # -- state -------------------------------------------------------------------------------
@@ -142,14 +140,15 @@ class TeamPPO:
         return (v - self.value_norm.mean) / _std(self.value_norm)
 
     @torch.no_grad()
-    def compute_advantages(self, data: TensorDictBase) -> None:
+    def compute_advantages(self, data: TensorDictBase) -> int:
         """Write advantage, value_target (normalised units) and the live mask into `data` [B, T].
 
         Needs (team, observation/state_value/alive) and ("next", team, reward/done/terminated/observation),
-        ("next", "done"/"terminated") at the root.
+        ("next", "done"/"terminated") at the root. Returns how many return targets holding NaN/inf
+        were left out of the return statistics (0 in a healthy run).
         """
         k = self.keys
-        self.nonfinite_rows = 0
+        dropped = 0
         nxt = data.get("next")
         alive = data.get(k["mask"]).bool()  # [B, T, n, 1]
         shape = alive.shape
@@ -170,7 +169,7 @@ class TeamPPO:
         if self.algo.value_norm and live.any():
             old_value = data.get(k["value"])
             old_value_real = value
-            self.nonfinite_rows = self.value_norm.update(target[live].unsqueeze(-1))
+            dropped = self.value_norm.update(target[live].unsqueeze(-1))
             data.set(k["value"], self._norm(old_value_real).to(old_value.dtype))
         if self.algo.normalize_advantage and live.sum() > 1:
             a = adv[live]
@@ -180,6 +179,7 @@ class TeamPPO:
         data.set(k["value_target"], self._norm(target))
         data.set(("next", *k["done"]), done)
         data.set(("next", *k["terminated"]), terminated)
+        return dropped
 
     @staticmethod
     def explained_variance(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> float:
@@ -252,11 +252,12 @@ def ppo_step(trainers: dict[str, TeamPPO], data: TensorDictBase, generator: torc
     its checkpoint saves, and cost a critic pass), no update, no observation statistics.
     """
     metrics: dict[str, Any] = {}
+    dropped: dict[str, int] = {}
     t0 = time.perf_counter()
     for team, tr in trainers.items():
         if tr.frozen:
             continue
-        tr.compute_advantages(data)
+        dropped[team] = tr.compute_advantages(data)
         k = tr.keys
         metrics[f"train/{team}/explained_variance"] = tr.explained_variance(
             data.get(k["value"]), data.get(k["value_target"]), data.get(k["mask"]).bool())
@@ -268,7 +269,7 @@ def ppo_step(trainers: dict[str, TeamPPO], data: TensorDictBase, generator: torc
         for key, v in tr.update(data, generator).items():
             metrics[f"train/{team}/{key}"] = v
         # rows with NaN/inf left out of the return and observation statistics (0 in a healthy run)
-        metrics[f"train/{team}/nonfinite_rows"] = float(tr.nonfinite_rows + tr.update_obs_norm(data))
+        metrics[f"train/{team}/nonfinite_rows"] = float(dropped[team] + tr.update_obs_norm(data))
         metrics[f"time/{team}/update_s"] = time.perf_counter() - t0
     return metrics
 

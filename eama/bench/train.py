@@ -107,7 +107,7 @@ def main(overrides: list[str]) -> None:
     # run), the policy's share of collection, advantages, each team's update, everything else.
     timed = parts[args["warmup"]:]
     epoch = {key: sum(p[key] for p in timed) / len(timed) for key in timed[0]}
-    sim = t_env / args["epochs"] * (f_train / len(timed)) / (f_env / args["epochs"])  # same frames per epoch
+    sim = f_train / len(timed) / env_fps  # this epoch's frames at the random-action rate
     update = sum(v for key, v in epoch.items() if key.startswith("update_"))
     epoch_s = {"total": t_train / len(timed), "simulate": sim, "policy_in_collection": epoch["collect"] - sim,
                **{key: v for key, v in epoch.items() if key != "collect"}}

@@ -150,20 +150,19 @@ class SumoEnv(EnvBase):
 
     # ------------------------------------------------------------------ physics helpers
     def radius(self, step: torch.Tensor) -> torch.Tensor:
-        a = self.cfg.arena
-        return a.radius * (1.0 - step.to(torch.float64) / a.episode_steps)
+        return self.cfg.arena.ring_radius(step.to(torch.float64))
 
     def _reset_worlds(self, mask: torch.Tensor) -> None:
         """Fresh spawn for the worlds in `mask` [B] bool, from the env's seeded generator."""
         ids = mask.nonzero().squeeze(-1)
         if ids.numel() == 0:
             return
-        k, A, R0 = ids.numel(), self.num_agents, self.cfg.arena.radius
+        k, A = ids.numel(), self.num_agents
         g = self.rng
         phase = torch.rand(k, 1, generator=g, dtype=torch.float64) * 2 * math.pi
         angle = phase + 2 * math.pi * torch.arange(A, dtype=torch.float64) / A  # equal angles, random phase
         lo, hi = self.cfg.arena.spawn_margin
-        r1 = R0 * (1.0 - 1.0 / self.cfg.arena.episode_steps)  # the ring after the first step
+        r1 = self.cfg.arena.ring_radius(1)  # the ring after the first step
         r = r1 - lo - torch.rand(k, A, generator=g, dtype=torch.float64) * (hi - lo)
         yaw = (torch.rand(k, A, generator=g, dtype=torch.float64) * 2 - 1) * math.pi
         noise = (torch.rand(k, self._neutral_joints.numel(), generator=g, dtype=torch.float64) * 2 - 1)
@@ -190,8 +189,8 @@ class SumoEnv(EnvBase):
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         # A world is reset when the root or any team asks for it (a world holds both teams, so a
         # team cannot be reset alone); no `_reset` entry at all resets every world.
-        keys = [k for k in ("_reset", *((t, "_reset") for t in TEAMS))
-                if tensordict is not None and k in tensordict.keys(include_nested=True)]
+        present = () if tensordict is None else tensordict.keys(include_nested=True)
+        keys = [k for k in ("_reset", *((t, "_reset") for t in TEAMS)) if k in present]
         if keys:
             mask = torch.zeros(self.num_envs, dtype=torch.bool)
             for k in keys:

@@ -32,6 +32,10 @@ class ArenaConfig:
     dof_velocity_scale: float = 0.2  # joint velocities are observed x this
     joint_limit_tolerance: float = 0.01  # |scaled joint pos| >= 1 - tol counts as "at its limit"
 
+    def ring_radius(self, t):
+        """R(t) = R0 (1 - t / T) for a step count t (a number, or a float tensor)."""
+        return self.radius * (1.0 - t / self.episode_steps)
+
 
 # Reward presets: term -> scale. A scale of 0 switches a term off (it is then not computed).
 REWARD_PRESETS: dict[str, dict[str, float]] = {
@@ -93,7 +97,7 @@ class EnvConfig:
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
         if not 0 <= a.joint_limit_tolerance < 1:
             raise ValueError(f"arena.joint_limit_tolerance must be in [0, 1), got {a.joint_limit_tolerance!r}")
-        r1 = a.radius * (1 - 1 / a.episode_steps)  # the ring after the first step
+        r1 = a.ring_radius(1)  # the ring after the first step
         margin = tuple(a.spawn_margin)
         if len(margin) != 2 or not 0 <= margin[0] <= margin[1] < r1:
             raise ValueError(f"arena.spawn_margin must be (lo, hi) with 0 <= lo <= hi < R(1) = {r1:.3f} m "
@@ -122,17 +126,20 @@ class EnvConfig:
         paths = [(key.replace("__", ".").split("."), value, key) for key, value in overrides.items()]
         # A preset shortcut replaces the whole RewardConfig, so it goes first: per-term overrides of
         # the same team then apply on top of it whatever order they were written in.
-        shortcut = lambda path, value: path[0] in ("ants_reward", "bugs_reward") and len(path) == 1 \
-            and isinstance(value, str)  # noqa: E731
-        paths.sort(key=lambda item: not shortcut(item[0], item[1]))
+        paths.sort(key=lambda item: not _is_preset_shortcut(item[0], item[1]))
         for path, value, key in paths:
-            if shortcut(path, value):
+            if _is_preset_shortcut(path, value):
                 value = RewardConfig(preset=value)
             _set_path(cfg, path, value, key)
         cfg.__post_init__()
         for team in TEAMS:
             cfg.reward_config(team).resolved_scales()  # validate early
         return cfg
+
+
+def _is_preset_shortcut(path: list[str], value) -> bool:
+    """`ants_reward="stage2"`: a whole team reward given by its preset name."""
+    return len(path) == 1 and path[0] in ("ants_reward", "bugs_reward") and isinstance(value, str)
 
 
 _SCENARIO = re.compile(r"^(\d+)a(\d+)b$")

@@ -3,6 +3,7 @@
 defaults:                    # composition order
   - _self_                   # values below are defaults; the groups and the experiment preset override them
   - scenario: 2a1b           # team sizes: 2a1b | 3a1b | 3a2b (any m vs n: scenario.num_ants=4 scenario.num_bugs=2)
+  - profile: authors         # arena (and MLP baseline) profile: authors (the authors' public task) | paper (the paper's text)
   - arch: mat                # sets BOTH teams' architecture: mat | mlp (one team: teams.bugs.arch=mlp)
   - stage: null              # optional: stage=stage1|stage2|composite puts both teams on that fixed reward (off the curriculum)
   - curriculum: two_stage    # none | two_stage (stage1 then stage2 for teams with teams.<team>.curriculum=true)
@@ -13,6 +14,7 @@ defaults:                    # composition order
 
 experiment: laptop           # name of the preset (set by the experiment group; used in run-folder names)
 seed: 0                      # seeds torch, numpy, python and the env
+profile: authors             # arena profile (set by the profile group): authors | paper
 device: cpu                  # cpu only: no GPU path is built or tested in this version (anything else fails validation)
 run_dir: null                # run folder; null = <runs_root>/<experiment>-<scenario>-<arch>-s<seed>-<time>; an existing non-empty folder is refused
 runs_root: runs              # parent of auto-named run folders
@@ -37,6 +39,7 @@ teams:                       # per-team settings; team names are the env's ("ant
       centralised_critic: false  # true: critic sees all teammates' observations
       std_init: 0.5          # initial action std (state-independent)
       activation: elu        # elu | tanh | relu | gelu
+      shared_trunk: false    # true: actor and critic heads on one trunk (the authors' network; profile=authors sets it)
   bugs:                      # the bugs team
     arch: mat                # mat | mlp
     stage: composite         # reward when off the curriculum
@@ -55,6 +58,7 @@ teams:                       # per-team settings; team names are the env's ("ant
       centralised_critic: false  # critic sees all teammates' observations
       std_init: 0.5          # initial action std
       activation: elu        # activation
+      shared_trunk: false    # actor and critic on one trunk
 
 collector:                   # data collection
   num_envs: 64               # parallel envs in one batched EnvBase (paper: 1024)

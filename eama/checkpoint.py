@@ -97,9 +97,33 @@ def check_checkpoint(ckpt: Any, scenario: str | None = None, teams: list[str] | 
     return ckpt
 
 
+LEGACY_PROFILE = "paper"  # checkpoints from before arena profiles were trained in the paper's arena
+
+
+def checkpoint_profile(ckpt: dict) -> str | None:
+    """The arena profile the checkpoint was trained in (config.profile); None for a checkpoint with
+    no training config at all (synthetic or hand-built: no arena recorded)."""
+    config = ckpt.get("config") or {}
+    if "scenario" not in config:  # not a training run's config
+        return None
+    return str(config.get("profile", LEGACY_PROFILE))
+
+
+def check_profile(ckpt: dict, profile: str | None, what: str = "profile") -> None:
+    """CheckpointError when `profile` (if given) is not the checkpoint's arena profile."""
+    have = checkpoint_profile(ckpt)
+    if profile and have is not None and profile != have:
+        raise CheckpointError(f"checkpoint {ckpt.get('_path', '<in memory>')!r} was trained in the {have!r} arena "
+                              f"profile, but {what}={profile!r} was asked for; use {what}={have} (or leave it out), "
+                              "or a checkpoint trained in that profile")
+
+
 def env_overrides(ckpt: dict) -> dict[str, Any]:
-    """The `make_env` overrides of the arena the checkpoint was trained in (config.scenario.env)."""
-    return dict(((ckpt.get("config") or {}).get("scenario") or {}).get("env") or {})
+    """The `make_env` arguments of the arena the checkpoint was trained in: its profile and its
+    config.scenario.env overrides."""
+    over = dict(((ckpt.get("config") or {}).get("scenario") or {}).get("env") or {})
+    profile = checkpoint_profile(ckpt)
+    return over if profile is None else {"profile": profile, **over}
 
 
 def rng_state() -> dict[str, Any]:

@@ -7,6 +7,7 @@ before any work starts. docs/training.md explains each choice.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 from typing import Any, Dict, List, Optional
 
@@ -14,6 +15,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from eama.envs.config import REWARD_PRESETS, TEAMS, parse_scenario
+from eama.envs.profiles import PROFILES
 from eama.models import ARCHS
 from eama.models.mlp import ACTIVATIONS as MLP_ACTIVATIONS
 
@@ -52,6 +54,7 @@ class MlpConfig:
     centralised_critic: bool = False
     std_init: float = 0.5
     activation: str = "elu"
+    shared_trunk: bool = False
 
 
 @dataclass
@@ -96,6 +99,7 @@ class AlgoConfig:
     value_norm: bool = True
     clip_value: bool = True
     loss_critic_type: str = "l2"
+    reward_scale: float = 1.0  # rewards x this before GAE (rl_games reward_shaper.scale_value; the authors' 0.01)
 
 
 @dataclass
@@ -141,6 +145,7 @@ class LoggerConfig:
 class Config:
     experiment: str = "laptop"
     seed: int = 0
+    profile: str = "authors"  # arena profile (eama.envs.profiles): authors | paper
     device: str = "cpu"
     run_dir: Optional[str] = None
     runs_root: str = "runs"
@@ -191,6 +196,8 @@ class Config:
             else:
                 if counts != (s.num_ants, s.num_bugs):
                     errs.append(f"scenario.name={s.name!r} disagrees with num_ants={s.num_ants}, num_bugs={s.num_bugs}")
+        if self.profile not in PROFILES:
+            errs.append(f"profile={self.profile!r} unknown; expected one of {list(PROFILES)}")
         for t in TEAMS:
             tc = self.team(t)
             if tc.arch not in ARCHS:
@@ -210,6 +217,8 @@ class Config:
                             f"{sorted(MLP_ACTIVATIONS)}")
             if not tc.mlp.std_init > 0:
                 errs.append(f"teams.{t}.mlp.std_init must be > 0, got {tc.mlp.std_init}")
+            if tc.mlp.shared_trunk and tc.mlp.centralised_critic:
+                errs.append(f"teams.{t}.mlp: shared_trunk and centralised_critic exclude each other")
         if self.curriculum.name not in CURRICULA:
             errs.append(f"curriculum={self.curriculum.name!r} unknown; expected one of {list(CURRICULA)}")
         if not 0.0 < self.curriculum.stage1_fraction <= 1.0:
@@ -234,7 +243,7 @@ class Config:
                 f"algo.minibatch_size={a.minibatch_size} is larger than the batch "
                 f"(collector.num_envs x algo.horizon = {self.collector.num_envs} x {a.horizon} = {self.frames_per_batch})"
             )
-        for k in ("lr", "clip_epsilon", "kl_threshold", "max_grad_norm", "lr_min", "lr_max"):
+        for k in ("lr", "clip_epsilon", "kl_threshold", "max_grad_norm", "lr_min", "lr_max", "reward_scale"):
             if not getattr(a, k) > 0:  # also catches NaN
                 errs.append(f"algo.{k} must be > 0, got {getattr(a, k)}")
         for k in ("gamma", "lmbda"):
@@ -243,6 +252,8 @@ class Config:
         for k in ("critic_coeff", "entropy_coeff"):
             if not getattr(a, k) >= 0:
                 errs.append(f"algo.{k} must be >= 0, got {getattr(a, k)}")
+        if not math.isfinite(a.reward_scale):
+            errs.append(f"algo.reward_scale must be a finite number > 0, got {a.reward_scale}")
         if a.lr_min > a.lr_max:
             errs.append(f"algo.lr_min={a.lr_min} must not exceed algo.lr_max={a.lr_max}")
         if self.train.checkpoint_every < 0 or self.eval.every < 0:
@@ -285,4 +296,8 @@ def to_config(cfg: DictConfig | dict) -> Config:
 
 def from_dict(d: dict) -> Config:
     """Rebuild a Config from `Config.to_dict()` (checkpoints store the plain dict)."""
+    from eama.checkpoint import LEGACY_PROFILE
+
+    if "profile" not in d:  # written before arena profiles existed
+        d = {**d, "profile": LEGACY_PROFILE}
     return to_config(d)

@@ -127,8 +127,9 @@ def load_team_actor(ckpt: dict, team: str):
 
 def evaluate_checkpoints(ants: str, bugs: str, episodes: int = 32, num_envs: int = 16, seed: int = 0,
                          reward: str = "composite", video: bool = True, out: str | None = None,
-                         env_overrides: dict | None = None) -> dict[str, Any]:
-    from eama.checkpoint import CheckpointError, load_checkpoint
+                         env_overrides: dict | None = None, profile: str | None = None) -> dict[str, Any]:
+    """`profile`, if given, must be the arena profile both checkpoints were trained in."""
+    from eama.checkpoint import CheckpointError, check_profile, load_checkpoint
     from eama.checkpoint import env_overrides as checkpoint_env_overrides
     from eama.envs import make_env
 
@@ -139,6 +140,8 @@ def evaluate_checkpoints(ants: str, bugs: str, episodes: int = 32, num_envs: int
         raise CheckpointError(f"the ants checkpoint is for {ck['ants']['scenario']!r} but the bugs one for "
                               f"{ck['bugs']['scenario']!r}; both teams must come from the same scenario")
     scenario = ck["ants"]["scenario"]
+    for t in TEAMS:
+        check_profile(ck[t], profile)
     if env_overrides is None:  # the arena the ants were trained in (e.g. shorter smoke episodes)
         env_overrides = checkpoint_env_overrides(ck["ants"])
     torch.manual_seed(seed)
@@ -207,7 +210,7 @@ def main(argv: list[str] | None = None) -> None:
     from eama.bench import parse_overrides
 
     defaults = {"checkpoint": "", "ants": "", "bugs": "", "episodes": 32, "num_envs": 16, "seed": 0,
-                "reward": "composite", "video": True, "out": "", "json": ""}
+                "reward": "composite", "video": True, "out": "", "json": "", "profile": ""}
     args = parse_overrides(list(sys.argv[1:] if argv is None else argv), defaults)
     ants = args["ants"] or args["checkpoint"]
     bugs = args["bugs"] or args["checkpoint"]
@@ -218,7 +221,7 @@ def main(argv: list[str] | None = None) -> None:
 
     try:
         s = evaluate_checkpoints(ants, bugs, args["episodes"], args["num_envs"], args["seed"], args["reward"],
-                                 args["video"], args["out"] or None)
+                                 args["video"], args["out"] or None, profile=args["profile"] or None)
     except (CheckpointError, ValueError) as err:
         raise SystemExit(f"eama.evaluate: {err}") from None
     print(_format(s))

@@ -33,7 +33,8 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictSequential
 
 from eama.algo.ppo import TeamPPO, ppo_step
-from eama.checkpoint import FORMAT, CheckpointError, load_checkpoint, rng_state, save_checkpoint, set_rng_state
+from eama.checkpoint import (FORMAT, CheckpointError, check_profile, load_checkpoint, rng_state, save_checkpoint,
+                             set_rng_state)
 from eama.config import TEAMS, Config, ConfigError, from_dict
 from eama.models import TeamPolicy, make_team_policy
 
@@ -108,7 +109,8 @@ def make_env_fn(cfg: Config, stages: dict[str, str], num_envs: int, seed: int):
     from eama.envs import make_env
 
     return functools.partial(make_env, cfg.scenario.label, num_envs=num_envs, seed=seed, device=cfg.device,
-                             ants_reward=stages["ants"], bugs_reward=stages["bugs"], **dict(cfg.scenario.env))
+                             profile=cfg.profile, ants_reward=stages["ants"], bugs_reward=stages["bugs"],
+                             **dict(cfg.scenario.env))
 
 
 class Experiment:
@@ -128,6 +130,7 @@ class Experiment:
             src = cfg.team(team).init_from
             if src and self.resume_ckpt is None:
                 ck = load_checkpoint(src, scenario=self.scenario, teams=[team])
+                check_profile(ck, cfg.profile)
                 if ck["teams"][team]["arch"] != cfg.team(team).arch:
                     raise CheckpointError(f"teams.{team}.init_from={src!r} holds a {ck['teams'][team]['arch']!r} "
                                           f"model but teams.{team}.arch={cfg.team(team).arch!r}")

@@ -18,10 +18,12 @@ DOCUMENTED = [
     ["curriculum=none", "stage=composite"], ["curriculum=two_stage"], ["curriculum.stage1_fraction=0.25"],
     ["algo=ppo", "algo.lr=1e-4"], ["algo.lr_schedule=fixed"], ["algo.value_norm=false", "algo.clip_value=false"],
     ["teams.bugs.frozen=true"], ["teams.ants.mat.d_model=32", "teams.ants.mat.n_heads=2"],
-    ["teams.ants.mlp.centralised_critic=true", "arch=mlp"],
+    ["teams.ants.mlp.centralised_critic=true", "teams.ants.mlp.shared_trunk=false", "arch=mlp"],
+    ["teams.ants.mlp.centralised_critic=true", "profile=paper", "arch=mlp"],
     ["logger=csv"], ["logger=online"], ["logger=default"],
     ["collector.num_envs=128", "collector.num_workers=2"],
     ["seed=3", "run_dir=/tmp/somewhere", "train.epochs=10"],
+    ["profile=paper"], ["profile=authors"], ["profile=paper", "arch=mlp"],
 ]
 
 
@@ -43,6 +45,27 @@ def test_defaults_are_the_laptop_two_stage_curriculum_and_table1():
     paper = compose_config(["experiment=paper"])
     assert paper.collector.num_envs == 1024 and paper.frames_per_batch == 65536
     assert [p["epochs"] for p in paper.phases()] == [1000, 1000]
+
+
+def test_profile_group_sets_the_arena_and_its_mlp_baseline():
+    cfg = compose_config([])
+    assert cfg.profile == "authors"
+    for team in ("ants", "bugs"):  # the authors' rl_games network: one [256, 128, 64] ELU trunk, std 1
+        mlp = cfg.team(team).mlp
+        assert (mlp.hidden, mlp.shared_trunk, mlp.std_init, mlp.activation) == ([256, 128, 64], True, 1.0, "elu")
+    cfg = compose_config(["profile=paper", "arch=mlp"])
+    assert cfg.profile == "paper"
+    assert (cfg.teams.ants.mlp.hidden, cfg.teams.ants.mlp.shared_trunk, cfg.teams.ants.mlp.std_init) == ([128, 128], False, 0.5)
+    # A per-team override still wins over the profile's preset.
+    cfg = compose_config(["teams.bugs.mlp.hidden=[64]", "profile=authors"])
+    assert cfg.teams.bugs.mlp.hidden == [64] and cfg.teams.ants.mlp.hidden == [256, 128, 64]
+    with pytest.raises((ConfigError, ConfigCompositionException, MissingConfigException), match="isaac"):
+        compose_config(["profile=isaac"])
+    from eama.config import to_config
+    with pytest.raises(ConfigError, match="profile='isaac' unknown; expected one of"):
+        to_config({**compose_config([]).to_dict(), "profile": "isaac"})  # e.g. a hand-edited checkpoint
+    with pytest.raises(ConfigError, match="shared_trunk and centralised_critic exclude each other"):
+        compose_config(["arch=mlp", "teams.ants.mlp.centralised_critic=true"])  # the authors' MLP shares its trunk
 
 
 def test_overrides_mean_what_they_say():

@@ -6,8 +6,18 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from eama.envs import describe, gaits, make_env
-from eama.envs.agents import ASSETS, default_ant, default_bug
+from eama.envs import PROFILES, describe, gaits, make_env
+from eama.envs.agents import ASSETS
+from eama.envs.config import EnvConfig
+from eama.envs.profiles import get_profile
+
+
+def default_ant():  # the hand-derived values below are the paper profile's bodies
+    return get_profile("paper").make("ant")
+
+
+def default_bug():
+    return get_profile("paper").make("bug")
 
 G = 9.81
 
@@ -76,7 +86,22 @@ def test_push_resistance_is_about_sliding_friction(metrics, kind):
 
 
 def test_single_ant_column_equals_single_push(metrics):
-    assert describe.group_push_resistance(1) == pytest.approx(metrics["ant"]["push"], rel=0.1)
+    assert describe.group_push_resistance(1, cfg=EnvConfig(profile="paper")) == pytest.approx(
+        metrics["ant"]["push"], rel=0.1)
+
+
+@pytest.mark.parametrize("kind", ["ant", "bug"])
+def test_authors_bodies_mass_and_unbounded_servo_torque(kind):
+    cfg = get_profile("authors").make(kind)
+    m = describe.single_agent_model(cfg)
+    assert m.body_subtreemass[1] == pytest.approx(_hand_mass(cfg.xml, cfg.density), rel=1e-6)
+    # Unbounded kp-85 servos: per joint, 85 x the largest |target - angle| with targets in [-1, 1] rad.
+    expect = 0.0
+    for j in range(m.nu):
+        lo, hi = m.jnt_range[m.actuator_trnid[j, 0]]
+        expect += 85.0 * max(abs(1.0 - lo), abs(hi + 1.0))
+    assert describe.total_torque(m) == pytest.approx(expect)
+    assert expect > 100 * m.nu  # far above the paper bodies' 6 and 15 N m caps
 
 
 def test_joint_speed_grows_with_torque():
@@ -85,25 +110,37 @@ def test_joint_speed_grows_with_torque():
     assert 0 < weak < strong
 
 
-def test_gait_targets_stay_in_joint_range_and_actions_invert_env_mapping():
-    env = make_env("1a1b", num_envs=1)
+@pytest.mark.parametrize("profile", list(PROFILES))
+def test_gait_targets_stay_in_joint_range_and_actions_invert_env_mapping(profile):
+    env = make_env("1a1b", num_envs=1, profile=profile)
     for agent in env.world.agents:
         prefix = agent.name[:3].lower() + f"{agent.index}/"
-        lay = gaits.leg_layout(env.world.model, prefix, agent.joint_range)
+        lay = gaits.leg_layout(env.world.model, prefix, agent.joint_range, agent.ctrl_range)
         assert len(lay.angle) == len(agent.ctrl) // 2
         t = np.linspace(0, 2, 50)
         q = gaits.gait_targets(lay, t, np.full(50, 0.3), **gaits.GAIT_PARAMS[agent.team])
         assert (q >= lay.lo - 1e-12).all() and (q <= lay.hi + 1e-12).all()
+        assert (q >= agent.joint_range[:, 0] - 1e-12).all() and (q <= agent.joint_range[:, 1] + 1e-12).all()
         a = gaits.to_action(q, lay)
-        np.testing.assert_allclose(lay.lo + (a + 1) / 2 * (lay.hi - lay.lo), q, atol=1e-12)
+        lo, hi = agent.ctrl_range[:, 0], agent.ctrl_range[:, 1]  # the env's own mapping
+        np.testing.assert_allclose(lo + (a + 1) / 2 * (hi - lo), q, atol=1e-12)
+        # Stance lowers every foot: the stance ankle angle sits at the foot-down end of its range.
+        stand = gaits.standing_pose(lay)[lay.ankle]
+        down_end = np.where(lay.down > 0, lay.hi[lay.ankle], lay.lo[lay.ankle])
+        up_end = np.where(lay.down > 0, lay.lo[lay.ankle], lay.hi[lay.ankle])
+        assert (np.abs(stand - down_end) < np.abs(stand - up_end)).all()
     # Ant leg angles are the XML diagonals (45, 135, -135, -45 degrees).
     ant = env.world.agents[0]
-    lay = gaits.leg_layout(env.world.model, "ant0/", ant.joint_range)
+    lay = gaits.leg_layout(env.world.model, "ant0/", ant.joint_range, ant.ctrl_range)
     np.testing.assert_allclose(np.degrees(lay.angle), [45, 135, -135, -45], atol=1e-6)
+    # Which way an ankle bends the foot down: the paper's ants mirror by axis (all +1), the authors'
+    # by range (ankles 2 and 3 at -100..-30 degrees).
+    assert lay.down.tolist() == ([1, 1, 1, 1] if profile == "paper" else [1, -1, -1, 1])
 
 
-def test_chase_policy_closes_the_distance():
-    env = make_env("1a1b", num_envs=2, seed=3)
+@pytest.mark.parametrize("profile", list(PROFILES))
+def test_chase_policy_closes_the_distance(profile):
+    env = make_env("1a1b", num_envs=2, seed=3, profile=profile)
     policy = gaits.ChasePolicy(env)
     td = env.reset()
     xy = lambda: env.sim.state_t[:, env.obs_builder.root_pos[:, :2]]  # noqa: E731
@@ -136,12 +173,12 @@ def test_cli_rejects_bad_episodes(capsys):
 
 def test_arena_contest_counts_every_episode():
     # Short episodes (T = 150) keep it fast; every episode must end in exactly one outcome.
-    r = describe.arena_contest("1a1b", episodes=3, seed=0, arena__episode_steps=150)
+    r = describe.arena_contest("1a1b", episodes=3, seed=0, arena__episode_steps=150, profile="paper")
     assert r["ants"] + r["bugs"] + r["draw"] == 3
     assert 0 < r["mean_length"] <= 150
 
 
 def test_push_contest_one_ant_is_pushed_back():
     # One scripted bug walks through one scripted ant (docs/agents.md): its x goes down.
-    r = describe.push_contest(1, seconds=3.0)
+    r = describe.push_contest(1, seconds=3.0, cfg=EnvConfig(profile="paper"))
     assert r["bug_dx"] < -0.3

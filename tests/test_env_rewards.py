@@ -27,7 +27,7 @@ def _random_rollout(env, steps, seed=0):
 
 
 def test_stage1_reward_is_progress_towards_centre():
-    env = make_env("2a1b", num_envs=4, ants_reward="stage1", bugs_reward="stage1")
+    env = make_env("2a1b", profile="paper", num_envs=4, ants_reward="stage1", bugs_reward="stage1")
     for before, nxt in _random_rollout(env, 30):
         for team in ("ants", "bugs"):
             xy0 = before[team, "observation"][..., 0:2].double()
@@ -38,7 +38,7 @@ def test_stage1_reward_is_progress_towards_centre():
 
 
 def test_stage2_reward_chases_first_alive_opponent():
-    env = make_env("2a1b", num_envs=4, ants_reward="stage2", bugs_reward="stage2")
+    env = make_env("2a1b", profile="paper", num_envs=4, ants_reward="stage2", bugs_reward="stage2")
     seen_positive = 0
     for before, nxt in _random_rollout(env, 30, seed=1):
         # Bug's target: Ant0 while alive (its block starts at 40 in the bug's observation), else Ant1 (at 67).
@@ -61,7 +61,7 @@ def test_stage2_reward_chases_first_alive_opponent():
 
 def test_chase_term_by_hand():
     # Agent at (0,0) -> (1,0); opponent 0 is out, opponent 1 at (3, 4): v_target=(3,4), v_dir=(1,0) -> 3
-    frame = TeamFrame(xy=torch.tensor([[[1.0, 0.0]]]), prev_xy=torch.zeros(1, 1, 2), quat=torch.zeros(1, 1, 4),
+    frame = TeamFrame(rank_spread=1.0, xy=torch.tensor([[[1.0, 0.0]]]), prev_xy=torch.zeros(1, 1, 2), quat=torch.zeros(1, 1, 4),
                       joint_pos=torch.zeros(1, 1, 8), torque=torch.zeros(1, 1, 8),
                       opp_xy=torch.tensor([[[-9.0, 0.0], [3.0, 4.0]]]), opp_alive=torch.tensor([[False, True]]),
                       rank=torch.zeros(1, 1), finished=torch.zeros(1, 1, dtype=torch.bool), n_total=3, r_win=1000.0,
@@ -77,7 +77,7 @@ def _yaw(q):
 
 
 def test_composite_dense_terms_from_observations():
-    env = make_env("2a1b", num_envs=4, ants_reward="composite", bugs_reward="composite")
+    env = make_env("2a1b", profile="paper", num_envs=4, ants_reward="composite", bugs_reward="composite")
     for before, nxt in _random_rollout(env, 20, seed=2):
         for team, nj in (("ants", 8), ("bugs", 12)):
             o = nxt[team, "observation"].double()
@@ -93,7 +93,7 @@ def test_composite_dense_terms_from_observations():
 
 
 def test_torque_terms_and_physics_match_plain_mj_step():
-    env = make_env("2a1b", num_envs=1, ants_reward="composite", bugs_reward="composite", seed=5)
+    env = make_env("2a1b", profile="paper", num_envs=1, ants_reward="composite", bugs_reward="composite", seed=5)
     td = env.reset()
     td = env.rand_action(td)
     td = env.rand_action(env.step_mdp(env.step(td)))  # one step in: a non-trivial state
@@ -119,18 +119,18 @@ def test_torque_terms_and_physics_match_plain_mj_step():
 
 
 def test_zero_scale_switches_a_term_off_and_unknown_term_fails():
-    env = make_env("2a1b", num_envs=1, ants_reward__preset="composite", ants_reward__scales={"flip": 0.0})
+    env = make_env("2a1b", profile="paper", num_envs=1, ants_reward__preset="composite", ants_reward__scales={"flip": 0.0})
     td = env.reset()
     assert "flip" not in td["ants", "reward_terms"].keys()
     assert "flip" in td["bugs", "reward_terms"].keys()
     with pytest.raises(ValueError, match="unknown reward term"):
-        make_env("2a1b", ants_reward__scales={"dance": 1.0})
+        make_env("2a1b", profile="paper", ants_reward__scales={"dance": 1.0})
     with pytest.raises(ValueError, match="unknown reward preset"):
-        make_env("2a1b", ants_reward="stage3")
+        make_env("2a1b", profile="paper", ants_reward="stage3")
 
 
 def test_teams_pick_rewards_independently():
-    env = make_env("2a1b", num_envs=1, ants_reward="stage2", bugs_reward="composite")
+    env = make_env("2a1b", profile="paper", num_envs=1, ants_reward="stage2", bugs_reward="composite")
     td = env.reset()
     assert set(td["ants", "reward_terms"].keys()) == {"chase"}
     assert set(td["bugs", "reward_terms"].keys()) == {"center", "joint_limit", "torque", "motion", "flip", "rank"}

@@ -15,7 +15,7 @@ def _centre(env, env_id=0):
 
 
 def test_ant_out_first_then_bug_ranks_and_outcome():
-    env = make_env("2a1b", num_envs=1, ants_reward="composite", bugs_reward="composite")
+    env = make_env("2a1b", profile="paper", num_envs=1, ants_reward="composite", bugs_reward="composite")
     env.reset()
     _centre(env)
     place(env, 0, 0, 5.0, 0.0)  # Ant0 outside the ring
@@ -48,7 +48,7 @@ def test_ant_out_first_then_bug_ranks_and_outcome():
 
 
 def test_bug_wiped_out_means_ants_win_and_survivors_share_rank_1():
-    env = make_env("3a1b", num_envs=1)
+    env = make_env("3a1b", profile="paper", num_envs=1)
     env.reset()
     _centre(env)
     place(env, 0, 3, 6.0, 0.0)
@@ -59,7 +59,7 @@ def test_bug_wiped_out_means_ants_win_and_survivors_share_rank_1():
 
 
 def test_ants_wiped_out_means_bugs_win():
-    env = make_env("2a1b", num_envs=1)
+    env = make_env("2a1b", profile="paper", num_envs=1)
     env.reset()
     _centre(env)
     place(env, 0, 0, 5.0, 0.0)
@@ -72,7 +72,7 @@ def test_ants_wiped_out_means_bugs_win():
 
 
 def test_simultaneous_wipe_out_is_a_draw():
-    env = make_env("1a1b", num_envs=1)
+    env = make_env("1a1b", profile="paper", num_envs=1)
     env.reset()
     place(env, 0, 0, 5.0, 0.0)
     place(env, 0, 1, -5.0, 0.0)
@@ -82,7 +82,7 @@ def test_simultaneous_wipe_out_is_a_draw():
 
 
 def test_time_out_is_a_draw_with_everyone_rank_1():
-    env = make_env("2a1b", num_envs=1, arena__episode_steps=3, ants_reward="composite")
+    env = make_env("2a1b", profile="paper", num_envs=1, arena__episode_steps=3, ants_reward="composite")
     env.reset()
     for g, (x, y) in enumerate([(0.3, 0.0), (-0.3, 0.4), (0.0, -0.4)]):
         place(env, 0, g, x, y)
@@ -96,7 +96,7 @@ def test_time_out_is_a_draw_with_everyone_rank_1():
 
 
 def test_eliminated_agent_actions_are_ignored_and_it_earns_nothing():
-    env = make_env("2a1b", num_envs=1, ants_reward="stage1")
+    env = make_env("2a1b", profile="paper", num_envs=1, ants_reward="stage1")
     env.reset()
     _centre(env)
     place(env, 0, 0, 5.0, 0.0)
@@ -114,7 +114,7 @@ def test_eliminated_agent_actions_are_ignored_and_it_earns_nothing():
 
 
 def test_partial_reset_leaves_other_envs_untouched():
-    env = make_env("2a1b", num_envs=4, seed=3)
+    env = make_env("2a1b", profile="paper", num_envs=4, seed=3)
     env.reset()
     td = env.action_spec.zero()
     for _ in range(5):
@@ -131,7 +131,7 @@ def test_partial_reset_leaves_other_envs_untouched():
 
 
 def test_a_team_reset_entry_alone_resets_only_its_worlds():
-    env = make_env("2a1b", num_envs=3, seed=3)
+    env = make_env("2a1b", profile="paper", num_envs=3, seed=3)
     env.reset()
     td = env.action_spec.zero()
     for _ in range(4):
@@ -145,7 +145,7 @@ def test_a_team_reset_entry_alone_resets_only_its_worlds():
 
 
 def test_reset_clears_agent_done_and_ranks():
-    env = make_env("2a1b", num_envs=1)
+    env = make_env("2a1b", profile="paper", num_envs=1)
     env.reset()
     _centre(env)
     place(env, 0, 0, 5.0, 0.0)
@@ -156,7 +156,7 @@ def test_reset_clears_agent_done_and_ranks():
 
 
 def test_spawn_near_border_at_equal_angles():
-    env = make_env("3a2b", num_envs=64, seed=1)
+    env = make_env("3a2b", profile="paper", num_envs=64, seed=1)
     env.reset()
     xy = env.sim.state_t[:, env.obs_builder.root_pos[:, :2]]
     r = xy.norm(dim=-1)
@@ -170,7 +170,7 @@ def test_spawn_near_border_at_equal_angles():
 
 def test_same_seed_same_rollout_and_other_seed_differs():
     def run(seed):
-        env = make_env("2a1b", num_envs=3, seed=seed)
+        env = make_env("2a1b", profile="paper", num_envs=3, seed=seed)
         env.reset()
         g = torch.Generator().manual_seed(7)
         obs = []
@@ -191,7 +191,7 @@ def test_same_seed_same_rollout_and_other_seed_differs():
 def test_short_arena_eliminates_nobody_on_the_first_step():
     # T = 16: the ring shrinks 0.28 m per step, more than the 0.25 m spawn margin measured from R0
     # would leave; the margin is measured from R(1), so an agent at rest is still in after step 1.
-    env = make_env("3a2b", num_envs=128, seed=0, arena__episode_steps=16)
+    env = make_env("3a2b", profile="paper", num_envs=128, seed=0, arena__episode_steps=16)
     env.reset()
     td = env.step(env.action_spec.zero())
     assert td["next", "ants", "alive"].all() and td["next", "bugs", "alive"].all()

@@ -4,21 +4,23 @@ import torch
 from torchrl.collectors import Collector
 from torchrl.envs.utils import check_env_specs
 
-from eama.envs import make_env, parse_scenario
+from eama.envs import PROFILES, make_env, parse_scenario
 
 
+@pytest.mark.parametrize("profile", list(PROFILES))
 @pytest.mark.parametrize("scenario", ["2a1b", "3a1b", "3a2b", "4a3b"])
-def test_check_env_specs(scenario):
+def test_check_env_specs(scenario, profile):
     m, n = parse_scenario(scenario)
-    env = make_env(scenario, num_envs=3)
+    env = make_env(scenario, num_envs=3, profile=profile)
     check_env_specs(env)
     assert env.action_spec["ants", "action"].shape == (3, m, 8)
     assert env.action_spec["bugs", "action"].shape == (3, n, 12)
     assert env.full_done_spec["ants", "terminated"].shape == (3, m, 1)
 
 
-def test_collector_resets_only_finished_envs():
-    env = make_env("2a1b", num_envs=4, arena__episode_steps=12, seed=0)
+@pytest.mark.parametrize("profile", list(PROFILES))
+def test_collector_resets_only_finished_envs(profile):
+    env = make_env("2a1b", num_envs=4, arena__episode_steps=12, seed=0, profile=profile)
     collector = Collector(env, policy=None, frames_per_batch=4 * 25, total_frames=4 * 50,
                           auto_register_policy_transforms=False)
     batches = [b.clone() for b in collector]
@@ -31,7 +33,8 @@ def test_collector_resets_only_finished_envs():
     # The step after a done starts a fresh episode, and only then.
     assert torch.equal(step_now[:, 1:] == 0, done[:, :-1])
     assert done.sum() >= 4  # every env finished at least one episode (T = 12)
-    assert (step_now <= 11).all()
+    last = env.cfg.arena.last_step  # 12 (paper) or 11 (authors: time runs out at T - 1)
+    assert (step_now <= last - 1).all() and (step_next <= last).all()
 
 
 @pytest.mark.parametrize("bad", ["0a1b", "2a0b", "abc", "2v1"])
@@ -98,14 +101,21 @@ def test_bad_actions_are_rejected_with_clear_errors():
         env.step(td)
 
 
-def test_out_of_range_actions_are_clipped_to_bounds():
-    env = make_env("2a1b", num_envs=1)
+@pytest.mark.parametrize("profile", list(PROFILES))
+def test_out_of_range_actions_are_clipped_to_bounds(profile):
+    env = make_env("2a1b", num_envs=1, profile=profile)
     td = env.action_spec.zero()
     env.reset()
     td["ants", "action"][:] = 5.0
+    td["bugs", "action"][:] = -5.0
     env.step(td)
-    hi = torch.as_tensor(env.world.agents[0].joint_range[:, 1])
-    assert torch.allclose(env.sim.ctrl_t[0, 0, :8], hi)
+    ant, bug = env.world.agents[0], env.world.agents[-1]
+    if profile == "paper":  # the action spans the joint range
+        hi, lo = ant.joint_range[:, 1], bug.joint_range[:, 0]
+    else:  # the action is the target in radians, clipped to [-1, 1]
+        hi, lo = [1.0] * 8, [-1.0] * 12
+    assert torch.allclose(env.sim.ctrl_t[0, 0, :8], torch.as_tensor(hi, dtype=torch.float64))
+    assert torch.allclose(env.sim.ctrl_t[0, 0, bug.ctrl], torch.as_tensor(lo, dtype=torch.float64))
 
 
 @pytest.mark.parametrize("poison", [float("nan"), 1e6])
@@ -150,8 +160,15 @@ def test_divergent_world_is_reset_and_others_carry_on(poison):
             assert torch.equal(a["ants", "observation"][i], b["ants", "observation"][i])
 
 
-def test_long_random_rollout_is_stable():
-    env = make_env("3a2b", num_envs=4, seed=11)
+# Highest torso allowed under uniform random actions: the paper's capped servos barely lift an
+# agent off its spawn height; the authors' unbounded kp-85 servos kick it up to ~3.5 m at most
+# (experiments/physics_stability.py measured 3.45 m over 64 x 1000 steps).
+MAX_HEIGHT = {"paper": 3.0, "authors": 6.0}
+
+
+@pytest.mark.parametrize("profile", list(PROFILES))
+def test_long_random_rollout_is_stable(profile):
+    env = make_env("3a2b", num_envs=4, seed=11, profile=profile)
     data = env.rollout(1000, break_when_any_done=False)
     assert env.physics_resets_total == 0
     for team in ("ants", "bugs"):
@@ -159,12 +176,12 @@ def test_long_random_rollout_is_stable():
         assert torch.isfinite(obs).all()
         # Body heights stay physical: nothing flies off or sinks through the floor.
         z = obs[..., 2]
-        assert z.max() < 3.0 and z.min() > 0.0
+        assert z.max() < MAX_HEIGHT[profile] and z.min() > 0.0
     assert data["next", "done"].sum() >= 4
 
 
 def test_divergence_on_the_last_step_is_truncated_not_a_result():
-    env = make_env("2a1b", num_envs=2, arena__episode_steps=3, seed=0)
+    env = make_env("2a1b", num_envs=2, arena__episode_steps=3, seed=0, profile="paper")
     td = env.reset()
     for g, (x, y) in enumerate([(0.3, 0.0), (-0.3, 0.4), (0.0, -0.4)]):
         for b in range(2):

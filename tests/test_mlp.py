@@ -66,3 +66,27 @@ def test_bad_inputs_named():
     m = MLPTeamPolicy(4, 2, 2, hidden=[8])
     with pytest.raises(ValueError, match=r"\[\.\.\., 2, 4\]"):
         m.act(torch.randn(3, 3, 4))
+
+
+def test_shared_trunk_is_one_mlp_under_two_linear_heads():
+    m = MLPTeamPolicy(obs_dim=6, act_dim=3, n_agents=2, hidden=[16, 8], shared_trunk=True, std_init=1.0)
+    widths = [(lin.in_features, lin.out_features) for lin in m.trunk if isinstance(lin, torch.nn.Linear)]
+    assert widths == [(6, 16), (16, 8)]
+    assert isinstance(m.actor, torch.nn.Linear) and (m.actor.in_features, m.actor.out_features) == (8, 3)
+    assert isinstance(m.critic, torch.nn.Linear) and (m.critic.in_features, m.critic.out_features) == (8, 1)
+    obs = torch.randn(5, 2, 6)
+    d, v = m.dist(obs)
+    # By hand: the same trunk features feed both heads.
+    h = m.trunk(m.obs_norm(obs))
+    torch.testing.assert_close(d.mean, m.actor(h))
+    torch.testing.assert_close(v, m.critic(h))
+    torch.testing.assert_close(m.value(obs), v)
+    torch.testing.assert_close(d.base_dist.scale, torch.ones(5, 2, 3))  # log-std 0: std 1
+    # A critic gradient moves the shared trunk; separate nets would leave the actor's alone.
+    v.sum().backward()
+    assert m.trunk[0].weight.grad.abs().sum() > 0
+    sep = MLPTeamPolicy(obs_dim=6, act_dim=3, n_agents=2, hidden=[16, 8])
+    sep.value(obs).sum().backward()
+    assert sep.actor[0].weight.grad is None
+    with pytest.raises(ValueError, match="shared_trunk and centralised_critic exclude each other"):
+        MLPTeamPolicy(obs_dim=6, act_dim=3, n_agents=2, shared_trunk=True, centralised_critic=True)

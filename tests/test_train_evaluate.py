@@ -38,7 +38,7 @@ class Scripted:
     (3, [(0, OUTCOME_ANTS, 1), (1, OUTCOME_DRAW, T), (0, OUTCOME_ANTS, 1)]),
 ])
 def test_short_episodes_do_not_displace_long_ones_and_physics_resets_are_skipped(episodes, expected):
-    env = make_env("2a1b", num_envs=2, seed=0, arena__radius=9.0, arena__episode_steps=T)
+    env = make_env("2a1b", num_envs=2, seed=0, arena__radius=9.0, arena__episode_steps=T, profile="paper")
     try:
         s = play_episodes(env, Scripted(env), episodes)
     finally:

@@ -249,3 +249,39 @@ def test_running_norm_leaves_non_finite_rows_out_and_says_how_many():
     torch.testing.assert_close(norm.mean, torch.tensor([2.0, 4.0]))
     torch.testing.assert_close(norm.var, torch.tensor([1.0, 4.0]))
     assert float(norm.count) == 2.0
+
+
+def test_update_is_invariant_to_reward_scale():
+    """rl_games' reward_shaper.scale_value (0.01 in the authors' runs) times every reward: with value
+    and advantage normalisation, and the return statistics scaled alike, the update is the same."""
+    import copy
+
+    torch.manual_seed(0)
+    pol = _policy("mlp")
+    data = _batch(pol)
+    pol2 = copy.deepcopy(pol)
+    trainers = []
+    for p, scale in ((pol, 1.0), (pol2, 0.01)):
+        tr = TeamPPO(p, AlgoConfig(minibatch_size=B * T, mini_epochs=2, lr_schedule="fixed", lr=1e-3,
+                                   reward_scale=scale))
+        tr.value_norm.mean.fill_(3.0 * scale)  # statistics of returns seen so far, in the same units
+        tr.value_norm.var.fill_(2500.0 * scale ** 2)  # std 50 (0.5 scaled): the normaliser eps (1e-5) is negligible
+        tr.value_norm.count.fill_(100.0)
+        trainers.append(tr)
+    d1, d2 = data.clone(), data.clone()
+    trainers[0].compute_advantages(d1)
+    trainers[1].compute_advantages(d2)
+    torch.testing.assert_close(d1["ants", "advantage"], d2["ants", "advantage"], rtol=1e-3, atol=1e-4)
+    torch.testing.assert_close(d1["ants", "value_target"], d2["ants", "value_target"], rtol=1e-3, atol=1e-4)
+    g = [torch.Generator().manual_seed(1), torch.Generator().manual_seed(1)]
+    trainers[0].update(d1, generator=g[0])
+    trainers[1].update(d2, generator=g[1])
+    for (k, a), (_, b) in zip(pol.model.state_dict().items(), pol2.model.state_dict().items()):
+        torch.testing.assert_close(a, b, rtol=1e-3, atol=1e-5, msg=k)
+    # Without the normalisers the scale is not neutral: the critic's targets shrink 100x.
+    raw = [TeamPPO(copy.deepcopy(pol), AlgoConfig(value_norm=False, normalize_advantage=False, reward_scale=s))
+           for s in (1.0, 0.01)]
+    e1, e2 = data.clone(), data.clone()
+    raw[0].compute_advantages(e1)
+    raw[1].compute_advantages(e2)
+    assert not torch.allclose(e1["ants", "value_target"], e2["ants", "value_target"], atol=1e-2)

@@ -43,7 +43,7 @@ def test_smoke_trains_and_writes_checkpoint(tmp_path, scenario, arch):
     run = Path(summary["run_dir"])
     assert (run / "checkpoints" / "stage1.pt").is_file() and (run / "config.json").is_file()
     metrics = read_metrics(run)
-    assert "collection/ants/reward/center_progress" in metrics  # stage-1 term
+    assert "collection/ants/reward/center_progress_sq" in metrics  # stage-1 term (authors profile)
     assert "collection/bugs/reward/chase" in metrics  # stage-2 term
     assert {"collection/first_out_ants", "collection/first_out_bugs", "collection/first_out_none"} <= set(metrics)
     assert {e for e, _ in metrics["train/ants/loss_objective"]} == {1, 2}
@@ -357,3 +357,30 @@ def test_bench_train_prints_final_json(capsys):
     assert parts["simulate"] == pytest.approx(32 / res["env_frames_per_s"], rel=1e-2)
     assert parts["update_ants"] > 0 and parts["update_bugs"] > 0 and parts["advantages"] > 0
     assert res["ratio_bound_free_rollout"] >= res["ratio"] - 1e-3
+
+
+def test_checkpoints_record_their_profile_and_refuse_another(tmp_path):
+    _, src = smoke(tmp_path, "arch=mlp", "profile=paper", name="paper")
+    ck = load_checkpoint(src["checkpoint"])
+    from eama.checkpoint import env_overrides
+    from eama.evaluate import evaluate_checkpoints
+
+    assert ck["config"]["profile"] == "paper" and env_overrides(ck)["profile"] == "paper"
+    # Evaluation rebuilds the checkpoint's arena ...
+    s = evaluate_checkpoints(src["checkpoint"], src["checkpoint"], episodes=2, num_envs=2, video=False,
+                             env_overrides={**env_overrides(ck), "arena__episode_steps": 5})
+    assert s["episodes"] == 2 and max(r["length"] for r in s["results"]) <= 5  # paper: time runs out at T
+    # ... and refuses another profile, naming both.
+    with pytest.raises(CheckpointError, match=r"trained in the 'paper' arena profile, but profile='authors'"):
+        evaluate_checkpoints(src["checkpoint"], src["checkpoint"], episodes=2, num_envs=2, video=False,
+                             profile="authors")
+    with pytest.raises(CheckpointError, match=r"'paper' arena profile, but profile='authors' was asked for"):
+        Experiment.from_overrides(["experiment=smoke", f"run_dir={tmp_path / 'x'}", *SMALL, "arch=mlp",
+                                   f"teams.bugs.init_from={src['checkpoint']}"])
+    assert not (tmp_path / "x").exists()
+    # A checkpoint from before profiles (no config.profile) is the paper arena's.
+    legacy = {k: v for k, v in ck.items() if k != "_path"}
+    legacy["config"] = {k: v for k, v in ck["config"].items() if k != "profile"}
+    from eama.checkpoint import checkpoint_profile
+
+    assert checkpoint_profile(legacy) == "paper"

@@ -18,3 +18,4 @@ normalize_advantage: true    # standardise advantages over the whole batch's liv
 value_norm: true             # critic predicts returns standardised by running statistics
 clip_value: true             # PPO-style clipped value loss (in normalised units)
 loss_critic_type: l2         # l2 | l1 | smooth_l1
+reward_scale: 1.0            # rewards x this before GAE (rl_games scale_value; the authors ran 0.01: no effect with value and advantage normalisation, docs/environment.md)

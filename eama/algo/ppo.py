@@ -156,7 +156,7 @@ class TeamPPO:
         root_term = nxt.get("terminated", nxt.get("done")).reshape(*shape[:2], 1, 1).expand(shape)
         done = nxt.get(k["done"]).bool() | root_done
         terminated = nxt.get(k["terminated"]).bool() | root_term
-        reward = nxt.get(k["reward"]).to(torch.float32)
+        reward = nxt.get(k["reward"]).to(torch.float32) * self.algo.reward_scale
         value = self._denorm(data.get(k["value"]))
         next_value = self._denorm(model_value(self.policy.model, nxt.get(k["obs"])))
         # GAE along time: move the agent dim before time ([B, n, T, 1], time_dim=-2).

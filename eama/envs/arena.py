@@ -7,8 +7,12 @@ Rules (paper section 5.1, appendices A.2/A.3):
   keep observing them frozen at the state in which they left the ring.
 - ranks: agents eliminated at the same step share rank = number of agents alive just before it
   (the first out gets the worst rank); survivors at the end share rank 1.
-- the episode ends when a team is wiped out or at t = T (the game is over at T: `terminated`).
-  Outcome: 1 ants win, 2 bugs win, 3 draw (both wiped out at the same step, or both alive at T).
+- the episode ends when a team is wiped out or when time runs out at `arena.last_step` (T, or
+  T - 1 in the authors profile). Running out of time is `terminated` (the game is over) or
+  `truncated` (the value is bootstrapped), per `arena.timeout`. Outcome: 1 ants win, 2 bugs win,
+  3 draw (both wiped out at the same step, or both alive at the end).
+- a finished world stays finished until it is reset: stepping it again changes nothing (same
+  outcome, done again, zero rewards, no physics).
 - a world whose physics diverges (non-finite state, |qvel| > max_qvel, or MuJoCo's own reset)
   keeps its pre-step state (respawned at once if even that is not finite) and is reported
   truncated (done) with `physics_reset` = True and zero rewards, so the collector's reset
@@ -56,7 +60,8 @@ class SumoEnv(EnvBase):
         self.obs_builder = ObservationBuilder(self.world, cfg)
         self.team_sizes = cfg.team_sizes
         self.num_agents = sum(self.team_sizes.values())
-        self.reward_scales = {t: cfg.reward_config(t).resolved_scales() for t in TEAMS}
+        self.reward_params = {t: cfg.reward(t) for t in TEAMS}  # (scales, r_win, rank_spread)
+        self.reward_scales = {t: p[0] for t, p in self.reward_params.items()}
         self._init_indices()
         self._make_specs()
         self.rng = torch.Generator()
@@ -67,6 +72,10 @@ class SumoEnv(EnvBase):
         self.alive = torch.ones(B, A, dtype=torch.bool)
         self.rank = torch.zeros(B, A, dtype=torch.long)
         self.frozen_state = torch.zeros(B, self.world.nstate, dtype=torch.float64)
+        # Worlds whose episode has ended (done) and that wait for a reset; their final flags.
+        self.ended = torch.zeros(B, dtype=torch.bool)
+        self.final_flags = torch.zeros(B, 4, dtype=torch.long)  # outcome, terminated, truncated, physics_reset
+        self.final_agent_term = torch.zeros(B, self.num_agents, dtype=torch.bool)
         self.prev_xy = torch.zeros(B, A, 2, dtype=torch.float64)
         self.physics_resets_total = 0
         self._reset_worlds(torch.ones(B, dtype=torch.bool))
@@ -86,8 +95,11 @@ class SumoEnv(EnvBase):
         self._state_owner = torch.as_tensor(owner)
         self._agent_state = self._state_owner >= 0
         ranges = np.concatenate([a.joint_range for a in world.agents])
-        self._ctrl_lo = torch.as_tensor(ranges[:, 0])
-        self._ctrl_span = torch.as_tensor(ranges[:, 1] - ranges[:, 0])
+        self._joint_lo = torch.as_tensor(ranges[:, 0])
+        self._joint_hi = torch.as_tensor(ranges[:, 1])
+        ctrl_ranges = np.concatenate([a.ctrl_range for a in world.agents])  # action -1..1 -> these targets
+        self._ctrl_lo = torch.as_tensor(ctrl_ranges[:, 0])
+        self._ctrl_span = torch.as_tensor(ctrl_ranges[:, 1] - ctrl_ranges[:, 0])
         joints_of = [len(a.ctrl) for a in world.agents]
         self._joint_owner = torch.as_tensor(np.repeat(np.arange(A), joints_of))
         # Team slices in global agent order and in the global joint vector.
@@ -107,11 +119,15 @@ class SumoEnv(EnvBase):
         self._root_qpos = torch.as_tensor(np.stack([qo + a.qpos[:7] for a in world.agents]))  # [A, 7]
         self._qpos_owner = self._state_owner[self._qpos_idx]
         self._qvel_owner = self._state_owner[self._qvel_idx]
-        # Neutral pose (mid joint range) and the parking pose of every agent, well outside the ring.
+        # Neutral pose (mid joint range, or 0 clamped to the range) and the parking pose of every
+        # agent, well outside the ring.
         self.park_radius = max(PARK_RADIUS, 2.0 * self.cfg.arena.radius + 10.0)
         park, neutral = [], []
         for g, a in enumerate(world.agents):
-            mid = a.joint_range.mean(1)
+            if self.cfg.agent_config(a.team).neutral == "mid":
+                mid = a.joint_range.mean(1)
+            else:
+                mid = np.clip(0.0, a.joint_range[:, 0], a.joint_range[:, 1])
             angle = 2 * math.pi * g / A
             park.append(np.concatenate([[self.park_radius * math.cos(angle), self.park_radius * math.sin(angle),
                                          self.cfg.agent_config(a.team).spawn_height, 1, 0, 0, 0], mid]))
@@ -122,6 +138,8 @@ class SumoEnv(EnvBase):
                                           dtype=torch.float64)
         self._joint_noise = torch.tensor([self.cfg.agent_config(a.team).joint_noise for a in world.agents],
                                          dtype=torch.float64)[self._joint_owner]
+        self._joint_vel_noise = torch.tensor([self.cfg.agent_config(a.team).joint_vel_noise for a in world.agents],
+                                             dtype=torch.float64)[self._joint_owner]
 
     def _make_specs(self) -> None:
         B = self.num_envs
@@ -161,24 +179,31 @@ class SumoEnv(EnvBase):
         g = self.rng
         phase = torch.rand(k, 1, generator=g, dtype=torch.float64) * 2 * math.pi
         angle = phase + 2 * math.pi * torch.arange(A, dtype=torch.float64) / A  # equal angles, random phase
-        lo, hi = self.cfg.arena.spawn_margin
-        r1 = self.cfg.arena.ring_radius(1)  # the ring after the first step
-        r = r1 - lo - torch.rand(k, A, generator=g, dtype=torch.float64) * (hi - lo)
+        arena = self.cfg.arena
+        lo, hi = arena.spawn_margin
+        r1 = arena.ring_radius(1)  # the ring after the first step
+        r = r1 - lo - torch.rand(k, A, 2 if arena.spawn_per_axis else 1, generator=g, dtype=torch.float64) * (hi - lo)
         yaw = (torch.rand(k, A, generator=g, dtype=torch.float64) * 2 - 1) * math.pi
-        noise = (torch.rand(k, self._neutral_joints.numel(), generator=g, dtype=torch.float64) * 2 - 1)
-        joints = torch.clamp(self._neutral_joints + noise * self._joint_noise, self._ctrl_lo,
-                             self._ctrl_lo + self._ctrl_span)
+        nj = self._neutral_joints.numel()
+        noise = (torch.rand(k, nj, generator=g, dtype=torch.float64) * 2 - 1)
+        joints = torch.clamp(self._neutral_joints + noise * self._joint_noise, self._joint_lo, self._joint_hi)
         state = torch.zeros(k, self.world.nstate, dtype=torch.float64)
-        root = torch.stack([r * angle.cos(), r * angle.sin(), self._spawn_height.expand(k, A),
+        root = torch.stack([r[..., 0] * angle.cos(), r[..., -1] * angle.sin(), self._spawn_height.expand(k, A),
                             (yaw / 2).cos(), torch.zeros_like(yaw), torch.zeros_like(yaw), (yaw / 2).sin()], -1)
         state[:, self._root_qpos] = root
         state[:, self.obs_builder.joint_qpos] = joints
+        if bool((self._joint_vel_noise > 0).any()):
+            vel = (torch.rand(k, nj, generator=g, dtype=torch.float64) * 2 - 1) * self._joint_vel_noise
+            state[:, self.obs_builder.joint_qvel] = vel
         self.sim.state_t[ids] = state
         self.step_count[ids] = 0
         self.alive[ids] = True
         self.rank[ids] = 0
         self.frozen_state[ids] = state
         self.prev_xy[ids] = root[..., :2]
+        self.ended[ids] = False
+        self.final_flags[ids] = 0
+        self.final_agent_term[ids] = False
 
     def _view_state(self) -> torch.Tensor:
         """Physics state with eliminated agents replaced by their state at elimination."""
@@ -239,23 +264,27 @@ class SumoEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         ctrl = self._actions_to_ctrl(tensordict)
+        ended = self.ended.clone()  # done before this step and not reset since: they stay as they are
         expected_time = self.sim.state_t[:, 0] + self.cfg.physics.substeps * self.cfg.physics.timestep
         self.sim.set_control(ctrl)
         self.sim.advance()
-        diverged = self._diverged(self.sim.next_state_t, expected_time)
-        self.sim.commit(~diverged)  # diverged worlds keep their pre-step state ...
+        diverged = self._diverged(self.sim.next_state_t, expected_time) & ~ended
+        self.sim.commit(~diverged & ~ended)  # diverged worlds keep their pre-step state ...
         if diverged.any():
             self.physics_resets_total += int(diverged.sum())
             corrupt = diverged & ~torch.isfinite(self.sim.state_t).all(1)
             self._reset_worlds(corrupt)  # ... unless that was not finite either (a corrupted input)
 
-        self.step_count += 1
+        playing = ~diverged & ~ended
+        self.step_count += (~ended).long()
         radius = self.radius(self.step_count)
         alive_before = self.alive.clone()
         state = self.sim.state_t
         xy = state[:, self.obs_builder.root_pos[:, :2]]
-        T = self.cfg.arena.episode_steps
-        out_now = alive_before & (xy.norm(dim=-1) > radius[:, None]) & ((self.step_count < T) & ~diverged)[:, None]
+        arena = self.cfg.arena
+        timed_out = (self.step_count >= arena.last_step) & playing
+        ring_on = playing & (arena.eliminate_at_end | (self.step_count < arena.last_step))
+        out_now = alive_before & (xy.norm(dim=-1) > radius[:, None]) & ring_on[:, None]
         n_alive_before = alive_before.sum(1, keepdim=True)
         self.rank = torch.where(out_now, n_alive_before, self.rank)
         alive_after = alive_before & ~out_now
@@ -265,7 +294,7 @@ class SumoEnv(EnvBase):
 
         team_alive = {t: alive_after[:, self._team_agents[t]].any(1) for t in TEAMS}
         # a diverged world is no game result, even on the last step: it is truncated, not over
-        over = (~team_alive["ants"] | ~team_alive["bugs"] | (self.step_count >= T)) & ~diverged
+        over = (~team_alive["ants"] | ~team_alive["bugs"] | timed_out) & playing
         survivors_final = over[:, None] & alive_after
         self.rank = torch.where(survivors_final, torch.ones_like(self.rank), self.rank)
         finished = out_now | survivors_final
@@ -274,22 +303,37 @@ class SumoEnv(EnvBase):
         outcome = torch.where(over, outcome, OUTCOME_ONGOING)
 
         q = self.obs_builder.quantities(self._view_state(), radius)
-        rewards, terms = self._rewards(q, alive_before & ~diverged[:, None], finished)
+        rewards, terms = self._rewards(q, alive_before & playing[:, None], finished)
         self.prev_xy = q.xy.clone()
+
+        # Running out of time bootstraps the value when arena.timeout is "truncated" (the authors'
+        # runs), for every agent still in play before this step.
+        cut = timed_out & (arena.timeout == "truncated")
+        terminated = over & ~cut
+        truncated = (diverged & ~over) | cut
+        agent_term = torch.where(cut[:, None], ~alive_before, ~alive_after | over[:, None])
+        # Worlds that had ended report their final flags again, with zero rewards.
+        outcome = torch.where(ended, self.final_flags[:, 0], outcome)
+        terminated = torch.where(ended, self.final_flags[:, 1].bool(), terminated)
+        truncated = torch.where(ended, self.final_flags[:, 2].bool(), truncated)
+        agent_term = torch.where(ended[:, None], self.final_agent_term, agent_term)
+        done = over | diverged | ended
+        newly = done & ~ended
+        self.ended |= done
+        self.final_flags[newly] = torch.stack([outcome, terminated.long(), truncated.long(),
+                                               diverged.long()], 1)[newly]
+        self.final_agent_term[newly] = agent_term[newly]
 
         out = self._observation_td(q, radius, physics_reset=diverged)
         out["outcome"] = outcome[:, None]
-        truncated = diverged & ~over
-        done = over | diverged
-        out.update({"done": done[:, None], "terminated": over[:, None], "truncated": truncated[:, None]})
-        agent_term = ~alive_after | over[:, None]
+        out.update({"done": done[:, None], "terminated": terminated[:, None], "truncated": truncated[:, None]})
         for team in TEAMS:
             sl = self._team_agents[team]
             out[team, "reward"] = rewards[team][..., None].to(torch.float32)
             for name, value in terms[team].items():
                 out[team, "reward_terms", name] = value[..., None].to(torch.float32)
             out[team, "terminated"] = agent_term[:, sl, None]
-            out[team, "done"] = (agent_term[:, sl] | diverged[:, None])[..., None]
+            out[team, "done"] = (agent_term[:, sl] | (diverged | cut | ended)[:, None])[..., None]
         return out.to(self.device) if self.device != torch.device("cpu") else out
 
     # ------------------------------------------------------------------ step pieces
@@ -317,11 +361,12 @@ class SumoEnv(EnvBase):
             opp = self._team_agents["bugs" if team == "ants" else "ants"]
             jsl, nj = self._team_joints[team]
             n = self.team_sizes[team]
+            _, r_win, spread = self.reward_params[team]
             frame = TeamFrame(xy=q.xy[:, sl], prev_xy=self.prev_xy[:, sl], quat=q.quat[:, sl],
                               joint_pos=q.joint_pos[:, jsl].reshape(-1, n, nj),
                               torque=torque[:, jsl].reshape(-1, n, nj), opp_xy=q.xy[:, opp],
                               opp_alive=alive_before[:, opp], rank=self.rank[:, sl], finished=finished[:, sl],
-                              n_total=self.num_agents, r_win=self.cfg.reward_config(team).r_win,
+                              n_total=self.num_agents, r_win=r_win, rank_spread=spread,
                               limit_tolerance=self.cfg.arena.joint_limit_tolerance)
             live = alive_before[:, sl]  # agents already out (or in a respawned world) earn nothing
             team_terms = {k: torch.where(live, v, 0.0) for k, v in compute_terms(frame, self.reward_scales[team]).items()}

@@ -1,13 +1,15 @@
 """Measure the Ant and the Bug in simulation (Figure 1 of the paper) and the team balance.
 
-    python -m eama.envs.describe [--out outputs/agents.png] [--episodes 8] [--no-balance] [--json PATH]
+    python -m eama.envs.describe [--profile authors|paper] [--out outputs/agents.png] [--episodes 8]
+                                 [--no-balance] [--json PATH]
 
 Five metrics per agent type, each measured on a one-agent world built from the same config
 the arena uses (`world.agent_spec`, so overrides of `AgentConfig` carry over):
 - mass [kg]: subtree mass of the torso in the compiled model;
 - footprint radius [m]: after settling in the standing pose, the largest planar distance from
   the torso centre to any point of the agent's geoms;
-- total torque [N m]: sum of the actuators' force limits (what all joints can give at once);
+- total torque [N m]: what all joints can give at once: the sum of the actuators' force limits,
+  or for an unbounded servo kp x the largest target-to-joint error its target range allows;
 - peak joint speed [rad/s]: hips step from one limit to the other while standing; the mean over
   hips of the highest hip speed reached (agility);
 - push resistance [N]: a horizontal force on the torso ramped slowly from 0; the force at which
@@ -83,7 +85,7 @@ class _Rig:
         self.agent = agent
         self.model = single_agent_model(agent, self.physics)
         self.data = mujoco.MjData(self.model)
-        self.layout = gaits.leg_layout(self.model, "a/", self.model.jnt_range[1:])
+        self.layout = gaits.leg_layout(self.model, "a/", self.model.jnt_range[1:], self.model.actuator_ctrlrange)
         self.torso = self.model.body("a/torso").id
         self.dt = self.physics.timestep * self.physics.substeps
 
@@ -203,13 +205,27 @@ def agent_metrics(agent: AgentConfig, physics: PhysicsConfig | None = None, gait
         "mass": float(m.body_subtreemass[rig.torso]),
         "footprint": footprint_radius(m, rig.data, rig.torso),
         "height": float(rig.data.xpos[rig.torso, 2]),
-        "total_torque": float(np.abs(m.actuator_forcerange).max(1).sum()),
+        "total_torque": total_torque(m),
         "joint_speed": measure_joint_speed(rig),
         "push": float(np.mean([measure_push(rig, a) for a in (0.0, math.pi / 4)])),
     }
     if gait:
         out["gait_speed"], out["gait"] = top_speed(rig)
     return out
+
+
+def total_torque(model: mujoco.MjModel) -> float:
+    """Sum over actuators of the largest torque each can give: its force limit, or, unbounded,
+    kp x the largest |target - joint angle| its target range and joint range allow."""
+    total = 0.0
+    for i in range(model.nu):
+        if model.actuator_forcelimited[i]:
+            total += float(np.abs(model.actuator_forcerange[i]).max())
+        else:
+            lo, hi = model.actuator_ctrlrange[i]
+            jlo, jhi = model.jnt_range[model.actuator_trnid[i, 0]]
+            total += float(model.actuator_gainprm[i, 0] * max(abs(hi - jlo), abs(jhi - lo)))
+    return total
 
 
 # ---------------------------------------------------------------------------- balance
@@ -243,7 +259,7 @@ def group_push_resistance(num_ants: int, spacing: float = 1.0, cfg: EnvConfig | 
     m = world.model
     d = mujoco.MjData(m)
     prefix = {"ants": "ant", "bugs": "bug"}
-    layouts = [gaits.leg_layout(m, f"{prefix[a.team]}{a.index}/", a.joint_range) for a in world.agents]
+    layouts = [gaits.leg_layout(m, f"{prefix[a.team]}{a.index}/", a.joint_range, a.ctrl_range) for a in world.agents]
     for a, lay in zip(world.agents, layouts):
         if a.team == "ants":
             pos = [-a.index * spacing, 0.0, cfg.ant.spawn_height]
@@ -279,7 +295,7 @@ def push_contest(num_ants: int, seconds: float = 6.0, cfg: EnvConfig | None = No
     m = world.model
     d = mujoco.MjData(m)
     prefix = {"ants": "ant", "bugs": "bug"}
-    layouts = [gaits.leg_layout(m, f"{prefix[a.team]}{a.index}/", a.joint_range) for a in world.agents]
+    layouts = [gaits.leg_layout(m, f"{prefix[a.team]}{a.index}/", a.joint_range, a.ctrl_range) for a in world.agents]
     bug = world.agents[-1]
     gap = 1.1  # torso to torso [m]: legs nearly touching
     spacing = 1.35  # ant to ant along the column: legs (footprint radius 0.65) just clear
@@ -363,9 +379,9 @@ def describe(out: str | Path = "outputs/agents.png", episodes: int = 16, balance
     metrics = {}
     for team in tqdm(("ants", "bugs"), desc="agent metrics", leave=False, file=sys.stderr):
         metrics[team] = agent_metrics(cfg.agent_config(team), cfg.physics)
-    result = {"machine": machine_info(), "metrics": metrics,
+    result = {"machine": machine_info(), "profile": cfg.profile, "metrics": metrics,
               "config": {t: dataclasses.asdict(cfg.agent_config(t)) for t in ("ants", "bugs")}}
-    print(f"machine: {result['machine']}")
+    print(f"machine: {result['machine']}; arena profile: {cfg.profile}")
     print(f"{'metric':<22}{'Ant':>10}{'Bug':>10}{'Bug/Ant':>9}")
     rows = [(k, f"{label} [{unit}]") for k, label, unit in METRICS]
     rows += [("dof", "actuated DOF"), ("height", "standing height [m]"), ("gait_speed", "gait top speed [m/s]")]
@@ -379,7 +395,8 @@ def describe(out: str | Path = "outputs/agents.png", episodes: int = 16, balance
     if balance:
         groups = {n: group_push_resistance(n, cfg=cfg) for n in (1, 2, 3)}
         pushes = [push_contest(n, cfg=cfg) for n in tqdm((1, 2, 3), desc="push contests", leave=False, file=sys.stderr)]
-        arenas = [arena_contest(s, episodes=episodes, seed=seed, ants=strategy) for s, strategy in ARENA_CONTESTS]
+        arenas = [arena_contest(s, episodes=episodes, seed=seed, ants=strategy, profile=cfg.profile)
+                  for s, strategy in ARENA_CONTESTS]
         result["group_push"], result["push_contests"], result["arena_contests"] = groups, pushes, arenas
         bug_push = metrics["bugs"]["push"]
         print("static team push test (force to move a column of standing ants 0.15 m) vs the bug's push resistance:")
@@ -398,6 +415,9 @@ def describe(out: str | Path = "outputs/agents.png", episodes: int = 16, balance
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m eama.envs.describe", description=__doc__.split("\n")[0])
+    from eama.envs.profiles import DEFAULT_PROFILE, PROFILES
+
+    parser.add_argument("--profile", default=DEFAULT_PROFILE, choices=list(PROFILES), help="arena profile")
     parser.add_argument("--out", default="outputs/agents.png", help="where to save the Figure-1 chart (PNG)")
     parser.add_argument("--episodes", type=int, default=16, help="arena episodes per balance scenario")
     parser.add_argument("--seed", type=int, default=0, help="seed of the arena episodes")
@@ -406,7 +426,8 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
-    result = describe(args.out, episodes=args.episodes, balance=not args.no_balance, seed=args.seed)
+    result = describe(args.out, episodes=args.episodes, balance=not args.no_balance, seed=args.seed,
+                      cfg=EnvConfig(profile=args.profile))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(result, indent=2, default=str))

@@ -5,8 +5,10 @@ bends the foot down. Legs alternate in two groups (even k / odd k: diagonal pair
 ant, tripods for the bug). In stance a hip sweeps the foot backwards along the wanted heading
 phi (a hip turn delta moves the foot by delta * (-sin theta, cos theta), so its component along
 phi is -delta sin(theta - phi)); in swing the ankle lifts the foot and the hip swings it back.
-Targets are joint positions; `to_action` maps them to the env's [-1, 1] actions
-(ctrl = lo + (a + 1) / 2 (hi - lo)).
+Targets are joint positions within what the servo can command (the joint range, cut to the
+servo's target range); `to_action` maps them to the env's [-1, 1] actions (the inverse of the
+env's ctrl = lo + (a + 1) / 2 (hi - lo) over the servo's target range). Which end of an ankle's
+range lowers the foot is read from the model (the authors' bodies mirror some ankles' ranges).
 
 `ChasePolicy` is the scripted policy used by `describe` (balance contests) and `render`:
 every living agent walks towards the nearest living opponent. It reads the true simulator
@@ -37,28 +39,47 @@ class LegLayout:
     angle: np.ndarray  # [L] leg direction in the torso frame [rad]
     hip: np.ndarray  # [L] position in the agent's joint vector of each hip
     ankle: np.ndarray  # [L] ... and of each ankle
-    lo: np.ndarray  # [nj] joint lower limits
-    hi: np.ndarray  # [nj] joint upper limits
+    lo: np.ndarray  # [nj] lowest commandable target: joint lower limit (or the servo's, if higher)
+    hi: np.ndarray  # [nj] highest commandable target
+    down: np.ndarray  # [L] +1 if raising the ankle angle lowers the foot, -1 if lowering it does
+    ctrl_lo: np.ndarray  # [nj] the target that action -1 gives
+    ctrl_hi: np.ndarray  # [nj] the target that action +1 gives
 
     @property
     def group(self) -> np.ndarray:
         return np.arange(len(self.angle)) % 2  # alternating groups: diagonal pairs / tripods
 
 
-def leg_layout(model: mujoco.MjModel, prefix: str, joint_range: np.ndarray) -> LegLayout:
-    """Read leg angles from the compiled model: the hip body's offset from the torso."""
-    angles, hips, ankles = [], [], []
+def leg_layout(model: mujoco.MjModel, prefix: str, joint_range: np.ndarray,
+               ctrl_range: np.ndarray | None = None) -> LegLayout:
+    """Read leg angles from the compiled model (the hip body's offset from the torso) and, per
+    ankle, the sign of the rotation that lowers the foot (axis x foot direction, at rest)."""
+    ctrl_range = joint_range if ctrl_range is None else ctrl_range
+    angles, hips, ankles, down = [], [], [], []
     nleg = len(joint_range) // 2
     for k in range(nleg):
         hip = model.joint(f"{prefix}hip_{k}")
         body = model.jnt_bodyid[hip.id]
-        # The thigh body sits at the torso centre; the shin (hip joint body) at the thigh's end.
+        # The hip joint's body sits at the end of the torso-fixed first segment.
         offset = model.body_pos[body]
         angles.append(math.atan2(offset[1], offset[0]))
         hips.append(2 * k)
         ankles.append(2 * k + 1)
-    return LegLayout(angle=np.array(angles), hip=np.array(hips), ankle=np.array(ankles),
-                     lo=joint_range[:, 0].copy(), hi=joint_range[:, 1].copy())
+        ankle = model.joint(f"{prefix}ankle_{k}")
+        foot = model.jnt_bodyid[ankle.id]
+        geom = int(np.flatnonzero(model.geom_bodyid == foot)[0])
+        lift = np.cross(model.jnt_axis[ankle.id], model.geom_pos[geom])[2]  # d(foot z)/d(angle)
+        down.append(1.0 if lift < 0 else -1.0)
+    lo = np.maximum(joint_range[:, 0], ctrl_range[:, 0])
+    hi = np.minimum(joint_range[:, 1], ctrl_range[:, 1])
+    return LegLayout(angle=np.array(angles), hip=np.array(hips), ankle=np.array(ankles), lo=lo, hi=hi,
+                     down=np.array(down), ctrl_lo=ctrl_range[:, 0].copy(), ctrl_hi=ctrl_range[:, 1].copy())
+
+
+def _ankle_ends(layout: LegLayout) -> tuple[np.ndarray, np.ndarray]:
+    """(foot-down end, foot-up end) of each ankle's commandable range."""
+    lo, hi = layout.lo[layout.ankle], layout.hi[layout.ankle]
+    return np.where(layout.down > 0, hi, lo), np.where(layout.down > 0, lo, hi)
 
 
 def gait_targets(layout: LegLayout, t: np.ndarray, heading: np.ndarray, freq: float = DEFAULT_FREQ,
@@ -73,12 +94,12 @@ def gait_targets(layout: LegLayout, t: np.ndarray, heading: np.ndarray, freq: fl
     phase = 2 * math.pi * freq * t + math.pi * layout.group[None, :]  # [B, L]
     hip_mid = 0.5 * (layout.lo[layout.hip] + layout.hi[layout.hip])
     hip_half = 0.5 * (layout.hi[layout.hip] - layout.lo[layout.hip])
-    a_lo, a_hi = layout.lo[layout.ankle], layout.hi[layout.ankle]
+    a_down, a_up = _ankle_ends(layout)
     # Stance (phase in (0, pi)): -cos(phase) rises, so the hip turns in the sign of sin(theta - phi).
     sweep = np.sin(layout.angle[None, :] - heading) * -np.cos(phase)
     hip = hip_mid + hip_amp * hip_half * sweep
     swing = np.maximum(0.0, -np.sin(phase))  # 0 in stance, up to 1 mid-swing
-    ankle = a_hi - STANCE * (a_hi - a_lo) - lift * (a_hi - a_lo) * swing  # stand tall, lift in swing
+    ankle = a_down - STANCE * (a_down - a_up) - lift * (a_down - a_up) * swing  # stand tall, lift in swing
     nj = len(layout.lo)
     out = np.empty((t.shape[0], nj))
     out[:, layout.hip] = hip
@@ -92,14 +113,15 @@ def gait_targets(layout: LegLayout, t: np.ndarray, heading: np.ndarray, freq: fl
 def standing_pose(layout: LegLayout) -> np.ndarray:
     """Hips centred, ankles extended like the gait's stance: the pose used for push tests."""
     pose = 0.5 * (layout.lo + layout.hi)
-    a_lo, a_hi = layout.lo[layout.ankle], layout.hi[layout.ankle]
-    pose[layout.ankle] = a_hi - STANCE * (a_hi - a_lo)
+    a_down, a_up = _ankle_ends(layout)
+    pose[layout.ankle] = a_down - STANCE * (a_down - a_up)
     return pose
 
 
 def to_action(targets: np.ndarray, layout: LegLayout) -> np.ndarray:
-    """Joint targets -> env actions in [-1, 1] (inverse of ctrl = lo + (a + 1) / 2 (hi - lo))."""
-    return np.clip(2.0 * (targets - layout.lo) / (layout.hi - layout.lo) - 1.0, -1.0, 1.0)
+    """Joint targets -> env actions in [-1, 1] (inverse of ctrl = lo + (a + 1) / 2 (hi - lo) over
+    the servo's target range)."""
+    return np.clip(2.0 * (targets - layout.ctrl_lo) / (layout.ctrl_hi - layout.ctrl_lo) - 1.0, -1.0, 1.0)
 
 
 def yaw_of(quat: np.ndarray) -> np.ndarray:
@@ -135,7 +157,8 @@ class ChasePolicy:
                                if sizes[a.team] > 1 else [0.0, 0.0] for a in world.agents])
         self.params = {t: dict(GAIT_PARAMS[t], **((params or {}).get(t, {}))) for t in GAIT_PARAMS}
         prefix = {"ants": "ant", "bugs": "bug"}
-        self.layouts = [leg_layout(world.model, f"{prefix[a.team]}{a.index}/", a.joint_range) for a in world.agents]
+        self.layouts = [leg_layout(world.model, f"{prefix[a.team]}{a.index}/", a.joint_range, a.ctrl_range)
+                        for a in world.agents]
         qo = world.qpos_offset
         self.pos_idx = np.stack([qo + a.qpos[:3] for a in world.agents])
         self.quat_idx = np.stack([qo + a.qpos[3:7] for a in world.agents])

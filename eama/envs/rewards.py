@@ -1,8 +1,9 @@
 """Reward terms. A team's reward is sum_k scale_k * term_k; each term is reported on its own.
 
-Every term maps a `TeamFrame` to a per-agent tensor [B, n]. Terms follow the paper's
-appendix A.2 (composite) and A.3 (curriculum stages) as written; see docs/environment.md
-for the readings of ambiguous points.
+Every term maps a `TeamFrame` to a per-agent tensor [B, n]. The terms of the paper's appendix
+A.2 (composite) and A.3 (curriculum stages) as written, and those of the authors' public task
+code where it computes them otherwise (`center_progress_sq`, `joint_upper_limit`, `upside_down`);
+the arena profiles (eama.envs.profiles) choose terms and scales. See docs/environment.md.
 """
 from __future__ import annotations
 
@@ -28,12 +29,18 @@ class TeamFrame:
     finished: torch.Tensor  # [B, n] bool: the agent's own termination happened at this step
     n_total: int  # agentNum: all agents of both teams
     r_win: float
+    rank_spread: float  # rank reward step = rank_spread * r_win / n_total
     limit_tolerance: float
 
 
 def center_progress(f: TeamFrame) -> torch.Tensor:
     """Stage I: |p_{t-1}| - |p_t| (positive when moving towards the centre)."""
     return f.prev_xy.norm(dim=-1) - f.xy.norm(dim=-1)
+
+
+def center_progress_sq(f: TeamFrame) -> torch.Tensor:
+    """Stage I of the public code (and Section 4.1.1's prose): |p_{t-1}|^2 - |p_t|^2."""
+    return f.prev_xy.pow(2).sum(-1) - f.xy.pow(2).sum(-1)
 
 
 def chase(f: TeamFrame) -> torch.Tensor:
@@ -60,6 +67,11 @@ def joint_limit(f: TeamFrame) -> torch.Tensor:
     return (f.joint_pos.abs() >= 1.0 - f.limit_tolerance).sum(-1).to(f.xy.dtype)
 
 
+def joint_upper_limit(f: TeamFrame) -> torch.Tensor:
+    """Joints at their upper limit only (scaled pos > 1 - tolerance), as the public code counts them."""
+    return (f.joint_pos > 1.0 - f.limit_tolerance).sum(-1).to(f.xy.dtype)
+
+
 def torque(f: TeamFrame) -> torch.Tensor:
     """Squared L2 norm of the applied torques."""
     return f.torque.pow(2).sum(-1)
@@ -80,20 +92,37 @@ def flip(f: TeamFrame) -> torch.Tensor:
     return (yaw(f.quat).abs() < math.pi / 4).to(f.xy.dtype)
 
 
+UPSIDE_DOWN_ANGLE = math.pi / 6  # the public code's threshold (its latest task files; pi/4 before)
+
+
+def upside_down(f: TeamFrame) -> torch.Tensor:
+    """The public code's "flip" as it evaluates: its yaw formula applied to IsaacGym's (x, y, z, w)
+    quaternion read as (w, x, y, z), i.e. atan2(2 (x w + y z), 1 - 2 (z^2 + w^2)) in MuJoCo's
+    terms, flagged when below pi/6 in magnitude. That is pi for an upright body at any heading
+    and 0 upside down: it fires only for a torso tilted past 150 degrees."""
+    w, x, y, z = f.quat.unbind(-1)
+    angle = torch.atan2(2.0 * (x * w + y * z), 1.0 - 2.0 * (z * z + w * w))
+    return (angle.abs() < UPSIDE_DOWN_ANGLE).to(f.xy.dtype)
+
+
 def rank(f: TeamFrame) -> torch.Tensor:
-    """Sparse outcome reward at the agent's own termination: r_win - (k - 1) r_win / agentNum."""
-    value = f.r_win - (f.rank.to(f.xy.dtype) - 1.0) * f.r_win / f.n_total
+    """Sparse outcome reward at the agent's own termination: r_win - (k - 1) spread r_win / agentNum
+    (spread 1: the paper's A.2; spread 2: the public composite code, 2000 - (k - 1) 4000 / N)."""
+    value = f.r_win - (f.rank.to(f.xy.dtype) - 1.0) * f.rank_spread * f.r_win / f.n_total
     return value * f.finished
 
 
 TERMS: dict[str, Callable[[TeamFrame], torch.Tensor]] = {
     "center_progress": center_progress,
+    "center_progress_sq": center_progress_sq,
     "chase": chase,
     "center": center,
     "joint_limit": joint_limit,
+    "joint_upper_limit": joint_upper_limit,
     "torque": torque,
     "motion": motion,
     "flip": flip,
+    "upside_down": upside_down,
     "rank": rank,
 }
 

@@ -5,6 +5,7 @@ Agents are attached in global order (ants 0..m-1, then bugs 0..n-1) with prefixe
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -27,6 +28,7 @@ class AgentIndex:
     qvel: np.ndarray  # [6 + nj] root lin vel (world), ang vel (body frame), then joints
     ctrl: np.ndarray  # [nj] actuator ids, same order as the joints
     joint_range: np.ndarray  # [nj, 2] radians
+    ctrl_range: np.ndarray  # [nj, 2] the servo targets an action in [-1, 1] maps onto (radians)
     torso: int  # body id of the torso
 
 
@@ -43,15 +45,27 @@ class World:
 
 
 def agent_spec(cfg: AgentConfig) -> mujoco.MjSpec:
+    """One agent's MJCF with the config's density, joint damping and servos applied."""
     spec = mujoco.MjSpec.from_file(str(ASSETS / cfg.xml))
     for geom in spec.geoms:
         geom.density = cfg.density
+    for joint in spec.joints:
+        if joint.type == mujoco.mjtJoint.mjJNT_HINGE:
+            joint.damping = [cfg.joint_damping, 0.0, 0.0]  # (damping, and two polynomial terms left off)
+    hinge_range = {j.name: list(j.range) for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_HINGE}
     for act in spec.actuators:
         act.gainprm[0] = cfg.kp
         act.biasprm[1] = -cfg.kp
         act.biasprm[2] = -cfg.kv
-        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-        act.forcerange = [-cfg.max_torque, cfg.max_torque]
+        if math.isinf(cfg.max_torque):
+            act.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        else:
+            act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            act.forcerange = [-cfg.max_torque, cfg.max_torque]
+        # The servo's target range: the joint's range, or [-1, 1] rad taken as is (the joint's
+        # limits then stop the motion; a target past them presses the joint on its limit).
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.ctrlrange = hinge_range[act.target] if cfg.target == "joint_range" else [-1.0, 1.0]
     return spec
 
 
@@ -101,4 +115,5 @@ def _index_agent(model: mujoco.MjModel, team: str, i: int) -> AgentIndex:
     joint_names = [model.joint(j).name for j in joints]
     ctrl = np.array([model.actuator(name).id for name in joint_names])  # actuators are named like joints
     return AgentIndex(team=team, index=i, name=f"{_PREFIX[team].capitalize()}{i}", qpos=qpos, qvel=qvel, ctrl=ctrl,
-                      joint_range=model.jnt_range[joints].copy(), torso=model.body(prefix + "torso").id)
+                      joint_range=model.jnt_range[joints].copy(), ctrl_range=model.actuator_ctrlrange[ctrl].copy(),
+                      torso=model.body(prefix + "torso").id)

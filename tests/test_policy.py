@@ -92,3 +92,27 @@ def test_unknown_arch_and_bad_kwargs():
         make_team_policy("gru", "ants", {"obs_dim": 4, "act_dim": 2, "n_agents": 1})
     with pytest.raises(TypeError, match="bad model options for arch 'mlp'"):
         make_team_policy("mlp", "ants", {"obs_dim": 4, "act_dim": 2, "n_agents": 1}, d_model=3)
+
+
+def test_mat_attends_over_the_teammates_of_its_own_world_only():
+    """The public code's MAT mixed agents of different worlds into one "team" (a batching defect);
+    eama's groups each world's agents: changing one ant's observation in world 1 moves the other
+    ants' actions in world 1 (attention, autoregression) and nothing in worlds 0 and 2."""
+    from eama.envs import make_env
+
+    torch.manual_seed(0)
+    env = make_env("3a2b", num_envs=3, seed=0)
+    pol = make_team_policy("mat", "ants", env, d_model=16, d_ff=32)
+    with torch.no_grad():  # weights at a trained-like scale, so attention is far from uniform
+        for p in pol.model.parameters():
+            p.mul_(4.0)
+    td = env.reset()
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        a = pol.actor(td.clone())["ants", "action"]
+        td2 = td.clone()
+        td2["ants", "observation"][1, 2] += torch.randn(156)  # ant 2 of world 1 only (not a constant: the
+        # embedding's LayerNorm would remove a uniform shift)
+        b = pol.actor(td2)["ants", "action"]
+    assert torch.equal(a[0], b[0]) and torch.equal(a[2], b[2])
+    assert (a[1, 0] - b[1, 0]).abs().max() > 1e-6 and (a[1, 1] - b[1, 1]).abs().max() > 1e-6
+    env.close()

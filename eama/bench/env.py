@@ -1,4 +1,4 @@
-"""`python -m eama.bench env scenario=3a2b num_envs=1024 [baseline=true] [scaling=false]`
+"""`python -m eama.bench env scenario=3a2b num_envs=1024 [profile=authors|paper] [baseline=true] [scaling=false]`
 
 Measures
 - env_steps_per_s: `SumoEnv.step` with TensorDicts in and out (fixed random actions),
@@ -28,7 +28,7 @@ from eama.bench import parse_overrides
 
 DEFAULTS = {"scenario": "3a2b", "num_envs": 1024, "steps": 40, "warmup": 5, "seed": 0, "nthread": 2,
             "baseline": True, "baseline_workers": 2, "baseline_steps": 200, "scaling": False,
-            "single": False}
+            "single": False, "profile": "authors"}
 
 
 def _machine() -> str:
@@ -39,10 +39,11 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def measure(scenario: str, num_envs: int, steps: int, warmup: int, seed: int, nthread: int, rounds: int = 5) -> dict:
+def measure(scenario: str, num_envs: int, steps: int, warmup: int, seed: int, nthread: int, rounds: int = 5,
+            profile: str = "authors") -> dict:
     from eama.envs import make_env
 
-    env = make_env(scenario, num_envs=num_envs, seed=seed, physics__nthread=nthread)
+    env = make_env(scenario, num_envs=num_envs, seed=seed, profile=profile, physics__nthread=nthread)
     td = env.rand_action(env.reset())
     for _ in range(warmup):
         env.step(td)
@@ -59,24 +60,24 @@ def measure(scenario: str, num_envs: int, steps: int, warmup: int, seed: int, nt
             env.sim.step()  # the bare C stepping, nothing else
         raw_rates.append(per_round * num_envs / (time.perf_counter() - start))
     env_rate, raw_rate = statistics.median(env_rates), statistics.median(raw_rates)
-    return {"scenario": scenario, "num_envs": num_envs, "env_steps_per_s": round(env_rate, 1),
+    return {"scenario": scenario, "profile": profile, "num_envs": num_envs, "env_steps_per_s": round(env_rate, 1),
             "raw_steps_per_s": round(raw_rate, 1), "ratio": round(env_rate / raw_rate, 3),
             "peak_rss_mb": round(_peak_rss_mb(), 1)}
 
 
-def _make_single(scenario: str, seed: int):
+def _make_single(scenario: str, seed: int, profile: str = "authors"):
     from eama.envs import make_env
 
-    return make_env(scenario, num_envs=1, seed=seed, physics__nthread=1)
+    return make_env(scenario, num_envs=1, seed=seed, profile=profile, physics__nthread=1)
 
 
-def measure_baseline(scenario: str, workers: int, steps: int, seed: int) -> float:
+def measure_baseline(scenario: str, workers: int, steps: int, seed: int, profile: str = "authors") -> float:
     """env-steps/s of ParallelEnv(workers x single-env instances)."""
     from functools import partial
 
     from torchrl.envs import ParallelEnv
 
-    env = ParallelEnv(workers, partial(_make_single, scenario, seed))
+    env = ParallelEnv(workers, partial(_make_single, scenario, seed, profile))
     try:
         td = env.rand_action(env.reset())
         for _ in range(5):
@@ -94,14 +95,16 @@ def main(overrides: list[str]) -> None:
     torch.set_num_threads(1)  # the simulation threads own the cores
     if args["single"]:  # child mode for the scaling table
         print(json.dumps(measure(args["scenario"], args["num_envs"], args["steps"], args["warmup"], args["seed"],
-                                 args["nthread"])))
+                                 args["nthread"], profile=args["profile"])))
         return
     print(f"machine: {_machine()}")
-    result = measure(args["scenario"], args["num_envs"], args["steps"], args["warmup"], args["seed"], args["nthread"])
-    print(f"{args['scenario']} x {args['num_envs']} envs: env {result['env_steps_per_s']:.0f} steps/s, "
+    result = measure(args["scenario"], args["num_envs"], args["steps"], args["warmup"], args["seed"], args["nthread"],
+                     profile=args["profile"])
+    print(f"{args['scenario']} ({args['profile']} profile) x {args['num_envs']} envs: env {result['env_steps_per_s']:.0f} steps/s, "
           f"raw {result['raw_steps_per_s']:.0f} steps/s, ratio {result['ratio']:.2f}")
     if args["baseline"]:
-        base = measure_baseline(args["scenario"], args["baseline_workers"], args["baseline_steps"], args["seed"])
+        base = measure_baseline(args["scenario"], args["baseline_workers"], args["baseline_steps"], args["seed"],
+                                args["profile"])
         result["baseline_parallelenv_steps_per_s"] = round(base, 1)
         result["baseline_workers"] = args["baseline_workers"]
         result["speedup_vs_parallelenv"] = round(result["env_steps_per_s"] / base, 2)
@@ -113,7 +116,7 @@ def main(overrides: list[str]) -> None:
         cases += [(s, args["num_envs"]) for s in ("2a1b", "3a1b", "4a3b")]
         for scenario, n in cases:
             cmd = [sys.executable, "-m", "eama.bench", "env", "single=true", f"scenario={scenario}", f"num_envs={n}",
-                   f"steps={args['steps']}", f"nthread={args['nthread']}"]
+                   f"steps={args['steps']}", f"nthread={args['nthread']}", f"profile={args['profile']}"]
             row = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1])
             print(f"  {scenario:>5} x {n:>5}: env {row['env_steps_per_s']:>8.0f}/s raw {row['raw_steps_per_s']:>8.0f}/s "
                   f"ratio {row['ratio']:.2f} peak RSS {row['peak_rss_mb']:.0f} MB")

@@ -322,7 +322,7 @@ def push_contest(num_ants: int, seconds: float = 6.0, cfg: EnvConfig | None = No
 
 
 # ---------------------------------------------------------------------------- chart
-def plot_figure1(metrics: dict[str, dict], out: str | Path) -> Path:
+def plot_figure1(metrics: dict[str, dict], out: str | Path, profile: str | None = None) -> Path:
     """Figure 1: horizontal bars of the raw metrics (left), radar of the max-normalised ones (right)."""
     import matplotlib
 
@@ -357,7 +357,8 @@ def plot_figure1(metrics: dict[str, dict], out: str | Path) -> Path:
     ax.set_ylim(0, 1.05)
     ax.set_yticks([0.25, 0.5, 0.75, 1.0], ["", "", "", "1"], fontsize=7)
     ax.legend(loc="upper right", bbox_to_anchor=(1.3, 1.12), fontsize=8)
-    fig.suptitle("Ant vs Bug, measured in simulation (radar: each metric / the larger of the two)", fontsize=10)
+    where = f", {profile} profile" if profile else ""
+    fig.suptitle(f"Ant vs Bug, measured in simulation{where} (radar: each metric / the larger of the two)", fontsize=10)
     fig.tight_layout()
     fig.savefig(out)
     plt.close(fig)
@@ -389,7 +390,7 @@ def describe(out: str | Path = "outputs/agents.png", episodes: int = 16, balance
         a, b = metrics["ants"][key], metrics["bugs"][key]
         print(f"{label:<22}{a:>10.3f}{b:>10.3f}{b / a:>9.2f}")
     print(f"gait settings of the top speed: ant {metrics['ants']['gait']}, bug {metrics['bugs']['gait']}")
-    path = plot_figure1(metrics, out)
+    path = plot_figure1(metrics, out, profile=cfg.profile)
     result["chart"] = str(path)
     print(f"chart: {path}")
     if balance:

@@ -304,3 +304,20 @@ def test_authors_reset_spawns_as_the_public_reset():
     vel = s[:, env.obs_builder.joint_qvel]
     assert vel.abs().max() <= 0.1 and vel.abs().max() > 0.09
     assert td["ants", "observation"].shape == (512, 3, 156)
+
+
+def test_authors_stage2_is_the_chase_of_the_first_alive_opponent_by_hand():
+    env = _authors("stage2")
+    env.reset()
+    for g, (x, y) in enumerate([(1.0, 0.0), (-1.0, 0.5), (2.5, 1.0)]):
+        place(env, 0, g, x, y)
+    env.prev_xy[0] = torch.tensor([[0.5, 0.0], [-0.5, 0.5], [2.5, 2.0]], dtype=torch.float64)
+    prev = env.prev_xy[0].clone()
+    nxt = step(env)
+    xy = env.sim.state_t[0, env.obs_builder.root_pos[:, :2]]
+    # ants chase the bug (the only opponent), the bug chases Ant0 (the first alive ant)
+    expect = [10.0 * max(0.0, float((xy[2] - prev[i]) @ (xy[i] - prev[i]))) for i in (0, 1)]
+    expect.append(10.0 * max(0.0, float((xy[0] - prev[2]) @ (xy[2] - prev[2]))))
+    got = nxt["ants", "reward"][0, :, 0].tolist() + nxt["bugs", "reward"][0, :, 0].tolist()
+    assert got == pytest.approx(expect, abs=1e-4)
+    assert expect[0] > 1.0 and expect[1] == 0.0  # Ant0 moved 0.5 m towards the bug; Ant1 moved away

@@ -71,6 +71,15 @@ eval:                        # deterministic evaluation
   num_envs: 16               # envs used for evaluation
   every: 0                   # also evaluate every N epochs (0: only at stage ends)
   video: true                # render one evaluation episode to the run folder when eama.envs.render exists
+  formation: true            # formation metrics of the evaluation episodes (eama.formation, docs/formation.md) as eval/formation/*
+
+study:                       # studies (docs/experiments.md): set by +study=<name> (conf/study/); name null = an ordinary run
+  name: null                 # the study this run belongs to (its run folder is then <root>/runs/<scenario>/<matchup>-s<seed>)
+  root: studies/${experiment}  # campaign folder: the run pool and one folder per study; relative paths are from the launch directory
+  title: ""                  # a line for figures and tables
+  opponent: ""               # the bugs every condition faces, in words
+  conditions: {}             # matchup name -> label (conf/matchup/<name>.yaml sets both teams)
+  parts: []                  # a combined study: the studies whose folders its runs fill
 
 hydra:                       # Hydra's own settings
   run:                       # single runs

@@ -125,6 +125,7 @@ class EvalConfig:
     num_envs: int = 16
     every: int = 0
     video: bool = True
+    formation: bool = True  # formation metrics (eama.formation) of the evaluation episodes, logged as eval/formation/*
 
 
 @dataclass
@@ -135,6 +136,19 @@ class LoggerConfig:
     project: str = "eama"
     progress_bar: bool = True
     print_every: int = 0
+
+
+@dataclass
+class StudyConfig:
+    """Set by `+study=<name>` (conf/study/, eama/study.py): where a study's runs live and which
+    team configurations (matchups, `+matchup=<name>`) belong to it. name=None: an ordinary run."""
+
+    name: Optional[str] = None
+    root: str = "studies"  # conf/config.yaml: studies/${experiment}
+    title: str = ""
+    opponent: str = ""  # the bugs every condition of the study faces, in words
+    conditions: Dict[str, str] = field(default_factory=dict)  # matchup name -> label in figures and tables
+    parts: List[str] = field(default_factory=list)  # a combined study: the studies whose folders it fills
 
 
 @dataclass
@@ -153,6 +167,7 @@ class Config:
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
+    study: StudyConfig = field(default_factory=StudyConfig)
 
     # -- derived --------------------------------------------------------------------------
     @property

@@ -173,14 +173,18 @@ def render_episode(scenario: str, policy, out_dir: str, seed: int = 0, env_overr
         print(f"eama.evaluate: eama.envs.render not available ({err}); no video written", file=sys.stderr)
         return None
     try:
+        from eama.formation import FormationRecorder  # formation metrics drawn under the strip
+
         env = make_env(scenario, num_envs=1, seed=seed, **(env_overrides or {}))
+        recorder = FormationRecorder(env, keep_series=True)
         try:
             with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-                ep = render_mod.render_episode(env, policy, every=every, progress=False)
+                ep = render_mod.render_episode(recorder, policy, every=every, progress=False)
         finally:
             env.close()
         # A short episode (smoke runs) gets as many strip panels as it has frames, up to 6.
-        paths = render_mod.write_outputs(ep, Path(out_dir) / "episode", fps=fps, strip_frames=min(6, len(ep.frames)))
+        paths = render_mod.write_outputs(ep, Path(out_dir) / "episode", fps=fps, strip_frames=min(6, len(ep.frames)),
+                                         series=recorder.series())
         return {k: str(v) for k, v in paths.items()}
     except Exception as err:  # noqa: BLE001 - rendering is optional output
         print(f"eama.evaluate: rendering failed ({type(err).__name__}: {err}); no video written", file=sys.stderr)

@@ -347,6 +347,9 @@ class Experiment:
         self._len = torch.zeros(num_envs, dtype=torch.long)
         # episode step (1-based) of each team's first elimination in the running episode; 0: none yet
         self._first_out = {t: torch.zeros(num_envs, dtype=torch.long) for t in self.team_sizes}
+        from eama.probes import StageOneProbe  # stage-1 reward of every team, for the study figures
+
+        self._probe = StageOneProbe(self.team_sizes, num_envs)
 
     @torch.no_grad()
     def collection_metrics(self, data: TensorDictBase) -> dict[str, float]:
@@ -414,6 +417,7 @@ class Experiment:
             m["collection/ants_win_rate"] = sum(o == 1 for o in self._recent) / n
             m["collection/bugs_win_rate"] = sum(o == 2 for o in self._recent) / n
             m["collection/draw_rate"] = sum(o == 3 for o in self._recent) / n
+        m.update(self._probe(data))  # collection/<team>/probe/stage1_* (eama/probes.py)
         return m
 
     # ------------------------------------------------------------------ evaluation
@@ -422,8 +426,13 @@ class Experiment:
 
         episodes = self.cfg.eval.episodes if episodes is None else episodes
         env = make_env_fn(self.cfg, stages, self.cfg.eval.num_envs, self.cfg.seed + 99991)()
+        recorder = None
+        if self.cfg.eval.formation:  # formation metrics of the same episodes (eama/formation.py)
+            from eama.formation import FormationRecorder
+
+            recorder = FormationRecorder(env)
         try:
-            s = play_episodes(env, self.policy, episodes)
+            s = play_episodes(recorder or env, self.policy, episodes)
         finally:
             env.close()
         out = {"eval/episodes": s["episodes"]}
@@ -432,6 +441,8 @@ class Experiment:
                 out[f"eval/{k.replace('mean_', '')}"] = s[k]
         out["eval/physics_resets_skipped"] = s["physics_resets_skipped"]
         out["eval/ants_win_ci95"] = s.get("ants_win_ci95")
+        if recorder is not None:
+            out.update(recorder.summary(s["results"]))
         return out
 
     # ------------------------------------------------------------------ loop
@@ -439,6 +450,9 @@ class Experiment:
         cfg, c = self.cfg, self.counters
         total_epochs = sum(p["epochs"] for p in self.phases)
         self._open_loggers()
+        from eama.provenance import code_version, record_session  # the code of this (re)start
+
+        record_session(self.run_dir, c)
         pbar = None
         if cfg.logger.progress_bar:
             from tqdm import tqdm
@@ -480,6 +494,7 @@ class Experiment:
 
             summary["video"] = render_episode(self.scenario, self.policy, str(self.run_dir), cfg.seed,
                                               dict(cfg.scenario.env))
+        summary["code"] = code_version()
         (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
         return summary
 

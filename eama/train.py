@@ -21,15 +21,30 @@ def main(cfg: DictConfig) -> float:
     from hydra.core.hydra_config import HydraConfig
 
     from eama.experiment import Experiment, RunDirError, check_resume_overrides
+    from eama.study import StudyError, prepare_run, run_prepared
 
+    errors = (ConfigError, CheckpointError, RunDirError, StudyError)
     try:
         check_resume_overrides(list(HydraConfig.get().overrides.task))
-        exp = Experiment(to_config(cfg))
-    except (ConfigError, CheckpointError, RunDirError) as err:
+        config = to_config(cfg)
+        # +study=...: the run lives in the study's pool and is skipped, resumed or started (eama/study.py)
+        plan = prepare_run(config) if config.study.name else None
+        exp = Experiment(config) if plan is None else None
+    except errors as err:
         sys.exit(f"eama.train: {err}")
     except ValueError as err:  # a model or env setting the config checks could not see
         sys.exit(f"eama.train: invalid setting: {err}")
-    summary = exp.run()
+    if plan is not None:
+        try:
+            summary = run_prepared(plan)
+        except errors as err:
+            sys.exit(f"eama.train: {err}")
+    else:
+        summary = exp.run()
+    if summary.get("skipped"):
+        print(f"\nrun folder : {summary['run_dir']} (skipped: {summary['skipped']})")
+        last = summary["phases"][-1].get("eval", {}) if summary.get("phases") else {}
+        return float(last.get("eval/ants_win_rate", float("nan")))
     print(f"\nrun folder : {summary['run_dir']}")
     print(f"curves     : {summary.get('curves')}")
     print(f"metrics    : {summary['metrics']}")

@@ -233,8 +233,13 @@ def strip_indices(n_frames: int, panels: int) -> list[int]:
     return np.linspace(0, n_frames - 1, panels).round().astype(int).tolist()
 
 
-def write_strip(ep: Episode, path: str | Path, panels: int = 6, dpi: int = 100) -> Path:
-    """Figure-7-style strip: `panels` snapshots in a row, each titled with its timestep, legend below."""
+def write_strip(ep: Episode, path: str | Path, panels: int = 6, dpi: int = 100,
+                series: dict[str, tuple[list, list]] | None = None) -> Path:
+    """Figure-7-style strip: `panels` snapshots in a row, each titled with its timestep, legend below.
+
+    `series` (optional): {name: (timesteps, values)} curves drawn one per row under the snapshots on
+    a shared time axis, with the snapshot times marked (e.g. eama.formation's per-step metrics).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -244,15 +249,38 @@ def write_strip(ep: Episode, path: str | Path, panels: int = 6, dpi: int = 100) 
     idx = strip_indices(len(ep.frames), panels)
     h, w = ep.frames[0].shape[:2]
     panel_w = 2.6  # inches per panel
-    fig, axes = plt.subplots(1, panels, figsize=(panel_w * panels, panel_w * h / w + 0.75), dpi=dpi, squeeze=False)
+    series = {k: v for k, v in (series or {}).items() if len(v[0])}
+    row_h = 0.75  # inches per series row
+    img_h = panel_w * h / w + 0.75
+    fig = plt.figure(figsize=(panel_w * panels, img_h + row_h * len(series) + (0.3 if series else 0)), dpi=dpi)
+    grid = fig.add_gridspec(1 + len(series), panels, height_ratios=[img_h] + [row_h] * len(series))
+    axes = np.array([[fig.add_subplot(grid[0, j]) for j in range(panels)]])
+    for r, (name, (ts, vs)) in enumerate(series.items(), start=1):
+        ax = fig.add_subplot(grid[r, :])
+        ax.plot(ts, vs, lw=1, color="0.2")
+        for i in idx:
+            ax.axvline(ep.timesteps[i], color="0.7", lw=0.6, ls=":")
+        ax.set_xlim(ep.timesteps[0], max(ep.timesteps[-1], ep.timesteps[0] + 1))
+        ax.set_ylabel(name, rotation=0, ha="right", va="center", fontsize=7)
+        ax.tick_params(labelsize=6)
+        if r < len(series):
+            ax.set_xticklabels([])
+        else:
+            ax.set_xlabel("control step", fontsize=7)
     for ax, i in zip(axes[0], idx):
         ax.imshow(ep.frames[i])
         ax.set_title(f"t = {ep.timesteps[i]}   R = {ep.radii[i]:.2f}", fontsize=8, pad=2)
         ax.set_xticks([])
         ax.set_yticks([])
     handles = [Patch(color=ep.colors[n], label=n.replace("Ant", "Ant ").replace("Bug", "Bug ")) for n in ep.names]
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
-    fig.subplots_adjust(left=0.005, right=0.995, top=0.9, bottom=0.16, wspace=0.03)
+    if series:
+        fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 1 - img_h / fig.get_figheight() + 0.02),
+                   ncol=len(handles), fontsize=8, frameon=False)
+        fig.subplots_adjust(left=0.08, right=0.995, top=0.95, bottom=0.35 / fig.get_figheight(), wspace=0.03,
+                            hspace=0.25)
+    else:
+        fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+        fig.subplots_adjust(left=0.005, right=0.995, top=0.9, bottom=0.16, wspace=0.03)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
@@ -261,8 +289,9 @@ def write_strip(ep: Episode, path: str | Path, panels: int = 6, dpi: int = 100) 
 
 
 def write_outputs(ep: Episode, out: str | Path, fps: int = 15, strip_frames: int = 6, video_format: str = "mp4",
-                  video: bool = True) -> dict[str, Path]:
-    """Write `<out>.mp4|.gif` (timestep and radius on every frame) and `<out>_strip.png`."""
+                  video: bool = True, series: dict[str, tuple[list, list]] | None = None) -> dict[str, Path]:
+    """Write `<out>.mp4|.gif` (timestep and radius on every frame) and `<out>_strip.png` (with optional
+    metric `series` under the snapshots, see `write_strip`)."""
     import imageio.v2 as imageio
 
     if video_format not in ("mp4", "gif"):
@@ -273,7 +302,7 @@ def write_outputs(ep: Episode, out: str | Path, fps: int = 15, strip_frames: int
         raise ValueError("the episode has no frames to write")
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    paths = {"strip": write_strip(ep, out.with_name(out.name + "_strip.png"), strip_frames)}
+    paths = {"strip": write_strip(ep, out.with_name(out.name + "_strip.png"), strip_frames, series=series)}
     if video:
         frames = [_label(f, f"t={t} R={r:.2f}") for f, t, r in zip(ep.frames, ep.timesteps, ep.radii)]
         vpath = out.with_name(out.name + "." + video_format)

@@ -146,7 +146,7 @@ def write_study_json(folder: Path, definition: dict[str, Any], cfg: Config, root
            "pool": os.path.relpath(pool_dir(root, cfg.scenario.label), folder)}
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / STUDY_FILE
-    text = json.dumps(doc, indent=1, sort_keys=True)
+    text = json.dumps(doc, indent=1)  # conditions in their definition order (the figures keep it)
     if not path.is_file() or path.read_text() != text:
         tmp = folder / f".{STUDY_FILE}.{os.getpid()}.tmp"
         tmp.write_text(text)

@@ -1,0 +1,55 @@
+"""Bradley-Terry with a side term (eama/ratings.py) against hand computations."""
+import math
+
+import numpy as np
+import pytest
+
+from eama.ratings import ELO_PER_LOGIT, bootstrap_ratings, elo, fit_bradley_terry
+
+EXACT = 1e-12  # (almost) no ridge: the maximum-likelihood estimate itself
+
+
+def test_one_pairing_gives_the_log_odds_as_side_term():
+    r = fit_bradley_terry([[3]], [[4]], ridge=EXACT)  # 3 of 4: odds 3
+    assert r.side == pytest.approx(math.log(3)) and r.ants[0] == 0 and r.bugs[0] == 0
+    assert r.p_ants_win(0, 0) == pytest.approx(0.75)
+
+
+def test_two_ants_against_one_bug_by_hand():
+    # A1 scores 3/4, A2 1/4 against the same bug: a1 - a2 = logit(3/4) - logit(1/4) = 2 ln 3, centred: +-ln 3,
+    # and the side term is what is left: logit(3/4) - ln 3 = 0.
+    r = fit_bradley_terry([[3], [1]], [[4], [4]], ridge=EXACT)
+    assert r.ants == pytest.approx([math.log(3), -math.log(3)]) and r.side == pytest.approx(0.0, abs=1e-9)
+    # Draws count half: 2 wins + 2 draws of 4 = 3 points, as 3 wins of 4.
+    w, d, n = np.array([[2], [1]]), np.array([[2], [0]]), np.array([[4], [4]])
+    assert bootstrap_ratings(w, d, n, n_boot=0, ridge=EXACT).ants == pytest.approx(r.ants)
+
+
+def test_recovers_a_consistent_matrix_and_refuses_bad_counts():
+    a, b, h = np.array([0.7, -0.2, -0.5]), np.array([0.3, -0.3]), 0.4  # centred by construction
+    n = np.full((3, 2), 100.0)
+    s = n / (1 + np.exp(-(a[:, None] - b[None] + h)))  # expected scores: the likelihood's fixed point
+    r = fit_bradley_terry(s, n, ridge=EXACT)
+    assert r.ants == pytest.approx(a, abs=1e-8) and r.bugs == pytest.approx(b, abs=1e-8)
+    assert r.side == pytest.approx(h, abs=1e-8)
+    # A pairing never played (0 games) does not move the fit.
+    n2 = n.copy()
+    n2[0, 1] = 0
+    s2 = s.copy()
+    s2[0, 1] = 0
+    r2 = fit_bradley_terry(s2, n2, ridge=EXACT)
+    assert r2.ants == pytest.approx(a, abs=1e-6) and r2.side == pytest.approx(h, abs=1e-6)
+    with pytest.raises(ValueError, match="0 <= scores <= games"):
+        fit_bradley_terry([[5]], [[4]])
+    with pytest.raises(ValueError, match="no games"):
+        fit_bradley_terry([[0]], [[0]])
+
+
+def test_perfect_records_stay_finite_and_bootstrap_covers_the_fit():
+    w = np.array([[10, 10], [0, 5]])
+    n = np.full((2, 2), 10)
+    r = bootstrap_ratings(w, np.zeros_like(w), n, n_boot=100, seed=1)
+    assert np.isfinite(r.ants).all() and r.ants[0] > r.ants[1]
+    assert (r.ants_ci[:, 0] <= r.ants + 1e-9).all() and (r.ants + 1e-9 >= r.ants_ci[:, 0]).all()
+    assert (r.ants <= r.ants_ci[:, 1] + 1e-9).all() and r.side_ci[0] <= r.side <= r.side_ci[1]
+    assert float(elo(1.0)) == pytest.approx(1500 + 400 / math.log(10)) and ELO_PER_LOGIT == pytest.approx(173.7, abs=0.1)

@@ -1,0 +1,161 @@
+"""A smoke study end to end: sweep (submitit's local executor) -> kill and resume -> report -> cross-play,
+with the formation metrics of the evaluation episodes; and the bad inputs of each tool."""
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from eama.experiment import Experiment, read_metrics
+
+ROOT = Path(__file__).resolve().parent.parent
+SMALL = ["teams.ants.mat.d_model=16", "teams.bugs.mat.d_model=16", "teams.ants.mat.d_ff=32", "teams.bugs.mat.d_ff=32",
+         "teams.ants.mlp.hidden=[32]", "teams.bugs.mlp.hidden=[32]"]
+
+
+def _train(*args):
+    return subprocess.run([sys.executable, "-m", "eama.train", "-m", *args], cwd=ROOT, capture_output=True, text=True,
+                          timeout=300)
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    root = tmp_path_factory.mktemp("studies")
+    # 1. One study, two jobs in parallel through submitit's local executor (as on SLURM with submitit_slurm).
+    r = _train("+study=arch_ablation", "experiment=smoke", "scenario=2a1b", "seed=0", f"study.root={root}",
+               "hydra/launcher=submitit_local", *SMALL)
+    assert r.returncode == 0, r.stderr[-3000:]
+    # 2. Another study whose sweep is killed: one of its jobs dies in epoch 3 (after its epoch-2 checkpoint) ...
+    from eama.experiment import compose_config
+    from eama.study import run_study_job
+
+    robust = ["+study=arch_robustness", "experiment=smoke", "scenario=2a1b", "seed=0", f"study.root={root}",
+              "train.epochs=4", *SMALL]
+    real_log = Experiment.log
+
+    def dying_log(self, metrics, phase):
+        if self.counters["epoch"] == 3 and "time/collect_s" in metrics:
+            raise KeyboardInterrupt
+        real_log(self, metrics, phase)
+
+    Experiment.log = dying_log
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_study_job(compose_config([*robust, "+matchup=mat-cur_vs_mat-cur"]))
+    finally:
+        Experiment.log = real_log
+    killed = root / "runs" / "2a1b" / "mat-cur_vs_mat-cur-s0"
+    assert not (killed / "summary.json").exists() and (killed / "checkpoints" / "last.pt").is_file()
+    # ... and the same command is run again: it resumes the killed run and starts the one never begun.
+    r2 = _train(*robust)
+    assert r2.returncode == 0, r2.stderr[-3000:]
+    return {"root": root, "sweep": r, "resume": r2, "robust": robust}
+
+
+def test_sweep_places_every_run_once_and_records_its_code(campaign):
+    root = campaign["root"]
+    pool = root / "runs" / "2a1b"
+    assert sorted(p.name for p in pool.iterdir() if not p.name.startswith(".")) == [
+        "mat-cur_vs_mat-cur-s0", "mat-cur_vs_mlp-cur-s0", "mlp-cur_vs_mat-cur-s0", "mlp-cur_vs_mlp-cur-s0"]
+    assert "Submitit 'local' sweep output dir" in campaign["sweep"].stdout
+    for study, runs in (("arch_ablation", ["mat-cur_vs_mlp-cur-s0", "mlp-cur_vs_mlp-cur-s0"]),
+                        ("arch_robustness", ["mat-cur_vs_mat-cur-s0", "mlp-cur_vs_mat-cur-s0"])):
+        folder = root / study / "2a1b"
+        assert (folder / "study.json").is_file()
+        for name in runs:
+            assert (folder / name).is_symlink() and (folder / name).resolve() == (pool / name).resolve()
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    for run in pool.glob("*-s0"):
+        summary = json.loads((run / "summary.json").read_text())
+        assert summary["code"]["commit"] == head and "dirty" in summary["code"]
+        # Formation metrics of the evaluation episodes are logged as eval/formation/*.
+        m = read_metrics(run)
+        assert {"eval/formation/spacing", "eval/formation/coverage", "eval/formation/multi_contact",
+                "eval/formation/joint_push", "eval/formation/episodes"} <= set(m)
+
+
+def test_killed_sweep_resumes_and_nothing_runs_twice(campaign):
+    from eama.experiment import compose_config
+    from eama.study import run_study_job
+
+    root = campaign["root"]
+    killed = root / "runs" / "2a1b" / "mat-cur_vs_mat-cur-s0"
+    err = campaign["resume"].stderr
+    assert "mat-cur_vs_mat-cur-s0: resuming from checkpoints/last.pt" in err
+    assert "mlp-cur_vs_mat-cur-s0: starting" in err
+    epochs = [e for e, _ in read_metrics(killed)["train/ants/loss_objective"]]
+    assert epochs == [1, 2, 3, 4]  # epoch 3 was logged again after the resume, once
+    assert [s["start_epoch"] for s in json.loads((killed / "provenance.json").read_text())["sessions"]] == [0, 2]
+    # A third time: every job is finished and skipped, nothing is written.
+    before = {p: p.stat().st_mtime_ns for p in killed.rglob("*") if p.is_file()}
+    for matchup in ("mat-cur_vs_mat-cur", "mlp-cur_vs_mat-cur"):
+        s = run_study_job(compose_config([*campaign["robust"], f"+matchup={matchup}"]))
+        assert s["skipped"] == "finished"
+    assert {p: p.stat().st_mtime_ns for p in killed.rglob("*") if p.is_file()} == before
+
+
+def test_report_figures_claims_and_formation(campaign, tmp_path):
+    from eama.report import main
+
+    doc = main([str(campaign["root"]), "--out", str(tmp_path / "rep")])
+    for key in ("stage1_2a1b", "stage2_2a1b", "report", "json"):
+        assert Path(doc["files"][key]).is_file()
+    claims = {c["id"]: c for c in doc["claims"]}
+    assert set(claims) == {"12e", "12f", "12g", "12h", "13d", "13e", "13f", "13g"}  # the 2a1b architecture claims
+    for c in claims.values():  # smoke budget: never judged against the paper, but measured
+        assert c["verdict"] == "not comparable" and "budget" in c["note"] and c["seeds"] == 1
+        assert c["frames"] > 0 and c["value"] == c["value"]
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "## The paper's claims" in md and "Formation metrics" in md and "deterministic eval win rate" in md
+    cond = {(c["study"], c["condition"]): c for c in doc["conditions"]}
+    mat = cond[("arch_ablation", "MAT ants")]
+    assert mat["eval_episodes"] == 2 and mat["formation"]["spacing"][0] > 0
+    judged = main([str(campaign["root"] / "arch_ablation"), "--out", str(tmp_path / "rep2"), "--judge-any-budget"])
+    assert {c["verdict"] for c in judged["claims"]} <= {"agree", "disagree"}
+
+
+def test_crossplay_every_ants_policy_against_every_bugs_policy(campaign, tmp_path):
+    from eama.crossplay import main
+
+    res = main([str(campaign["root"]), "--episodes", "2", "--envs-per-pairing", "2", "--bootstrap", "20",
+                "--out", str(tmp_path / "xp")])
+    assert len(res["ants"]) == len(res["bugs"]) == 4 and len(res["records"]) == 16  # the shared run counted once
+    assert all(r["episodes"] == 2 and r["wins"] + r["draws"] + r["losses"] == 2 for r in res["records"])
+    assert sum(r["co_trained"] for r in res["records"]) == 4
+    for key in ("matrix", "ratings_md", "ratings_png", "robustness", "csv", "json"):
+        assert Path(res["files"][key]).is_file()
+    ratings = Path(res["files"]["ratings_md"]).read_text()
+    assert ratings.count("| ants |") == 4 and ratings.count("| bugs |") == 4 and "Side term h" in ratings
+    assert "never met" in Path(res["files"]["robustness"]).read_text()
+
+
+def test_bad_inputs_name_what_is_wrong(campaign, tmp_path):
+    from eama.crossplay import CrossplayError, collect_runs, load_policies
+    from eama.report import ReportError, load_run
+    from eama.report import main as report_main
+
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(SystemExit, match="holds no study"):
+        report_main([str(empty)])
+    with pytest.raises(CrossplayError, match="holds no runs"):
+        collect_runs([empty])
+    # A run with a metric missing.
+    run = tmp_path / "broken"
+    shutil.copytree(campaign["root"] / "runs" / "2a1b" / "mat-cur_vs_mlp-cur-s0", run)
+    lines = (run / "metrics.csv").read_text().splitlines()
+    (run / "metrics.csv").write_text("\n".join(x for x in lines if ",collection/ants_win_rate," not in x) + "\n")
+    with pytest.raises(ReportError, match=r"broken.*has no collection/ants_win_rate in epochs 2-2"):
+        load_run(run)
+    # Runs of two scenarios in one cross-play.
+    other = Experiment.from_overrides(["experiment=smoke", "scenario=3a1b", "arch=mlp", f"run_dir={tmp_path / 'x3a1b'}",
+                                       "eval.episodes=0", *SMALL])
+    other.run()
+    runs = collect_runs([campaign["root"] / "arch_ablation" / "2a1b", tmp_path / "x3a1b"])
+    with pytest.raises(CrossplayError, match=r"different scenarios cannot meet: (2a1b|3a1b) .*(3a1b|2a1b)"):
+        load_policies(runs)
+    # A study job whose folder holds a run with other settings.
+    r = _train(*campaign["robust"][:-len(SMALL)], "train.epochs=6", *SMALL)
+    assert r.returncode != 0 and "holds a run made with other settings (train.epochs: 4 there, 6 now)" in r.stderr

@@ -240,7 +240,7 @@ def plot_matrix(records, ants, bugs, path: Path, title: str) -> Path:
 
     M = _matrix(records, ants, bugs)
     A, B = M.shape
-    fig, ax = plt.subplots(figsize=(2.0 + 0.55 * B, 1.6 + 0.4 * A))
+    fig, ax = plt.subplots(figsize=(max(6.0, 3.5 + 0.55 * B), max(3.5, 2.6 + 0.4 * A)))
     im = ax.imshow(M, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
     ax.set_xticks(range(B), [f"{p.config} bugs\n({p.run_name})" for p in bugs], rotation=60, ha="right", fontsize=6)
     ax.set_yticks(range(A), [f"{p.config} ants ({p.run_name})" for p in ants], fontsize=6)

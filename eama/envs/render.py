@@ -249,7 +249,7 @@ def write_strip(ep: Episode, path: str | Path, panels: int = 6, dpi: int = 100,
     idx = strip_indices(len(ep.frames), panels)
     h, w = ep.frames[0].shape[:2]
     panel_w = 2.6  # inches per panel
-    series = {k: v for k, v in (series or {}).items() if len(v[0])}
+    series = {k: v for k, v in (series or {}).items() if np.isfinite(np.asarray(v[1], dtype=float)).any()}
     row_h = 0.75  # inches per series row
     img_h = panel_w * h / w + 0.75
     fig = plt.figure(figsize=(panel_w * panels, img_h + row_h * len(series) + (0.3 if series else 0)), dpi=dpi)
@@ -274,10 +274,9 @@ def write_strip(ep: Episode, path: str | Path, panels: int = 6, dpi: int = 100,
         ax.set_yticks([])
     handles = [Patch(color=ep.colors[n], label=n.replace("Ant", "Ant ").replace("Bug", "Bug ")) for n in ep.names]
     if series:
-        fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 1 - img_h / fig.get_figheight() + 0.02),
-                   ncol=len(handles), fontsize=8, frameon=False)
-        fig.subplots_adjust(left=0.08, right=0.995, top=0.95, bottom=0.35 / fig.get_figheight(), wspace=0.03,
-                            hspace=0.25)
+        fig.legend(handles=handles, loc="upper center", ncol=len(handles), fontsize=8, frameon=False)
+        fig.subplots_adjust(left=0.08, right=0.995, top=1 - 0.3 / fig.get_figheight(),
+                            bottom=0.35 / fig.get_figheight(), wspace=0.03, hspace=0.25)
     else:
         fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
         fig.subplots_adjust(left=0.005, right=0.995, top=0.9, bottom=0.16, wspace=0.03)

@@ -61,7 +61,7 @@ def _is_run(p: Path) -> bool:
 def collect_runs(paths: list[str | Path], log=None) -> list[Path]:
     """Run folders named by `paths` (run folders, study folders, or folders holding either), deduplicated
     by their real path, finished ones only (an unfinished run is reported and left out)."""
-    from eama.study import STUDY_FILE, find_study_folders, study_runs
+    from eama.study import STUDY_FILE, find_study_folders, is_finished, study_runs
 
     log = log or (lambda msg: print(msg, file=sys.stderr))
     found: list[Path] = []
@@ -80,7 +80,7 @@ def collect_runs(paths: list[str | Path], log=None) -> list[Path]:
         for r in runs:
             if r.resolve() not in [f.resolve() for f in found]:
                 found.append(r)
-    finished = [r for r in found if (r / "summary.json").is_file()]
+    finished = [r for r in found if is_finished(r)]
     for r in found:
         if r not in finished:
             log(f"eama.crossplay: {r} is not finished (no summary.json); left out")

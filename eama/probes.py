@@ -66,7 +66,10 @@ class StageOneProbe:
         out: dict[str, float] = {}
         B, T = data.batch_size[:2]
         done = data["next", "done"].reshape(B, T).cpu()
+        keys = set(data.keys(include_nested=True))
         for team in TEAMS:
+            if (team, "observation") not in keys or ("next", team, "observation") not in keys:
+                continue  # a batch without observations (hand-built statistics tests): nothing to measure
             r = self.step_rewards(data, team)
             live = data[team, "alive"][..., 0].bool()
             out[f"collection/{team}/probe/stage1_reward"] = float(r[live].mean()) if live.any() else 0.0

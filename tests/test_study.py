@@ -82,6 +82,8 @@ def test_prepare_run_places_checks_and_refuses(tmp_path):
     (plan.run_dir / "config.json").write_text(json.dumps(same))
     again = prepare_run(_cfg(tmp_path, "+matchup=mat-cur_vs_mlp-cur", "seed=3"))
     assert again.action == "restart"  # a folder without a checkpoint: moved aside by run_prepared, then started
+    (plan.run_dir / "summary.json").write_text('{"run_dir": "x", "pha')  # killed while writing it: not finished
+    assert prepare_run(_cfg(tmp_path, "+matchup=mat-cur_vs_mlp-cur", "seed=3")).action == "restart"
     (plan.run_dir / "summary.json").write_text("{}")
     assert prepare_run(_cfg(tmp_path, "+matchup=mat-cur_vs_mlp-cur", "seed=3")).action == "skip"
     assert config_differences(same, other) == {"algo.lr": (0.0003, 0.0001)}

@@ -7,7 +7,7 @@ study:                       # docs/experiments.md
   parts: [arch_ablation, arch_robustness]  # studies it fills
 hydra:                       # Hydra's own settings
   sweep:                     # multirun bookkeeping under the study root
-    dir: ${study.root}/.hydra/${study.name}/${now:%Y%m%d-%H%M%S}
+    dir: ${study.root}/.hydra/${study.name}/${now:%Y%m%d-%H%M%S}  # job configs and launcher logs
   sweeper:                   # one job per matchup x the command line's seeds
     params:                  # keep equal to the union of the parts' conditions
-      +matchup: mat-cur_vs_mlp-cur,mlp-cur_vs_mlp-cur,mat-cur_vs_mat-cur,mlp-cur_vs_mat-cur
+      +matchup: mat-cur_vs_mlp-cur,mlp-cur_vs_mlp-cur,mat-cur_vs_mat-cur,mlp-cur_vs_mat-cur   # the matchups swept

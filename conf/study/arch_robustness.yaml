@@ -6,11 +6,11 @@ study:                       # docs/experiments.md
   title: Architecture robustness  # panel title
   opponent: curriculum MAT bugs  # what every condition faces
   conditions:                # matchup (conf/matchup/) -> label
-    mat-cur_vs_mat-cur: MAT ants
-    mlp-cur_vs_mat-cur: MLP ants
+    mat-cur_vs_mat-cur: MAT ants   # condition: matchup -> label
+    mlp-cur_vs_mat-cur: MLP ants   # condition: matchup -> label
 hydra:                       # Hydra's own settings
   sweep:                     # multirun bookkeeping under the study root
-    dir: ${study.root}/.hydra/${study.name}/${now:%Y%m%d-%H%M%S}
+    dir: ${study.root}/.hydra/${study.name}/${now:%Y%m%d-%H%M%S}  # job configs and launcher logs
   sweeper:                   # one job per matchup x the command line's seeds
     params:                  # keep equal to study.conditions
-      +matchup: mat-cur_vs_mat-cur,mlp-cur_vs_mat-cur
+      +matchup: mat-cur_vs_mat-cur,mlp-cur_vs_mat-cur   # the matchups swept

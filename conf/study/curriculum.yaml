@@ -7,7 +7,7 @@ study:                       # docs/experiments.md
   parts: [curriculum_ablation, curriculum_robustness]  # studies it fills
 hydra:                       # Hydra's own settings
   sweep:                     # multirun bookkeeping under the study root
-    dir: ${study.root}/.hydra/${study.name}/${now:%Y%m%d-%H%M%S}
+    dir: ${study.root}/.hydra/${study.name}/${now:%Y%m%d-%H%M%S}  # job configs and launcher logs
   sweeper:                   # one job per matchup x the command line's seeds
     params:                  # keep equal to the union of the parts' conditions
-      +matchup: mlp-cur_vs_mlp-composite,mlp-composite_vs_mlp-composite,mlp-cur_vs_mlp-cur,mlp-composite_vs_mlp-cur
+      +matchup: mlp-cur_vs_mlp-composite,mlp-composite_vs_mlp-composite,mlp-cur_vs_mlp-cur,mlp-composite_vs_mlp-cur   # the matchups swept

@@ -7,11 +7,11 @@ study:                       # docs/experiments.md
   title: Curriculum ablation # panel title
   opponent: non-curriculum MLP bugs  # what every condition faces
   conditions:                # matchup (conf/matchup/) -> label
-    mlp-cur_vs_mlp-composite: curriculum ants
-    mlp-composite_vs_mlp-composite: non-curriculum ants
+    mlp-cur_vs_mlp-composite: curriculum ants   # condition: matchup -> label
+    mlp-composite_vs_mlp-composite: non-curriculum ants   # condition: matchup -> label
 hydra:                       # Hydra's own settings
   sweep:                     # multirun bookkeeping (job logs, submitit files) under the study root
-    dir: ${study.root}/.hydra/${study.name}/${now:%Y%m%d-%H%M%S}
+    dir: ${study.root}/.hydra/${study.name}/${now:%Y%m%d-%H%M%S}  # job configs and launcher logs
   sweeper:                   # the basic sweeper: one job per matchup x the command line's seeds
     params:                  # keep equal to study.conditions (tests/test_study.py checks it)
-      +matchup: mlp-cur_vs_mlp-composite,mlp-composite_vs_mlp-composite
+      +matchup: mlp-cur_vs_mlp-composite,mlp-composite_vs_mlp-composite   # the matchups swept

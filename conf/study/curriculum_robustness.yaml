@@ -7,10 +7,10 @@ study:                       # docs/experiments.md
   opponent: curriculum MLP bugs  # what every condition faces
   conditions:                # matchup (conf/matchup/) -> label
     mlp-cur_vs_mlp-cur: curriculum ants          # shared with arch_ablation (run once)
-    mlp-composite_vs_mlp-cur: non-curriculum ants
+    mlp-composite_vs_mlp-cur: non-curriculum ants   # condition: matchup -> label
 hydra:                       # Hydra's own settings
   sweep:                     # multirun bookkeeping under the study root
-    dir: ${study.root}/.hydra/${study.name}/${now:%Y%m%d-%H%M%S}
+    dir: ${study.root}/.hydra/${study.name}/${now:%Y%m%d-%H%M%S}  # job configs and launcher logs
   sweeper:                   # one job per matchup x the command line's seeds
     params:                  # keep equal to study.conditions
-      +matchup: mlp-cur_vs_mlp-cur,mlp-composite_vs_mlp-cur
+      +matchup: mlp-cur_vs_mlp-cur,mlp-composite_vs_mlp-cur   # the matchups swept

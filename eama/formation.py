@@ -24,7 +24,6 @@ from typing import Any
 
 import mujoco
 import numpy as np
-import torch
 
 from eama.envs.config import TEAMS
 from eama.probes import self_xy_index

@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -360,12 +359,26 @@ def evaluate_claims(studies: list[Study], judge_any_budget: bool = False) -> lis
         note = budget_note(runs)
         verdict = by_numbers if (note is None or judge_any_budget) else "not comparable"
         cpu = [r.cpu_hours for r in runs]
+        if c.metric == "stage2_win_rate":  # the deterministic evaluation beside the training-time rate
+            row["eval"] = _eval_text(subj.runs) + (f" vs {_eval_text(oth.runs)}" if oth is not None else "")
         row.update(value=m, lo=lo, hi=hi, seeds=n, verdict=verdict,
                    note=(f"{note}; by the numbers: {by_numbers}" if note else ""),
                    frames=sum(r.frames for r in runs), cpu_hours=None if None in cpu else sum(cpu),
                    runs=[r.name for r in runs])
         rows.append(row)
     return rows
+
+
+def _eval_text(runs: list[RunData]) -> str:
+    """Wins of the runs' last deterministic evaluation pooled over seeds: 'rate [Wilson 95%] (k/n)'."""
+    from eama.evaluate import wilson_interval
+
+    ev = [r for r in runs if r.eval_episodes]
+    k, n = sum(r.eval_wins for r in ev), sum(r.eval_episodes for r in ev)
+    if not n:
+        return "-"
+    lo, hi = wilson_interval(k, n)
+    return f"{k / n:.2f} [{lo:.2f}, {hi:.2f}] ({k}/{n})"
 
 
 # ------------------------------------------------------------------ markdown
@@ -388,7 +401,6 @@ def _cpu(h) -> str:
 
 def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False,
                  smooth_window: int | None = None) -> dict[str, Any]:
-    from eama.evaluate import wilson_interval
     from eama.formation import DESCRIPTIONS, METRICS
 
     out.mkdir(parents=True, exist_ok=True)
@@ -419,13 +431,14 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
           "stage-1 reward = last 10% of the stage-1 epochs, win rate = last 10% of the stage-2 epochs "
           "(training episodes). Verdict rules: docs/experiments.md. Runs at a budget other than the paper's are "
           "'not comparable' (the note gives the verdict by the numbers).", "",
-          "| claim | figure | scenario | study | condition | paper | eama [95% CI] | seeds | verdict | note | frames | CPU-h |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "| claim | figure | scenario | study | condition | paper | eama [95% CI] | seeds | verdict | note | "
+          "deterministic eval win rate [Wilson 95%] | frames | CPU-h |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in claims:
         cond = c["subject"] + (f" - {c['other']}" if c["other"] else "")
         L.append(f"| {c['id']}: {c['text']} | {c['figure']} | {c['scenario']} | {c['study']} | {cond} ({c['metric']}) | "
                  f"{c['paper']} | {_fmt(c['value'], c['lo'], c['hi'])} | {c['seeds']} | **{c['verdict']}** | "
-                 f"{c.get('note', '')} | {_frames(c.get('frames'))} | {_cpu(c.get('cpu_hours'))} |")
+                 f"{c.get('note', '')} | {c.get('eval', '')} | {_frames(c.get('frames'))} | {_cpu(c.get('cpu_hours'))} |")
     if not claims:
         L.append("| (no study of this report has a claim in the paper) |||||||||||")
     L += ["", "## Final numbers per condition", "",
@@ -440,7 +453,7 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
             s2 = mean_ci([r.final("stage2") for r in c.runs])
             ev = [r for r in c.runs if r.eval_episodes]
             k, n = sum(r.eval_wins for r in ev), sum(r.eval_episodes for r in ev)
-            ev_s = "-" if not n else f"{k / n:.2f} [{wilson_interval(k, n)[0]:.2f}, {wilson_interval(k, n)[1]:.2f}] ({k}/{n})"
+            ev_s = _eval_text(c.runs)
             cpu = [r.cpu_hours for r in c.runs]
             L.append(f"| {s.scenario} | {s.name} | {c.label} | {c.matchup} | {len(c.runs)} | {_fmt(*s1[:3])} | "
                      f"{_fmt(*s2[:3])} | {ev_s} | {_frames(sum(r.frames for r in c.runs))} | "

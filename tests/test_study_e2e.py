@@ -107,6 +107,8 @@ def test_report_figures_claims_and_formation(campaign, tmp_path):
     for c in claims.values():  # smoke budget: never judged against the paper, but measured
         assert c["verdict"] == "not comparable" and "budget" in c["note"] and c["seeds"] == 1
         assert c["frames"] > 0 and c["value"] == c["value"]
+        if c["metric"] == "stage2_win_rate":  # deterministic evaluation beside the training rate: k/n of 2 episodes
+            assert c["eval"].endswith("/2)")
     md = (tmp_path / "rep" / "report.md").read_text()
     assert "## The paper's claims" in md and "Formation metrics" in md and "deterministic eval win rate" in md
     cond = {(c["study"], c["condition"]): c for c in doc["conditions"]}

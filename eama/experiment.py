@@ -352,7 +352,7 @@ class Experiment:
         self._first_out = {t: torch.zeros(num_envs, dtype=torch.long) for t in self.team_sizes}
         from eama.probes import StageOneProbe  # stage-1 reward of every team, for the study figures
 
-        self._probe = StageOneProbe(self.team_sizes, num_envs)
+        self._probe = StageOneProbe(self.team_sizes, num_envs, profile=self.cfg.profile)
 
     @torch.no_grad()
     def collection_metrics(self, data: TensorDictBase) -> dict[str, float]:

@@ -20,10 +20,10 @@ from types import SimpleNamespace
 import torch
 from tensordict import TensorDictBase
 
-from eama.envs.config import REWARD_PRESETS, TEAMS
+from eama.envs.config import TEAMS
 from eama.envs.layout import observation_layout
 
-POSITION_TERMS = ("center_progress",)  # terms computable from planar positions alone
+POSITION_TERMS = ("center_progress", "center_progress_sq")  # terms computable from planar positions alone
 
 
 def self_xy_index(num_ants: int, num_bugs: int, team: str) -> list[int]:
@@ -35,8 +35,11 @@ def self_xy_index(num_ants: int, num_bugs: int, team: str) -> list[int]:
 class StageOneProbe:
     """Stateful across batches (episodes span epochs): call once per collected batch [B, T]."""
 
-    def __init__(self, team_sizes: dict[str, int], num_envs: int, scales: dict[str, float] | None = None) -> None:
-        self.scales = dict(REWARD_PRESETS["stage1"] if scales is None else scales)
+    def __init__(self, team_sizes: dict[str, int], num_envs: int, scales: dict[str, float] | None = None,
+                 profile: str = "authors") -> None:
+        from eama.envs.profiles import get_profile
+
+        self.scales = dict(get_profile(profile).reward("stage1").scales if scales is None else scales)
         unsupported = set(self.scales) - set(POSITION_TERMS)
         if unsupported:
             raise ValueError(f"the stage-1 probe computes only {POSITION_TERMS} from positions; the stage-1 reward "

@@ -66,7 +66,8 @@ def test_contacts_and_joint_pushes_from_arrays():
 
 
 def scripted_episode_env():
-    env = make_env("3a1b", num_envs=1, seed=0, arena__radius=9.0, arena__episode_steps=3)
+    # The paper profile's bodies: the distances below are placed against their reach (bug 0.73 m).
+    env = make_env("3a1b", num_envs=1, seed=0, arena__radius=9.0, arena__episode_steps=3, profile="paper")
 
     def policy(td):
         if int(td["episode_step"].reshape(-1)[0]) == 0:

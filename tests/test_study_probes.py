@@ -6,9 +6,10 @@ from eama.experiment import Experiment, read_metrics
 SMALL = ["teams.ants.mlp.hidden=[32]", "teams.bugs.mlp.hidden=[32]", "arch=mlp", "eval.episodes=0"]
 
 
-def test_probe_is_the_stage1_reward_for_curriculum_teams_and_measured_for_the_others(tmp_path):
+@pytest.mark.parametrize("profile, term", [("authors", "center_progress_sq"), ("paper", "center_progress")])
+def test_probe_is_the_stage1_reward_for_curriculum_teams_and_measured_for_the_others(tmp_path, profile, term):
     exp = Experiment.from_overrides(["experiment=smoke", f"run_dir={tmp_path / 'r'}", *SMALL, "train.epochs=3",
-                                     "teams.bugs.curriculum=false", "teams.bugs.stage=composite"])
+                                     "teams.bugs.curriculum=false", "teams.bugs.stage=composite", f"profile={profile}"])
     exp.run()
     m = read_metrics(tmp_path / "r", "stage1")
     assert len(m["collection/ants/reward"]) == 2  # epochs 1, 2 of stage 1 (3 epochs, stage1_fraction 0.5 -> 2)
@@ -18,6 +19,7 @@ def test_probe_is_the_stage1_reward_for_curriculum_teams_and_measured_for_the_ot
                                       m["collection/ants/probe/stage1_episode_reward"]):
         assert e == e2 and probe == pytest.approx(paid, rel=1e-3, abs=1e-5)
     # The composite bugs are never paid the stage-1 term, but the probe measures it for them.
-    assert "collection/bugs/reward/center_progress" not in m and "collection/bugs/reward/center" in m
+    assert f"collection/ants/reward/{term}" in m  # the profile's own stage-1 term
+    assert f"collection/bugs/reward/{term}" not in m and "collection/bugs/reward/center" in m
     assert len(m["collection/bugs/probe/stage1_reward"]) == 2
     assert any(v != 0 for _, v in m["collection/bugs/probe/stage1_reward"])

@@ -111,6 +111,19 @@ def make_env_fn(cfg: Config, stages: dict[str, str], num_envs: int, seed: int):
                              ants_reward=stages["ants"], bugs_reward=stages["bugs"], **dict(cfg.scenario.env))
 
 
+def _worker_env(seed: int, parent_pid: int, env_fn):
+    """Build a collector worker's env after seeding the worker's own RNGs (torch, numpy, python).
+
+    A spawned worker process starts from OS entropy, and its policy samples the actions: without
+    this, `collector.num_workers > 1` runs differ from the first batch on. Called in the parent
+    process (TorchRL may build an env there for its specs), it leaves the parent's RNGs alone."""
+    if os.getpid() != parent_pid:
+        random.seed(seed)
+        np.random.seed(seed)
+        torch.manual_seed(seed)
+    return env_fn()
+
+
 class Experiment:
     def __init__(self, cfg: Config) -> None:
         # ---- config: everything that can fail is checked here, before any work -------------
@@ -273,7 +286,9 @@ class Experiment:
             return Collector(env, self.policy, frames_per_batch=frames, total_frames=-1,
                              auto_register_policy_transforms=False)
         w = cfg.collector.num_workers
-        fns = [make_env_fn(cfg, stages, cfg.collector.num_envs // w, seed + 104729 * i) for i in range(w)]
+        fns = [functools.partial(_worker_env, seed + 104729 * i, os.getpid(),
+                                 make_env_fn(cfg, stages, cfg.collector.num_envs // w, seed + 104729 * i))
+               for i in range(w)]
         from torchrl.weight_update import SharedMemWeightSyncScheme
 
         # atomic: workers act with a private copy refreshed by update_policy_weights_() after each

@@ -286,10 +286,16 @@ def test_evaluate_any_pair_of_checkpoints(tmp_path):
         evaluate_checkpoints(a["checkpoint"], c["checkpoint"], episodes=1, video=False)
 
 
-def test_multiprocess_collector(tmp_path):
-    exp, summary = smoke(tmp_path, "arch=mlp", "collector.num_workers=2", "train.epochs=2")
-    assert summary["counters"]["frames"] == 64
-    assert {e for e, _ in read_metrics(summary["run_dir"])["train/bugs/loss_objective"]} == {1, 2}
+def test_multiprocess_collector_is_reproducible(tmp_path):
+    runs = [smoke(tmp_path, "arch=mlp", "collector.num_workers=2", "train.epochs=2", name=f"w{i}")[1] for i in range(2)]
+    assert runs[0]["counters"]["frames"] == 64
+    values = []
+    for summary in runs:
+        m = read_metrics(summary["run_dir"])
+        assert {e for e, _ in m["train/bugs/loss_objective"]} == {1, 2}
+        values.append({k: v for k, v in m.items() if not k.startswith("time/")})
+    # Same seed, same numbers: the workers' own RNGs (they sample the actions) are seeded too.
+    assert len(values[0]) > 40 and values[0] == values[1]
 
 
 def test_multiprocess_workers_act_with_the_updated_weights(tmp_path):

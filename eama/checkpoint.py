@@ -33,8 +33,24 @@ class CheckpointError(ValueError):
     """A checkpoint is missing, unreadable, of another format, or built for another scenario."""
 
 
+def nonfinite_weights(payload: dict) -> list[str]:
+    """'team/name' of every model weight or buffer holding NaN/inf in a checkpoint payload."""
+    bad = []
+    for team, entry in (payload.get("teams") or {}).items():
+        for name, v in (entry.get("model_state") or {}).items():
+            if torch.is_tensor(v) and v.is_floating_point() and not bool(torch.isfinite(v).all()):
+                bad.append(f"{team}/{name}")
+    return bad
+
+
 def save_checkpoint(payload: dict, path: str | os.PathLike) -> Path:
+    """Write `payload` atomically to `path`; refuses (CheckpointError) weights holding NaN/inf, so
+    that a diverged model never replaces a good checkpoint."""
     path = Path(path)
+    bad = nonfinite_weights(payload)
+    if bad:
+        raise CheckpointError(f"not writing {str(path)!r}: model weights hold NaN/inf ({', '.join(bad[:4])}"
+                              f"{', ...' if len(bad) > 4 else ''}); the previous checkpoint is left as it was")
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:

@@ -19,6 +19,7 @@ from eama.models.mlp import ACTIVATIONS as MLP_ACTIVATIONS
 
 STAGES = tuple(REWARD_PRESETS)  # stage1, stage2, composite: a stage is a reward preset
 CURRICULA = ("none", "two_stage")
+MAX_LR = 1.0  # the largest learning rate accepted (Table 1: 3e-4; the adaptive rule stays within lr_max)
 
 
 class ConfigError(ValueError):
@@ -197,8 +198,8 @@ class Config:
                 errs.append(f"teams.{t}.arch={tc.arch!r} unknown; expected one of {list(ARCHS)}")
             if tc.stage not in STAGES:
                 errs.append(f"teams.{t}.stage={tc.stage!r} unknown; expected one of {list(STAGES)}")
-            if tc.lr is not None and not tc.lr > 0:  # also catches NaN
-                errs.append(f"teams.{t}.lr must be > 0, got {tc.lr}")
+            if tc.lr is not None and not 0 < tc.lr <= MAX_LR:  # also catches NaN and inf
+                errs.append(f"teams.{t}.lr must be a finite number in (0, {MAX_LR:g}], got {tc.lr}")
             if tc.mat.d_model % max(tc.mat.n_heads, 1) != 0:
                 errs.append(f"teams.{t}.mat.d_model={tc.mat.d_model} not divisible by n_heads={tc.mat.n_heads}")
             if min(tc.mat.n_heads, tc.mat.n_blocks, tc.mat.d_model, tc.mat.d_ff) < 1:
@@ -234,15 +235,18 @@ class Config:
                 f"algo.minibatch_size={a.minibatch_size} is larger than the batch "
                 f"(collector.num_envs x algo.horizon = {self.collector.num_envs} x {a.horizon} = {self.frames_per_batch})"
             )
-        for k in ("lr", "clip_epsilon", "kl_threshold", "max_grad_norm", "lr_min", "lr_max"):
+        for k in ("lr", "lr_min", "lr_max"):  # Adam with lr = inf or 1e6 turns every weight into NaN
+            if not 0 < getattr(a, k) <= MAX_LR:  # also catches NaN and inf
+                errs.append(f"algo.{k} must be a finite number in (0, {MAX_LR:g}], got {getattr(a, k)}")
+        for k in ("clip_epsilon", "kl_threshold", "max_grad_norm"):
             if not getattr(a, k) > 0:  # also catches NaN
                 errs.append(f"algo.{k} must be > 0, got {getattr(a, k)}")
         for k in ("gamma", "lmbda"):
             if not 0 < getattr(a, k) <= 1:
                 errs.append(f"algo.{k} must be in (0, 1], got {getattr(a, k)}")
         for k in ("critic_coeff", "entropy_coeff"):
-            if not getattr(a, k) >= 0:
-                errs.append(f"algo.{k} must be >= 0, got {getattr(a, k)}")
+            if not 0 <= getattr(a, k) < float("inf"):
+                errs.append(f"algo.{k} must be >= 0 and finite, got {getattr(a, k)}")
         if a.lr_min > a.lr_max:
             errs.append(f"algo.lr_min={a.lr_min} must not exceed algo.lr_max={a.lr_max}")
         if self.train.checkpoint_every < 0 or self.eval.every < 0:
@@ -264,6 +268,8 @@ class Config:
             errs.append(f"eval.episodes must be >= 0 and eval.num_envs >= 1, got {self.eval.episodes}, {self.eval.num_envs}")
         if self.logger.wandb_mode not in ("offline", "online", "disabled"):
             errs.append(f"logger.wandb_mode={self.logger.wandb_mode!r} unknown; expected offline, online or disabled")
+        if len(errs) == 1:
+            raise ConfigError(f"invalid configuration: {errs[0]}")
         if errs:
             raise ConfigError("invalid configuration:\n  - " + "\n  - ".join(errs))
         return self

@@ -33,7 +33,8 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictSequential
 
 from eama.algo.ppo import TeamPPO, ppo_step
-from eama.checkpoint import FORMAT, CheckpointError, load_checkpoint, rng_state, save_checkpoint, set_rng_state
+from eama.checkpoint import (FORMAT, CheckpointError, load_checkpoint, nonfinite_weights, rng_state, save_checkpoint,
+                             set_rng_state)
 from eama.config import TEAMS, Config, ConfigError, from_dict
 from eama.models import TeamPolicy, make_team_policy
 
@@ -46,6 +47,11 @@ INIT_ONLY_KWARGS = frozenset({"std_init"})  # model kwargs that only shape the i
 
 class RunDirError(FileExistsError):
     """The run folder exists and is not empty (runs are never overwritten)."""
+
+
+class TrainingError(RuntimeError):
+    """Training stopped because going on would only produce garbage (non-finite weights, physics
+    diverging in most worlds). The run folder keeps its last good checkpoint and metrics."""
 
 
 def compose_config(overrides: list[str] | None = None) -> Config:
@@ -272,7 +278,23 @@ class Experiment:
                 "run_dir": str(self.run_dir), "phases": self.phases}
 
     def save(self, name: str = "last") -> Path:
-        return save_checkpoint(self.checkpoint(), self.run_dir / "checkpoints" / f"{name}.pt")
+        path = save_checkpoint(self.checkpoint(), self.run_dir / "checkpoints" / f"{name}.pt")
+        self._saved_epoch = self.counters["epoch"]
+        return path
+
+    def _check_finite_weights(self) -> None:
+        """TrainingError if an update left NaN/inf in a model (the next collection would feed NaN
+        actions to the env, and no checkpoint may hold them)."""
+        for t, pol in self.policies.items():
+            bad = nonfinite_weights({"teams": {t: {"model_state": pol.model.state_dict()}}})
+            if bad:
+                saved = getattr(self, "_saved_epoch", None)
+                saved = "none written yet" if saved is None else f"epoch {saved}"
+                raise TrainingError(
+                    f"epoch {self.counters['epoch'] + 1}: the {t} team's weights hold NaN/inf after the update "
+                    f"({', '.join(b.split('/', 1)[1] for b in bad[:3])}) at lr {self.trainers[t].lr:g}; nothing of "
+                    f"this epoch is saved (last checkpoint: {saved}); lower teams.{t}.lr / algo.lr and start "
+                    "again (init_from= the last checkpoint keeps its weights)")
 
     # ------------------------------------------------------------------ collector
     def _make_collector(self, stages: dict[str, str]):
@@ -513,6 +535,7 @@ class Experiment:
                 torch.set_num_threads(cfg.train.update_threads)  # the simulation threads idle meanwhile
                 metrics.update(ppo_step(self.trainers, data))
                 torch.set_num_threads(cfg.train.torch_threads)
+                self._check_finite_weights()
                 if cfg.collector.num_workers > 1:
                     collector.update_policy_weights_()
                 t_train = time.perf_counter() - t1
@@ -593,4 +616,4 @@ def plot_curves(run_dir: str | os.PathLike, out: str | os.PathLike | None = None
 
 
 __all__ = ["Experiment", "compose_config", "make_env_fn", "metric_phases", "plot_curves", "read_metrics", "RunDirError",
-           "ConfigError", "CheckpointError"]
+           "TrainingError", "ConfigError", "CheckpointError"]

@@ -20,7 +20,7 @@ from eama.config import ConfigError, to_config
 def main(cfg: DictConfig) -> float:
     from hydra.core.hydra_config import HydraConfig
 
-    from eama.experiment import Experiment, RunDirError, check_resume_overrides
+    from eama.experiment import Experiment, RunDirError, TrainingError, check_resume_overrides
 
     try:
         check_resume_overrides(list(HydraConfig.get().overrides.task))
@@ -29,7 +29,10 @@ def main(cfg: DictConfig) -> float:
         sys.exit(f"eama.train: {err}")
     except ValueError as err:  # a model or env setting the config checks could not see
         sys.exit(f"eama.train: invalid setting: {err}")
-    summary = exp.run()
+    try:
+        summary = exp.run()
+    except (TrainingError, CheckpointError) as err:  # stopped cleanly; the last good checkpoint stays
+        sys.exit(f"eama.train: {err}")
     print(f"\nrun folder : {summary['run_dir']}")
     print(f"curves     : {summary.get('curves')}")
     print(f"metrics    : {summary['metrics']}")

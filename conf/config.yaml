@@ -65,6 +65,7 @@ train:                       # loop length and threads
   checkpoint_every: 25       # write checkpoints/last.pt every N epochs (and at stage ends)
   torch_threads: 1           # torch threads while collecting: 1 leaves the cores to the 2 simulation threads
   update_threads: 2          # torch threads during the PPO update (the simulation threads are idle then)
+  max_physics_reset_fraction: 0.5  # stop (error) when more than this share of an epoch's world-steps hit a physics reset (1: never)
 
 eval:                        # deterministic evaluation
   episodes: 16               # deterministic evaluation episodes at the end of each stage (0 disables)

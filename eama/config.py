@@ -118,6 +118,7 @@ class TrainConfig:
     checkpoint_every: int = 25
     torch_threads: int = 1
     update_threads: int = 2
+    max_physics_reset_fraction: float = 0.5  # stop when more of an epoch's world-steps diverge than this
 
 
 @dataclass
@@ -262,6 +263,9 @@ class Config:
         if self.train.torch_threads < 1 or self.train.update_threads < 1:
             errs.append(f"train.torch_threads and train.update_threads must be >= 1, got "
                         f"{self.train.torch_threads}, {self.train.update_threads}")
+        if not 0 <= self.train.max_physics_reset_fraction <= 1:
+            errs.append(f"train.max_physics_reset_fraction must be in [0, 1] (1: never stop), got "
+                        f"{self.train.max_physics_reset_fraction}")
         if self.train.epochs < 1:
             errs.append(f"train.epochs must be >= 1, got {self.train.epochs}")
         if self.eval.episodes < 0 or self.eval.num_envs < 1:

@@ -282,6 +282,17 @@ class Experiment:
         self._saved_epoch = self.counters["epoch"]
         return path
 
+    def _check_physics(self, resets: float, world_steps: int) -> None:
+        """TrainingError when most world-steps of a batch end in a physics reset: such a batch is
+        length-1 non-episodes, and training on it would only hide the broken physics settings."""
+        limit = self.cfg.train.max_physics_reset_fraction
+        if resets > limit * world_steps:
+            raise TrainingError(
+                f"epoch {self.counters['epoch'] + 1}: physics diverged in {resets:.0f} of {world_steps} world-steps "
+                f"({resets / world_steps:.0%}), more than train.max_physics_reset_fraction={limit:g}; check the "
+                f"arena's physics settings (scenario.env: {dict(self.cfg.scenario.env) or 'defaults'}); nothing of "
+                "this epoch is trained on or saved")
+
     def _check_finite_weights(self) -> None:
         """TrainingError if an update left NaN/inf in a model (the next collection would feed NaN
         actions to the env, and no checkpoint may hold them)."""
@@ -395,19 +406,27 @@ class Experiment:
         batches: collection/first_out_{ants,bugs} (fraction of episodes whose first elimination
         includes an agent of that team; a simultaneous ant and bug elimination counts for both),
         collection/first_out_none (no elimination at all), and collection/{team}/first_elimination_step
-        (mean episode step of the team's first elimination, over the episodes in which it lost one)."""
+        (mean episode step of the team's first elimination, over the episodes in which it lost one).
+
+        World-steps cut short by a physics reset are counted (collection/physics_resets) and left out
+        of the per-step rewards and of every episode statistic (returns, lengths, ranks, outcomes),
+        as evaluation does: a reset is no game result."""
         m: dict[str, float] = {}
         nxt = data["next"]
         B, T = data.batch_size[:2]
+        # world-steps cut short by a physics reset: zero rewards, no game result
+        reset = nxt.get("physics_reset", torch.zeros(B, T, dtype=torch.bool)).reshape(B, T).bool()
+        m["collection/physics_resets"] = float(reset.sum())
         for t in TEAMS:
-            live = data[t, "alive"].bool()
+            alive = data[t, "alive"].bool()
+            live = alive & ~reset[:, :, None, None]
             r = nxt[t, "reward"]
             m[f"collection/{t}/reward"] = float(r[live].mean()) if live.any() else 0.0
             terms = nxt.get((t, "reward_terms"), None)
             if terms is not None:
                 for name in terms.keys():
                     m[f"collection/{t}/reward/{name}"] = float(terms[name][live].mean()) if live.any() else 0.0
-            m[f"collection/{t}/alive_fraction"] = float(live.float().mean())
+            m[f"collection/{t}/alive_fraction"] = float(alive.float().mean())
         done = nxt["done"].reshape(B, T)
         outcome = nxt["outcome"].reshape(B, T)
         finished = collections.defaultdict(list)
@@ -422,23 +441,23 @@ class Experiment:
             d = done[:, s]
             if d.any():
                 idx = d.nonzero().flatten()
+                real = idx[~reset[idx, s] & (outcome[idx, s] != 0)]  # episodes with a game result
                 for t in TEAMS:
-                    finished[f"{t}/episode_reward"] += self._ret[t][idx].mean(-1).tolist()
-                    finished[f"{t}/rank"] += nxt[t, "rank"][idx, s].float().mean((-1, -2)).tolist()
+                    finished[f"{t}/episode_reward"] += self._ret[t][real].mean(-1).tolist()
+                    finished[f"{t}/rank"] += nxt[t, "rank"][real, s].float().mean((-1, -2)).tolist()
                     self._ret[t][idx] = 0
-                finished["episode_length"] += self._len[idx].tolist()
+                finished["episode_length"] += self._len[real].tolist()
                 self._len[idx] = 0
-                for i, o in zip(idx.tolist(), outcome[idx, s].tolist()):
-                    if o != 0:  # 0: aborted by a physics reset, not a game result
-                        self._recent.append(o)
-                        finished["outcome"].append(o)
-                        first = {t: int(self._first_out[t][i]) for t in TEAMS}
-                        earliest = min((v for v in first.values() if v > 0), default=0)
-                        for t in TEAMS:
-                            finished[f"first_out_{t}"].append(float(earliest > 0 and first[t] == earliest))
-                            if first[t] > 0:
-                                finished[f"{t}/first_elimination_step"].append(first[t])
-                        finished["first_out_none"].append(float(earliest == 0))
+                for i, o in zip(real.tolist(), outcome[real, s].tolist()):
+                    self._recent.append(o)
+                    finished["outcome"].append(o)
+                    first = {t: int(self._first_out[t][i]) for t in TEAMS}
+                    earliest = min((v for v in first.values() if v > 0), default=0)
+                    for t in TEAMS:
+                        finished[f"first_out_{t}"].append(float(earliest > 0 and first[t] == earliest))
+                        if first[t] > 0:
+                            finished[f"{t}/first_elimination_step"].append(first[t])
+                    finished["first_out_none"].append(float(earliest == 0))
                 for t in TEAMS:
                     self._first_out[t][idx] = 0
         self.counters["episodes"] += len(finished["episode_length"])
@@ -531,6 +550,7 @@ class Experiment:
                 if data.ndim != 2:  # [num_envs, horizon]
                     data = data.reshape(cfg.collector.num_envs, -1)
                 metrics = self.collection_metrics(data)
+                self._check_physics(metrics["collection/physics_resets"], data.numel())
                 t1 = time.perf_counter()
                 torch.set_num_threads(cfg.train.update_threads)  # the simulation threads idle meanwhile
                 metrics.update(ppo_step(self.trainers, data))

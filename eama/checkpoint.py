@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from eama import faults
+
 FORMAT = "eama-checkpoint-v1"
 REQUIRED = ("format", "scenario", "num_ants", "num_bugs", "config", "teams")
 TEAM_REQUIRED = ("arch", "model_kwargs", "model_state", "init_model_state")
@@ -58,6 +60,7 @@ def save_checkpoint(payload: dict, path: str | os.PathLike) -> Path:
             torch.save(payload, f)
             f.flush()
             os.fsync(f.fileno())
+        faults.point("ckpt_write", (payload.get("counters") or {}).get("epoch", -1))  # test hook (eama.faults)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -69,6 +72,9 @@ def save_checkpoint(payload: dict, path: str | os.PathLike) -> Path:
 def resolve_checkpoint_path(path: str | os.PathLike) -> Path:
     """A checkpoint file, or a run folder (-> its checkpoints/last.pt)."""
     p = Path(path)
+    if p.name.startswith(".") and p.name.endswith(".tmp"):
+        raise CheckpointError(f"{str(p)!r} is the temp file of an interrupted checkpoint write, never a checkpoint; "
+                              "use the checkpoints/<name>.pt next to it (resume= removes such files)")
     if p.is_dir():
         cand = p / "checkpoints" / "last.pt"
         if not cand.is_file():

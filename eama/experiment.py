@@ -32,6 +32,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictSequential
 
+from eama import faults
 from eama.algo.ppo import TeamPPO, ppo_step
 from eama.checkpoint import (FORMAT, CheckpointError, load_checkpoint, nonfinite_weights, rng_state, save_checkpoint,
                              set_rng_state)
@@ -109,6 +110,27 @@ def _load_resumable(path: str) -> dict:
     return ck
 
 
+def _write_atomic(path: Path, text: str) -> None:
+    """Write a small text file so that a kill leaves either the old or the new file, never half of one."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _json_safe(obj: Any) -> Any:
+    """NaN/inf floats -> None (strict JSON has neither), recursively."""
+    if isinstance(obj, float):
+        return obj if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    return obj
+
+
 def make_env_fn(cfg: Config, stages: dict[str, str], num_envs: int, seed: int):
     """A picklable env constructor (multi-process collectors call it in each worker)."""
     from eama.envs import make_env
@@ -152,6 +174,8 @@ class Experiment:
                                           f"model but teams.{team}.arch={cfg.team(team).arch!r}")
                 self.init_ckpts[team] = ck
         self._run_dir_path()  # an explicit run_dir that is taken fails here, before any work
+        if os.environ.get("EAMA_FAULT"):
+            faults.parse(os.environ["EAMA_FAULT"])  # a malformed test hook fails here, before any work
         torch.set_num_threads(cfg.train.torch_threads)
         self._seed(cfg.seed)
 
@@ -184,6 +208,9 @@ class Experiment:
         self.counters = {"epoch": 0, "frames": 0, "phase_index": 0, "phase_epoch": 0, "episodes": 0,
                          "wall_time_s": 0.0}
         self._recent: collections.deque = collections.deque(maxlen=RECENT)  # recent episode outcomes
+        # One record per finished phase ({name, stages, eval}), appended once its end-of-phase
+        # evaluation is logged; checkpointed, so summary.json lists every phase after any resume.
+        self.phase_results: list[dict] | None = []
         if self.resume_ckpt is not None:
             self._restore(self.resume_ckpt)
         self.run_dir = self._make_run_dir()  # only now, with everything built and checked
@@ -227,7 +254,20 @@ class Experiment:
             while p.exists():  # same second, same settings (multirun): never reuse a folder
                 p, i = Path(f"{base}-{i}"), i + 1
         (p / "checkpoints").mkdir(parents=True, exist_ok=True)
+        if self.resume_ckpt is not None:
+            self._remove_temp_files(p)
         return p
+
+    @staticmethod
+    def _remove_temp_files(run_dir: Path) -> None:
+        """Remove the temp files a killed writer left (checkpoints, metrics.csv, summary.json, configs):
+        they are never read, and only the process that made one could have finished it."""
+        stale = sorted(run_dir.glob("checkpoints/.*.tmp")) + sorted(run_dir.glob(".*.tmp")) + sorted(run_dir.glob("*.csv.tmp"))
+        for f in stale:
+            f.unlink()
+        if stale:
+            print(f"eama: removed {len(stale)} temp file(s) left by an interrupted write: "
+                  f"{[str(f.relative_to(run_dir)) for f in stale]}", file=sys.stderr)
 
     @staticmethod
     def _load_model(pol: TeamPolicy, entry: dict, team: str, source: str | None = None) -> None:
@@ -260,6 +300,8 @@ class Experiment:
         self._recent.extend(counters.pop("recent_outcomes", []))
         self.counters.update(counters)
         set_rng_state(ck["rng"])
+        # None: a checkpoint from before phase records; rebuilt from metrics.csv once the folder is known
+        self.phase_results = [dict(r) for r in ck["phase_results"]] if "phase_results" in ck else None
         print(f"eama: resuming {ck['_path']} at epoch {self.counters['epoch']} "
               f"(phase {self.counters['phase_index']}, frames {self.counters['frames']}); "
               "the configuration comes from the checkpoint", file=sys.stderr)
@@ -275,7 +317,7 @@ class Experiment:
         return {"format": FORMAT, "scenario": self.scenario, "num_ants": self.team_sizes["ants"],
                 "num_bugs": self.team_sizes["bugs"], "config": self.cfg.to_dict(), "teams": teams,
                 "counters": {**self.counters, "recent_outcomes": list(self._recent)}, "rng": rng_state(),
-                "run_dir": str(self.run_dir), "phases": self.phases}
+                "run_dir": str(self.run_dir), "phases": self.phases, "phase_results": list(self.phase_results or [])}
 
     def save(self, name: str = "last") -> Path:
         path = save_checkpoint(self.checkpoint(), self.run_dir / "checkpoints" / f"{name}.pt")
@@ -333,16 +375,17 @@ class Experiment:
     # ------------------------------------------------------------------ logging
     def _open_loggers(self) -> None:
         cfg = self.cfg
-        (self.run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1))
+        _write_atomic(self.run_dir / "config.json", json.dumps(cfg.to_dict(), indent=1))
         try:
             from omegaconf import OmegaConf
 
-            (self.run_dir / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(cfg.to_dict())))
+            _write_atomic(self.run_dir / "config.yaml", OmegaConf.to_yaml(OmegaConf.create(cfg.to_dict())))
         except Exception:  # the JSON copy is authoritative
             pass
         self._csv_path = self.run_dir / "metrics.csv"
         if self.resume_ckpt is not None and self._csv_path.exists():
-            self._truncate_metrics(self.counters["epoch"])
+            pending = self._pending_phase()
+            self._truncate_metrics(self.counters["epoch"], pending["name"] if pending else None)
         new = not self._csv_path.exists()
         self._csv_file = open(self._csv_path, "a", newline="") if cfg.logger.csv else None
         if self._csv_file is not None:
@@ -357,30 +400,44 @@ class Experiment:
                                      name=self.run_dir.name, config=cfg.to_dict(), reinit="finish_previous")
         self._loggers_open = True
 
-    def _truncate_metrics(self, epoch: int) -> None:
-        """Drop the rows a killed run logged after its last checkpoint (epochs > `epoch`): the
-        resumed run logs those epochs again. Rewritten atomically (temp file + os.replace)."""
+    def _truncate_metrics(self, epoch: int, pending_eval: str | None = None) -> None:
+        """Drop the rows a killed run logged after its last checkpoint (epochs > `epoch`), the rows of
+        a phase-end evaluation it had not finished (`pending_eval`: that phase's eval/* rows at
+        `epoch`) and a torn last line: the resumed run logs them again. Rewritten atomically."""
         with open(self._csv_path, newline="") as f:
             rows = list(csv.reader(f))
-        keep = rows[:1] + [r for r in rows[1:] if r and int(r[0]) <= epoch]
+
+        def keep_row(r: list[str]) -> bool:
+            try:
+                e, _ = int(r[0]), float(r[4])
+            except (ValueError, IndexError):
+                return False  # a line cut short by the kill
+            if len(r) != 5 or e > epoch:
+                return False
+            return not (pending_eval and e == epoch and r[2] == pending_eval and r[3].startswith("eval/"))
+
+        keep = rows[:1] + [r for r in rows[1:] if keep_row(r)]
         if len(keep) == len(rows):
             return
         tmp = self._csv_path.with_suffix(".csv.tmp")
         with open(tmp, "w", newline="") as f:
             csv.writer(f).writerows(keep)
+            f.flush()
+            os.fsync(f.fileno())
         os.replace(tmp, self._csv_path)
-        print(f"eama: metrics.csv: dropped {len(rows) - len(keep)} rows logged after epoch {epoch} "
-              "(the last checkpoint); they are logged again", file=sys.stderr)
+        print(f"eama: metrics.csv: dropped {len(rows) - len(keep)} rows logged after the last checkpoint "
+              f"(epoch {epoch}); they are logged again", file=sys.stderr)
 
     def log(self, metrics: dict[str, Any], phase: str) -> None:
         c = self.counters
         if self._csv_file is not None:
             for k, v in metrics.items():
-                if isinstance(v, (int, float)):
+                if isinstance(v, (int, float)) and np.isfinite(v):  # e.g. no rate over 0 episodes
                     self._csv.writerow([c["epoch"], c["frames"], phase, k, f"{float(v):.6g}"])
             self._csv_file.flush()
         if self._wandb is not None:
-            self._wandb.log({k: v for k, v in metrics.items() if isinstance(v, (int, float))}, step=c["epoch"])
+            self._wandb.log({k: v for k, v in metrics.items() if isinstance(v, (int, float)) and np.isfinite(v)},
+                            step=c["epoch"])
 
     def _close_loggers(self) -> None:
         if self._csv_file is not None:
@@ -484,15 +541,26 @@ class Experiment:
             env.close()
         out = {"eval/episodes": s["episodes"]}
         for k in ("ants_win_rate", "bugs_win_rate", "draw_rate", "mean_length", "mean_ants_return", "mean_bugs_return"):
-            if k in s:
+            if k in s and np.isfinite(s[k]):  # no rates over 0 counted episodes
                 out[f"eval/{k.replace('mean_', '')}"] = s[k]
         out["eval/physics_resets_skipped"] = s["physics_resets_skipped"]
-        out["eval/ants_win_ci95"] = s.get("ants_win_ci95")
+        out["eval/ants_win_ci95"] = _json_safe(s.get("ants_win_ci95"))
         return out
 
     # ------------------------------------------------------------------ loop
     def run(self) -> dict[str, Any]:
+        """Train every phase not yet done, evaluating at each phase end; write curves, video and
+        summary.json. A resumed run first redoes a phase-end evaluation a kill interrupted, and a
+        resumed finished run leaves a complete summary.json as it is."""
         cfg, c = self.cfg, self.counters
+        if self.phase_results is None:
+            self.phase_results = self._phase_results_from_metrics()
+        if self._finished():
+            done = self._read_summary()
+            if done is not None:
+                print(f"eama: {self.run_dir} has finished; summary.json is complete and left as it is", file=sys.stderr)
+                return done
+            return self._finish_run()  # killed after its last checkpoint: curves, video, summary
         total_epochs = sum(p["epochs"] for p in self.phases)
         self._open_loggers()
         pbar = None
@@ -501,9 +569,11 @@ class Experiment:
 
             pbar = tqdm(total=total_epochs, initial=c["epoch"], unit="epoch", dynamic_ncols=True,
                         desc=f"{self.scenario} {cfg.teams.ants.arch}/{cfg.teams.bugs.arch}", file=sys.stdout)
-        summary: dict[str, Any] = {"run_dir": str(self.run_dir), "phases": []}
-        last_eval: dict[str, Any] = {}
         try:
+            pending = self._pending_phase()
+            if pending is not None:  # killed during its evaluation: the checkpoint holds that phase's end
+                print(f"eama: redoing the evaluation after {pending['name']} that the kill interrupted", file=sys.stderr)
+                self._end_phase(self.phases.index(pending))
             for pi in range(c["phase_index"], len(self.phases)):
                 phase = self.phases[pi]
                 self._stages = phase["stages"]
@@ -515,20 +585,65 @@ class Experiment:
                 if c["phase_epoch"] < phase["epochs"]:
                     self._run_phase(phase, pbar)
                 c["phase_index"], c["phase_epoch"] = pi + 1, 0
-                path = self.save(phase["name"])
+                self.save(phase["name"])  # the phase's training is safe before its evaluation starts
                 self.save("last")
-                info = {"name": phase["name"], "stages": phase["stages"], "checkpoint": str(path)}
-                if cfg.eval.episodes > 0:
-                    last_eval = self.evaluate(phase["stages"])
-                    self.log(last_eval, phase["name"])
-                    info["eval"] = last_eval
-                summary["phases"].append(info)
+                self._end_phase(pi)
         finally:
             if pbar is not None:
                 pbar.close()
             self._close_loggers()
-        summary["checkpoint"] = str(self.run_dir / "checkpoints" / "last.pt")
-        summary["metrics"] = str(self._csv_path) if cfg.logger.csv else None
+        faults.point("summary", c["epoch"])
+        return self._finish_run()
+
+    def _end_phase(self, pi: int) -> None:
+        """Phase-end evaluation of phase `pi` (its checkpoint is written), logged, then recorded in
+        the phase and last checkpoints: a kill before that record makes a resume redo it."""
+        phase = self.phases[pi]
+        self._stages = phase["stages"]
+        info: dict[str, Any] = {"name": phase["name"], "stages": phase["stages"]}
+        if self.cfg.eval.episodes > 0:
+            ev = self.evaluate(phase["stages"])
+            faults.point("stage_eval", self.counters["epoch"])
+            self.log(ev, phase["name"])
+            info["eval"] = ev
+        self.phase_results.append(info)
+        self.save(phase["name"])
+        self.save("last")
+
+    def _pending_phase(self) -> dict | None:
+        """The finished phase whose end-of-phase evaluation a kill interrupted (None: none)."""
+        done = {r["name"] for r in self.phase_results or []}
+        pi = self.counters["phase_index"] - 1
+        if 0 <= pi < len(self.phases) and self.phases[pi]["name"] not in done:
+            return self.phases[pi]
+        return None
+
+    def _finished(self) -> bool:
+        return (self.counters["phase_index"] >= len(self.phases)
+                and [r["name"] for r in self.phase_results] == [p["name"] for p in self.phases])
+
+    def _summary_path(self) -> Path:
+        return self.run_dir / "summary.json"
+
+    def _read_summary(self) -> dict | None:
+        """summary.json if it is there, parses and lists every phase (else None: write it again)."""
+        try:
+            done = json.loads(self._summary_path().read_text())
+        except (OSError, ValueError):
+            return None
+        names = [ph.get("name") for ph in done.get("phases", [])] if isinstance(done, dict) else None
+        return done if names == [p["name"] for p in self.phases] else None
+
+    def _finish_run(self) -> dict[str, Any]:
+        cfg, c = self.cfg, self.counters
+        ckdir = self.run_dir / "checkpoints"
+        summary: dict[str, Any] = {"run_dir": str(self.run_dir),
+                                   "phases": [{"name": r["name"], "stages": r["stages"],
+                                               "checkpoint": str(ckdir / f"{r['name']}.pt"),
+                                               **({"eval": r["eval"]} if "eval" in r else {})}
+                                              for r in self.phase_results]}
+        summary["checkpoint"] = str(ckdir / "last.pt")
+        summary["metrics"] = str(self.run_dir / "metrics.csv") if cfg.logger.csv else None
         summary["counters"] = dict(c)
         summary["curves"] = plot_curves(self.run_dir) if cfg.logger.csv else None
         if cfg.eval.video:
@@ -536,8 +651,40 @@ class Experiment:
 
             summary["video"] = render_episode(self.scenario, self.policy, str(self.run_dir), cfg.seed,
                                               dict(cfg.scenario.env))
-        (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
+        summary = _json_safe(summary)
+        _write_atomic(self._summary_path(), json.dumps(summary, indent=1, default=str, allow_nan=False))
         return summary
+
+    def _phase_results_from_metrics(self) -> list[dict]:
+        """Phase records of a checkpoint written before they were stored: each finished phase's
+        eval/* rows at its last epoch in metrics.csv. A phase whose evaluation is missing there
+        counts as pending only if it is the checkpoint's own phase end (it is then redone)."""
+        from eama.evaluate import wilson_interval
+
+        rows: dict[tuple[int, str], dict[str, float]] = collections.defaultdict(dict)
+        path = self.run_dir / "metrics.csv"
+        if path.exists():
+            with open(path, newline="") as f:
+                for r in csv.reader(f):
+                    if len(r) == 5 and r[3].startswith("eval/"):
+                        try:
+                            rows[(int(r[0]), r[2])][r[3]] = float(r[4])
+                        except ValueError:
+                            pass
+        out, end, c = [], 0, self.counters
+        for pi in range(min(c["phase_index"], len(self.phases))):
+            ph = self.phases[pi]
+            end += ph["epochs"]
+            info: dict[str, Any] = {"name": ph["name"], "stages": ph["stages"]}
+            ev = rows.get((end, ph["name"]), {})
+            if "eval/physics_resets_skipped" in ev:  # the last of an evaluation's rows: all are there
+                n = int(ev.get("eval/episodes", 0))
+                ev["eval/ants_win_ci95"] = _json_safe(list(wilson_interval(round(ev.get("eval/ants_win_rate", 0) * n), n)))
+                info["eval"] = ev
+            elif self.cfg.eval.episodes > 0 and pi == c["phase_index"] - 1 and c["epoch"] == end:
+                break
+            out.append(info)
+        return out
 
     def _run_phase(self, phase: dict, pbar) -> None:
         cfg, c = self.cfg, self.counters
@@ -552,6 +699,7 @@ class Experiment:
                 metrics = self.collection_metrics(data)
                 self._check_physics(metrics["collection/physics_resets"], data.numel())
                 t1 = time.perf_counter()
+                faults.set_epoch(c["epoch"] + 1)
                 torch.set_num_threads(cfg.train.update_threads)  # the simulation threads idle meanwhile
                 metrics.update(ppo_step(self.trainers, data))
                 torch.set_num_threads(cfg.train.torch_threads)
@@ -577,7 +725,9 @@ class Experiment:
                 if cfg.logger.print_every and c["epoch"] % cfg.logger.print_every == 0:
                     print(json.dumps({"epoch": c["epoch"], **{k: round(v, 4) for k, v in metrics.items()
                                                               if isinstance(v, float)}}))
-                if cfg.eval.every and c["epoch"] % cfg.eval.every == 0 and cfg.eval.episodes > 0:
+                # (not at the phase's last epoch: the phase-end evaluation follows, the same episodes)
+                if (cfg.eval.every and c["epoch"] % cfg.eval.every == 0 and cfg.eval.episodes > 0
+                        and c["phase_epoch"] < phase["epochs"]):
                     self.log(self.evaluate(phase["stages"]), phase["name"])
                 if c["phase_epoch"] >= phase["epochs"]:
                     break

@@ -31,6 +31,7 @@ from tensordict import TensorDictBase
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value.functional import generalized_advantage_estimate
 
+from eama import faults
 from eama.config import AlgoConfig
 from eama.models import TeamPolicy
 from eama.models.normalization import RunningNorm
@@ -271,5 +272,6 @@ def ppo_step(trainers: dict[str, TeamPPO], data: TensorDictBase, generator: torc
         # rows with NaN/inf left out of the return and observation statistics (0 in a healthy run)
         metrics[f"train/{team}/nonfinite_rows"] = float(dropped[team] + tr.update_obs_norm(data))
         metrics[f"time/{team}/update_s"] = time.perf_counter() - t0
+        faults.point("update")  # test hook (EAMA_FAULT=update:epoch=N): a kill between the teams' updates
     return metrics
 

@@ -4,6 +4,9 @@
 """
 from __future__ import annotations
 
+import math
+from typing import Any
+
 
 def _convert(kind: type, value: str):
     if kind is bool:
@@ -36,3 +39,34 @@ def parse_overrides(overrides: list[str], defaults: dict, types: dict | None = N
         except ValueError:
             raise SystemExit(f"{prog}: {key}={value!r} is not a valid {kind.__name__}") from None
     return out
+
+
+def require(prog: str, args: dict, minimum: dict[str, int] | None = None, choices: dict[str, Any] | None = None) -> None:
+    """One-line SystemExit for a parsed option below its minimum or outside its choices (a list
+    option: every item must be one of them)."""
+    for key, lo in (minimum or {}).items():
+        if args[key] < lo:
+            raise SystemExit(f"{prog}: {key}={args[key]} must be >= {lo}")
+    for key, allowed in (choices or {}).items():
+        value = args[key]
+        items = value if isinstance(value, list) else [value]
+        if not items or any(v not in allowed for v in items):
+            raise SystemExit(f"{prog}: {key}={value!r} unknown; expected {'some' if isinstance(value, list) else 'one'} "
+                             f"of {list(allowed)}")
+
+
+def one_line(err: BaseException) -> str:
+    """An exception's message on one line (multi-line library messages joined with '; ')."""
+    lines = [ln.strip(" -\t") for ln in str(err).splitlines() if ln.strip()]
+    return "; ".join(lines) if lines else type(err).__name__
+
+
+def json_safe(obj: Any) -> Any:
+    """NaN/inf floats -> None, recursively: strict JSON has neither (e.g. a rate over 0 episodes)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    return obj

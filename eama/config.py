@@ -272,10 +272,8 @@ class Config:
             errs.append(f"eval.episodes must be >= 0 and eval.num_envs >= 1, got {self.eval.episodes}, {self.eval.num_envs}")
         if self.logger.wandb_mode not in ("offline", "online", "disabled"):
             errs.append(f"logger.wandb_mode={self.logger.wandb_mode!r} unknown; expected offline, online or disabled")
-        if len(errs) == 1:
-            raise ConfigError(f"invalid configuration: {errs[0]}")
-        if errs:
-            raise ConfigError("invalid configuration:\n  - " + "\n  - ".join(errs))
+        if errs:  # one line, every problem named
+            raise ConfigError("invalid configuration: " + "; ".join(errs))
         return self
 
 

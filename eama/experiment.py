@@ -36,6 +36,7 @@ from eama import faults
 from eama.algo.ppo import TeamPPO, ppo_step
 from eama.checkpoint import (FORMAT, CheckpointError, load_checkpoint, nonfinite_weights, rng_state, save_checkpoint,
                              set_rng_state)
+from eama.cli import json_safe
 from eama.config import TEAMS, Config, ConfigError, from_dict
 from eama.models import TeamPolicy, make_team_policy
 
@@ -118,17 +119,6 @@ def _write_atomic(path: Path, text: str) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
-
-
-def _json_safe(obj: Any) -> Any:
-    """NaN/inf floats -> None (strict JSON has neither), recursively."""
-    if isinstance(obj, float):
-        return obj if np.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    return obj
 
 
 def make_env_fn(cfg: Config, stages: dict[str, str], num_envs: int, seed: int):
@@ -544,7 +534,7 @@ class Experiment:
             if k in s and np.isfinite(s[k]):  # no rates over 0 counted episodes
                 out[f"eval/{k.replace('mean_', '')}"] = s[k]
         out["eval/physics_resets_skipped"] = s["physics_resets_skipped"]
-        out["eval/ants_win_ci95"] = _json_safe(s.get("ants_win_ci95"))
+        out["eval/ants_win_ci95"] = json_safe(s.get("ants_win_ci95"))
         return out
 
     # ------------------------------------------------------------------ loop
@@ -651,7 +641,7 @@ class Experiment:
 
             summary["video"] = render_episode(self.scenario, self.policy, str(self.run_dir), cfg.seed,
                                               dict(cfg.scenario.env))
-        summary = _json_safe(summary)
+        summary = json_safe(summary)
         _write_atomic(self._summary_path(), json.dumps(summary, indent=1, default=str, allow_nan=False))
         return summary
 
@@ -679,7 +669,7 @@ class Experiment:
             ev = rows.get((end, ph["name"]), {})
             if "eval/physics_resets_skipped" in ev:  # the last of an evaluation's rows: all are there
                 n = int(ev.get("eval/episodes", 0))
-                ev["eval/ants_win_ci95"] = _json_safe(list(wilson_interval(round(ev.get("eval/ants_win_rate", 0) * n), n)))
+                ev["eval/ants_win_ci95"] = json_safe(list(wilson_interval(round(ev.get("eval/ants_win_rate", 0) * n), n)))
                 info["eval"] = ev
             elif self.cfg.eval.episodes > 0 and pi == c["phase_index"] - 1 and c["epoch"] == end:
                 break

@@ -22,7 +22,14 @@ def main(argv: list[str] | None = None) -> None:
         given = argv[0] if argv else "(nothing)"
         sys.exit(f"eama.bench: unknown benchmark {given!r}; expected one of {names}, e.g. "
                  "`python -m eama.bench env scenario=3a2b num_envs=1024`")
-    importlib.import_module(f"eama.bench.{argv[0]}").main(argv[1:])
+    from hydra.errors import HydraException
+
+    from eama.cli import one_line
+
+    try:
+        importlib.import_module(f"eama.bench.{argv[0]}").main(argv[1:])
+    except (ValueError, KeyError, HydraException) as err:  # a setting the option checks could not see
+        sys.exit(f"eama.bench {argv[0]}: {one_line(err)}")
 
 
 if __name__ == "__main__":

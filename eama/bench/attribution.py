@@ -14,7 +14,7 @@ import time
 
 import torch
 
-from eama.bench import parse_overrides
+from eama.bench import parse_overrides, require
 
 DEFAULTS = {"num_envs": 1024, "steps": 50, "rule": "riemann_right", "n_agents": 3, "num_bugs": 2, "act_dim": 8,
             "d_model": 64, "stage1_chunk": 8192, "stage3_chunk": 512, "threads": 0, "stages": [1, 2, 3], "seed": 0}
@@ -30,7 +30,13 @@ def main(overrides: list[str]) -> None:
     from eama.attribution.synthetic import paper_obs_dim, perturbed_copy, synthetic_observations
     from eama.models.mat import MultiAgentTransformer
 
-    cfg = parse_overrides(overrides, DEFAULTS)
+    from eama.attribution.quadrature import RULES
+
+    prog = "eama.bench attribution"
+    cfg = parse_overrides(overrides, DEFAULTS, prog=prog)
+    require(prog, cfg, minimum={"num_envs": 1, "steps": 1, "n_agents": 1, "num_bugs": 1, "act_dim": 1, "d_model": 1,
+                                "stage1_chunk": 1, "stage3_chunk": 1, "threads": 0},
+            choices={"rule": list(RULES), "stages": [1, 2, 3]})
     if cfg["threads"]:
         torch.set_num_threads(cfg["threads"])
     n, N, S = cfg["n_agents"], cfg["num_envs"], cfg["steps"]

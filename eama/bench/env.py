@@ -24,7 +24,7 @@ import time
 
 import torch
 
-from eama.bench import parse_overrides
+from eama.bench import parse_overrides, require
 
 DEFAULTS = {"scenario": "3a2b", "num_envs": 1024, "steps": 40, "warmup": 5, "seed": 0, "nthread": 2,
             "baseline": True, "baseline_workers": 2, "baseline_steps": 200, "scaling": False,
@@ -90,7 +90,13 @@ def measure_baseline(scenario: str, workers: int, steps: int, seed: int) -> floa
 
 
 def main(overrides: list[str]) -> None:
-    args = parse_overrides(overrides, DEFAULTS)
+    prog = "eama.bench env"
+    args = parse_overrides(overrides, DEFAULTS, prog=prog)
+    require(prog, args, minimum={"num_envs": 1, "steps": 5, "warmup": 0, "nthread": 1, "baseline_workers": 1,
+                                 "baseline_steps": 1})  # steps: 5 interleaved rounds of at least one step
+    from eama.envs import parse_scenario
+
+    parse_scenario(args["scenario"])  # ValueError naming the expected form
     torch.set_num_threads(1)  # the simulation threads own the cores
     if args["single"]:  # child mode for the scaling table
         print(json.dumps(measure(args["scenario"], args["num_envs"], args["steps"], args["warmup"], args["seed"],

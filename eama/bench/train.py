@@ -23,7 +23,7 @@ import time
 
 import torch
 
-from eama.bench import parse_overrides
+from eama.bench import parse_overrides, require
 
 DEFAULTS = {"scenario": "3a2b", "arch": "mat", "bugs_arch": "", "num_envs": 64, "horizon": 64,
             "minibatch_size": 1024, "mini_epochs": 4, "epochs": 4, "warmup": 1, "threads": 1, "num_workers": 1}
@@ -53,16 +53,33 @@ def _ms(fn, reps: int = 5) -> float:
 
 
 def main(overrides: list[str]) -> None:
-    args = parse_overrides(overrides, DEFAULTS)
+    from eama.envs import parse_scenario
+    from eama.models import ARCHS
+
+    prog = "eama.bench train"
+    args = parse_overrides(overrides, DEFAULTS, prog=prog)
+    # warmup >= 1: the timer starts after the first batch (start-up); epochs >= 1 timed batches
+    require(prog, args, minimum={"num_envs": 1, "horizon": 1, "minibatch_size": 1, "mini_epochs": 1, "epochs": 1,
+                                 "warmup": 1, "threads": 1, "num_workers": 1},
+            choices={"arch": list(ARCHS), "bugs_arch": ["", *ARCHS]})
+    num_ants, num_bugs = parse_scenario(args["scenario"])  # ValueError naming the expected form
     torch.set_num_threads(args["threads"])
+    tmp = tempfile.mkdtemp(prefix="eama-bench-")
+    try:
+        _run(args, tmp, num_ants, num_bugs)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _run(args: dict, tmp: str, num_ants: int, num_bugs: int) -> None:
     from torchrl.collectors import Collector
     from torchrl.envs.utils import RandomPolicy
 
     from eama.algo.ppo import ppo_step
     from eama.experiment import Experiment, make_env_fn
 
-    tmp = tempfile.mkdtemp(prefix="eama-bench-")
-    over = [f"scenario={args['scenario']}", f"arch={args['arch']}", f"collector.num_envs={args['num_envs']}",
+    # any {m}a{n}b, not only the conf/scenario files
+    over = [f"scenario.num_ants={num_ants}", f"scenario.num_bugs={num_bugs}", f"arch={args['arch']}", f"collector.num_envs={args['num_envs']}",
             f"collector.num_workers={args['num_workers']}", f"algo.horizon={args['horizon']}",
             f"algo.minibatch_size={args['minibatch_size']}", f"algo.mini_epochs={args['mini_epochs']}",
             "logger=csv", "logger.progress_bar=false", "eval.episodes=0", "eval.video=false",
@@ -130,7 +147,6 @@ def main(overrides: list[str]) -> None:
                 entry["autoregressive_over_teacher_forced"] = entry["act_ms"] / entry["dist_ms"]
             decode[team] = entry
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    shutil.rmtree(tmp, ignore_errors=True)
     result = {"benchmark": "train", "scenario": exp.scenario, "ants_arch": exp.cfg.teams.ants.arch,
               "bugs_arch": exp.cfg.teams.bugs.arch, "num_envs": args["num_envs"], "horizon": args["horizon"],
               "num_workers": args["num_workers"], "threads": args["threads"], "epochs": args["epochs"],

@@ -1,7 +1,9 @@
 """`python -m eama.evaluate ants=CKPT bugs=CKPT episodes=32`: deterministic episodes, win rates with CIs.
 
 Any pair of team checkpoints (same scenario) can meet: `ants=runs/a/checkpoints/last.pt bugs=runs/b/...`;
-`checkpoint=X` takes both teams from one file. Actions are the policies' means
+`checkpoint=X` takes both teams from one file. The match is played in the arena both were trained in
+(their `config.scenario.env` overrides); checkpoints from different arenas are refused unless
+`arena=ants` or `arena=bugs` picks one. Actions are the policies' means
 (set_exploration_type(DETERMINISTIC)); resets stay random (seeded), so episodes differ.
 Writes the episode video / snapshot strip with `eama.envs.render` when that module exists.
 """
@@ -17,6 +19,7 @@ import torch
 from tensordict.nn import TensorDictSequential
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from eama.cli import json_safe
 from eama.envs.config import TEAMS
 
 OUTCOMES = {1: "ants_win", 2: "bugs_win", 3: "draw"}
@@ -117,6 +120,52 @@ def summarize(results: list[dict]) -> dict[str, Any]:
     return out
 
 
+ARENA_IGNORED = frozenset({"physics.nthread"})  # speed only: never a different game
+
+
+def arena_differences(scenario: str, a: dict, b: dict) -> dict[str, tuple]:
+    """{override key: (a's value, b's value)} of two `make_env` override sets that make different
+    arenas; {} when they resolve to the same EnvConfig (e.g. one spells out a default). Generic over
+    the keys, so any EnvConfig field (a profile included) is compared."""
+    import dataclasses
+
+    from eama.envs import EnvConfig
+
+    raw = {k: (a.get(k), b.get(k)) for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)
+           and k.replace("__", ".") not in ARENA_IGNORED}
+    if not raw:
+        return {}
+    try:
+        ra, rb = (dataclasses.asdict(EnvConfig.from_overrides(scenario, **o)) for o in (a, b))
+    except (ValueError, TypeError, AttributeError, KeyError):  # a key this version does not know: compare as given
+        return raw
+    for d in (ra, rb):
+        d["physics"].pop("nthread", None)
+    return raw if ra != rb else {}
+
+
+def resolve_arena(ck: dict[str, dict], arena: str | None = None) -> tuple[dict, str]:
+    """(make_env overrides, which arena) for a match between ck["ants"] and ck["bugs"].
+
+    arena=None: the arena both were trained in (CheckpointError if they differ); "ants" / "bugs":
+    that team's training arena."""
+    from eama.checkpoint import CheckpointError
+    from eama.checkpoint import env_overrides as checkpoint_env_overrides
+
+    ov = {t: checkpoint_env_overrides(ck[t]) for t in TEAMS}
+    if arena in TEAMS:
+        return ov[arena], arena
+    if arena not in (None, ""):
+        raise ValueError(f"arena={arena!r} unknown; expected 'ants' or 'bugs' (whose training arena to play in)")
+    diff = arena_differences(ck["ants"]["scenario"], ov["ants"], ov["bugs"])
+    if diff:
+        show = lambda v: "default" if v is None else repr(v)  # noqa: E731 - None: not overridden
+        shown = ", ".join(f"{k}: ants {show(va)} vs bugs {show(vb)}" for k, (va, vb) in diff.items())
+        raise CheckpointError(f"the ants and bugs checkpoints were trained in different arenas ({shown}); "
+                              "pass arena=ants or arena=bugs to play in one of them")
+    return ov["ants"], "both"
+
+
 def load_team_actor(ckpt: dict, team: str):
     from eama.checkpoint import team_model
     from eama.models.policy import TeamActor
@@ -127,20 +176,26 @@ def load_team_actor(ckpt: dict, team: str):
 
 def evaluate_checkpoints(ants: str, bugs: str, episodes: int = 32, num_envs: int = 16, seed: int = 0,
                          reward: str = "composite", video: bool = True, out: str | None = None,
-                         env_overrides: dict | None = None) -> dict[str, Any]:
+                         env_overrides: dict | None = None, arena: str | None = None) -> dict[str, Any]:
+    """Deterministic episodes between two team checkpoints. The arena: `env_overrides` if given, else
+    the one both were trained in (`arena="ants"|"bugs"` picks one when they differ; see resolve_arena).
+    The summary says which ("arena": {"from": "both"|"ants"|"bugs"|"given", "env_overrides": ...})."""
     from eama.checkpoint import CheckpointError, load_checkpoint
-    from eama.checkpoint import env_overrides as checkpoint_env_overrides
     from eama.envs import make_env
 
     if episodes < 1 or num_envs < 1:
         raise ValueError(f"episodes and num_envs must be >= 1, got {episodes}, {num_envs}")
+    if arena not in (None, "", *TEAMS):
+        raise ValueError(f"arena={arena!r} unknown; expected 'ants' or 'bugs' (whose training arena to play in)")
     ck = {"ants": load_checkpoint(ants, teams=["ants"]), "bugs": load_checkpoint(bugs, teams=["bugs"])}
     if ck["ants"]["scenario"] != ck["bugs"]["scenario"]:
         raise CheckpointError(f"the ants checkpoint is for {ck['ants']['scenario']!r} but the bugs one for "
                               f"{ck['bugs']['scenario']!r}; both teams must come from the same scenario")
     scenario = ck["ants"]["scenario"]
-    if env_overrides is None:  # the arena the ants were trained in (e.g. shorter smoke episodes)
-        env_overrides = checkpoint_env_overrides(ck["ants"])
+    if env_overrides is None:  # the training arena (e.g. shorter smoke episodes)
+        env_overrides, source = resolve_arena(ck, arena)
+    else:
+        source = "given"
     torch.manual_seed(seed)
     actors, archs = {}, {}
     for t in TEAMS:
@@ -152,7 +207,8 @@ def evaluate_checkpoints(ants: str, bugs: str, episodes: int = 32, num_envs: int
     finally:
         env.close()
     summary.update({"scenario": scenario, "ants_checkpoint": ck["ants"]["_path"], "bugs_checkpoint": ck["bugs"]["_path"],
-                    "ants_arch": archs["ants"], "bugs_arch": archs["bugs"]})
+                    "ants_arch": archs["ants"], "bugs_arch": archs["bugs"],
+                    "arena": {"from": source, "env_overrides": dict(env_overrides)}})
     if video:
         summary["video"] = render_episode(scenario, policy, out or str(Path(ck["ants"]["_path"]).parent), seed,
                                           env_overrides)
@@ -190,7 +246,14 @@ def render_episode(scenario: str, policy, out_dir: str, seed: int = 0, env_overr
 def _format(summary: dict) -> str:
     n = summary["episodes"]
     lines = [f"{summary['scenario']}: {summary['ants_arch']} ants vs {summary['bugs_arch']} bugs, {n} deterministic episodes"]
-    for name in OUTCOMES.values():
+    arena = summary.get("arena")
+    if arena:
+        where = {"both": "the arena both teams were trained in", "given": "the given arena"}.get(
+            arena["from"], f"the {arena['from']}' training arena")
+        lines.append(f"  arena: {where} ({arena['env_overrides'] or 'defaults'})")
+    if n == 0:
+        lines.append("  no episode counted: every one was cut short by a physics reset (rates are null in JSON)")
+    for name in OUTCOMES.values() if n else ():
         lo, hi = summary[f"{name}_ci95"]
         lines.append(f"  {name:9s} {summary[name + '_rate']:.3f}  (95% CI {lo:.3f}-{hi:.3f})")
     if summary.get("physics_resets_skipped"):
@@ -207,8 +270,8 @@ def main(argv: list[str] | None = None) -> None:
     from eama.bench import parse_overrides
 
     defaults = {"checkpoint": "", "ants": "", "bugs": "", "episodes": 32, "num_envs": 16, "seed": 0,
-                "reward": "composite", "video": True, "out": "", "json": ""}
-    args = parse_overrides(list(sys.argv[1:] if argv is None else argv), defaults)
+                "reward": "composite", "video": True, "out": "", "json": "", "arena": ""}
+    args = parse_overrides(list(sys.argv[1:] if argv is None else argv), defaults, prog="eama.evaluate")
     ants = args["ants"] or args["checkpoint"]
     bugs = args["bugs"] or args["checkpoint"]
     if not ants or not bugs:
@@ -218,13 +281,14 @@ def main(argv: list[str] | None = None) -> None:
 
     try:
         s = evaluate_checkpoints(ants, bugs, args["episodes"], args["num_envs"], args["seed"], args["reward"],
-                                 args["video"], args["out"] or None)
+                                 args["video"], args["out"] or None, arena=args["arena"] or None)
     except (CheckpointError, ValueError) as err:
         raise SystemExit(f"eama.evaluate: {err}") from None
     print(_format(s))
+    s = json_safe(s)  # strict JSON: a rate over 0 counted episodes is null, not NaN
     if args["json"]:
-        Path(args["json"]).write_text(json.dumps({k: v for k, v in s.items()}, indent=1))
-    print(json.dumps({k: v for k, v in s.items() if k != "results"}))
+        Path(args["json"]).write_text(json.dumps(s, indent=1, allow_nan=False))
+    print(json.dumps({k: v for k, v in s.items() if k != "results"}, allow_nan=False))
 
 
 if __name__ == "__main__":

@@ -43,13 +43,16 @@ def main(cfg: DictConfig) -> float:
     for ph in summary["phases"]:
         ev = ph.get("eval", {})
         if ev:
-            lo, hi = ev.get("eval/ants_win_ci95") or (float("nan"), float("nan"))
-            print(f"eval after {ph['name']}: ants win {ev.get('eval/ants_win_rate', float('nan')):.2f} "
-                  f"(95% CI {lo:.2f}-{hi:.2f}), bugs win {ev.get('eval/bugs_win_rate', float('nan')):.2f}, "
-                  f"draw {ev.get('eval/draw_rate', float('nan')):.2f} over {ev.get('eval/episodes')} episodes")
+            def f(key):  # a rate is absent (ci95 null) when no episode was counted
+                v = ev.get(key)
+                return "n/a" if v is None else f"{v:.2f}"
+            lo, hi = (f"{v:.2f}" if v is not None else "n/a" for v in (ev.get("eval/ants_win_ci95") or [None, None]))
+            print(f"eval after {ph['name']}: ants win {f('eval/ants_win_rate')} (95% CI {lo}-{hi}), "
+                  f"bugs win {f('eval/bugs_win_rate')}, draw {f('eval/draw_rate')} over {ev.get('eval/episodes')} episodes")
     # Multirun sweepers (e.g. Optuna) can optimise the returned value: the final ants win rate.
     last = summary["phases"][-1].get("eval", {}) if summary["phases"] else {}
-    return float(last.get("eval/ants_win_rate", float("nan")))
+    rate = last.get("eval/ants_win_rate")
+    return float("nan") if rate is None else float(rate)
 
 
 if __name__ == "__main__":

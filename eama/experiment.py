@@ -461,8 +461,12 @@ class Experiment:
         m: dict[str, float] = {}
         nxt = data["next"]
         B, T = data.batch_size[:2]
-        # world-steps cut short by a physics reset: zero rewards, no game result
+        done = nxt["done"].reshape(B, T)
+        outcome = nxt["outcome"].reshape(B, T)
+        # world-steps cut short by a physics reset (zero rewards, no game result); an episode end
+        # without an outcome is one too
         reset = nxt.get("physics_reset", torch.zeros(B, T, dtype=torch.bool)).reshape(B, T).bool()
+        reset = reset | (done.bool() & (outcome == 0))
         m["collection/physics_resets"] = float(reset.sum())
         for t in TEAMS:
             alive = data[t, "alive"].bool()
@@ -474,8 +478,6 @@ class Experiment:
                 for name in terms.keys():
                     m[f"collection/{t}/reward/{name}"] = float(terms[name][live].mean()) if live.any() else 0.0
             m[f"collection/{t}/alive_fraction"] = float(alive.float().mean())
-        done = nxt["done"].reshape(B, T)
-        outcome = nxt["outcome"].reshape(B, T)
         finished = collections.defaultdict(list)
         for s in range(T):
             for t in TEAMS:
@@ -488,7 +490,7 @@ class Experiment:
             d = done[:, s]
             if d.any():
                 idx = d.nonzero().flatten()
-                real = idx[~reset[idx, s] & (outcome[idx, s] != 0)]  # episodes with a game result
+                real = idx[~reset[idx, s]]  # episodes with a game result
                 for t in TEAMS:
                     finished[f"{t}/episode_reward"] += self._ret[t][real].mean(-1).tolist()
                     finished[f"{t}/rank"] += nxt[t, "rank"][real, s].float().mean((-1, -2)).tolist()

@@ -79,4 +79,6 @@ def test_elimination_order_metrics_by_hand():
     assert m["collection/first_out_none"] == 0.0
     assert m["collection/ants/first_elimination_step"] == pytest.approx((1 + 2) / 2)
     assert m["collection/bugs/first_elimination_step"] == pytest.approx((3 + 2) / 2)
-    assert m["collection/episodes_finished"] == 3.0 and list(exp._recent) == [1, 1, 2, 3, 1, 1]
+    # the reset episode is no finished episode: counted as a reset, not in the length, rank or outcomes
+    assert m["collection/episodes_finished"] == 2.0 and m["collection/physics_resets"] == 1.0
+    assert list(exp._recent) == [1, 1, 2, 3, 1, 1] and exp.counters["episodes"] == 4 + 2

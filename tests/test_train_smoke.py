@@ -336,8 +336,10 @@ def test_cli_train_multirun_and_bad_input(tmp_path):
     runs = sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("smoke-"))
     assert len(runs) == 2 and any("mat-mat" in p for p in runs) and any("mlp-mlp" in p for p in runs)
     assert r.stdout.count("checkpoint :") == 2
-    r = _cli("-m", "eama.train", "experiment=smoke", "collector.num_envs=0", f"runs_root={tmp_path / 'x'}")
-    assert r.returncode != 0 and "collector.num_envs must be >= 1, got 0" in r.stderr
+    r = _cli("-m", "eama.train", "experiment=smoke", "collector.num_envs=0", "algo.lr=inf", f"runs_root={tmp_path / 'x'}")
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    assert r.stderr.strip() == ("eama.train: invalid configuration: collector.num_envs must be >= 1, got 0; "
+                                "algo.lr must be a finite number in (0, 1], got inf")  # one line, both named
     assert not (tmp_path / "x").exists()
     r = _cli("-m", "eama.evaluate", "ants=/nonexistent.pt", "bugs=/nonexistent.pt")
     assert r.returncode != 0 and "does not exist" in r.stderr

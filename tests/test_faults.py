@@ -302,3 +302,24 @@ def test_evaluate_refuses_mixed_arenas_unless_asked(tmp_path, capsys):
     assert "no episode counted" in capsys.readouterr().out
     strict = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"non-strict JSON constant {c}"))
     assert strict["episodes"] == 0 and strict["ants_win_rate"] is None and strict["physics_resets_skipped"] > 0
+
+
+def test_resume_of_a_run_without_phase_records_rebuilds_its_summary(tmp_path):
+    # eval.every=1 in a 1 + 1 epoch run: every epoch is a stage end, evaluated once, not twice
+    run = tmp_path / "old"
+    done = Experiment.from_overrides(["experiment=smoke", "eval.every=1", f"run_dir={run}", *SMALL]).run()
+    rows = _rows(run)
+    assert len(rows) == len(set(rows)) and sum(r[2] == "eval/episodes" for r in rows) == 2
+    # A checkpoint written before phase records existed, and the summary.json an old resume left.
+    for name in ("last", "stage2"):
+        ck = torch.load(run / "checkpoints" / f"{name}.pt", weights_only=False)
+        del ck["phase_results"]
+        torch.save(ck, run / "checkpoints" / f"{name}.pt")
+    (run / "summary.json").write_text(json.dumps({**done, "phases": []}))
+    rebuilt = Experiment.from_overrides([f"resume={run}"]).run()
+    assert [p["name"] for p in rebuilt["phases"]] == ["stage1", "stage2"]
+    for new, old in zip(rebuilt["phases"], done["phases"]):
+        assert new["eval"].keys() == old["eval"].keys()
+        for key, value in old["eval"].items():  # from metrics.csv's 6 significant digits
+            assert new["eval"][key] == pytest.approx(value, rel=1e-5, abs=1e-6), key
+    assert _rows(run) == rows  # nothing evaluated or logged again

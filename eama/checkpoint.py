@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from eama import faults
+
 FORMAT = "eama-checkpoint-v1"
 REQUIRED = ("format", "scenario", "num_ants", "num_bugs", "config", "teams")
 TEAM_REQUIRED = ("arch", "model_kwargs", "model_state", "init_model_state")
@@ -33,8 +35,24 @@ class CheckpointError(ValueError):
     """A checkpoint is missing, unreadable, of another format, or built for another scenario."""
 
 
+def nonfinite_weights(payload: dict) -> list[str]:
+    """'team/name' of every model weight or buffer holding NaN/inf in a checkpoint payload."""
+    bad = []
+    for team, entry in (payload.get("teams") or {}).items():
+        for name, v in (entry.get("model_state") or {}).items():
+            if torch.is_tensor(v) and v.is_floating_point() and not bool(torch.isfinite(v).all()):
+                bad.append(f"{team}/{name}")
+    return bad
+
+
 def save_checkpoint(payload: dict, path: str | os.PathLike) -> Path:
+    """Write `payload` atomically to `path`; refuses (CheckpointError) weights holding NaN/inf, so
+    that a diverged model never replaces a good checkpoint."""
     path = Path(path)
+    bad = nonfinite_weights(payload)
+    if bad:
+        raise CheckpointError(f"not writing {str(path)!r}: model weights hold NaN/inf ({', '.join(bad[:4])}"
+                              f"{', ...' if len(bad) > 4 else ''}); the previous checkpoint is left as it was")
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
@@ -42,6 +60,7 @@ def save_checkpoint(payload: dict, path: str | os.PathLike) -> Path:
             torch.save(payload, f)
             f.flush()
             os.fsync(f.fileno())
+        faults.point("ckpt_write", (payload.get("counters") or {}).get("epoch", -1))  # test hook (eama.faults)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -53,6 +72,9 @@ def save_checkpoint(payload: dict, path: str | os.PathLike) -> Path:
 def resolve_checkpoint_path(path: str | os.PathLike) -> Path:
     """A checkpoint file, or a run folder (-> its checkpoints/last.pt)."""
     p = Path(path)
+    if p.name.startswith(".") and p.name.endswith(".tmp"):
+        raise CheckpointError(f"{str(p)!r} is the temp file of an interrupted checkpoint write, never a checkpoint; "
+                              "use the checkpoints/<name>.pt next to it (resume= removes such files)")
     if p.is_dir():
         cand = p / "checkpoints" / "last.pt"
         if not cand.is_file():

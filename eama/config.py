@@ -21,6 +21,7 @@ from eama.models.mlp import ACTIVATIONS as MLP_ACTIVATIONS
 
 STAGES = tuple(REWARD_PRESETS)  # stage1, stage2, composite: a stage is a reward preset
 CURRICULA = ("none", "two_stage")
+MAX_LR = 1.0  # the largest learning rate accepted (Table 1: 3e-4; the adaptive rule stays within lr_max)
 
 
 class ConfigError(ValueError):
@@ -121,6 +122,7 @@ class TrainConfig:
     checkpoint_every: int = 25
     torch_threads: int = 1
     update_threads: int = 2
+    max_physics_reset_fraction: float = 0.5  # stop when more of an epoch's world-steps diverge than this
 
 
 @dataclass
@@ -219,8 +221,8 @@ class Config:
                 errs.append(f"teams.{t}.arch={tc.arch!r} unknown; expected one of {list(ARCHS)}")
             if tc.stage not in STAGES:
                 errs.append(f"teams.{t}.stage={tc.stage!r} unknown; expected one of {list(STAGES)}")
-            if tc.lr is not None and not tc.lr > 0:  # also catches NaN
-                errs.append(f"teams.{t}.lr must be > 0, got {tc.lr}")
+            if tc.lr is not None and not 0 < tc.lr <= MAX_LR:  # also catches NaN and inf
+                errs.append(f"teams.{t}.lr must be a finite number in (0, {MAX_LR:g}], got {tc.lr}")
             if tc.mat.d_model % max(tc.mat.n_heads, 1) != 0:
                 errs.append(f"teams.{t}.mat.d_model={tc.mat.d_model} not divisible by n_heads={tc.mat.n_heads}")
             if min(tc.mat.n_heads, tc.mat.n_blocks, tc.mat.d_model, tc.mat.d_ff) < 1:
@@ -258,15 +260,18 @@ class Config:
                 f"algo.minibatch_size={a.minibatch_size} is larger than the batch "
                 f"(collector.num_envs x algo.horizon = {self.collector.num_envs} x {a.horizon} = {self.frames_per_batch})"
             )
-        for k in ("lr", "clip_epsilon", "kl_threshold", "max_grad_norm", "lr_min", "lr_max", "reward_scale"):
+        for k in ("lr", "lr_min", "lr_max"):  # Adam with lr = inf or 1e6 turns every weight into NaN
+            if not 0 < getattr(a, k) <= MAX_LR:  # also catches NaN and inf
+                errs.append(f"algo.{k} must be a finite number in (0, {MAX_LR:g}], got {getattr(a, k)}")
+        for k in ("clip_epsilon", "kl_threshold", "max_grad_norm", "reward_scale"):
             if not getattr(a, k) > 0:  # also catches NaN
                 errs.append(f"algo.{k} must be > 0, got {getattr(a, k)}")
         for k in ("gamma", "lmbda"):
             if not 0 < getattr(a, k) <= 1:
                 errs.append(f"algo.{k} must be in (0, 1], got {getattr(a, k)}")
         for k in ("critic_coeff", "entropy_coeff"):
-            if not getattr(a, k) >= 0:
-                errs.append(f"algo.{k} must be >= 0, got {getattr(a, k)}")
+            if not 0 <= getattr(a, k) < float("inf"):
+                errs.append(f"algo.{k} must be >= 0 and finite, got {getattr(a, k)}")
         if not math.isfinite(a.reward_scale):
             errs.append(f"algo.reward_scale must be a finite number > 0, got {a.reward_scale}")
         if a.lr_min > a.lr_max:
@@ -284,14 +289,17 @@ class Config:
         if self.train.torch_threads < 1 or self.train.update_threads < 1:
             errs.append(f"train.torch_threads and train.update_threads must be >= 1, got "
                         f"{self.train.torch_threads}, {self.train.update_threads}")
+        if not 0 <= self.train.max_physics_reset_fraction <= 1:
+            errs.append(f"train.max_physics_reset_fraction must be in [0, 1] (1: never stop), got "
+                        f"{self.train.max_physics_reset_fraction}")
         if self.train.epochs < 1:
             errs.append(f"train.epochs must be >= 1, got {self.train.epochs}")
         if self.eval.episodes < 0 or self.eval.num_envs < 1:
             errs.append(f"eval.episodes must be >= 0 and eval.num_envs >= 1, got {self.eval.episodes}, {self.eval.num_envs}")
         if self.logger.wandb_mode not in ("offline", "online", "disabled"):
             errs.append(f"logger.wandb_mode={self.logger.wandb_mode!r} unknown; expected offline, online or disabled")
-        if errs:
-            raise ConfigError("invalid configuration:\n  - " + "\n  - ".join(errs))
+        if errs:  # one line, every problem named
+            raise ConfigError("invalid configuration: " + "; ".join(errs))
         return self
 
 

@@ -20,7 +20,7 @@ from eama.config import ConfigError, to_config
 def main(cfg: DictConfig) -> float:
     from hydra.core.hydra_config import HydraConfig
 
-    from eama.experiment import Experiment, RunDirError, check_resume_overrides
+    from eama.experiment import Experiment, RunDirError, TrainingError, check_resume_overrides
     from eama.study import StudyError, prepare_run, run_prepared
 
     errors = (ConfigError, CheckpointError, RunDirError, StudyError)
@@ -34,13 +34,10 @@ def main(cfg: DictConfig) -> float:
         sys.exit(f"eama.train: {err}")
     except ValueError as err:  # a model or env setting the config checks could not see
         sys.exit(f"eama.train: invalid setting: {err}")
-    if plan is not None:
-        try:
-            summary = run_prepared(plan)
-        except errors as err:
-            sys.exit(f"eama.train: {err}")
-    else:
-        summary = exp.run()
+    try:
+        summary = run_prepared(plan) if plan is not None else exp.run()
+    except errors + (TrainingError,) as err:  # stopped cleanly; the last good checkpoint stays
+        sys.exit(f"eama.train: {err}")
     if summary.get("skipped"):
         print(f"\nrun folder : {summary['run_dir']} (skipped: {summary['skipped']})")
         last = summary["phases"][-1].get("eval", {}) if summary.get("phases") else {}
@@ -55,13 +52,16 @@ def main(cfg: DictConfig) -> float:
     for ph in summary["phases"]:
         ev = ph.get("eval", {})
         if ev:
-            lo, hi = ev.get("eval/ants_win_ci95") or (float("nan"), float("nan"))
-            print(f"eval after {ph['name']}: ants win {ev.get('eval/ants_win_rate', float('nan')):.2f} "
-                  f"(95% CI {lo:.2f}-{hi:.2f}), bugs win {ev.get('eval/bugs_win_rate', float('nan')):.2f}, "
-                  f"draw {ev.get('eval/draw_rate', float('nan')):.2f} over {ev.get('eval/episodes')} episodes")
+            def f(key):  # a rate is absent (ci95 null) when no episode was counted
+                v = ev.get(key)
+                return "n/a" if v is None else f"{v:.2f}"
+            lo, hi = (f"{v:.2f}" if v is not None else "n/a" for v in (ev.get("eval/ants_win_ci95") or [None, None]))
+            print(f"eval after {ph['name']}: ants win {f('eval/ants_win_rate')} (95% CI {lo}-{hi}), "
+                  f"bugs win {f('eval/bugs_win_rate')}, draw {f('eval/draw_rate')} over {ev.get('eval/episodes')} episodes")
     # Multirun sweepers (e.g. Optuna) can optimise the returned value: the final ants win rate.
     last = summary["phases"][-1].get("eval", {}) if summary["phases"] else {}
-    return float(last.get("eval/ants_win_rate", float("nan")))
+    rate = last.get("eval/ants_win_rate")
+    return float("nan") if rate is None else float(rate)
 
 
 if __name__ == "__main__":

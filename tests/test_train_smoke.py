@@ -286,10 +286,16 @@ def test_evaluate_any_pair_of_checkpoints(tmp_path):
         evaluate_checkpoints(a["checkpoint"], c["checkpoint"], episodes=1, video=False)
 
 
-def test_multiprocess_collector(tmp_path):
-    exp, summary = smoke(tmp_path, "arch=mlp", "collector.num_workers=2", "train.epochs=2")
-    assert summary["counters"]["frames"] == 64
-    assert {e for e, _ in read_metrics(summary["run_dir"])["train/bugs/loss_objective"]} == {1, 2}
+def test_multiprocess_collector_is_reproducible(tmp_path):
+    runs = [smoke(tmp_path, "arch=mlp", "collector.num_workers=2", "train.epochs=2", name=f"w{i}")[1] for i in range(2)]
+    assert runs[0]["counters"]["frames"] == 64
+    values = []
+    for summary in runs:
+        m = read_metrics(summary["run_dir"])
+        assert {e for e, _ in m["train/bugs/loss_objective"]} == {1, 2}
+        values.append({k: v for k, v in m.items() if not k.startswith("time/")})
+    # Same seed, same numbers: the workers' own RNGs (they sample the actions) are seeded too.
+    assert len(values[0]) > 40 and values[0] == values[1]
 
 
 def test_multiprocess_workers_act_with_the_updated_weights(tmp_path):
@@ -330,8 +336,10 @@ def test_cli_train_multirun_and_bad_input(tmp_path):
     runs = sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("smoke-"))
     assert len(runs) == 2 and any("mat-mat" in p for p in runs) and any("mlp-mlp" in p for p in runs)
     assert r.stdout.count("checkpoint :") == 2
-    r = _cli("-m", "eama.train", "experiment=smoke", "collector.num_envs=0", f"runs_root={tmp_path / 'x'}")
-    assert r.returncode != 0 and "collector.num_envs must be >= 1, got 0" in r.stderr
+    r = _cli("-m", "eama.train", "experiment=smoke", "collector.num_envs=0", "algo.lr=inf", f"runs_root={tmp_path / 'x'}")
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    assert r.stderr.strip() == ("eama.train: invalid configuration: collector.num_envs must be >= 1, got 0; "
+                                "algo.lr must be a finite number in (0, 1], got inf")  # one line, both named
     assert not (tmp_path / "x").exists()
     r = _cli("-m", "eama.evaluate", "ants=/nonexistent.pt", "bugs=/nonexistent.pt")
     assert r.returncode != 0 and "does not exist" in r.stderr

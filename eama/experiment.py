@@ -568,7 +568,7 @@ class Experiment:
             return self._finish_run()  # killed after its last checkpoint: curves, video, summary
         total_epochs = sum(p["epochs"] for p in self.phases)
         self._open_loggers()
-        from eama.provenance import code_version, record_session  # the code of this (re)start
+        from eama.provenance import record_session  # the code of this (re)start
 
         record_session(self.run_dir, c)
         pbar = None
@@ -659,6 +659,8 @@ class Experiment:
 
             summary["video"] = render_episode(self.scenario, self.policy, str(self.run_dir), cfg.seed,
                                               {"profile": cfg.profile, **dict(cfg.scenario.env)})
+        from eama.provenance import code_version
+
         summary["code"] = code_version()
         summary = json_safe(summary)
         _write_atomic(self._summary_path(), json.dumps(summary, indent=1, default=str, allow_nan=False))

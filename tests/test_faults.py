@@ -119,7 +119,7 @@ def test_kills_at_every_moment_then_resume_lose_nothing(tmp_path):
         assert every_epoch <= names_at[e], (e, every_epoch - names_at[e])
     assert {(e, ph) for e, ph, _ in rows} == set(phase_at.items())
     evals = sorted(r for r in rows if r[2].startswith("eval/"))
-    assert evals == sorted(r for r in ref_rows if r[2].startswith("eval/")) and len(evals) == 2 * 8
+    assert evals == sorted(r for r in ref_rows if r[2].startswith("eval/")) and {e for e, _, _ in evals} == {4, 8}
     # A complete summary, as the uninterrupted run's.
     assert summary.keys() == ref_summary.keys() == json.loads((run / "summary.json").read_text()).keys()
     assert [(p["name"], p["stages"], Path(p["checkpoint"]).name, sorted(p["eval"])) for p in summary["phases"]] == \
@@ -287,12 +287,13 @@ def test_evaluate_refuses_mixed_arenas_unless_asked(tmp_path, capsys):
                                          r"arenas \(arena__radius: ants default vs bugs 5.0\); pass arena=ants or arena=bugs"):
         main([f"ants={ants}", f"bugs={wide}", "episodes=2", "num_envs=2", "video=false"])
     # Any recorded env key counts, one this version does not know too (e.g. a body profile).
-    with pytest.raises(CheckpointError, match=r"profile: ants default vs bugs 'paper'"):
+    with pytest.raises(CheckpointError, match=r"profile: ants 'authors' vs bugs 'paper'"):
         evaluate_checkpoints(ants, other_arena("profile.pt", profile="paper"), episodes=2, num_envs=2, video=False)
     same = other_arena("same.pt", arena__radius=4.5, physics__nthread=1)  # the default spelled out; speed only
     assert evaluate_checkpoints(ants, same, episodes=2, num_envs=2, video=False)["arena"]["from"] == "both"
     s = evaluate_checkpoints(ants, wide, episodes=2, num_envs=2, video=False, arena="bugs")
-    assert s["arena"] == {"from": "bugs", "env_overrides": {"arena__episode_steps": 16, "arena__radius": 5.0}}
+    assert s["arena"] == {"from": "bugs", "env_overrides": {"profile": "authors", "arena__episode_steps": 16,
+                                                            "arena__radius": 5.0}}
     with pytest.raises(SystemExit, match="eama.evaluate: arena='both' unknown; expected 'ants' or 'bugs'"):
         main([f"ants={ants}", f"bugs={wide}", "arena=both", "video=false"])
     # No counted episode (every one cut short by a physics reset): null in strict JSON, never NaN.
@@ -319,7 +320,9 @@ def test_resume_of_a_run_without_phase_records_rebuilds_its_summary(tmp_path):
     rebuilt = Experiment.from_overrides([f"resume={run}"]).run()
     assert [p["name"] for p in rebuilt["phases"]] == ["stage1", "stage2"]
     for new, old in zip(rebuilt["phases"], done["phases"]):
-        assert new["eval"].keys() == old["eval"].keys()
-        for key, value in old["eval"].items():  # from metrics.csv's 6 significant digits
+        # metrics.csv holds no NaN rows, so a metric that was null (e.g. the collinearity of 2 ants) is absent
+        logged = {k: v for k, v in old["eval"].items() if v is not None}
+        assert new["eval"].keys() == logged.keys()
+        for key, value in logged.items():  # from metrics.csv's 6 significant digits
             assert new["eval"][key] == pytest.approx(value, rel=1e-5, abs=1e-6), key
     assert _rows(run) == rows  # nothing evaluated or logged again

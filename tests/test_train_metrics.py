@@ -1,6 +1,7 @@
 """Experiment.collection_metrics on hand-built [B, T] batches: elimination-order metrics, tracked
 across batches, physics resets left out."""
 import collections
+import types
 
 import pytest
 import torch
@@ -46,6 +47,7 @@ def _batch(eliminations, dones, start_alive=None):
 def _experiment():
     exp = Experiment.__new__(Experiment)  # just the statistics, no env or models
     exp.team_sizes, exp.counters = dict(SIZES), {"episodes": 0}
+    exp.cfg = types.SimpleNamespace(profile="authors")  # the stage-1 probe reads the run's profile
     exp._recent = collections.deque(maxlen=200)
     exp._reset_episode_stats(B)
     return exp

@@ -1,6 +1,6 @@
 """The paper's quantitative claims about the studies (Figures 5, 6, 12-15 captions), as data.
 
-Each claim names the scenario, the study panel, the condition by its label in conf/study/*.yaml
+Each claim names the scenario, the study panel, the condition by its label in eama/conf/study/*.yaml
 ("curriculum ants", "non-curriculum ants", "MAT ants", "MLP ants"), the quantity, and what the paper
 says about it. Quantities (eama/report.py computes them per seed, then mean and 95% interval):
 

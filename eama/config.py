@@ -1,4 +1,4 @@
-"""Typed configuration behind every Hydra group in conf/.
+"""Typed configuration behind every Hydra group in eama/conf/.
 
 Hydra composes the YAML; `to_config` merges it onto these dataclasses (OmegaConf structured
 config: an unknown key or a wrongly typed value raises) and `Config.validate()` checks the
@@ -70,7 +70,10 @@ class TeamConfig:
     mlp: MlpConfig = field(default_factory=MlpConfig)
 
     def model_kwargs(self) -> dict:
-        return dict(asdict(self.mat) if self.arch == "mat" else asdict(self.mlp))
+        """The options of this team's architecture (a third architecture gets none silently)."""
+        if self.arch not in ("mat", "mlp"):
+            raise ConfigError(f"teams.*.arch={self.arch!r} has no options block; expected one of ['mat', 'mlp']")
+        return dict(asdict(getattr(self, self.arch)))
 
 
 @dataclass
@@ -146,11 +149,11 @@ class LoggerConfig:
 
 @dataclass
 class StudyConfig:
-    """Set by `+study=<name>` (conf/study/, eama/study.py): where a study's runs live and which
+    """Set by `+study=<name>` (eama/conf/study/, eama/study.py): where a study's runs live and which
     team configurations (matchups, `+matchup=<name>`) belong to it. name=None: an ordinary run."""
 
     name: Optional[str] = None
-    root: str = "studies"  # conf/config.yaml: studies/${experiment}
+    root: str = "studies"  # eama/conf/config.yaml: studies/${experiment}
     title: str = ""
     opponent: str = ""  # the bugs every condition of the study faces, in words
     conditions: Dict[str, str] = field(default_factory=dict)  # matchup name -> label in figures and tables

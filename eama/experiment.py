@@ -40,7 +40,7 @@ from eama.cli import json_safe
 from eama.config import TEAMS, Config, ConfigError, from_dict
 from eama.models import TeamPolicy, make_team_policy
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+CONF_DIR = Path(__file__).resolve().parent / "conf"  # shipped inside the package
 
 
 RECENT = 200  # episodes in the logged win/draw/loss window (checkpointed as counters["recent_outcomes"])
@@ -57,7 +57,7 @@ class TrainingError(RuntimeError):
 
 
 def compose_config(overrides: list[str] | None = None) -> Config:
-    """Compose conf/ with Hydra's compose API (as `python -m eama.train` would) and validate it."""
+    """Compose eama/conf/ with Hydra's compose API (as `python -m eama.train` would) and validate it."""
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 

@@ -1,4 +1,4 @@
-"""`python -m eama.train [overrides]`: Hydra entry point (conf/config.yaml); see docs/training.md.
+"""`python -m eama.train [overrides]`: Hydra entry point (eama/conf/config.yaml); see docs/training.md.
 
     python -m eama.train                                 # laptop two-stage curriculum, 2v1, MAT vs MAT
     python -m eama.train scenario=3a2b arch=mat          # another scenario
@@ -16,7 +16,7 @@ from eama.checkpoint import CheckpointError
 from eama.config import ConfigError, to_config
 
 
-@hydra.main(config_path="../conf", config_name="config", version_base="1.3")
+@hydra.main(config_path="conf", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float:
     from hydra.core.hydra_config import HydraConfig
 

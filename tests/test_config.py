@@ -124,7 +124,7 @@ def test_every_yaml_key_is_commented():
     from pathlib import Path
 
     root = Path(__file__).resolve().parent.parent
-    files = sorted((root / "conf").rglob("*.yaml")) + sorted((root / "experiments" / "sweep").glob("*.yaml"))
+    files = sorted((root / "eama" / "conf").rglob("*.yaml")) + sorted((root / "experiments" / "sweep").glob("*.yaml"))
     assert len(files) >= 15
     key = re.compile(r"^\s*(- )?[A-Za-z_@+/][\w.@/+-]*:")
     missing = [f"{f.relative_to(root)}:{i}: {line.strip()}" for f in files
@@ -147,7 +147,7 @@ def test_sweep_configs_compose(sweep):
     root = Path(__file__).resolve().parent.parent
     extra = [f"+sweep={sweep}", f"hydra.searchpath=[file://{root / 'experiments'}]"]
     GlobalHydra.instance().clear()
-    with initialize_config_dir(str(root / "conf"), version_base="1.3"):
+    with initialize_config_dir(str(root / "eama" / "conf"), version_base="1.3"):
         base = compose("config", overrides=extra, return_hydra_config=True)
         params = dict(base.hydra.sweeper.params)
         assert params
@@ -155,3 +155,12 @@ def test_sweep_configs_compose(sweep):
             for v in str(values).split(","):
                 to_config(compose("config", overrides=extra + [f"{key}={v}"]))
     GlobalHydra.instance().clear()
+
+
+def test_model_kwargs_belong_to_the_teams_architecture():
+    from eama.config import TeamConfig
+
+    assert set(TeamConfig(arch="mat").model_kwargs()) == {"d_model", "n_heads", "n_blocks", "d_ff", "std_init"}
+    assert "shared_trunk" in TeamConfig(arch="mlp").model_kwargs()
+    with pytest.raises(ConfigError, match="arch='gru' has no options block"):
+        TeamConfig(arch="gru").model_kwargs()

@@ -2,4 +2,4 @@
 name: null                   # optional "{m}a{n}b" label; null derives it from the counts (a mismatch fails)
 num_ants: 2                  # ants team size
 num_bugs: 1                  # bugs team size
-env: {}                      # extra keyword overrides for eama.envs.make_env (e.g. scenario.env.episode_length=200)
+env: {}                      # extra keyword overrides for eama.envs.make_env (e.g. +scenario.env.arena__episode_steps=200)

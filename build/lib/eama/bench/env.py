@@ -1,0 +1,132 @@
+"""`python -m eama.bench env scenario=3a2b num_envs=1024 [profile=authors|paper] [baseline=true] [scaling=false]`
+
+Measures
+- env_steps_per_s: `SumoEnv.step` with TensorDicts in and out (fixed random actions),
+- raw_steps_per_s: the same worlds stepped by the bare C rollout (same substeps and threads,
+  state fed back, nothing else),
+- ratio = env / raw (how much the Python side costs),
+- baseline_steps_per_s: a TorchRL `ParallelEnv` of single-env instances (2 workers), the
+  pattern a user would otherwise write, and speedup = env / baseline,
+- with scaling=true, a table over num_envs (64..1024) and agent counts, each in a fresh
+  process so that its peak memory (max RSS) is its own.
+The last printed line is one JSON object.
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import time
+
+import torch
+
+from eama.bench import parse_overrides, require
+
+DEFAULTS = {"scenario": "3a2b", "num_envs": 1024, "steps": 40, "warmup": 5, "seed": 0, "nthread": 2,
+            "baseline": True, "baseline_workers": 2, "baseline_steps": 200, "scaling": False,
+            "single": False, "profile": "authors"}
+
+
+def _machine() -> str:
+    return f"{platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, {platform.python_version()}"
+
+
+def _peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def measure(scenario: str, num_envs: int, steps: int, warmup: int, seed: int, nthread: int, rounds: int = 5,
+            profile: str = "authors") -> dict:
+    from eama.envs import make_env
+
+    env = make_env(scenario, num_envs=num_envs, seed=seed, profile=profile, physics__nthread=nthread)
+    td = env.rand_action(env.reset())
+    for _ in range(warmup):
+        env.step(td)
+    # Interleave env and raw rounds on the same worlds so host noise hits both alike; keep medians.
+    env_rates, raw_rates = [], []
+    per_round = max(1, steps // rounds)
+    for _ in range(rounds):
+        start = time.perf_counter()
+        for _ in range(per_round):
+            env.step(td)
+        env_rates.append(per_round * num_envs / (time.perf_counter() - start))
+        start = time.perf_counter()
+        for _ in range(per_round):
+            env.sim.step()  # the bare C stepping, nothing else
+        raw_rates.append(per_round * num_envs / (time.perf_counter() - start))
+    env_rate, raw_rate = statistics.median(env_rates), statistics.median(raw_rates)
+    return {"scenario": scenario, "profile": profile, "num_envs": num_envs, "env_steps_per_s": round(env_rate, 1),
+            "raw_steps_per_s": round(raw_rate, 1), "ratio": round(env_rate / raw_rate, 3),
+            "peak_rss_mb": round(_peak_rss_mb(), 1)}
+
+
+def _make_single(scenario: str, seed: int, profile: str = "authors"):
+    from eama.envs import make_env
+
+    return make_env(scenario, num_envs=1, seed=seed, profile=profile, physics__nthread=1)
+
+
+def measure_baseline(scenario: str, workers: int, steps: int, seed: int, profile: str = "authors") -> float:
+    """env-steps/s of ParallelEnv(workers x single-env instances)."""
+    from functools import partial
+
+    from torchrl.envs import ParallelEnv
+
+    env = ParallelEnv(workers, partial(_make_single, scenario, seed, profile))
+    try:
+        td = env.rand_action(env.reset())
+        for _ in range(5):
+            env.step(td)
+        start = time.perf_counter()
+        for _ in range(steps):
+            env.step(td)
+        return steps * workers / (time.perf_counter() - start)
+    finally:
+        env.close()
+
+
+def main(overrides: list[str]) -> None:
+    prog = "eama.bench env"
+    args = parse_overrides(overrides, DEFAULTS, prog=prog)
+    require(prog, args, minimum={"num_envs": 1, "steps": 5, "warmup": 0, "nthread": 1, "baseline_workers": 1,
+                                 "baseline_steps": 1})  # steps: 5 interleaved rounds of at least one step
+    from eama.envs import parse_scenario
+
+    parse_scenario(args["scenario"])  # ValueError naming the expected form
+    torch.set_num_threads(1)  # the simulation threads own the cores
+    if args["single"]:  # child mode for the scaling table
+        print(json.dumps(measure(args["scenario"], args["num_envs"], args["steps"], args["warmup"], args["seed"],
+                                 args["nthread"], profile=args["profile"])))
+        return
+    print(f"machine: {_machine()}")
+    result = measure(args["scenario"], args["num_envs"], args["steps"], args["warmup"], args["seed"], args["nthread"],
+                     profile=args["profile"])
+    print(f"{args['scenario']} ({args['profile']} profile) x {args['num_envs']} envs: env {result['env_steps_per_s']:.0f} steps/s, "
+          f"raw {result['raw_steps_per_s']:.0f} steps/s, ratio {result['ratio']:.2f}")
+    if args["baseline"]:
+        base = measure_baseline(args["scenario"], args["baseline_workers"], args["baseline_steps"], args["seed"],
+                                args["profile"])
+        result["baseline_parallelenv_steps_per_s"] = round(base, 1)
+        result["baseline_workers"] = args["baseline_workers"]
+        result["speedup_vs_parallelenv"] = round(result["env_steps_per_s"] / base, 2)
+        print(f"ParallelEnv({args['baseline_workers']} x single env): {base:.0f} steps/s "
+              f"-> eama is {result['speedup_vs_parallelenv']:.1f}x faster")
+    if args["scaling"]:
+        table = []
+        cases = [(args["scenario"], n) for n in (64, 128, 256, 512, 1024)]
+        cases += [(s, args["num_envs"]) for s in ("2a1b", "3a1b", "4a3b")]
+        for scenario, n in cases:
+            cmd = [sys.executable, "-m", "eama.bench", "env", "single=true", f"scenario={scenario}", f"num_envs={n}",
+                   f"steps={args['steps']}", f"nthread={args['nthread']}", f"profile={args['profile']}"]
+            row = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1])
+            print(f"  {scenario:>5} x {n:>5}: env {row['env_steps_per_s']:>8.0f}/s raw {row['raw_steps_per_s']:>8.0f}/s "
+                  f"ratio {row['ratio']:.2f} peak RSS {row['peak_rss_mb']:.0f} MB")
+            table.append(row)
+        result["scaling"] = table
+    result["machine"] = _machine()
+    print(json.dumps(result))

@@ -1,0 +1,161 @@
+"""`python -m eama.bench train scenario=3a2b arch=mat`: training throughput vs simulation alone.
+
+- env_frames_per_s: the same envs in the same TorchRL Collector, random actions (simulation only).
+- train_frames_per_s: collection with the real policies + both teams' PPO updates (the training loop).
+- ratio = train / env. On 2 cores simulation and learning cannot overlap, so ratio >= 0.5 says
+  learning costs no more than simulating.
+- MAT autoregressive decoding cost: ms per rollout call (`act`, n decoder passes) vs the
+  teacher-forced loss pass (`dist`, one decoder pass) vs the encoder alone, per team.
+- Seconds per epoch by part (simulation, the policy's share of collection, advantages, each
+  team's PPO update, the rest) and `ratio_bound_free_rollout` = simulate / (simulate + advantages
+  + updates): the ratio the loop could reach if rollout inference and overheads cost nothing.
+- Peak resident memory of the process (ru_maxrss).
+Defaults are the laptop preset (64 envs x horizon 64, minibatch 1024, 4 mini-epochs).
+Last line: one JSON object.
+"""
+from __future__ import annotations
+
+import json
+import resource
+import shutil
+import tempfile
+import time
+
+import torch
+
+from eama.bench import parse_overrides, require
+
+DEFAULTS = {"scenario": "3a2b", "arch": "mat", "bugs_arch": "", "num_envs": 64, "horizon": 64,
+            "minibatch_size": 1024, "mini_epochs": 4, "epochs": 4, "warmup": 1, "threads": 1, "num_workers": 1}
+
+
+def _timed_batches(collector, n: int, warmup: int, fn=None) -> tuple[float, int]:
+    frames, t0, it = 0, None, 0
+    for data in collector:
+        if fn is not None:
+            fn(data)
+        it += 1
+        if it == warmup:
+            t0 = time.perf_counter()
+        elif it > warmup:
+            frames += data.numel()
+        if it >= warmup + n:
+            break
+    return time.perf_counter() - t0, frames
+
+
+def _ms(fn, reps: int = 5) -> float:
+    fn()
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        fn()
+    return 1e3 * (time.perf_counter() - t0) / reps
+
+
+def main(overrides: list[str]) -> None:
+    from eama.envs import parse_scenario
+    from eama.models import ARCHS
+
+    prog = "eama.bench train"
+    args = parse_overrides(overrides, DEFAULTS, prog=prog)
+    # warmup >= 1: the timer starts after the first batch (start-up); epochs >= 1 timed batches
+    require(prog, args, minimum={"num_envs": 1, "horizon": 1, "minibatch_size": 1, "mini_epochs": 1, "epochs": 1,
+                                 "warmup": 1, "threads": 1, "num_workers": 1},
+            choices={"arch": list(ARCHS), "bugs_arch": ["", *ARCHS]})
+    num_ants, num_bugs = parse_scenario(args["scenario"])  # ValueError naming the expected form
+    torch.set_num_threads(args["threads"])
+    tmp = tempfile.mkdtemp(prefix="eama-bench-")
+    try:
+        _run(args, tmp, num_ants, num_bugs)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _run(args: dict, tmp: str, num_ants: int, num_bugs: int) -> None:
+    from torchrl.collectors import Collector
+    from torchrl.envs.utils import RandomPolicy
+
+    from eama.algo.ppo import ppo_step
+    from eama.experiment import Experiment, make_env_fn
+
+    # any {m}a{n}b, not only the conf/scenario files
+    over = [f"scenario.num_ants={num_ants}", f"scenario.num_bugs={num_bugs}", f"arch={args['arch']}", f"collector.num_envs={args['num_envs']}",
+            f"collector.num_workers={args['num_workers']}", f"algo.horizon={args['horizon']}",
+            f"algo.minibatch_size={args['minibatch_size']}", f"algo.mini_epochs={args['mini_epochs']}",
+            "logger=csv", "logger.progress_bar=false", "eval.episodes=0", "eval.video=false",
+            f"run_dir={tmp}/run", f"train.torch_threads={args['threads']}"]
+    if args["bugs_arch"]:
+        over.append(f"teams.bugs.arch={args['bugs_arch']}")
+    exp = Experiment.from_overrides(over)
+    stages = exp.phases[0]["stages"]
+    print(f"bench train: {exp.scenario} ants={exp.cfg.teams.ants.arch} bugs={exp.cfg.teams.bugs.arch} "
+          f"{args['num_envs']} envs x {args['horizon']} steps, {args['epochs']} timed epochs")
+
+    # Simulation alone: same env, same collector class, random actions.
+    env = make_env_fn(exp.cfg, stages, args["num_envs"], 0)()
+    col = Collector(env, RandomPolicy(env.full_action_spec), frames_per_batch=exp.cfg.frames_per_batch,
+                    total_frames=-1, auto_register_policy_transforms=False)
+    t_env, f_env = _timed_batches(col, args["epochs"], args["warmup"])
+    col.shutdown()
+    env_fps = f_env / t_env
+
+    # Training: real policies + PPO for both teams on every batch.
+    col = exp._make_collector(stages)
+    exp._reset_episode_stats(args["num_envs"])
+
+    marks, parts = [time.perf_counter()], []  # per epoch: collection end/learning end, and seconds by part
+
+    def learn(data):
+        t_in = time.perf_counter()
+        exp.collection_metrics(data)
+        torch.set_num_threads(exp.cfg.train.update_threads)
+        m = ppo_step(exp.trainers, data)
+        torch.set_num_threads(exp.cfg.train.torch_threads)
+        if args["num_workers"] > 1:
+            col.update_policy_weights_()
+        parts.append({"collect": t_in - marks[-1], "advantages": m["time/advantages_s"],
+                      **{f"update_{t}": m[f"time/{t}/update_s"] for t in exp.trainers if f"time/{t}/update_s" in m}})
+        marks.append(time.perf_counter())
+
+    t_train, f_train = _timed_batches(col, args["epochs"], args["warmup"], learn)
+    col.shutdown()
+    train_fps = f_train / t_train
+    # Where an epoch's time goes (timed epochs only): simulation alone (from the random-action
+    # run), the policy's share of collection, advantages, each team's update, everything else.
+    timed = parts[args["warmup"]:]
+    epoch = {key: sum(p[key] for p in timed) / len(timed) for key in timed[0]}
+    sim = f_train / len(timed) / env_fps  # this epoch's frames at the random-action rate
+    update = sum(v for key, v in epoch.items() if key.startswith("update_"))
+    epoch_s = {"total": t_train / len(timed), "simulate": sim, "policy_in_collection": epoch["collect"] - sim,
+               **{key: v for key, v in epoch.items() if key != "collect"}}
+    epoch_s["other"] = epoch_s["total"] - epoch["collect"] - epoch["advantages"] - update
+    # The best ratio learning could reach if rollout inference and all overheads were free.
+    ratio_bound = sim / (sim + update + epoch["advantages"])
+
+    # Decoding cost per team on a rollout-sized batch [num_envs, n, obs].
+    decode = {}
+    with torch.no_grad():
+        for team, pol in exp.policies.items():
+            model = pol.model
+            n, d = pol.model_kwargs["n_agents"], pol.model_kwargs["obs_dim"]
+            obs = torch.randn(args["num_envs"], n, d)
+            act = torch.randn(args["num_envs"], n, pol.model_kwargs["act_dim"])
+            entry = {"arch": pol.arch, "n_agents": n, "act_ms": _ms(lambda: model.act(obs)),
+                     "dist_ms": _ms(lambda: model.dist(obs, act))}
+            if pol.arch == "mat":
+                entry["encode_ms"] = _ms(lambda: model.encode(obs))
+                entry["autoregressive_over_teacher_forced"] = entry["act_ms"] / entry["dist_ms"]
+            decode[team] = entry
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    result = {"benchmark": "train", "scenario": exp.scenario, "ants_arch": exp.cfg.teams.ants.arch,
+              "bugs_arch": exp.cfg.teams.bugs.arch, "num_envs": args["num_envs"], "horizon": args["horizon"],
+              "num_workers": args["num_workers"], "threads": args["threads"], "epochs": args["epochs"],
+              "env_frames_per_s": round(env_fps, 1), "train_frames_per_s": round(train_fps, 1),
+              "ratio": round(train_fps / env_fps, 3),
+              "epoch_s": {k: round(v, 4) for k, v in epoch_s.items()},
+              "ratio_bound_free_rollout": round(ratio_bound, 3), "decode": decode, "peak_rss_mb": round(peak_mb, 1)}
+    print(f"env {env_fps:.0f} frames/s, train {train_fps:.0f} frames/s, ratio {train_fps / env_fps:.2f}, "
+          f"peak RSS {peak_mb:.0f} MB")
+    print("seconds per epoch: " + ", ".join(f"{k} {v:.3f}" for k, v in epoch_s.items())
+          + f"; ratio with a free rollout <= {ratio_bound:.2f}")
+    print(json.dumps(result))

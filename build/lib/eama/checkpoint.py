@@ -1,0 +1,168 @@
+"""Checkpoints in the project format "eama-checkpoint-v1", written atomically.
+
+{"format": "eama-checkpoint-v1", "scenario": "3a2b", "num_ants": 3, "num_bugs": 2,
+ "config": plain dict (eama.config.Config.to_dict()),
+ "teams": {team: {"arch": "mat"|"mlp", "model_kwargs": {...}, "model_state": state_dict,
+                  "init_model_state": state_dict at initialisation, "optimizer_state": ...,
+                  "value_norm_state": ..., "lr": float, "frozen": bool}},
+ "counters": {"epoch", "frames", "phase_index", "phase_epoch", "episodes", ...},
+ "rng": {"torch", "numpy", "python"}, "run_dir": str}
+
+A checkpoint is written to a temporary file in the same folder, fsync'ed, then `os.replace`d
+over the target: a reader never sees a half-written file, even if the writer is killed.
+"""
+from __future__ import annotations
+
+import os
+import pickle
+import random
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from eama import faults
+
+FORMAT = "eama-checkpoint-v1"
+REQUIRED = ("format", "scenario", "num_ants", "num_bugs", "config", "teams")
+TEAM_REQUIRED = ("arch", "model_kwargs", "model_state", "init_model_state")
+
+
+class CheckpointError(ValueError):
+    """A checkpoint is missing, unreadable, of another format, or built for another scenario."""
+
+
+def nonfinite_weights(payload: dict) -> list[str]:
+    """'team/name' of every model weight or buffer holding NaN/inf in a checkpoint payload."""
+    bad = []
+    for team, entry in (payload.get("teams") or {}).items():
+        for name, v in (entry.get("model_state") or {}).items():
+            if torch.is_tensor(v) and v.is_floating_point() and not bool(torch.isfinite(v).all()):
+                bad.append(f"{team}/{name}")
+    return bad
+
+
+def save_checkpoint(payload: dict, path: str | os.PathLike) -> Path:
+    """Write `payload` atomically to `path`; refuses (CheckpointError) weights holding NaN/inf, so
+    that a diverged model never replaces a good checkpoint."""
+    path = Path(path)
+    bad = nonfinite_weights(payload)
+    if bad:
+        raise CheckpointError(f"not writing {str(path)!r}: model weights hold NaN/inf ({', '.join(bad[:4])}"
+                              f"{', ...' if len(bad) > 4 else ''}); the previous checkpoint is left as it was")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(payload, f)
+            f.flush()
+            os.fsync(f.fileno())
+        faults.point("ckpt_write", (payload.get("counters") or {}).get("epoch", -1))  # test hook (eama.faults)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def resolve_checkpoint_path(path: str | os.PathLike) -> Path:
+    """A checkpoint file, or a run folder (-> its checkpoints/last.pt)."""
+    p = Path(path)
+    if p.name.startswith(".") and p.name.endswith(".tmp"):
+        raise CheckpointError(f"{str(p)!r} is the temp file of an interrupted checkpoint write, never a checkpoint; "
+                              "use the checkpoints/<name>.pt next to it (resume= removes such files)")
+    if p.is_dir():
+        cand = p / "checkpoints" / "last.pt"
+        if not cand.is_file():
+            raise CheckpointError(f"run folder {str(p)!r} has no checkpoints/last.pt")
+        return cand
+    if not p.is_file():
+        raise CheckpointError(f"checkpoint {str(p)!r} does not exist")
+    return p
+
+
+def load_checkpoint(path: str | os.PathLike, scenario: str | None = None, teams: list[str] | None = None) -> dict:
+    """Load and check a checkpoint; `scenario` / `teams` (if given) must match. Raises CheckpointError."""
+    p = resolve_checkpoint_path(path)
+    try:
+        ckpt = torch.load(p, map_location="cpu", weights_only=False)
+    except (RuntimeError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, OSError, ValueError) as err:
+        raise CheckpointError(f"checkpoint {str(p)!r} is corrupt or not a torch file: {err}") from None
+    check_checkpoint(ckpt, scenario, teams, where=str(p))
+    ckpt["_path"] = str(p)
+    return ckpt
+
+
+def check_checkpoint(ckpt: Any, scenario: str | None = None, teams: list[str] | None = None,
+                     where: str = "<in memory>") -> dict:
+    """The checks of `load_checkpoint` on an already loaded object (`where` names it in messages)."""
+    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
+        got = ckpt.get("format") if isinstance(ckpt, dict) else type(ckpt).__name__
+        raise CheckpointError(f"checkpoint {where!r} has format {got!r}; expected {FORMAT!r}")
+    missing = [k for k in REQUIRED if k not in ckpt]
+    if missing:
+        raise CheckpointError(f"checkpoint {where!r} lacks {missing}")
+    if scenario is not None and ckpt["scenario"] != scenario:
+        raise CheckpointError(
+            f"checkpoint {where!r} was built for scenario {ckpt['scenario']!r}, this run is {scenario!r} "
+            "(observation sizes differ between scenarios)")
+    for team in teams or []:
+        if team not in ckpt["teams"]:
+            raise CheckpointError(f"checkpoint {where!r} has no team {team!r}; it holds {sorted(ckpt['teams'])}")
+        lack = [k for k in TEAM_REQUIRED if k not in ckpt["teams"][team]]
+        if lack:
+            raise CheckpointError(f"checkpoint {where!r} team {team!r} lacks {lack}")
+    return ckpt
+
+
+LEGACY_PROFILE = "paper"  # checkpoints from before arena profiles were trained in the paper's arena
+
+
+def checkpoint_profile(ckpt: dict) -> str | None:
+    """The arena profile the checkpoint was trained in (config.profile); None for a checkpoint with
+    no training config at all (synthetic or hand-built: no arena recorded)."""
+    config = ckpt.get("config") or {}
+    if "scenario" not in config:  # not a training run's config
+        return None
+    return str(config.get("profile", LEGACY_PROFILE))
+
+
+def check_profile(ckpt: dict, profile: str | None, what: str = "profile") -> None:
+    """CheckpointError when `profile` (if given) is not the checkpoint's arena profile."""
+    have = checkpoint_profile(ckpt)
+    if profile and have is not None and profile != have:
+        raise CheckpointError(f"checkpoint {ckpt.get('_path', '<in memory>')!r} was trained in the {have!r} arena "
+                              f"profile, but {what}={profile!r} was asked for; use {what}={have} (or leave it out), "
+                              "or a checkpoint trained in that profile")
+
+
+def env_overrides(ckpt: dict) -> dict[str, Any]:
+    """The `make_env` arguments of the arena the checkpoint was trained in: its profile and its
+    config.scenario.env overrides."""
+    over = dict(((ckpt.get("config") or {}).get("scenario") or {}).get("env") or {})
+    profile = checkpoint_profile(ckpt)
+    return over if profile is None else {"profile": profile, **over}
+
+
+def rng_state() -> dict[str, Any]:
+    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+
+
+def set_rng_state(state: dict[str, Any]) -> None:
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])
+    random.setstate(state["python"])
+
+
+def team_model(ckpt: dict, team: str, which: str = "model_state") -> tuple[torch.nn.Module, str]:
+    """(model with `which` weights loaded, arch) of `team`; `which` is model_state or init_model_state."""
+    from eama.models import build_model
+
+    entry = ckpt["teams"][team]
+    model = build_model(entry["arch"], entry["model_kwargs"])
+    model.load_state_dict(entry[which])
+    return model, entry["arch"]

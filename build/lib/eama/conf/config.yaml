@@ -1,0 +1,95 @@
+# Main config of `python -m eama.train` (schema: eama/config.py::Config; unknown keys fail).
+# With no overrides it runs the laptop job: a two-stage curriculum, 2 ants vs 1 bug, MAT both teams.
+defaults:                    # composition order
+  - _self_                   # values below are defaults; the groups and the experiment preset override them
+  - scenario: 2a1b           # team sizes: 2a1b | 3a1b | 3a2b (any m vs n: scenario.num_ants=4 scenario.num_bugs=2)
+  - profile: authors         # arena (and MLP baseline) profile: authors (the authors' public task) | paper (the paper's text)
+  - arch: mat                # sets BOTH teams' architecture: mat | mlp (one team: teams.bugs.arch=mlp)
+  - stage: null              # optional: stage=stage1|stage2|composite puts both teams on that fixed reward (off the curriculum)
+  - curriculum: two_stage    # none | two_stage (stage1 then stage2 for teams with teams.<team>.curriculum=true)
+  - algo: ppo                # PPO settings (paper Table 1)
+  - logger: default          # default (CSV + wandb offline) | csv (CSV only) | online (CSV + wandb online)
+  - experiment: laptop       # size preset: smoke (seconds, tests) | laptop (main job, 2 cores) | paper (1024 envs)
+  - override hydra/job_logging: disabled   # our own CSV/wandb logging; no Hydra log files in the cwd
+
+experiment: laptop           # name of the preset (set by the experiment group; used in run-folder names)
+seed: 0                      # seeds torch, numpy, python and the env
+profile: authors             # arena profile (set by the profile group): authors | paper
+device: cpu                  # cpu only: no GPU path is built or tested in this version (anything else fails validation)
+run_dir: null                # run folder; null = <runs_root>/<experiment>-<scenario>-<arch>-s<seed>-<time>; an existing non-empty folder is refused
+runs_root: runs              # parent of auto-named run folders
+resume: null                 # path of a run folder or checkpoint to continue (counters, weights, optimisers, RNG)
+
+teams:                       # per-team settings; team names are the env's ("ants", "bugs")
+  ants:                      # the ants team
+    arch: mat                # mat | mlp (the arch group sets both; override one team with teams.ants.arch=...)
+    stage: composite         # reward used when this team is off the curriculum (curriculum=false or curriculum=none)
+    curriculum: true         # follow the curriculum's stages (stage1 -> stage2); false keeps `stage` throughout
+    frozen: false            # true: never updated (e.g. frozen bugs loaded with init_from)
+    init_from: null          # checkpoint path to initialise this team's weights from (its own team entry)
+    lr: null                 # per-team learning rate; null uses algo.lr
+    mat:                     # MultiAgentTransformer kwargs (paper: 1 block, 1 head, d_model 64)
+      d_model: 64            # embedding width
+      n_heads: 1             # attention heads
+      n_blocks: 1            # encoder and decoder blocks
+      d_ff: 64               # feed-forward width: d_model, as the reference MAT (1x-wide MLP); 4x cheaper than 256
+      std_init: 1.0          # initial log-std parameter of MAT (std = sigmoid(log_std) * 0.5, about 0.37)
+    mlp:                     # MLPTeamPolicy kwargs (baseline)
+      hidden: [128, 128]     # hidden widths of actor and critic (74k parameters in 3a2b, MAT has 88k; [256, 256] = 214k)
+      centralised_critic: false  # true: critic sees all teammates' observations
+      std_init: 0.5          # initial action std (state-independent)
+      activation: elu        # elu | tanh | relu | gelu
+      shared_trunk: false    # true: actor and critic heads on one trunk (the authors' network; profile=authors sets it)
+  bugs:                      # the bugs team
+    arch: mat                # mat | mlp
+    stage: composite         # reward when off the curriculum
+    curriculum: true         # follow the curriculum's stages
+    frozen: false            # never updated
+    init_from: null          # checkpoint to initialise from
+    lr: null                 # per-team learning rate; null uses algo.lr
+    mat:                     # MultiAgentTransformer kwargs
+      d_model: 64            # embedding width
+      n_heads: 1             # attention heads
+      n_blocks: 1            # encoder and decoder blocks
+      d_ff: 64               # feed-forward width (reference MAT: = d_model)
+      std_init: 1.0          # initial log-std parameter
+    mlp:                     # MLPTeamPolicy kwargs
+      hidden: [128, 128]     # hidden widths
+      centralised_critic: false  # critic sees all teammates' observations
+      std_init: 0.5          # initial action std
+      activation: elu        # activation
+      shared_trunk: false    # actor and critic on one trunk
+
+collector:                   # data collection
+  num_envs: 64               # parallel envs in one batched EnvBase (paper: 1024)
+  num_workers: 1             # >1: TorchRL MultiSyncCollector, one process per worker with num_envs/num_workers envs each
+
+train:                       # loop length and threads
+  epochs: 800                # total PPO epochs (collect + update) over all curriculum stages (paper: 1000 + 1000)
+  checkpoint_every: 25       # write checkpoints/last.pt every N epochs (and at stage ends)
+  torch_threads: 1           # torch threads while collecting: 1 leaves the cores to the 2 simulation threads
+  update_threads: 2          # torch threads during the PPO update (the simulation threads are idle then)
+  max_physics_reset_fraction: 0.5  # stop (error) when more than this share of an epoch's world-steps hit a physics reset (1: never)
+
+eval:                        # deterministic evaluation
+  episodes: 16               # deterministic evaluation episodes at the end of each stage (0 disables)
+  num_envs: 16               # envs used for evaluation
+  every: 0                   # also evaluate every N epochs (0: only at stage ends)
+  video: true                # render one evaluation episode to the run folder when eama.envs.render exists
+  formation: true            # formation metrics of the evaluation episodes (eama.formation, docs/formation.md) as eval/formation/*
+
+study:                       # studies (docs/experiments.md): set by +study=<name> (conf/study/); name null = an ordinary run
+  name: null                 # the study this run belongs to (its run folder is then <root>/runs/<scenario>/<matchup>-s<seed>)
+  root: studies/${experiment}  # campaign folder: the run pool and one folder per study; relative paths are from the launch directory
+  title: ""                  # a line for figures and tables
+  opponent: ""               # the bugs every condition faces, in words
+  conditions: {}             # matchup name -> label (conf/matchup/<name>.yaml sets both teams)
+  parts: []                  # a combined study: the studies whose folders its runs fill
+
+hydra:                       # Hydra's own settings
+  run:                       # single runs
+    dir: .                   # run folders are made by eama (runs/...), not by Hydra
+  sweep:                     # multirun
+    dir: multirun            # multirun (-m) bookkeeping only; each job still gets its own runs/... folder
+    subdir: ${hydra.job.num}  # one subfolder per job
+  output_subdir: null        # no .hydra/ folder in the cwd (the resolved config goes to the run folder)

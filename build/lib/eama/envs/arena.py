@@ -1,0 +1,393 @@
+"""The sumo arena as a natively batched TorchRL `EnvBase` with one sub-TensorDict per team.
+
+Rules (paper section 5.1, appendices A.2/A.3):
+- ring radius R(t) = R0 (1 - t / T); an agent whose planar distance from the origin exceeds
+  R(t) is eliminated. Eliminated agents are removed from play: they are parked far outside the
+  ring (so their bodies never touch the living again) and their actions are ignored. The others
+  keep observing them frozen at the state in which they left the ring.
+- ranks: agents eliminated at the same step share rank = number of agents alive just before it
+  (the first out gets the worst rank); survivors at the end share rank 1.
+- the episode ends when a team is wiped out or when time runs out at `arena.last_step` (T, or
+  T - 1 in the authors profile). Running out of time is `terminated` (the game is over) or
+  `truncated` (the value is bootstrapped), per `arena.timeout`. Outcome: 1 ants win, 2 bugs win,
+  3 draw (both wiped out at the same step, or both alive at the end).
+- a finished world stays finished until it is reset: stepping it again changes nothing (same
+  outcome, done again, zero rewards, no physics).
+- a world whose physics diverges (non-finite state, |qvel| > max_qvel, or MuJoCo's own reset)
+  keeps its pre-step state (respawned at once if even that is not finite) and is reported
+  truncated (done) with `physics_reset` = True and zero rewards, so the collector's reset
+  respawns it; the other worlds carry on untouched.
+"""
+from __future__ import annotations
+
+import math
+import secrets
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from eama.envs.config import TEAMS, EnvConfig
+from eama.envs.observations import ObservationBuilder, Quantities
+from eama.envs.rewards import TeamFrame, compute_terms
+from eama.envs.simulator import BatchedSimulator
+from eama.envs.world import build_world
+
+OUTCOME_ONGOING, OUTCOME_ANTS, OUTCOME_BUGS, OUTCOME_DRAW = 0, 1, 2, 3
+PARK_RADIUS = 40.0  # [m] where eliminated agents are parked (further for rings wider than 15 m)
+
+
+def _flag(shape) -> Categorical:
+    return Categorical(n=2, shape=shape, dtype=torch.bool)
+
+
+class SumoEnv(EnvBase):
+    """m Ants vs n Bugs. Keys per team: observation, action, reward, done, terminated, alive,
+    rank, reward_terms/<term>; root: done, terminated, truncated, outcome, episode_step, physics_reset."""
+
+    batch_locked = True
+
+    def __init__(self, cfg: EnvConfig, num_envs: int = 1, seed: int | None = 0, device: str | torch.device = "cpu") -> None:
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        super().__init__(device=device, batch_size=torch.Size([num_envs]))
+        self.cfg = cfg
+        self.num_envs = num_envs
+        self.world = build_world(cfg)
+        self.sim = BatchedSimulator(self.world, num_envs, cfg.physics.substeps, cfg.physics.nthread)
+        self.obs_builder = ObservationBuilder(self.world, cfg)
+        self.team_sizes = cfg.team_sizes
+        self.num_agents = sum(self.team_sizes.values())
+        self.reward_params = {t: cfg.reward(t) for t in TEAMS}  # (scales, r_win, rank_spread)
+        self.reward_scales = {t: p[0] for t, p in self.reward_params.items()}
+        self._init_indices()
+        self._make_specs()
+        self.rng = torch.Generator()
+        self._set_seed(seed)
+        # Episode state (CPU tensors, [B] or [B, A])
+        B, A = num_envs, self.num_agents
+        self.step_count = torch.zeros(B, dtype=torch.long)
+        self.alive = torch.ones(B, A, dtype=torch.bool)
+        self.rank = torch.zeros(B, A, dtype=torch.long)
+        self.frozen_state = torch.zeros(B, self.world.nstate, dtype=torch.float64)
+        # Worlds whose episode has ended (done) and that wait for a reset; their final flags.
+        self.ended = torch.zeros(B, dtype=torch.bool)
+        self.final_flags = torch.zeros(B, 4, dtype=torch.long)  # outcome, terminated, truncated, physics_reset
+        self.final_agent_term = torch.zeros(B, self.num_agents, dtype=torch.bool)
+        self.prev_xy = torch.zeros(B, A, 2, dtype=torch.float64)
+        self.physics_resets_total = 0
+        self._reset_worlds(torch.ones(B, dtype=torch.bool))
+
+    # ------------------------------------------------------------------ setup
+    def _init_indices(self) -> None:
+        world, A = self.world, self.num_agents
+        qo, vo = world.qpos_offset, world.qvel_offset
+        ctrl = np.concatenate([a.ctrl for a in world.agents])
+        if not np.array_equal(ctrl, np.arange(world.model.nu)):
+            raise RuntimeError("actuators must follow the agents' joint order")
+        # Which agent owns each state entry (-1: time and anything not an agent's qpos/qvel).
+        owner = np.full(world.nstate, -1)
+        for g, a in enumerate(world.agents):
+            owner[qo + a.qpos] = g
+            owner[vo + a.qvel] = g
+        self._state_owner = torch.as_tensor(owner)
+        self._agent_state = self._state_owner >= 0
+        ranges = np.concatenate([a.joint_range for a in world.agents])
+        self._joint_lo = torch.as_tensor(ranges[:, 0])
+        self._joint_hi = torch.as_tensor(ranges[:, 1])
+        ctrl_ranges = np.concatenate([a.ctrl_range for a in world.agents])  # action -1..1 -> these targets
+        self._ctrl_lo = torch.as_tensor(ctrl_ranges[:, 0])
+        self._ctrl_span = torch.as_tensor(ctrl_ranges[:, 1] - ctrl_ranges[:, 0])
+        joints_of = [len(a.ctrl) for a in world.agents]
+        self._joint_owner = torch.as_tensor(np.repeat(np.arange(A), joints_of))
+        # Team slices in global agent order and in the global joint vector.
+        self._team_agents, self._team_joints, start, jstart = {}, {}, 0, 0
+        for team in TEAMS:
+            n = self.team_sizes[team]
+            nj = len(world.team_agents(team)[0].ctrl)
+            self._team_agents[team] = slice(start, start + n)
+            self._team_joints[team] = (slice(jstart, jstart + n * nj), nj)
+            start, jstart = start + n, jstart + n * nj
+        self.act_dims = {t: self._team_joints[t][1] for t in TEAMS}
+        # Sensor i is the actuator force of actuator i (same order in both MJCF files).
+        sens = [world.model.sensor(world.model.actuator(i).name).adr[0] for i in range(world.model.nu)]
+        self._torque_sensor = torch.as_tensor(sens)
+        self._qpos_idx = torch.as_tensor(np.concatenate([qo + a.qpos for a in world.agents]))
+        self._qvel_idx = torch.as_tensor(np.concatenate([vo + a.qvel for a in world.agents]))
+        self._root_qpos = torch.as_tensor(np.stack([qo + a.qpos[:7] for a in world.agents]))  # [A, 7]
+        self._qpos_owner = self._state_owner[self._qpos_idx]
+        self._qvel_owner = self._state_owner[self._qvel_idx]
+        # Neutral pose (mid joint range, or 0 clamped to the range) and the parking pose of every
+        # agent, well outside the ring.
+        self.park_radius = max(PARK_RADIUS, 2.0 * self.cfg.arena.radius + 10.0)
+        park, neutral = [], []
+        for g, a in enumerate(world.agents):
+            if self.cfg.agent_config(a.team).neutral == "mid":
+                mid = a.joint_range.mean(1)
+            else:
+                mid = np.clip(0.0, a.joint_range[:, 0], a.joint_range[:, 1])
+            angle = 2 * math.pi * g / A
+            park.append(np.concatenate([[self.park_radius * math.cos(angle), self.park_radius * math.sin(angle),
+                                         self.cfg.agent_config(a.team).spawn_height, 1, 0, 0, 0], mid]))
+            neutral.append(mid)
+        self._park_qpos = torch.as_tensor(np.concatenate(park))
+        self._neutral_joints = torch.as_tensor(np.concatenate(neutral))
+        self._spawn_height = torch.tensor([self.cfg.agent_config(a.team).spawn_height for a in world.agents],
+                                          dtype=torch.float64)
+        self._joint_noise = torch.tensor([self.cfg.agent_config(a.team).joint_noise for a in world.agents],
+                                         dtype=torch.float64)[self._joint_owner]
+        self._joint_vel_noise = torch.tensor([self.cfg.agent_config(a.team).joint_vel_noise for a in world.agents],
+                                             dtype=torch.float64)[self._joint_owner]
+
+    def _make_specs(self) -> None:
+        B = self.num_envs
+        D = self.obs_builder.obs_dim
+        obs, act, rew, done = {}, {}, {}, {}
+        for team in TEAMS:
+            n = self.team_sizes[team]
+            shape = (B, n)
+            terms = Composite({k: Unbounded((B, n, 1)) for k in self.reward_scales[team]}, shape=shape)
+            obs[team] = Composite(observation=Unbounded((B, n, D)), alive=_flag((B, n, 1)),
+                                  rank=Unbounded((B, n, 1), dtype=torch.long), reward_terms=terms, shape=shape)
+            act[team] = Composite(action=Bounded(-1.0, 1.0, (B, n, self.act_dims[team])), shape=shape)
+            rew[team] = Composite(reward=Unbounded((B, n, 1)), shape=shape)
+            done[team] = Composite(done=_flag((B, n, 1)), terminated=_flag((B, n, 1)), shape=shape)
+        self.observation_spec = Composite(**obs, outcome=Unbounded((B, 1), dtype=torch.long),
+                                          episode_step=Unbounded((B, 1), dtype=torch.long),
+                                          physics_reset=_flag((B, 1)), shape=(B,))
+        self.action_spec = Composite(**act, shape=(B,))
+        self.reward_spec = Composite(**rew, shape=(B,))
+        self.done_spec = Composite(**done, done=_flag((B, 1)), terminated=_flag((B, 1)), truncated=_flag((B, 1)),
+                                   shape=(B,))
+
+    def _set_seed(self, seed: int | None) -> None:
+        # seed=None: fresh entropy without touching torch's global generator
+        self.rng.manual_seed(int(seed) if seed is not None else secrets.randbits(63))
+
+    # ------------------------------------------------------------------ physics helpers
+    def radius(self, step: torch.Tensor) -> torch.Tensor:
+        return self.cfg.arena.ring_radius(step.to(torch.float64))
+
+    def _reset_worlds(self, mask: torch.Tensor) -> None:
+        """Fresh spawn for the worlds in `mask` [B] bool, from the env's seeded generator."""
+        ids = mask.nonzero().squeeze(-1)
+        if ids.numel() == 0:
+            return
+        k, A = ids.numel(), self.num_agents
+        g = self.rng
+        phase = torch.rand(k, 1, generator=g, dtype=torch.float64) * 2 * math.pi
+        angle = phase + 2 * math.pi * torch.arange(A, dtype=torch.float64) / A  # equal angles, random phase
+        arena = self.cfg.arena
+        lo, hi = arena.spawn_margin
+        r1 = arena.ring_radius(1)  # the ring after the first step
+        r = r1 - lo - torch.rand(k, A, 2 if arena.spawn_per_axis else 1, generator=g, dtype=torch.float64) * (hi - lo)
+        yaw = (torch.rand(k, A, generator=g, dtype=torch.float64) * 2 - 1) * math.pi
+        nj = self._neutral_joints.numel()
+        noise = (torch.rand(k, nj, generator=g, dtype=torch.float64) * 2 - 1)
+        joints = torch.clamp(self._neutral_joints + noise * self._joint_noise, self._joint_lo, self._joint_hi)
+        state = torch.zeros(k, self.world.nstate, dtype=torch.float64)
+        root = torch.stack([r[..., 0] * angle.cos(), r[..., -1] * angle.sin(), self._spawn_height.expand(k, A),
+                            (yaw / 2).cos(), torch.zeros_like(yaw), torch.zeros_like(yaw), (yaw / 2).sin()], -1)
+        state[:, self._root_qpos] = root
+        state[:, self.obs_builder.joint_qpos] = joints
+        if bool((self._joint_vel_noise > 0).any()):
+            vel = (torch.rand(k, nj, generator=g, dtype=torch.float64) * 2 - 1) * self._joint_vel_noise
+            state[:, self.obs_builder.joint_qvel] = vel
+        self.sim.state_t[ids] = state
+        self.step_count[ids] = 0
+        self.alive[ids] = True
+        self.rank[ids] = 0
+        self.frozen_state[ids] = state
+        self.prev_xy[ids] = root[..., :2]
+        self.ended[ids] = False
+        self.final_flags[ids] = 0
+        self.final_agent_term[ids] = False
+
+    def _view_state(self) -> torch.Tensor:
+        """Physics state with eliminated agents replaced by their state at elimination."""
+        hidden = ~self.alive.gather(1, self._state_owner.clamp_min(0).expand(self.num_envs, -1)) & self._agent_state
+        return torch.where(hidden, self.frozen_state, self.sim.state_t)
+
+    # ------------------------------------------------------------------ TorchRL API
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        # A world is reset when the root or any team asks for it (a world holds both teams, so a
+        # team cannot be reset alone); no `_reset` entry at all resets every world.
+        present = () if tensordict is None else tensordict.keys(include_nested=True)
+        keys = [k for k in ("_reset", *((t, "_reset") for t in TEAMS)) if k in present]
+        if keys:
+            mask = torch.zeros(self.num_envs, dtype=torch.bool)
+            for k in keys:
+                flag = tensordict.get(k).to("cpu")
+                mask |= flag.reshape(self.num_envs, -1).any(-1)
+        else:
+            mask = torch.ones(self.num_envs, dtype=torch.bool)
+        self._reset_worlds(mask)
+        out = self.observe()
+        false = torch.zeros(self.num_envs, 1, dtype=torch.bool)
+        out.update({"done": false, "terminated": false.clone(), "truncated": false.clone()})
+        for team in TEAMS:
+            n = self.team_sizes[team]
+            f = torch.zeros(self.num_envs, n, 1, dtype=torch.bool)
+            out[team].update({"done": f, "terminated": f.clone()})
+        return out.to(self.device) if self.device != torch.device("cpu") else out
+
+    def observe(self) -> TensorDict:
+        """Observations of the current physics state (no step): used by reset, tests and tools
+        that place a state by hand in `env.sim.state_t`."""
+        radius = self.radius(self.step_count)
+        q = self.obs_builder.quantities(self._view_state(), radius)
+        return self._observation_td(q, radius, physics_reset=torch.zeros(self.num_envs, dtype=torch.bool))
+
+    def _actions_to_ctrl(self, tensordict: TensorDictBase) -> torch.Tensor:
+        parts = []
+        for team in TEAMS:
+            key = (team, "action")
+            expected = (self.num_envs, self.team_sizes[team], self.act_dims[team])
+            action = tensordict.get(key, None)
+            if action is None:
+                raise KeyError(f"missing action {key}; expected a tensor of shape {expected}")
+            if tuple(action.shape) != expected:
+                raise ValueError(f"action {key} has shape {tuple(action.shape)}; expected {expected}")
+            if not action.is_floating_point():
+                raise TypeError(f"action {key} has dtype {action.dtype}; expected a floating-point tensor")
+            if not torch.isfinite(action).all():
+                bad = (~torch.isfinite(action)).reshape(self.num_envs, -1).any(-1).nonzero().squeeze(-1)
+                raise ValueError(f"action {key} holds NaN/inf in env(s) {bad[:8].tolist()}; actions must be finite")
+            parts.append(action.reshape(self.num_envs, -1))
+        # Clipping to the action bounds is the field's norm (documented in docs/environment.md).
+        a = torch.cat(parts, dim=1).to("cpu", torch.float64).clamp(-1.0, 1.0)
+        # Eliminated agents get the zero action (their bodies are parked out of play anyway).
+        a = a * self.alive.gather(1, self._joint_owner.expand(self.num_envs, -1))
+        return self._ctrl_lo + (a + 1.0) * 0.5 * self._ctrl_span
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        ctrl = self._actions_to_ctrl(tensordict)
+        ended = self.ended.clone()  # done before this step and not reset since: they stay as they are
+        expected_time = self.sim.state_t[:, 0] + self.cfg.physics.substeps * self.cfg.physics.timestep
+        self.sim.set_control(ctrl)
+        self.sim.advance()
+        diverged = self._diverged(self.sim.next_state_t, expected_time) & ~ended
+        self.sim.commit(~diverged & ~ended)  # diverged worlds keep their pre-step state ...
+        if diverged.any():
+            self.physics_resets_total += int(diverged.sum())
+            corrupt = diverged & ~torch.isfinite(self.sim.state_t).all(1)
+            self._reset_worlds(corrupt)  # ... unless that was not finite either (a corrupted input)
+
+        playing = ~diverged & ~ended
+        self.step_count += (~ended).long()
+        radius = self.radius(self.step_count)
+        alive_before = self.alive.clone()
+        state = self.sim.state_t
+        xy = state[:, self.obs_builder.root_pos[:, :2]]
+        arena = self.cfg.arena
+        timed_out = (self.step_count >= arena.last_step) & playing
+        ring_on = playing & (arena.eliminate_at_end | (self.step_count < arena.last_step))
+        out_now = alive_before & (xy.norm(dim=-1) > radius[:, None]) & ring_on[:, None]
+        n_alive_before = alive_before.sum(1, keepdim=True)
+        self.rank = torch.where(out_now, n_alive_before, self.rank)
+        alive_after = alive_before & ~out_now
+        if out_now.any():
+            self._eliminate(out_now)
+        self.alive = alive_after
+
+        team_alive = {t: alive_after[:, self._team_agents[t]].any(1) for t in TEAMS}
+        # a diverged world is no game result, even on the last step: it is truncated, not over
+        over = (~team_alive["ants"] | ~team_alive["bugs"] | timed_out) & playing
+        survivors_final = over[:, None] & alive_after
+        self.rank = torch.where(survivors_final, torch.ones_like(self.rank), self.rank)
+        finished = out_now | survivors_final
+        outcome = torch.where(team_alive["ants"] & ~team_alive["bugs"], OUTCOME_ANTS,
+                              torch.where(team_alive["bugs"] & ~team_alive["ants"], OUTCOME_BUGS, OUTCOME_DRAW))
+        outcome = torch.where(over, outcome, OUTCOME_ONGOING)
+
+        q = self.obs_builder.quantities(self._view_state(), radius)
+        rewards, terms = self._rewards(q, alive_before & playing[:, None], finished)
+        self.prev_xy = q.xy.clone()
+
+        # Running out of time bootstraps the value when arena.timeout is "truncated" (the authors'
+        # runs), for every agent still in play before this step.
+        cut = timed_out & (arena.timeout == "truncated")
+        terminated = over & ~cut
+        truncated = (diverged & ~over) | cut
+        agent_term = torch.where(cut[:, None], ~alive_before, ~alive_after | over[:, None])
+        # Worlds that had ended report their final flags again, with zero rewards.
+        outcome = torch.where(ended, self.final_flags[:, 0], outcome)
+        terminated = torch.where(ended, self.final_flags[:, 1].bool(), terminated)
+        truncated = torch.where(ended, self.final_flags[:, 2].bool(), truncated)
+        agent_term = torch.where(ended[:, None], self.final_agent_term, agent_term)
+        done = over | diverged | ended
+        newly = done & ~ended
+        self.ended |= done
+        self.final_flags[newly] = torch.stack([outcome, terminated.long(), truncated.long(),
+                                               diverged.long()], 1)[newly]
+        self.final_agent_term[newly] = agent_term[newly]
+
+        out = self._observation_td(q, radius, physics_reset=diverged)
+        out["outcome"] = outcome[:, None]
+        out.update({"done": done[:, None], "terminated": terminated[:, None], "truncated": truncated[:, None]})
+        for team in TEAMS:
+            sl = self._team_agents[team]
+            out[team, "reward"] = rewards[team][..., None].to(torch.float32)
+            for name, value in terms[team].items():
+                out[team, "reward_terms", name] = value[..., None].to(torch.float32)
+            out[team, "terminated"] = agent_term[:, sl, None]
+            out[team, "done"] = (agent_term[:, sl] | (diverged | cut | ended)[:, None])[..., None]
+        return out.to(self.device) if self.device != torch.device("cpu") else out
+
+    # ------------------------------------------------------------------ step pieces
+    def _diverged(self, state: torch.Tensor, expected_time: torch.Tensor) -> torch.Tensor:
+        """[B] worlds whose physics blew up: non-finite, too fast, or reset by MuJoCo itself."""
+        qvel = state[:, self._qvel_idx]
+        bad = ~torch.isfinite(state).all(1) | (qvel.abs().amax(1) > self.cfg.physics.max_qvel)
+        return bad | ((state[:, 0] - expected_time).abs() > 0.5 * self.cfg.physics.timestep)
+
+    def _eliminate(self, out_now: torch.Tensor) -> None:
+        """Freeze what others observe of the newly eliminated agents, then park their bodies."""
+        state = self.sim.state_t
+        newly = out_now.gather(1, self._state_owner.clamp_min(0).expand(self.num_envs, -1)) & self._agent_state
+        self.frozen_state = torch.where(newly, state, self.frozen_state)
+        park_q = out_now.gather(1, self._qpos_owner.expand(self.num_envs, -1))
+        park_v = out_now.gather(1, self._qvel_owner.expand(self.num_envs, -1))
+        state[:, self._qpos_idx] = torch.where(park_q, self._park_qpos, state[:, self._qpos_idx])
+        state[:, self._qvel_idx] = torch.where(park_v, 0.0, state[:, self._qvel_idx])
+
+    def _rewards(self, q: Quantities, alive_before: torch.Tensor, finished: torch.Tensor):
+        torque = self.sim.sensordata_t[:, :, self._torque_sensor].mean(1)  # [B, nu] averaged over substeps
+        rewards, terms = {}, {}
+        for team in TEAMS:
+            sl = self._team_agents[team]
+            opp = self._team_agents["bugs" if team == "ants" else "ants"]
+            jsl, nj = self._team_joints[team]
+            n = self.team_sizes[team]
+            _, r_win, spread = self.reward_params[team]
+            frame = TeamFrame(xy=q.xy[:, sl], prev_xy=self.prev_xy[:, sl], quat=q.quat[:, sl],
+                              joint_pos=q.joint_pos[:, jsl].reshape(-1, n, nj),
+                              torque=torque[:, jsl].reshape(-1, n, nj), opp_xy=q.xy[:, opp],
+                              opp_alive=alive_before[:, opp], rank=self.rank[:, sl], finished=finished[:, sl],
+                              n_total=self.num_agents, r_win=r_win, rank_spread=spread,
+                              limit_tolerance=self.cfg.arena.joint_limit_tolerance)
+            live = alive_before[:, sl]  # agents already out (or in a respawned world) earn nothing
+            team_terms = {k: torch.where(live, v, 0.0) for k, v in compute_terms(frame, self.reward_scales[team]).items()}
+            terms[team] = team_terms
+            rewards[team] = sum(team_terms.values()) if team_terms else torch.zeros(live.shape, dtype=torch.float64)
+        return rewards, terms
+
+    def _observation_td(self, q: Quantities, radius: torch.Tensor, physics_reset: torch.Tensor) -> TensorDict:
+        obs = self.obs_builder.observe(q, radius)
+        B = self.num_envs
+        td = TensorDict({"episode_step": self.step_count[:, None].clone(), "physics_reset": physics_reset[:, None],
+                         "outcome": torch.zeros(B, 1, dtype=torch.long)}, batch_size=[B])
+        for team in TEAMS:
+            sl = self._team_agents[team]
+            n = self.team_sizes[team]
+            td[team] = TensorDict({"observation": obs[:, sl], "alive": self.alive[:, sl, None].clone(),
+                                   "rank": self.rank[:, sl, None].clone(),
+                                   "reward_terms": TensorDict({k: torch.zeros(B, n, 1) for k in self.reward_scales[team]},
+                                                              batch_size=[B, n])}, batch_size=[B, n])
+        return td
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        self.sim.close()
+        super().close(raise_if_closed=raise_if_closed)

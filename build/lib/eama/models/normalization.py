@@ -1,0 +1,53 @@
+"""Running observation normaliser that lives inside a policy network.
+
+Keeping it inside the model (as buffers) makes checkpoints self-contained and lets
+attribution differentiate from raw, semantically indexed observations.
+"""
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+class RunningNorm(nn.Module):
+    """y = (x - mean) / sqrt(var + eps), statistics merged with Chan's parallel update.
+
+    `update(x)` is called explicitly by the training loop on collected data (never in
+    `forward`), so evaluation and attribution see a fixed affine map.
+    """
+
+    def __init__(self, dim: int, eps: float = 1e-5) -> None:
+        super().__init__()
+        self.eps = eps
+        self.register_buffer("mean", torch.zeros(dim))
+        self.register_buffer("var", torch.ones(dim))
+        self.register_buffer("count", torch.zeros((), dtype=torch.float64))
+
+    @torch.no_grad()
+    def update(self, x: torch.Tensor) -> int:
+        """Merge the rows of `x` [..., dim]; rows holding a NaN/inf are left out (one bad sample
+        would poison the statistics for good). Returns how many rows were left out."""
+        x = x.reshape(-1, x.shape[-1]).to(self.mean.dtype)
+        finite = torch.isfinite(x).all(1)
+        dropped = int((~finite).sum())
+        if dropped:
+            x = x[finite]
+        if x.shape[0] == 0:
+            return dropped
+        b_count = x.shape[0]
+        b_mean = x.mean(0)
+        b_var = x.var(0, unbiased=False)
+        total = self.count + b_count
+        delta = b_mean - self.mean
+        frac = (b_count / total).to(self.mean.dtype)
+        new_mean = self.mean + delta * frac
+        m_a = self.var * self.count.to(self.mean.dtype)
+        m_b = b_var * b_count
+        m2 = m_a + m_b + delta.pow(2) * (self.count.to(self.mean.dtype) * frac)
+        self.mean.copy_(new_mean)
+        self.var.copy_(m2 / total.to(self.mean.dtype))
+        self.count.copy_(total)
+        return dropped
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.mean) / torch.sqrt(self.var + self.eps)

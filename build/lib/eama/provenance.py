@@ -1,0 +1,84 @@
+"""Which code produced a run: the git commit (plus a dirty flag) and the machine, per (re)start.
+
+`code_version()` asks git about the checkout holding this package (`git rev-parse HEAD`,
+`git status --porcelain`); outside a git checkout (an installed wheel, a copied tree on a cluster,
+no git binary) it falls back to the environment variable EAMA_CODE_VERSION if set, else records
+{"commit": null} with the reason. It never raises and never takes long (2 s timeout per call).
+
+`record_session(run_dir, counters)` appends one entry per start or resume to <run>/provenance.json
+(commit, dirty, time, host, the cores the process may use, the epoch it started at), so a run resumed
+under other code says so; the report turns wall time x cores into CPU-hours.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import platform
+import subprocess
+from pathlib import Path
+from typing import Any
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+ENV_VAR = "EAMA_CODE_VERSION"
+
+
+def _git(args: list[str], cwd: Path) -> str:
+    return subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, timeout=2.0,
+                          check=True).stdout.strip()
+
+
+def code_version(where: str | os.PathLike | None = None) -> dict[str, Any]:
+    """{"commit", "dirty", "source": "git" | "env" | "unknown", "reason"?} of the code at `where`
+    (default: this package's folder)."""
+    cwd = Path(where) if where is not None else PACKAGE_DIR
+    try:
+        commit = _git(["rev-parse", "HEAD"], cwd)
+        # Tracked changes and untracked (not ignored) files both mean the tree is not the commit.
+        dirty = bool(_git(["status", "--porcelain"], cwd))
+        return {"commit": commit, "dirty": dirty, "source": "git"}
+    except FileNotFoundError:
+        reason = "git is not installed"
+    except subprocess.CalledProcessError as err:
+        reason = f"not a git checkout ({(err.stderr or '').strip().splitlines()[0] if err.stderr else err})"
+    except (subprocess.TimeoutExpired, OSError) as err:
+        reason = f"git did not answer ({type(err).__name__})"
+    if os.environ.get(ENV_VAR):
+        return {"commit": os.environ[ENV_VAR], "dirty": None, "source": "env", "reason": reason}
+    return {"commit": None, "dirty": None, "source": "unknown", "reason": reason}
+
+
+def available_cores() -> int:
+    """Cores this process may run on (the SLURM allocation on a cluster), else os.cpu_count()."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def record_session(run_dir: str | os.PathLike, counters: dict | None = None) -> dict[str, Any]:
+    """Append this (re)start to <run_dir>/provenance.json (written atomically); returns the entry."""
+    counters = counters or {}
+    entry = {**code_version(), "started": _dt.datetime.now().astimezone().isoformat(timespec="seconds"),
+             "host": platform.node(), "cores": available_cores(), "python": platform.python_version(),
+             "start_epoch": int(counters.get("epoch", 0)), "start_frames": int(counters.get("frames", 0))}
+    path = Path(run_dir) / "provenance.json"
+    doc = {"sessions": []}
+    if path.is_file():
+        try:
+            doc = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            doc = {"sessions": [], "note": "an unreadable provenance.json was replaced"}
+    doc.setdefault("sessions", []).append(entry)
+    tmp = path.with_name(f".provenance.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(doc, indent=1))
+    os.replace(tmp, path)
+    return entry
+
+
+def read_provenance(run_dir: str | os.PathLike) -> dict[str, Any]:
+    path = Path(run_dir) / "provenance.json"
+    return json.loads(path.read_text()) if path.is_file() else {"sessions": []}
+
+
+__all__ = ["code_version", "available_cores", "record_session", "read_provenance"]

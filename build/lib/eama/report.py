@@ -1,0 +1,521 @@
+"""`python -m eama.report <study folders...>`: the paper's study figures and a claims table from study runs.
+
+    python -m eama.report studies/laptop                          # every study and scenario under a root
+    python -m eama.report studies/laptop/arch_ablation/3a2b studies/laptop/arch_robustness/3a2b --out reports/arch
+
+Writes into --out (default reports/<name of the first folder>):
+
+    stage1_reward_<scenario>.png    Figure 5 / 12 / 14 layout: the ants' stage-1 reward over the stage-1 epochs,
+                                    one panel per study, mean over seeds with a 95% t-interval band
+    stage2_win_rate_<scenario>.png  Figure 6 / 13 / 15 layout: the ants' training win rate over the stage-2 epochs
+    report.md                       the claims table (paper vs eama, agree / disagree / not comparable, compute),
+                                    final numbers per condition with deterministic evaluation (Wilson 95%),
+                                    formation metrics (docs/formation.md), unfinished runs
+    report.json                     the same numbers, machine-readable
+
+The stage-1 quantity is the stage-1 reward per agent and episode measured for every team
+(eama/probes.py), so curriculum and non-curriculum ants are on one scale, as in the paper's figures;
+the stage-1 window of a non-curriculum run is its first stage1_fraction of epochs (the paper's first
+1000 of 2000). Verdict rules: eama/claims.py and docs/experiments.md.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from eama.claims import CLAIMS, FIGURES, PAPER_EPOCHS, PAPER_FRAMES_PER_EPOCH, Claim
+
+STUDY_ORDER = ("curriculum_ablation", "curriculum_robustness", "arch_ablation", "arch_robustness")
+STAGE1 = "collection/ants/probe/stage1_episode_reward"
+STAGE1_FALLBACK = "collection/ants/episode_reward"  # equal to the probe while the ants are paid the stage-1 reward
+WIN = "collection/ants_win_rate"
+WINDOW = 0.1  # share of a window's epochs averaged for "first" / "final" values
+# 0.975 quantiles of Student's t for 1..30 degrees of freedom (beyond: 1.96 + 2.4/df, within 0.002)
+T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
+        2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+
+
+class ReportError(ValueError):
+    """A study folder or run cannot be reported (no runs, missing metrics, ...)."""
+
+
+# ------------------------------------------------------------------ statistics
+def t975(df: int) -> float:
+    if df < 1:
+        return float("nan")
+    return T975[df - 1] if df <= len(T975) else 1.96 + 2.4 / df
+
+
+def mean_ci(values) -> tuple[float, float, float, int]:
+    """(mean, lo, hi, n): 95% Student-t interval over seeds; NaN bounds for a single seed."""
+    v = np.asarray([x for x in values if x is not None and not math.isnan(x)], dtype=np.float64)
+    n = len(v)
+    if n == 0:
+        return float("nan"), float("nan"), float("nan"), 0
+    m = float(v.mean())
+    if n == 1:
+        return m, float("nan"), float("nan"), 1
+    half = t975(n - 1) * float(v.std(ddof=1)) / math.sqrt(n)
+    return m, m - half, m + half, n
+
+
+def diff_ci(a, b) -> tuple[float, float, float, int]:
+    """Difference of two independent means with a Welch-style interval (t at min(n_a, n_b) - 1 df)."""
+    ma, _, _, na = mean_ci(a)
+    mb, _, _, nb = mean_ci(b)
+    if na == 0 or nb == 0:
+        return float("nan"), float("nan"), float("nan"), 0
+    m = ma - mb
+    if na < 2 or nb < 2:
+        return m, float("nan"), float("nan"), min(na, nb)
+    se = math.sqrt(np.var(a, ddof=1) / na + np.var(b, ddof=1) / nb)
+    half = t975(min(na, nb) - 1) * se
+    return m, m - half, m + half, min(na, nb)
+
+
+def smooth(ys: np.ndarray, window: int) -> np.ndarray:
+    """Trailing moving average (the first points average what exists so far)."""
+    if window <= 1 or len(ys) == 0:
+        return ys
+    c = np.cumsum(np.insert(ys, 0, 0.0))
+    idx = np.arange(1, len(ys) + 1)
+    lo = np.maximum(idx - window, 0)
+    return (c[idx] - c[lo]) / (idx - lo)
+
+
+# ------------------------------------------------------------------ one run
+@dataclass
+class RunData:
+    path: Path
+    name: str
+    seed: int
+    config: dict
+    stage1_epochs: int
+    epochs: int
+    stage1: tuple[np.ndarray, np.ndarray]  # (epoch, ants stage-1 reward per agent and episode)
+    stage2: tuple[np.ndarray, np.ndarray]  # (epoch - stage1_epochs, ants training win rate)
+    eval_wins: int | None = None
+    eval_episodes: int | None = None
+    formation: dict[str, float] = field(default_factory=dict)
+    frames: int = 0
+    wall_s: float = 0.0
+    cores: int | None = None
+    code: dict = field(default_factory=dict)
+
+    def first(self, which: str) -> float:
+        xs, ys = getattr(self, which)
+        w = max(1, int(round(WINDOW * len(ys))))
+        return float(np.mean(ys[:w])) if len(ys) else float("nan")
+
+    def final(self, which: str) -> float:
+        xs, ys = getattr(self, which)
+        w = max(1, int(round(WINDOW * len(ys))))
+        return float(np.mean(ys[-w:])) if len(ys) else float("nan")
+
+    @property
+    def cpu_hours(self) -> float | None:
+        return None if self.cores is None else self.wall_s * self.cores / 3600.0
+
+
+def _series(metrics: dict, name: str, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
+    pts = sorted((e, v) for e, v in metrics.get(name, []) if lo <= e <= hi and not math.isnan(v))
+    return (np.array([e for e, _ in pts], dtype=np.int64), np.array([v for _, v in pts], dtype=np.float64))
+
+
+def load_run(run: Path) -> RunData:
+    from eama.config import from_dict
+    from eama.experiment import read_metrics
+    from eama.provenance import read_provenance
+
+    run = Path(run)
+    for f in ("config.json", "metrics.csv", "summary.json"):
+        if not (run / f).is_file():
+            raise ReportError(f"run {str(run)!r} has no {f}")
+    cfg_d = json.loads((run / "config.json").read_text())
+    cfg = from_dict(cfg_d)
+    E = cfg.train.epochs
+    n1 = max(1, int(round(E * cfg.curriculum.stage1_fraction)))
+    m = read_metrics(run)
+    s1 = _series(m, STAGE1, 1, n1)
+    if not len(s1[0]):
+        ants_on_stage1 = cfg.teams.ants.curriculum and cfg.curriculum.name == "two_stage"
+        if ants_on_stage1:
+            s1 = _series(read_metrics(run, "stage1"), STAGE1_FALLBACK, 1, n1)
+        if not len(s1[0]):
+            raise ReportError(f"run {str(run)!r} has no {STAGE1} in epochs 1-{n1} of its metrics.csv"
+                              + ("" if ants_on_stage1 else f" (nor, off the curriculum, a stage-1 {STAGE1_FALLBACK})")
+                              + "; runs from before eama/probes.py lack it: rerun them")
+    e2, w2 = _series(m, WIN, n1 + 1, E) if E > n1 else _series(m, WIN, 1, E)
+    if not len(e2):
+        raise ReportError(f"run {str(run)!r} has no {WIN} in epochs {n1 + 1}-{E} of its metrics.csv")
+    s2 = (e2 - n1 if E > n1 else e2, w2)
+    summary = json.loads((run / "summary.json").read_text())
+    counters = summary.get("counters") or {}
+    data = RunData(path=run, name=run.name, seed=cfg.seed, config=cfg_d, stage1_epochs=n1, epochs=E, stage1=s1,
+                   stage2=s2, frames=int(counters.get("frames", 0)), wall_s=float(counters.get("wall_time_s", 0.0)),
+                   code=summary.get("code") or {})
+    sessions = read_provenance(run).get("sessions") or []
+    if sessions:
+        data.cores = int(sessions[-1].get("cores") or 0) or None
+    ev = m.get("eval/ants_win_rate", [])
+    if ev:
+        last = max(e for e, _ in ev)
+        rate = [v for e, v in ev if e == last][-1]
+        n_ep = [v for e, v in m.get("eval/episodes", []) if e == last]
+        if n_ep:
+            data.eval_episodes = int(n_ep[-1])
+            data.eval_wins = int(round(rate * data.eval_episodes))
+        for name, pts in m.items():
+            if name.startswith("eval/formation/"):
+                vals = [v for e, v in pts if e == last]
+                if vals:
+                    data.formation[name.split("/", 2)[2]] = vals[-1]
+    return data
+
+
+# ------------------------------------------------------------------ studies
+@dataclass
+class Condition:
+    matchup: str
+    label: str
+    runs: list[RunData]
+    unfinished: list[Path]
+
+
+@dataclass
+class Study:
+    name: str
+    title: str
+    opponent: str
+    scenario: str
+    experiment: str
+    folder: Path
+    conditions: list[Condition]
+
+    def by_label(self, label: str) -> Condition | None:
+        return next((c for c in self.conditions if c.label == label), None)
+
+
+def load_study(folder: Path) -> Study:
+    from eama.study import is_finished, read_study, study_runs
+
+    doc = read_study(folder)
+    runs = study_runs(folder)
+    if not any(runs.values()):
+        raise ReportError(f"study folder {str(folder)!r} has no runs yet (none of {sorted(doc['conditions'])} in its "
+                          f"pool {doc['pool']})")
+    conds = []
+    for matchup, label in doc["conditions"].items():
+        done = [r for r in runs[matchup] if is_finished(r)]
+        conds.append(Condition(matchup, label, [load_run(r) for r in done],
+                               [r for r in runs[matchup] if not is_finished(r)]))
+    if not any(c.runs for c in conds):
+        raise ReportError(f"study folder {str(folder)!r} has no finished run (summary.json) yet")
+    return Study(doc["study"], doc.get("title") or doc["study"], doc.get("opponent", ""), doc["scenario"],
+                 doc.get("experiment", "?"), Path(folder), conds)
+
+
+def aggregate(runs: list[RunData], which: str, window: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(x, mean, lo, hi) over seeds on the epochs every seed logged (each seed smoothed first)."""
+    if not runs:
+        return (np.array([]),) * 4
+    common = set(getattr(runs[0], which)[0].tolist())
+    for r in runs[1:]:
+        common &= set(getattr(r, which)[0].tolist())
+    x = np.array(sorted(common))
+    ys = []
+    for r in runs:
+        xs, vs = getattr(r, which)
+        sm = smooth(vs, window)
+        pos = {e: k for k, e in enumerate(xs.tolist())}
+        ys.append([sm[pos[e]] for e in x])
+    Y = np.asarray(ys)
+    mean = Y.mean(0) if len(x) else np.array([])
+    if len(runs) > 1 and len(x):
+        half = t975(len(runs) - 1) * Y.std(0, ddof=1) / math.sqrt(len(runs))
+        return x, mean, mean - half, mean + half
+    return x, mean, np.full_like(mean, np.nan), np.full_like(mean, np.nan)
+
+
+def plot_panels(studies: list[Study], which: str, path: Path, smooth_window: int | None = None) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scenario = studies[0].scenario
+    fig, axes = plt.subplots(1, len(studies), figsize=(4.0 * len(studies), 3.2), squeeze=False)
+    for ax, st in zip(axes[0], studies):
+        for k, c in enumerate(st.conditions):
+            if not c.runs:
+                continue
+            n_points = max(len(getattr(r, which)[0]) for r in c.runs)
+            w = smooth_window if smooth_window is not None else max(1, n_points // 50)
+            x, mean, lo, hi = aggregate(c.runs, which, w)
+            color = f"C{k}"
+            ax.plot(x, mean, color=color, lw=1.3, label=f"{c.label} ({c.matchup}, n={len(c.runs)})")
+            if not np.isnan(lo).all():
+                if which == "stage2":  # a rate's interval is drawn within [0, 1]
+                    lo, hi = np.clip(lo, 0, 1), np.clip(hi, 0, 1)
+                ax.fill_between(x, lo, hi, color=color, alpha=0.2, lw=0)
+        ax.set_title(f"{st.title}\nvs {st.opponent}" if st.opponent else st.title, fontsize=8)
+        ax.set_xlabel("stage-1 epoch" if which == "stage1" else "stage-2 epoch", fontsize=8)
+        ax.set_ylabel("ants stage-1 reward per episode" if which == "stage1" else "ants win rate (last 200 episodes)",
+                      fontsize=8)
+        if which == "stage2":
+            ax.set_ylim(-0.02, 1.02)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=6)
+    fig_names = FIGURES.get(scenario, ("", ""))
+    name = fig_names[0] if which == "stage1" else fig_names[1]
+    fig.suptitle(f"{scenario}: {'stage-1 reward' if which == 'stage1' else 'stage-2 win rate'}"
+                 f"{f' ({name} layout)' if name else ''}; mean over seeds, 95% t-interval", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+# ------------------------------------------------------------------ claims
+def _run_value(r: RunData, metric: str) -> float:
+    if metric == "stage1_reward":
+        return r.final("stage1")
+    if metric == "stage1_rise":
+        return r.final("stage1") - r.first("stage1")
+    if metric == "stage2_win_rate":
+        return r.final("stage2")
+    raise ValueError(f"unknown claim metric {metric!r}")
+
+
+def budget_note(runs: list[RunData]) -> str | None:
+    """None when every run has the paper's budget, else why the numbers are not comparable."""
+    paper = PAPER_FRAMES_PER_EPOCH * PAPER_EPOCHS
+    off = [r for r in runs if r.frames != paper or r.epochs != PAPER_EPOCHS]
+    if not off:
+        return None
+    share = sum(r.frames for r in off) / (len(off) * paper)
+    return f"budget {share:.1%} of the paper's {paper / 1e6:.0f} M frames per run"
+
+
+def judge(claim: Claim, value: float) -> str:
+    tol = claim.tolerance()
+    if math.isnan(value):
+        return "not comparable"
+    if claim.kind in ("approx", "diff_approx"):
+        ok = abs(value - claim.value) <= tol
+    elif claim.kind == "below":
+        ok = value < claim.value
+    elif claim.kind == "above":
+        ok = value > claim.value
+    elif claim.kind in ("range", "diff_range"):
+        ok = claim.lo - tol <= value <= claim.hi + tol
+    else:
+        raise ValueError(f"unknown claim kind {claim.kind!r}")
+    return "agree" if ok else "disagree"
+
+
+def paper_text(claim: Claim) -> str:
+    d = "diff " if claim.kind.startswith("diff") else ""
+    if claim.kind.endswith("approx"):
+        return f"{d}~{claim.value:g} (+-{claim.tolerance():g})"
+    if claim.kind == "below":
+        return f"< {claim.value:g}"
+    if claim.kind == "above":
+        return f"> {claim.value:g}"
+    return f"{d}{claim.lo:g}-{claim.hi:g}"
+
+
+def evaluate_claims(studies: list[Study], judge_any_budget: bool = False) -> list[dict[str, Any]]:
+    index = {(s.scenario, s.name): s for s in studies}
+    rows = []
+    for c in CLAIMS:
+        st = index.get((c.scenario, c.study))
+        row: dict[str, Any] = {"id": c.id, "figure": c.figure, "scenario": c.scenario, "study": c.study,
+                               "subject": c.subject, "other": c.other, "metric": c.metric, "paper": paper_text(c),
+                               "text": c.text}
+        if st is None:
+            continue  # this study / scenario was not part of the report
+        subj = st.by_label(c.subject)
+        oth = st.by_label(c.other) if c.other else None
+        runs = (subj.runs if subj else []) + (oth.runs if oth else [])
+        if subj is None or not subj.runs or (c.other and (oth is None or not oth.runs)):
+            row.update(value=float("nan"), lo=float("nan"), hi=float("nan"), seeds=0, verdict="not comparable",
+                       note="no finished runs of " + (c.subject if not (subj and subj.runs) else c.other))
+            rows.append(row)
+            continue
+        a = [_run_value(r, c.metric) for r in subj.runs]
+        if c.other:
+            b = [_run_value(r, c.metric) for r in oth.runs]
+            m, lo, hi, n = diff_ci(a, b)
+        else:
+            m, lo, hi, n = mean_ci(a)
+        by_numbers = judge(c, m)
+        note = budget_note(runs)
+        verdict = by_numbers if (note is None or judge_any_budget) else "not comparable"
+        cpu = [r.cpu_hours for r in runs]
+        if c.metric == "stage2_win_rate":  # the deterministic evaluation beside the training-time rate
+            row["eval"] = _eval_text(subj.runs) + (f" vs {_eval_text(oth.runs)}" if oth is not None else "")
+        row.update(value=m, lo=lo, hi=hi, seeds=n, verdict=verdict,
+                   note=(f"{note}; by the numbers: {by_numbers}" if note else ""),
+                   frames=sum(r.frames for r in runs), cpu_hours=None if None in cpu else sum(cpu),
+                   runs=[r.name for r in runs])
+        rows.append(row)
+    return rows
+
+
+def _eval_text(runs: list[RunData]) -> str:
+    """Wins of the runs' last deterministic evaluation pooled over seeds: 'rate [Wilson 95%] (k/n)'."""
+    from eama.evaluate import wilson_interval
+
+    ev = [r for r in runs if r.eval_episodes]
+    k, n = sum(r.eval_wins for r in ev), sum(r.eval_episodes for r in ev)
+    if not n:
+        return "-"
+    lo, hi = wilson_interval(k, n)
+    return f"{k / n:.2f} [{lo:.2f}, {hi:.2f}] ({k}/{n})"
+
+
+# ------------------------------------------------------------------ markdown
+def _fmt(m, lo=None, hi=None, digits=2) -> str:
+    if m is None or (isinstance(m, float) and math.isnan(m)):
+        return "-"
+    s = f"{m:.{digits}f}"
+    if lo is not None and not math.isnan(lo):
+        s += f" [{lo:.{digits}f}, {hi:.{digits}f}]"
+    return s
+
+
+def _frames(n) -> str:
+    return "-" if not n else (f"{n / 1e6:.1f} M" if n >= 1e5 else f"{n:,}")
+
+
+def _cpu(h) -> str:
+    return "?" if h is None else (f"{h:.2f}" if h >= 0.01 else f"{h * 3600:.0f} CPU-s")
+
+
+def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False,
+                 smooth_window: int | None = None) -> dict[str, Any]:
+    from eama.formation import DESCRIPTIONS, METRICS
+
+    out.mkdir(parents=True, exist_ok=True)
+    scenarios = sorted({s.scenario for s in studies})
+    order = {n: i for i, n in enumerate(STUDY_ORDER)}
+    files: dict[str, str] = {}
+    for scen in scenarios:
+        sts = sorted((s for s in studies if s.scenario == scen), key=lambda s: (order.get(s.name, 99), s.name))
+        files[f"stage1_{scen}"] = str(plot_panels(sts, "stage1", out / f"stage1_reward_{scen}.png", smooth_window))
+        files[f"stage2_{scen}"] = str(plot_panels(sts, "stage2", out / f"stage2_win_rate_{scen}.png", smooth_window))
+    claims = evaluate_claims(studies, judge_any_budget)
+    all_runs = {r.path.resolve(): r for s in studies for c in s.conditions for r in c.runs}
+    commits = sorted({(r.code.get("commit") or "unknown", r.code.get("dirty")) for r in all_runs.values()},
+                     key=str)
+    L = ["# eama study report", "",
+         f"Studies: {', '.join(f'{s.name}/{s.scenario}' for s in studies)}; experiment size(s): "
+         f"{', '.join(sorted({s.experiment for s in studies}))}; {len(all_runs)} finished runs, "
+         f"{_frames(sum(r.frames for r in all_runs.values()))} frames, "
+         f"{_cpu(sum(r.cpu_hours or 0 for r in all_runs.values()))} CPU-hours "
+         "(training wall time x cores available to the job).",
+         "Code: " + ", ".join(f"{c[:10] if c != 'unknown' else c}{' (dirty)' if d else ''}" for c, d in commits) + ".",
+         ""]
+    for scen in scenarios:
+        L += [f"![stage-1 reward {scen}]({Path(files[f'stage1_{scen}']).name})", "",
+              f"![stage-2 win rate {scen}]({Path(files[f'stage2_{scen}']).name})", ""]
+    L += ["## The paper's claims", "",
+          "eama's number: mean over seeds with a 95% Student-t interval (differences: Welch-style); "
+          "stage-1 reward = last 10% of the stage-1 epochs, win rate = last 10% of the stage-2 epochs "
+          "(training episodes). Verdict rules: docs/experiments.md. Runs at a budget other than the paper's are "
+          "'not comparable' (the note gives the verdict by the numbers).", "",
+          "| claim | figure | scenario | study | condition | paper | eama [95% CI] | seeds | verdict | note | "
+          "deterministic eval win rate [Wilson 95%] | frames | CPU-h |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for c in claims:
+        cond = c["subject"] + (f" - {c['other']}" if c["other"] else "")
+        L.append(f"| {c['id']}: {c['text']} | {c['figure']} | {c['scenario']} | {c['study']} | {cond} ({c['metric']}) | "
+                 f"{c['paper']} | {_fmt(c['value'], c['lo'], c['hi'])} | {c['seeds']} | **{c['verdict']}** | "
+                 f"{c.get('note', '')} | {c.get('eval', '')} | {_frames(c.get('frames'))} | {_cpu(c.get('cpu_hours'))} |")
+    if not claims:
+        L.append("| (no study of this report has a claim in the paper) |||||||||||")
+    L += ["", "## Final numbers per condition", "",
+          "Training-time numbers: mean [95% t-interval] over seeds. Deterministic evaluation: the runs' last "
+          "evaluation (`eval/`, policy means), wins pooled over seeds, Wilson 95% interval.", "",
+          "| scenario | study | condition | matchup | seeds | stage-1 reward | training win rate | deterministic eval win rate | frames | CPU-h |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
+    table = []
+    for s in studies:
+        for c in s.conditions:
+            s1 = mean_ci([r.final("stage1") for r in c.runs])
+            s2 = mean_ci([r.final("stage2") for r in c.runs])
+            ev = [r for r in c.runs if r.eval_episodes]
+            k, n = sum(r.eval_wins for r in ev), sum(r.eval_episodes for r in ev)
+            ev_s = _eval_text(c.runs)
+            cpu = [r.cpu_hours for r in c.runs]
+            L.append(f"| {s.scenario} | {s.name} | {c.label} | {c.matchup} | {len(c.runs)} | {_fmt(*s1[:3])} | "
+                     f"{_fmt(*s2[:3])} | {ev_s} | {_frames(sum(r.frames for r in c.runs))} | "
+                     f"{_cpu(None if None in cpu else sum(cpu))} |")
+            table.append({"scenario": s.scenario, "study": s.name, "condition": c.label, "matchup": c.matchup,
+                          "seeds": [r.seed for r in c.runs], "stage1_reward": s1, "train_win_rate": s2,
+                          "eval_wins": k, "eval_episodes": n,
+                          "formation": {m: mean_ci([r.formation.get(m, float("nan")) for r in c.runs])
+                                        for m in (*METRICS, "joint_pushes")}})
+    L += ["", "## Formation metrics (deterministic evaluation episodes; docs/formation.md)", "",
+          "Per-episode means of the runs' last evaluation, then mean [95% t-interval] over seeds. "
+          + "; ".join(f"{k}: {v}" for k, v in DESCRIPTIONS.items()) + ".", "",
+          "| scenario | study | condition | " + " | ".join(METRICS) + " | joint pushes / episode |",
+          "|---|---|---|" + "---|" * (len(METRICS) + 1)]
+    for row in table:
+        f = row["formation"]
+        L.append(f"| {row['scenario']} | {row['study']} | {row['condition']} | "
+                 + " | ".join(_fmt(*f[m][:3]) for m in (*METRICS, "joint_pushes")) + " |")
+    unfinished = [(s, c, p) for s in studies for c in s.conditions for p in c.unfinished]
+    if unfinished:
+        L += ["", "## Unfinished runs (left out)", ""]
+        L += [f"- {s.name}/{s.scenario}: {p}" for s, c, p in unfinished]
+    (out / "report.md").write_text("\n".join(L) + "\n")
+    files["report"] = str(out / "report.md")
+    doc = {"studies": [{"name": s.name, "scenario": s.scenario, "folder": str(s.folder)} for s in studies],
+           "claims": claims, "conditions": table, "files": files}
+    (out / "report.json").write_text(json.dumps(doc, indent=1, default=str))
+    files["json"] = str(out / "report.json")
+    return doc
+
+
+def report(paths: list[str | Path], out: str | Path | None = None, judge_any_budget: bool = False,
+           smooth_window: int | None = None) -> dict[str, Any]:
+    from eama.study import find_study_folders
+
+    folders = find_study_folders(paths)
+    studies = [load_study(f) for f in folders]
+    out = Path(out) if out else Path("reports") / Path(paths[0]).resolve().name
+    return write_report(studies, out, judge_any_budget, smooth_window)
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    ap = argparse.ArgumentParser(prog="python -m eama.report", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("folders", nargs="+", help="study folders (<root>/<study>/<scenario>), a study, or a study root")
+    ap.add_argument("--out", default=None, help="output folder (default reports/<name of the first folder>)")
+    ap.add_argument("--smooth", type=int, default=None, help="moving-average window in epochs (default: 2%% of a window)")
+    ap.add_argument("--judge-any-budget", action="store_true",
+                    help="give agree/disagree even for runs at another budget than the paper's")
+    args = ap.parse_args(argv)
+    from eama.study import StudyError
+
+    try:
+        doc = report(args.folders, args.out, args.judge_any_budget, args.smooth)
+    except (ReportError, StudyError) as err:
+        raise SystemExit(f"eama.report: {err}") from None
+    for k, v in doc["files"].items():
+        print(f"{k:16s} {v}")
+    verdicts = [c["verdict"] for c in doc["claims"]]
+    print(f"claims: {len(verdicts)} ({', '.join(f'{v} {verdicts.count(v)}' for v in sorted(set(verdicts)))})")
+    return doc
+
+
+if __name__ == "__main__":
+    main()

@@ -444,7 +444,8 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
     L += ["", "## Final numbers per condition", "",
           "Training-time numbers: mean [95% t-interval] over seeds. Deterministic evaluation: the runs' last "
           "evaluation (`eval/`, policy means), wins pooled over seeds, Wilson 95% interval.", "",
-          "| scenario | study | condition | matchup | seeds | stage-1 reward | training win rate | deterministic eval win rate | frames | CPU-h |",
+          "| scenario | study | condition | matchup | seeds | stage-1 reward | training win rate "
+          "| deterministic eval win rate | frames | CPU-h |",
           "|---|---|---|---|---|---|---|---|---|---|"]
     table = []
     for s in studies:

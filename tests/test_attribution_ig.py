@@ -10,7 +10,6 @@ from eama.attribution.paths import SlerpPath
 from eama.attribution.quadrature import quadrature
 
 
-
 @pytest.fixture(autouse=True)
 def _float64():
     # float64 for tight comparisons; restored so other test modules keep float32

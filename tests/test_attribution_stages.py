@@ -6,8 +6,17 @@ import torch
 from captum.attr import IntegratedGradients
 
 from eama.attribution.paths import SlerpPath
-from eama.attribution.stages import (Stage1Result, action_logit_mask, deletion_check, deletion_sets, stage1,
-                                     stage1_forward, stage2, stage3, top_dims)
+from eama.attribution.stages import (
+    Stage1Result,
+    action_logit_mask,
+    deletion_check,
+    deletion_sets,
+    stage1,
+    stage1_forward,
+    stage2,
+    stage3,
+    top_dims,
+)
 from eama.attribution.synthetic import perturbed_copy, synthetic_observations
 from eama.models.mat import MultiAgentTransformer
 

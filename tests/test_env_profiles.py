@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 import torch
 
-from tests.envtools import place, step
 from eama.envs import PROFILES, make_env
 from eama.envs.profiles import get_profile
 from eama.envs.world import agent_spec
+from tests.envtools import place, step
 
 
 # ---------------------------------------------------------------------------- bodies
@@ -272,7 +272,6 @@ def test_authors_reset_spawns_as_the_public_reset():
     R0, A = 4.5, 5
     s = env.sim.state_t
     xy = s[:, env.obs_builder.root_pos[:, :2]]
-    angle = torch.atan2(xy[..., 1], xy[..., 0])
     # Equal angles theta_i = phi + 2 pi i / A with a random phase, and per-axis radii in
     # [R0 - 2, R0 - 1]: x_i = r_x cos theta_i, y_i = r_y sin theta_i. Search phi on a fine grid.
     phi = torch.linspace(0, 2 * math.pi, 7201, dtype=torch.float64)[:, None, None]

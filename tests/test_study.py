@@ -9,8 +9,17 @@ from omegaconf import OmegaConf
 
 from eama.claims import CLAIMS
 from eama.experiment import compose_config
-from eama.study import (CONF_DIR, StudyError, config_differences, load_study_definition, matchup_name, matchup_yaml,
-                        parse_matchup, prepare_run, run_lock)
+from eama.study import (
+    CONF_DIR,
+    StudyError,
+    config_differences,
+    load_study_definition,
+    matchup_name,
+    matchup_yaml,
+    parse_matchup,
+    prepare_run,
+    run_lock,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 SINGLE = ["curriculum_ablation", "curriculum_robustness", "arch_ablation", "arch_robustness"]
@@ -114,7 +123,7 @@ def test_run_lock_excludes_another_process(tmp_path):
 
 
 def test_code_version_in_and_outside_a_checkout(tmp_path, monkeypatch):
-    from eama.provenance import code_version, record_session, read_provenance
+    from eama.provenance import code_version, read_provenance, record_session
 
     head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
     v = code_version()

@@ -5,8 +5,7 @@ import numpy as np
 import pytest
 
 from eama.envs import make_env
-from eama.formation import (ContactDetector, FormationRecorder, collinearity, contact_counts, encirclement,
-                            joint_pushes, pairwise_spacing)
+from eama.formation import ContactDetector, FormationRecorder, collinearity, contact_counts, encirclement, joint_pushes, pairwise_spacing
 from tests.envtools import place
 
 

@@ -161,3 +161,26 @@ def test_bad_inputs_name_what_is_wrong(campaign, tmp_path):
     # A study job whose folder holds a run with other settings.
     r = _train(*campaign["robust"][:-len(SMALL)], "train.epochs=6", *SMALL)
     assert r.returncode != 0 and "holds a run made with other settings (train.epochs: 4 there, 6 now)" in r.stderr
+
+
+def test_exported_results_report_and_crossplay_like_the_pool(campaign, tmp_path):
+    """eama.results copies what git should keep: the report and cross-play read the export as they read
+    the study root, and the exported weights carry no optimiser state."""
+    import torch
+
+    from eama.crossplay import main as crossplay_main
+    from eama.report import main as report_main
+    from eama.results import export
+
+    out = export(campaign["root"], tmp_path / "results")
+    assert len(out["exported"]) == 4 and out["unfinished"] == []
+    ck = torch.load(tmp_path / "results" / out["exported"][0] / "checkpoints" / "last.pt", weights_only=False)
+    assert all("optimizer_state" not in e and "model_state" in e for e in ck["teams"].values())
+    a = report_main([str(campaign["root"]), "--out", str(tmp_path / "rep_pool")])
+    b = report_main([str(tmp_path / "results"), "--out", str(tmp_path / "rep_export")])
+    assert [(c["id"], c["value"]) for c in a["claims"]] == [(c["id"], c["value"]) for c in b["claims"]]
+    res = crossplay_main([str(tmp_path / "results"), "--episodes", "2", "--envs-per-pairing", "2", "--bootstrap",
+                          "5", "--out", str(tmp_path / "xp")])
+    assert len(res["records"]) == 16
+    with pytest.raises(SystemExit, match="holds no run pool"):
+        export(tmp_path / "nothing", tmp_path / "x")

@@ -250,7 +250,8 @@ def plot_panels(studies: list[Study], which: str, path: Path, smooth_window: int
     import matplotlib.pyplot as plt
 
     scenario = studies[0].scenario
-    fig, axes = plt.subplots(1, len(studies), figsize=(4.0 * len(studies), 3.2), squeeze=False)
+    # wide enough for the title even with one panel
+    fig, axes = plt.subplots(1, len(studies), figsize=(max(4.0 * len(studies), 6.5), 3.2), squeeze=False)
     for ax, st in zip(axes[0], studies):
         for k, c in enumerate(st.conditions):
             if not c.runs:

@@ -70,7 +70,10 @@ class TeamConfig:
     mlp: MlpConfig = field(default_factory=MlpConfig)
 
     def model_kwargs(self) -> dict:
-        return dict(asdict(self.mat) if self.arch == "mat" else asdict(self.mlp))
+        """The options of this team's architecture (a third architecture gets none silently)."""
+        if self.arch not in ("mat", "mlp"):
+            raise ConfigError(f"teams.*.arch={self.arch!r} has no options block; expected one of ['mat', 'mlp']")
+        return dict(asdict(getattr(self, self.arch)))
 
 
 @dataclass

@@ -295,7 +295,8 @@ def plot_ratings(r, ants, bugs, path: Path) -> Path:
     rows.sort(key=lambda x: x[1])
     fig, ax = plt.subplots(figsize=(6.5, 0.8 + 0.22 * len(rows)))
     for k, (label, v, ci, color) in enumerate(rows):
-        err = None if ci is None else [[v - ci[0]], [ci[1] - v]]
+        # a percentile interval need not contain the point estimate (few resamples, a skewed fit)
+        err = None if ci is None else [[max(0.0, v - ci[0])], [max(0.0, ci[1] - v)]]
         ax.errorbar(v, k, xerr=err, fmt="o", color=color, ms=4, capsize=2)
     ax.set_yticks(range(len(rows)), [x[0] for x in rows], fontsize=6)
     ax.axvline(0, color="0.7", lw=0.8)

@@ -227,8 +227,8 @@ def render_episode(scenario: str, policy, out_dir: str, seed: int = 0, env_overr
     failure is reported on stderr and never loses a training run.
     """
     try:
-        from eama.envs import render as render_mod
         from eama.envs import make_env
+        from eama.envs import render as render_mod
     except ImportError as err:
         print(f"eama.evaluate: eama.envs.render not available ({err}); no video written", file=sys.stderr)
         return None

@@ -34,8 +34,16 @@ from tensordict.nn import TensorDictSequential
 
 from eama import faults
 from eama.algo.ppo import TeamPPO, ppo_step
-from eama.checkpoint import (FORMAT, CheckpointError, check_profile, load_checkpoint, nonfinite_weights, rng_state,
-                             save_checkpoint, set_rng_state)
+from eama.checkpoint import (
+    FORMAT,
+    CheckpointError,
+    check_profile,
+    load_checkpoint,
+    nonfinite_weights,
+    rng_state,
+    save_checkpoint,
+    set_rng_state,
+)
 from eama.cli import json_safe
 from eama.config import TEAMS, Config, ConfigError, from_dict
 from eama.models import TeamPolicy, make_team_policy

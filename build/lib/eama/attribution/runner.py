@@ -4,8 +4,8 @@ Means are over samples where the relevant agent is alive: the acting agent for S
 deletion check, the query agent i for Stages 2 and 3 (an eliminated agent's frozen observation
 says nothing about a decision). Stage-3 means also leave out samples whose observation IS their
 Stage-3 baseline (t = 0 of an episode: every Stage-3 attribution is exactly zero there, so they
-would only dilute the means); `count_stage3` / diagnostics say how many remain. Everything accumulates as sums and counts, so memory does not grow with the
-number of samples and batches can come from any number of episodes.
+would only dilute the means); `count_stage3` / diagnostics say how many remain. Everything
+accumulates as sums and counts, so memory does not grow with the number of samples and batches can come from any number of episodes.
 """
 from __future__ import annotations
 

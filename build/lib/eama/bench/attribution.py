@@ -26,11 +26,10 @@ def _rss_mb() -> float:
 
 def main(overrides: list[str]) -> None:
     from eama.attribution.layout import quat_groups
+    from eama.attribution.quadrature import RULES
     from eama.attribution.stages import stage1, stage2, stage3
     from eama.attribution.synthetic import paper_obs_dim, perturbed_copy, synthetic_observations
     from eama.models.mat import MultiAgentTransformer
-
-    from eama.attribution.quadrature import RULES
 
     prog = "eama.bench attribution"
     cfg = parse_overrides(overrides, DEFAULTS, prog=prog)

@@ -79,7 +79,8 @@ def _run(args: dict, tmp: str, num_ants: int, num_bugs: int) -> None:
     from eama.experiment import Experiment, make_env_fn
 
     # any {m}a{n}b, not only the conf/scenario files
-    over = [f"scenario.num_ants={num_ants}", f"scenario.num_bugs={num_bugs}", f"arch={args['arch']}", f"collector.num_envs={args['num_envs']}",
+    over = [f"scenario.num_ants={num_ants}", f"scenario.num_bugs={num_bugs}", f"arch={args['arch']}",
+            f"collector.num_envs={args['num_envs']}",
             f"collector.num_workers={args['num_workers']}", f"algo.horizon={args['horizon']}",
             f"algo.minibatch_size={args['minibatch_size']}", f"algo.mini_epochs={args['mini_epochs']}",
             "logger=csv", "logger.progress_bar=false", "eval.episodes=0", "eval.video=false",

@@ -1,0 +1,87 @@
+"""`python -m eama.results <study root> <dest>`: copy what the report and cross-play need into a folder
+meant for git (e.g. experiments/results/laptop): per finished run its config, metrics, summary,
+provenance, curves and episode strip, and its final team weights without the optimiser states;
+per study its study.json. Unfinished runs are listed, not copied; existing files are replaced only
+by the same run's newer export (a run's folder is its identity).
+
+    python -m eama.results studies/laptop experiments/results/laptop
+    python -m eama.report experiments/results/laptop          # the report reads the exported tree as it is
+    python -m eama.crossplay experiments/results/laptop --scenario 3a2b
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import torch
+
+RUN_FILES = ("config.json", "metrics.csv", "summary.json", "provenance.json", "curves.png", "episode_strip.png")
+DROPPED = ("optimizer_state",)  # resume state, not results; the rest of a team entry is kept
+
+
+def finished(run: Path) -> bool:
+    try:
+        json.loads((run / "summary.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return (run / "checkpoints" / "last.pt").is_file()
+
+
+def export_weights(src: Path, dest: Path) -> None:
+    """The checkpoint without optimiser states (it still loads for evaluate / cross-play / attribution)."""
+    ck = torch.load(src, map_location="cpu", weights_only=False)
+    for entry in ck.get("teams", {}).values():
+        for key in DROPPED:
+            entry.pop(key, None)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dest.with_suffix(".tmp")
+    torch.save(ck, tmp)
+    tmp.replace(dest)
+
+
+def export(root: str | Path, dest: str | Path) -> dict[str, list[str]]:
+    """Copy the finished runs of every scenario pool under `root` (root/runs/<scenario>/<run>) and every
+    study's study.json to `dest`, keeping the layout. Returns {"exported": [...], "unfinished": [...]}."""
+    root, dest = Path(root), Path(dest)
+    pools = sorted(p for p in (root / "runs").glob("*") if p.is_dir()) if (root / "runs").is_dir() else []
+    if not pools:
+        raise SystemExit(f"eama.results: {str(root)!r} holds no run pool (expected {root}/runs/<scenario>/<run>/)")
+    out: dict[str, list[str]] = {"exported": [], "unfinished": []}
+    for pool in pools:
+        for run in sorted(p for p in pool.iterdir() if p.is_dir() and not p.name.startswith(".")):
+            rel = run.relative_to(root)
+            if not finished(run):
+                out["unfinished"].append(str(rel))
+                continue
+            target = dest / rel
+            target.mkdir(parents=True, exist_ok=True)
+            for name in RUN_FILES:
+                if (run / name).is_file():
+                    shutil.copy2(run / name, target / name)
+            export_weights(run / "checkpoints" / "last.pt", target / "checkpoints" / "last.pt")
+            out["exported"].append(str(rel))
+    for study in sorted(root.glob("*/*/study.json")):
+        rel = study.relative_to(root)
+        if rel.parts[0] in ("runs", ".hydra"):
+            continue
+        (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(study, dest / rel)
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m eama.results", description=__doc__.split("\n")[0])
+    parser.add_argument("root", help="a study root (studies/laptop)")
+    parser.add_argument("dest", help="where to copy (experiments/results/laptop)")
+    args = parser.parse_args(argv)
+    out = export(args.root, args.dest)
+    print(f"exported {len(out['exported'])} finished run(s) to {args.dest}; "
+          f"{len(out['unfinished'])} unfinished left out: {out['unfinished'] or 'none'}", file=sys.stderr)
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

@@ -13,8 +13,15 @@ def test_wheel_ships_conf_and_trains_from_an_install(tmp_path):
     # Build the wheel from this tree (no isolation: setuptools is in the environment), install it
     # alone into a folder, and run from elsewhere with that folder first on the path, so the
     # checkout's eama/ (and its conf/) is out of reach.
+    # (from a copy of the sources: an in-tree build would leave build/ and *.egg-info in the checkout)
+    import shutil
+
+    src = tmp_path / "src"
+    shutil.copytree(ROOT / "eama", src / "eama", ignore=shutil.ignore_patterns("__pycache__"))
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(ROOT / name, src / name)
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
-                    str(tmp_path / "dist"), str(ROOT)], check=True, capture_output=True)
+                    str(tmp_path / "dist"), str(src)], check=True, capture_output=True)
     wheel = next((tmp_path / "dist").glob("eama-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()
     assert {"eama/conf/config.yaml", "eama/conf/profile/authors.yaml", "eama/conf/study/paper.yaml",

@@ -139,6 +139,8 @@ def test_bad_arguments():
         render.parse_args(["policy=smart"])
     with pytest.raises(SystemExit, match="unknown scenario '3x2'"):
         render.main(["scenario=3x2"])
+    with pytest.raises(SystemExit, match=r"render: unknown arena profile 'isaac'; expected one of \['authors', 'paper'\]"):
+        render.main(["profile=isaac"])
     env = make_env("1a1b", num_envs=1)
     with pytest.raises(ValueError, match="width must be an integer >= 16"):
         render.ArenaRenderer(env, width=8, height=64)

@@ -316,9 +316,9 @@ def write_outputs(ep: Episode, out: str | Path, fps: int = 15, strip_frames: int
 
 # ---------------------------------------------------------------------------- CLI
 _ARGS = {"scenario": str, "steps": int, "policy": str, "seed": int, "out": str, "fps": int, "every": int,
-         "width": int, "height": int, "frames": int, "format": str, "elevation": float}
+         "width": int, "height": int, "frames": int, "format": str, "elevation": float, "profile": str}
 _DEFAULTS = {"scenario": "3a2b", "steps": None, "policy": "scripted", "seed": 0, "out": None, "fps": 15, "every": 4,
-             "width": 480, "height": 360, "frames": 6, "format": "mp4", "elevation": -60.0}
+             "width": 480, "height": 360, "frames": 6, "format": "mp4", "elevation": -60.0, "profile": "authors"}
 
 
 def parse_args(argv: list[str]) -> dict:
@@ -335,7 +335,7 @@ def main(argv: list[str] | None = None) -> dict[str, Path]:
 
     args = parse_args(sys.argv[1:] if argv is None else argv)
     try:
-        env = make_env(args["scenario"], num_envs=1, seed=args["seed"])
+        env = make_env(args["scenario"], num_envs=1, seed=args["seed"], profile=args["profile"])
     except ValueError as err:
         raise SystemExit(f"render: {err}") from None
     torch.manual_seed(args["seed"])

@@ -134,8 +134,13 @@ def make_env_fn(cfg: Config, stages: dict[str, str], num_envs: int, seed: int):
     from eama.envs import make_env
 
     return functools.partial(make_env, cfg.scenario.label, num_envs=num_envs, seed=seed, device=cfg.device,
-                             profile=cfg.profile, ants_reward=stages["ants"], bugs_reward=stages["bugs"],
-                             **dict(cfg.scenario.env))
+                             ants_reward=stages["ants"], bugs_reward=stages["bugs"], **arena_overrides(cfg))
+
+
+def arena_overrides(cfg: Config) -> dict:
+    """The run's arena as `make_env` keywords: its profile and its scenario.env overrides (what
+    eama.checkpoint.env_overrides reads back from a checkpoint)."""
+    return {"profile": cfg.profile, **dict(cfg.scenario.env)}
 
 
 def _worker_env(seed: int, parent_pid: int, env_fn):
@@ -666,7 +671,7 @@ class Experiment:
             from eama.evaluate import render_episode
 
             summary["video"] = render_episode(self.scenario, self.policy, str(self.run_dir), cfg.seed,
-                                              {"profile": cfg.profile, **dict(cfg.scenario.env)})
+                                              arena_overrides(cfg))
         from eama.provenance import code_version
 
         summary["code"] = code_version()

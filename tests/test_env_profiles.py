@@ -135,7 +135,6 @@ def test_authors_stage1_is_squared_distance_progress():
     place(env, 0, 2, 0.5, -2.5)
     env.prev_xy[0] = torch.tensor([[2.5, 1.0], [-3.0, 1.5], [0.5, -2.5]], dtype=torch.float64)
     env.sim.state_t[0, env.world.qvel_offset:] = 0
-    before = env.sim.state_t[0, env.obs_builder.root_pos[:, :2]].clone()
     nxt = step(env)
     after = env.sim.state_t[0, env.obs_builder.root_pos[:, :2]]
     prev = torch.tensor([[2.5, 1.0], [-3.0, 1.5], [0.5, -2.5]], dtype=torch.float64)
@@ -143,7 +142,6 @@ def test_authors_stage1_is_squared_distance_progress():
     got = torch.cat([nxt["ants", "reward"][0, :, 0], nxt["bugs", "reward"][0, :, 0]]).double()
     assert torch.allclose(got, expect, atol=1e-4)
     assert set(env.reward_scales["ants"]) == {"center_progress_sq"}
-    assert before.shape == (3, 2)
 
 
 def test_authors_composite_terms_by_hand():

@@ -130,7 +130,7 @@ def _series(metrics: dict, name: str, lo: int, hi: int) -> tuple[np.ndarray, np.
 
 def load_run(run: Path) -> RunData:
     from eama.config import from_dict
-    from eama.experiment import read_metrics
+    from eama.metrics_log import read_metrics
     from eama.provenance import read_provenance
 
     run = Path(run)

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from eama.experiment import read_metrics  # noqa: E402
+from eama.metrics_log import read_metrics  # noqa: E402
 
 DEFAULT_METRICS = ["collection/ants/episode_reward", "collection/bugs/episode_reward", "collection/ants_win_rate",
                    "collection/episode_length"]

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from eama.experiment import metric_phases, read_metrics  # noqa: E402
+from eama.metrics_log import metric_phases, read_metrics  # noqa: E402
 
 METRICS = ["collection/ants/reward", "collection/bugs/reward", "collection/ants/episode_reward",
            "collection/bugs/episode_reward", "collection/ants_win_rate", "collection/bugs_win_rate",

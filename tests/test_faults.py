@@ -17,10 +17,12 @@ from pathlib import Path
 import pytest
 import torch
 
-from eama import experiment
+from eama import collection, experiment
 from eama.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from eama.config import ConfigError
+from eama.episode_stats import EpisodeStats
 from eama.experiment import Experiment, TrainingError
+from eama.metrics_log import read_metrics
 
 ROOT = Path(__file__).resolve().parent.parent
 SMALL = ["arch=mlp", "teams.ants.mlp.hidden=[32]", "teams.bugs.mlp.hidden=[32]"]
@@ -131,7 +133,7 @@ def test_kills_at_every_moment_then_resume_lose_nothing(tmp_path):
 def _diverge_worlds(monkeypatch, k: int, n: int = 4) -> None:
     """Worlds 0..k-1 of the n training worlds get a huge joint velocity before every step, so
     each of their steps diverges; the evaluation env (another size) is left alone."""
-    real = experiment.make_env_fn
+    real = collection.make_env_fn
 
     def make_env_fn(cfg, stages, num_envs, seed):
         build = real(cfg, stages, num_envs, seed)
@@ -151,14 +153,14 @@ def _diverge_worlds(monkeypatch, k: int, n: int = 4) -> None:
 
         return make
 
-    monkeypatch.setattr(experiment, "make_env_fn", make_env_fn)
+    monkeypatch.setattr(collection, "make_env_fn", make_env_fn)
 
 
 @pytest.mark.parametrize("k", [1, 2])
 def test_divergence_in_k_of_n_worlds_is_counted_and_survived(tmp_path, monkeypatch, k):
     _diverge_worlds(monkeypatch, k)
     batches, logged = [], []
-    real_metrics = Experiment.collection_metrics
+    real_metrics = EpisodeStats.__call__
 
     def spy(self, data):
         m = real_metrics(self, data)
@@ -166,7 +168,7 @@ def test_divergence_in_k_of_n_worlds_is_counted_and_survived(tmp_path, monkeypat
         logged.append(m)
         return m
 
-    monkeypatch.setattr(Experiment, "collection_metrics", spy)
+    monkeypatch.setattr(EpisodeStats, "__call__", spy)
     exp = Experiment.from_overrides([*RUN, "train.epochs=4", f"run_dir={tmp_path / 'r'}"])
     summary = exp.run()  # k of 4 worlds diverging (<= 50%): the run goes on
     assert [p["name"] for p in summary["phases"]] == ["stage1", "stage2"] and len(batches) == 4
@@ -182,9 +184,9 @@ def test_divergence_in_k_of_n_worlds_is_counted_and_survived(tmp_path, monkeypat
             length = nxt["episode_step"].squeeze(-1)[real].double().mean()
             assert m["collection/episode_length"] == pytest.approx(float(length))
         outcomes += nxt["outcome"].squeeze(-1).T[real.T].tolist()  # in step order, as episodes end
-    assert 0 not in outcomes and list(exp._recent) == outcomes  # no reset in the win-rate window
+    assert 0 not in outcomes and list(exp.stats.recent) == outcomes  # no reset in the win-rate window
     assert exp.counters["episodes"] == len(outcomes)
-    wins = dict(experiment.read_metrics(tmp_path / "r")["collection/ants_win_rate"])[4]
+    wins = dict(read_metrics(tmp_path / "r")["collection/ants_win_rate"])[4]
     assert wins == pytest.approx(sum(o == 1 for o in outcomes) / len(outcomes), abs=1e-5)
 
 

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from eama.experiment import Experiment, read_metrics
+from eama.experiment import Experiment
+from eama.metrics_log import read_metrics
 
 ROOT = Path(__file__).resolve().parent.parent
 SMALL = ["teams.ants.mat.d_model=16", "teams.bugs.mat.d_model=16", "teams.ants.mat.d_ff=32", "teams.bugs.mat.d_ff=32",

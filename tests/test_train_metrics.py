@@ -1,14 +1,12 @@
-"""Experiment.collection_metrics on hand-built [B, T] batches: elimination-order metrics, tracked
+"""EpisodeStats (eama.episode_stats) on hand-built [B, T] batches: elimination-order metrics, tracked
 across batches, physics resets left out."""
-import collections
-import types
 
 import pytest
 import torch
 from tensordict import TensorDict
 
 from eama.envs import OUTCOME_ANTS, OUTCOME_BUGS, OUTCOME_DRAW
-from eama.experiment import Experiment
+from eama.episode_stats import EpisodeStats
 
 SIZES = {"ants": 2, "bugs": 1}
 B, T = 3, 5
@@ -44,17 +42,14 @@ def _batch(eliminations, dones, start_alive=None):
     return td, alive
 
 
-def _experiment():
-    exp = Experiment.__new__(Experiment)  # just the statistics, no env or models
-    exp.team_sizes, exp.counters = dict(SIZES), {"episodes": 0}
-    exp.cfg = types.SimpleNamespace(profile="authors")  # the stage-1 probe reads the run's profile
-    exp._recent = collections.deque(maxlen=200)
-    exp._reset_episode_stats(B)
-    return exp
+def _stats():
+    stats = EpisodeStats(SIZES, profile="authors")  # the stage-1 probe reads the run's profile
+    stats.reset(B)
+    return stats
 
 
 def test_elimination_order_metrics_by_hand():
-    exp = _experiment()
+    stats = _stats()
     # Batch 1 (episode steps in brackets):
     #  env 0: ant 1 out at s=1 [2], the bug at s=3 [4] -> ants win; next episode: ant 0 out at s=4 [1].
     #  env 1: the bug out at s=0 [1] -> ants win; next episode: both ants out at s=4 [4] -> bugs win.
@@ -62,7 +57,7 @@ def test_elimination_order_metrics_by_hand():
     d1, alive = _batch({(0, 1): [("ants", 1)], (0, 3): [("bugs", 0)], (0, 4): [("ants", 0)],
                         (1, 0): [("bugs", 0)], (1, 4): [("ants", 0), ("ants", 1)]},
                        {(0, 3): OUTCOME_ANTS, (1, 0): OUTCOME_ANTS, (1, 4): OUTCOME_BUGS, (2, 4): OUTCOME_DRAW})
-    m = exp.collection_metrics(d1)
+    m = stats(d1)
     # 4 episodes: first out ants (env 0), bugs (env 1), ants (env 1), none (env 2).
     assert m["collection/first_out_ants"] == pytest.approx(2 / 4)
     assert m["collection/first_out_bugs"] == pytest.approx(1 / 4)
@@ -75,7 +70,7 @@ def test_elimination_order_metrics_by_hand():
     #  env 2: ant 0 and the bug out together at s=1 [2] -> ants win; both teams were first out.
     d2, _ = _batch({(0, 1): [("bugs", 0)], (1, 0): [("ants", 0)], (2, 1): [("ants", 0), ("bugs", 0)]},
                    {(0, 1): OUTCOME_ANTS, (1, 2): 0, (2, 1): OUTCOME_ANTS}, start_alive=alive)
-    m = exp.collection_metrics(d2)
+    m = stats(d2)
     assert m["collection/first_out_ants"] == pytest.approx(2 / 2)
     assert m["collection/first_out_bugs"] == pytest.approx(1 / 2)
     assert m["collection/first_out_none"] == 0.0
@@ -83,4 +78,4 @@ def test_elimination_order_metrics_by_hand():
     assert m["collection/bugs/first_elimination_step"] == pytest.approx((3 + 2) / 2)
     # the reset episode is no finished episode: counted as a reset, not in the length, rank or outcomes
     assert m["collection/episodes_finished"] == 2.0 and m["collection/physics_resets"] == 1.0
-    assert list(exp._recent) == [1, 1, 2, 3, 1, 1] and exp.counters["episodes"] == 4 + 2
+    assert list(stats.recent) == [1, 1, 2, 3, 1, 1]

@@ -76,7 +76,8 @@ def _run(args: dict, tmp: str, num_ants: int, num_bugs: int) -> None:
     from torchrl.envs.utils import RandomPolicy
 
     from eama.algo.ppo import ppo_step
-    from eama.experiment import Experiment, make_env_fn
+    from eama.collection import make_env_fn
+    from eama.experiment import Experiment
 
     # any {m}a{n}b, not only the conf/scenario files
     over = [f"scenario.num_ants={num_ants}", f"scenario.num_bugs={num_bugs}", f"arch={args['arch']}",
@@ -101,14 +102,14 @@ def _run(args: dict, tmp: str, num_ants: int, num_bugs: int) -> None:
     env_fps = f_env / t_env
 
     # Training: real policies + PPO for both teams on every batch.
-    col = exp._make_collector(stages)
-    exp._reset_episode_stats(args["num_envs"])
+    col = exp.make_collector(stages)
+    exp.stats.reset(args["num_envs"])
 
     marks, parts = [time.perf_counter()], []  # per epoch: collection end/learning end, and seconds by part
 
     def learn(data):
         t_in = time.perf_counter()
-        exp.collection_metrics(data)
+        exp.stats(data)
         torch.set_num_threads(exp.cfg.train.update_threads)
         m = ppo_step(exp.trainers, data)
         torch.set_num_threads(exp.cfg.train.torch_threads)

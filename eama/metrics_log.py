@@ -1,0 +1,127 @@
+"""A run's metrics: the long-format metrics.csv (epoch, frames, phase, name, value), wandb (offline
+unless turned online) and the readers the report, the curves and the tests use.
+
+A resumed run first drops the rows its killed predecessor logged after the checkpoint it resumes
+from (and a torn last line), so every epoch is logged once.
+"""
+from __future__ import annotations
+
+import collections
+import csv
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from eama.config import Config
+from eama.run_folder import write_atomic
+
+HEADER = ["epoch", "frames", "phase", "name", "value"]
+
+
+class MetricsLog:
+    """Writes config.json/config.yaml once, then one CSV row per finite scalar metric (and the same
+    to wandb when `logger.wandb`). `counters` is the run's live counters dict (epoch, frames)."""
+
+    def __init__(self, run_dir: Path, cfg: Config, counters: dict) -> None:
+        self.run_dir, self.cfg, self.counters = Path(run_dir), cfg, counters
+        self.csv_path = self.run_dir / "metrics.csv"
+        self._file = self._csv = self._wandb = None
+        self.is_open = False
+
+    def open(self, resumed_epoch: int | None = None, pending_eval: str | None = None) -> None:
+        """`resumed_epoch`: the epoch of the checkpoint a resumed run continues (rows after it are
+        dropped); `pending_eval`: a phase whose end-of-phase evaluation rows are dropped too."""
+        cfg = self.cfg
+        write_atomic(self.run_dir / "config.json", json.dumps(cfg.to_dict(), indent=1))
+        try:
+            from omegaconf import OmegaConf
+
+            write_atomic(self.run_dir / "config.yaml", OmegaConf.to_yaml(OmegaConf.create(cfg.to_dict())))
+        except Exception:  # the JSON copy is authoritative
+            pass
+        if resumed_epoch is not None and self.csv_path.exists():
+            truncate_metrics(self.csv_path, resumed_epoch, pending_eval)
+        new = not self.csv_path.exists()
+        if cfg.logger.csv:
+            self._file = open(self.csv_path, "a", newline="")
+            self._csv = csv.writer(self._file)
+            if new:
+                self._csv.writerow(HEADER)
+        if cfg.logger.wandb and cfg.logger.wandb_mode != "disabled":
+            import wandb
+
+            self._wandb = wandb.init(project=cfg.logger.project, mode=cfg.logger.wandb_mode, dir=str(self.run_dir),
+                                     name=self.run_dir.name, config=cfg.to_dict(), reinit="finish_previous")
+        self.is_open = True
+
+    def log(self, metrics: dict[str, Any], phase: str) -> None:
+        c = self.counters
+        if self._file is not None:
+            for k, v in metrics.items():
+                if isinstance(v, (int, float)) and np.isfinite(v):  # e.g. no rate over 0 episodes
+                    self._csv.writerow([c["epoch"], c["frames"], phase, k, f"{float(v):.6g}"])
+            self._file.flush()
+        if self._wandb is not None:
+            self._wandb.log({k: v for k, v in metrics.items() if isinstance(v, (int, float)) and np.isfinite(v)},
+                            step=c["epoch"])
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+        if self._wandb is not None:
+            self._wandb.finish()
+            self._wandb = None
+        self.is_open = False
+
+
+def truncate_metrics(csv_path: Path, epoch: int, pending_eval: str | None = None) -> None:
+    """Drop the rows a killed run logged after its last checkpoint (epochs > `epoch`), the rows of
+    a phase-end evaluation it had not finished (`pending_eval`: that phase's eval/* rows at
+    `epoch`) and a torn last line: the resumed run logs them again. Rewritten atomically."""
+    with open(csv_path, newline="") as f:
+        rows = list(csv.reader(f))
+
+    def keep_row(r: list[str]) -> bool:
+        try:
+            e, _ = int(r[0]), float(r[4])
+        except (ValueError, IndexError):
+            return False  # a line cut short by the kill
+        if len(r) != 5 or e > epoch:
+            return False
+        return not (pending_eval and e == epoch and r[2] == pending_eval and r[3].startswith("eval/"))
+
+    keep = rows[:1] + [r for r in rows[1:] if keep_row(r)]
+    if len(keep) == len(rows):
+        return
+    tmp = csv_path.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="") as f:
+        csv.writer(f).writerows(keep)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, csv_path)
+    print(f"eama: metrics.csv: dropped {len(rows) - len(keep)} rows logged after the last checkpoint "
+          f"(epoch {epoch}); they are logged again", file=sys.stderr)
+
+
+def read_metrics(run_dir: str | os.PathLike, phase: str | None = None) -> dict[str, list[tuple[int, float]]]:
+    """metrics.csv (long format) -> {name: [(epoch, value), ...]}, optionally of one curriculum phase."""
+    out: dict[str, list[tuple[int, float]]] = collections.defaultdict(list)
+    with open(Path(run_dir) / "metrics.csv") as f:
+        for row in csv.DictReader(f):
+            if phase is None or row["phase"] == phase:
+                out[row["name"]].append((int(row["epoch"]), float(row["value"])))
+    return out
+
+
+def metric_phases(run_dir: str | os.PathLike) -> list[str]:
+    """The curriculum phases logged in metrics.csv, in order of appearance."""
+    with open(Path(run_dir) / "metrics.csv") as f:
+        return list(dict.fromkeys(row["phase"] for row in csv.DictReader(f)))
+
+
+__all__ = ["HEADER", "MetricsLog", "metric_phases", "read_metrics", "truncate_metrics"]

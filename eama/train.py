@@ -1,5 +1,11 @@
 """`python -m eama.train [overrides]`: Hydra entry point (eama/conf/config.yaml); see docs/training.md.
 
+The one rule for outputs: a run's folder is Hydra's output directory (`hydra.run.dir`, or
+`hydra.sweep.dir/hydra.sweep.subdir` for a multirun job), and both default to eama's run name
+(`runs/<experiment>-<scenario>-<arch>-s<seed>-<time>`, a multirun's jobs under
+`runs/multirun/<time>/`); `run_dir=` and `resume=` name it directly. Study runs live in their pool
+(`<study.root>/runs/...`, eama/study.py) and Hydra's folder keeps only the job's bookkeeping.
+
     python -m eama.train                                 # laptop two-stage curriculum, 2v1, MAT vs MAT
     python -m eama.train scenario=3a2b arch=mat          # another scenario
     python -m eama.train arch=mat teams.bugs.arch=mlp    # per-team architecture
@@ -8,31 +14,77 @@
 from __future__ import annotations
 
 import sys
+import time
+from pathlib import Path
 
 import hydra
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from eama.checkpoint import CheckpointError
 from eama.config import ConfigError, to_config
+
+_STARTED = time.time()  # before Hydra creates the output folder (see _remove_empty_output)
+_STAMP = time.strftime("%Y%m%d-%H%M%S", time.localtime(_STARTED))  # one per process: resolved names never tick
+
+
+def output_dir(kind: str, *, _root_) -> str:
+    """The `${eama_output:run|job}` resolver of conf/config.yaml: the run folder a run will use, as
+    Hydra's output directory ('run': hydra.run.dir; 'job': a multirun job's hydra.sweep.subdir,
+    after the job number: `<num>-<experiment>-<scenario>-<arch>-s<seed>`)."""
+    from eama.run_folder import run_name
+
+    plain = {k: v for k, v in OmegaConf.to_container(_root_, resolve=False).items() if k != "hydra"}
+    try:
+        cfg = to_config(OmegaConf.create(plain))
+    except Exception:  # reported by main() with its one-line error; Hydra needs some folder meanwhile
+        return "." if kind == "run" else "invalid"
+    if cfg.study.name:  # the run lives in the study's pool; this folder is the job's bookkeeping
+        from eama.study import run_name as study_run_name
+
+        return "." if kind == "run" else study_run_name(cfg)
+    if cfg.resume:
+        p = Path(cfg.resume)
+        return str(p.parent.parent if p.suffix == ".pt" else p) if kind == "run" else "resume"
+    if cfg.run_dir:
+        return cfg.run_dir if kind == "run" else Path(cfg.run_dir).name
+    return str(Path(cfg.runs_root) / run_name(cfg, _STAMP)) if kind == "run" else run_name(cfg, stamp=False)
+
+
+OmegaConf.register_new_resolver("eama_output", output_dir, replace=True)
+
+
+def _remove_empty_output(path: str) -> None:
+    """A run stopped by bad input leaves nothing behind: remove the empty folders Hydra made for it."""
+    p = Path(path).resolve()
+    stop = Path.cwd().resolve()
+    while p != stop and p.is_dir() and not any(p.iterdir()) and p.stat().st_ctime >= _STARTED - 1:
+        p.rmdir()
+        p = p.parent
 
 
 @hydra.main(config_path="conf", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float:
     from hydra.core.hydra_config import HydraConfig
 
-    from eama.experiment import Experiment, RunDirError, TrainingError, check_resume_overrides
+    from eama.experiment import Experiment, TrainingError
+    from eama.run_folder import RunDirError, check_resume_overrides
     from eama.study import StudyError, prepare_run, run_prepared
 
     errors = (ConfigError, CheckpointError, RunDirError, StudyError)
+    out = HydraConfig.get().runtime.output_dir
     try:
         check_resume_overrides(list(HydraConfig.get().overrides.task))
         config = to_config(cfg)
+        if not (config.study.name or config.resume or config.run_dir):
+            config.run_dir = out  # Hydra's output directory is the run folder
         # +study=...: the run lives in the study's pool and is skipped, resumed or started (eama/study.py)
         plan = prepare_run(config) if config.study.name else None
         exp = Experiment(config) if plan is None else None
     except errors as err:
+        _remove_empty_output(out)
         sys.exit(f"eama.train: {err}")
     except ValueError as err:  # a model or env setting the config checks could not see
+        _remove_empty_output(out)
         sys.exit(f"eama.train: invalid setting: {err}")
     try:
         summary = run_prepared(plan) if plan is not None else exp.run()

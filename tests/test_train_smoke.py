@@ -10,8 +10,10 @@ from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from eama.checkpoint import FORMAT, CheckpointError, load_checkpoint, team_model
-from eama.experiment import Experiment, RunDirError, read_metrics
+from eama.experiment import Experiment
+from eama.metrics_log import read_metrics
 from eama.models.policy import TeamActor
+from eama.run_folder import RunDirError
 
 ROOT = Path(__file__).resolve().parent.parent
 SMALL = ["teams.ants.mat.d_model=16", "teams.bugs.mat.d_model=16", "teams.ants.mat.d_ff=32",
@@ -112,7 +114,7 @@ def test_resume_continues_a_killed_run(tmp_path, monkeypatch):
     assert saved_window and set(saved_window) <= {1, 2, 3}  # 4 envs x 16-step episodes: >= 4 finished
     logged = dict(read_metrics(tmp_path / "r")["collection/ants_win_rate"])[2]
     assert logged == pytest.approx(sum(o == 1 for o in saved_window) / len(saved_window), abs=1e-5)
-    assert list(resumed._recent) == saved_window
+    assert list(resumed.stats.recent) == saved_window
     assert "recent_outcomes" not in resumed.counters
     summary = resumed.run()
     assert summary["counters"]["epoch"] == 4 and summary["counters"]["frames"] == 4 * 32
@@ -155,7 +157,7 @@ def test_resume_after_a_late_kill_logs_every_epoch_once_in_the_folder_it_was_giv
 def test_resume_refuses_what_would_write_elsewhere_or_discard_results(tmp_path):
     import shutil
 
-    from eama.experiment import check_resume_overrides
+    from eama.run_folder import check_resume_overrides
 
     _, summary = smoke(tmp_path, "arch=mlp", name="done")  # finished: stage1.pt at epoch 1, last.pt at 2
     ckdir = Path(summary["run_dir"]) / "checkpoints"
@@ -305,8 +307,7 @@ def test_multiprocess_workers_act_with_the_updated_weights(tmp_path):
 
     exp = Experiment.from_overrides(["experiment=smoke", f"run_dir={tmp_path / 'w'}", *SMALL, "arch=mlp",
                                      "collector.num_workers=2"])
-    col = exp._make_collector(exp.phases[0]["stages"])
-    exp._reset_episode_stats(4)
+    col = exp.make_collector(exp.phases[0]["stages"])
     try:
         it = iter(col)
         ppo_step(exp.trainers, next(it).reshape(4, -1))
@@ -333,9 +334,13 @@ def test_cli_train_multirun_and_bad_input(tmp_path):
     r = _cli("-m", "eama.train", "-m", "experiment=smoke", "arch=mat,mlp", f"runs_root={tmp_path}",
              "hydra.sweep.dir=" + str(tmp_path / "multirun"), *SMALL)
     assert r.returncode == 0, r.stderr[-2000:]
-    runs = sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("smoke-"))
-    assert len(runs) == 2 and any("mat-mat" in p for p in runs) and any("mlp-mlp" in p for p in runs)
+    # a multirun job's run folder is Hydra's: <hydra.sweep.dir>/<job num>-<run name>
+    runs = sorted(p.name for p in (tmp_path / "multirun").iterdir() if p.is_dir())  # and Hydra's multirun.yaml
+    assert runs == ["0-smoke-2a1b-mat-mat-s0", "1-smoke-2a1b-mlp-mlp-s0"]
+    assert all((tmp_path / "multirun" / p / "summary.json").is_file() for p in runs)
     assert r.stdout.count("checkpoint :") == 2
+    r = _cli("-m", "eama.train", "experiment=smoke", "hydra.run.dir=" + str(tmp_path / "single"), *SMALL)
+    assert r.returncode == 0 and (tmp_path / "single" / "summary.json").is_file()  # hydra.run.dir is the run folder
     r = _cli("-m", "eama.train", "experiment=smoke", "collector.num_envs=0", "algo.lr=inf", f"runs_root={tmp_path / 'x'}")
     assert r.returncode == 1 and "Traceback" not in r.stderr
     assert r.stderr.strip() == ("eama.train: invalid configuration: collector.num_envs must be >= 1, got 0; "

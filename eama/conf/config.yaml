@@ -16,7 +16,7 @@ experiment: laptop           # name of the preset (set by the experiment group; 
 seed: 0                      # seeds torch, numpy, python and the env
 profile: authors             # arena profile (set by the profile group): authors | paper
 device: cpu                  # cpu only: no GPU path is built or tested in this version (anything else fails validation)
-run_dir: null                # run folder; null = <runs_root>/<experiment>-<scenario>-<arch>-s<seed>-<time>; an existing non-empty folder is refused
+run_dir: null                # run folder; null = Hydra's output dir (hydra.run.dir below; from Python: <runs_root>/<name>); an existing non-empty folder is refused
 runs_root: runs              # parent of auto-named run folders
 resume: null                 # path of a run folder or checkpoint to continue (counters, weights, optimisers, RNG)
 
@@ -86,10 +86,10 @@ study:                       # studies (docs/experiments.md): set by +study=<nam
   conditions: {}             # matchup name -> label (conf/matchup/<name>.yaml sets both teams)
   parts: []                  # a combined study: the studies whose folders its runs fill
 
-hydra:                       # Hydra's own settings
+hydra:                       # Hydra's own settings (one rule: a run's folder is Hydra's output directory, eama/train.py)
   run:                       # single runs
-    dir: .                   # run folders are made by eama (runs/...), not by Hydra
+    dir: ${eama_output:run}  # = run_dir: <runs_root>/<experiment>-<scenario>-<arch>-s<seed>-<time> unless run_dir/resume name it
   sweep:                     # multirun
-    dir: multirun            # multirun (-m) bookkeeping only; each job still gets its own runs/... folder
-    subdir: ${hydra.job.num}  # one subfolder per job
-  output_subdir: null        # no .hydra/ folder in the cwd (the resolved config goes to the run folder)
+    dir: ${runs_root}/multirun/${now:%Y%m%d-%H%M%S}  # a sweep's jobs, each in its run folder below
+    subdir: ${hydra.job.num}-${eama_output:job}  # each job's run folder: <num>-<experiment>-<scenario>-<arch>-s<seed>
+  output_subdir: null        # no .hydra/ folder (the resolved config goes to the run folder as config.json/yaml)

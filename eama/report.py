@@ -413,6 +413,9 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
         files[f"stage1_{scen}"] = str(plot_panels(sts, "stage1", out / f"stage1_reward_{scen}.png", smooth_window))
         files[f"stage2_{scen}"] = str(plot_panels(sts, "stage2", out / f"stage2_win_rate_{scen}.png", smooth_window))
     claims = evaluate_claims(studies, judge_any_budget)
+    from eama.attribution_claims import claim_rows  # Sections 5.4-5.5, from <root>/attribution/ outputs
+
+    claims += claim_rows(sorted({s.folder.parent.parent for s in studies}, key=str), judge_any_budget)
     all_runs = {r.path.resolve(): r for s in studies for c in s.conditions for r in c.runs}
     commits = sorted({(r.code.get("commit") or "unknown", r.code.get("dirty")) for r in all_runs.values()},
                      key=str)

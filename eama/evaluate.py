@@ -275,7 +275,7 @@ def _format(summary: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    from eama.bench import parse_overrides
+    from eama.cli import parse_overrides
 
     defaults = {"checkpoint": "", "ants": "", "bugs": "", "episodes": 32, "num_envs": 16, "seed": 0,
                 "reward": "composite", "video": True, "out": "", "json": "", "arena": "", "profile": ""}

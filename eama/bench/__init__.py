@@ -1,4 +1,3 @@
-"""Benchmarks (`python -m eama.bench NAME ...`). Speed is measured here, never in tests."""
-from __future__ import annotations
+"""Benchmarks (`python -m eama.bench NAME ...`). Speed is measured here, never in tests.
 
-from eama.cli import parse_overrides, require  # noqa: F401  (the benchmarks' key=value parsing and checks)
+Each benchmark parses its key=value options with eama.cli (parse_overrides, require)."""

@@ -14,7 +14,7 @@ import time
 
 import torch
 
-from eama.bench import parse_overrides, require
+from eama.cli import parse_overrides, require
 
 DEFAULTS = {"num_envs": 1024, "steps": 50, "rule": "riemann_right", "n_agents": 3, "num_bugs": 2, "act_dim": 8,
             "d_model": 64, "stage1_chunk": 8192, "stage3_chunk": 512, "threads": 0, "stages": [1, 2, 3], "seed": 0}

@@ -24,7 +24,7 @@ import time
 
 import torch
 
-from eama.bench import parse_overrides, require
+from eama.cli import parse_overrides, require
 
 DEFAULTS = {"scenario": "3a2b", "num_envs": 1024, "steps": 40, "warmup": 5, "seed": 0, "nthread": 2,
             "baseline": True, "baseline_workers": 2, "baseline_steps": 200, "scaling": False,

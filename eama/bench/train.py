@@ -23,7 +23,7 @@ import time
 
 import torch
 
-from eama.bench import parse_overrides, require
+from eama.cli import parse_overrides, require
 
 DEFAULTS = {"scenario": "3a2b", "arch": "mat", "bugs_arch": "", "num_envs": 64, "horizon": 64,
             "minibatch_size": 1024, "mini_epochs": 4, "epochs": 4, "warmup": 1, "threads": 1, "num_workers": 1}

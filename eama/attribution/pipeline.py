@@ -23,7 +23,6 @@ import json
 import numbers
 import sys
 import time
-from collections.abc import Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -93,7 +92,7 @@ class AttributionConfig:
     progress: bool = True
     deletion_random: int = 8
     deletion_k: list[int] = field(default_factory=lambda: [1, 2, 3])  # empty: no deletion check
-    mode_defaults_used: list[str] = field(default_factory=list, init=False)
+    mode_defaults_used: list[str] = field(default_factory=list, init=False, compare=False)  # provenance
 
     def __post_init__(self):
         if self.mode not in MODE_DEFAULTS:
@@ -136,12 +135,16 @@ class AttributionConfig:
 
     @classmethod
     def from_dict(cls, options: dict) -> AttributionConfig:
-        """From a dict of field values (e.g. parsed key=value pairs); an unknown key is an error."""
+        """From a dict of field values (e.g. parsed key=value pairs, or meta["config"] of a run:
+        its `mode_defaults_used` is kept); an unknown key is an error."""
         names = [f.name for f in dataclasses.fields(cls) if f.init]
         unknown = sorted(set(options) - set(names) - {"mode_defaults_used"})
         if unknown:
             raise AttributionError(f"unknown option(s) {unknown}; expected some of {', '.join(names)}")
-        return cls(**{k: v for k, v in options.items() if k in names})
+        cfg = cls(**{k: v for k, v in options.items() if k in names})
+        if options.get("mode_defaults_used"):
+            cfg.mode_defaults_used = list(options["mode_defaults_used"])
+        return cfg
 
     @classmethod
     def defaults(cls) -> dict:
@@ -287,15 +290,15 @@ def collect_samples(config: AttributionConfig, ckpt: dict) -> Samples:
     return Samples(obs, base, alive, desc, {"episode_lengths": ro.lengths.tolist()})
 
 
-def run(config: AttributionConfig, samples: Samples | tuple | None = None,
-        stages: Sequence[str] | None = None) -> AttributionResult:
+def run(config: AttributionConfig, samples: Samples | tuple | None = None) -> AttributionResult:
     """Attribute per `config`, write the outputs to `config.out_dir()`, return them.
 
     samples: rows to attribute instead of env rollouts (Samples, or the tuple (obs, baseline,
-    alive, description, extra)). stages: names of registered stages to run (default: all, in
-    registry order). Raises AttributionError for a missing checkpoint or an unreachable step,
-    eama.checkpoint.CheckpointError for a missing/corrupt checkpoint or team, ValueError for a
-    team whose policy is not a MAT."""
+    alive, description, extra)). Every registered stage runs (eama.attribution.runner.STAGES, in
+    order; the summary and figures read the built-in ones' arrays, a new stage's arrays are saved
+    beside them and its diagnostics merged into meta["diagnostics"]).
+    Raises AttributionError for a missing checkpoint or an unreachable step, CheckpointError
+    (eama.checkpoint) for a missing/corrupt checkpoint or team, ValueError for a non-MAT team."""
     from eama.attribution.layout import agent_names, quat_groups
     from eama.attribution.runner import STAGES, Aggregate, run_batches, save_npz
     from eama.checkpoint import env_overrides, load_checkpoint
@@ -316,7 +319,7 @@ def run(config: AttributionConfig, samples: Samples | tuple | None = None,
     t_roll = time.perf_counter() - t0
     groups = quat_groups(ckpt["num_ants"], ckpt["num_bugs"], cfg.team, trained.obs_dim)
     st = cfg.settings()
-    stage_names = list(STAGES) if stages is None else list(stages)
+    stage_names = list(STAGES)
     times: dict[str, float] = {}
     bar = None
     if cfg.progress:

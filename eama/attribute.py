@@ -208,8 +208,7 @@ def run(cfg: dict, samples=None):
     extra) bypasses the environment. Returns (arrays, meta, out_dir)."""
     from eama.attribution.layout import agent_names, quat_groups
     from eama.attribution.runner import Aggregate, run_batches, save_npz
-    from eama.checkpoint import env_overrides, load_checkpoint
-    from eama.models.mat import mat_from_checkpoint
+    from eama.checkpoint import env_overrides, load_checkpoint, mat_from_checkpoint
 
     cfg = resolve(cfg)
     if not cfg["checkpoint"]:

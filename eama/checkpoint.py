@@ -166,3 +166,37 @@ def team_model(ckpt: dict, team: str, which: str = "model_state") -> tuple[torch
     model = build_model(entry["arch"], entry["model_kwargs"])
     model.load_state_dict(entry[which])
     return model, entry["arch"]
+
+
+def mat_from_checkpoint(ckpt_or_path, team: str):
+    """(trained_model, init_model) of a MAT `team` ("ants"/"bugs"), both in eval mode on CPU.
+
+    `ckpt_or_path`: a path or run folder (read with `load_checkpoint`) or an already loaded
+    checkpoint dict (checked the same way). Raises `CheckpointError` (a ValueError) for a
+    missing/corrupt/foreign checkpoint or team, ValueError for a non-MAT team.
+    The init model carries the parameters saved at initialisation (the Stage-1 baseline); it
+    shares the trained model's observation normaliser, so both see identical normalised inputs.
+    """
+    if isinstance(ckpt_or_path, dict):
+        ckpt = check_checkpoint(ckpt_or_path, teams=[team])
+    else:
+        ckpt = load_checkpoint(ckpt_or_path, teams=[team])
+    arch = ckpt["teams"][team]["arch"]
+    if arch != "mat":
+        raise ValueError(f"team {team!r} has arch {arch!r}; attribution needs arch 'mat'")
+    trained, _ = team_model(ckpt, team, "model_state")
+    init, _ = team_model(ckpt, team, "init_model_state")
+    # The normaliser is a data statistic, not a learned parameter: use the trained one in both.
+    init.obs_norm.load_state_dict(trained.obs_norm.state_dict())
+    return trained.eval(), init.eval()
+
+
+def mat_checkpoint(trained, init, scenario: str, num_ants: int, num_bugs: int, team: str = "ants",
+                   config: dict | None = None, other_teams: dict | None = None) -> dict:
+    """A checkpoint dict in the project format (FORMAT) holding one MAT team (trained and init
+    `MultiAgentTransformer`s; used for synthetic checkpoints, tests and notebooks)."""
+    teams = dict(other_teams or {})
+    teams[team] = {"arch": "mat", "model_kwargs": trained.model_kwargs(),
+                   "model_state": trained.state_dict(), "init_model_state": init.state_dict()}
+    return {"format": FORMAT, "scenario": scenario, "num_ants": num_ants, "num_bugs": num_bugs,
+            "config": dict(config or {}), "teams": teams}

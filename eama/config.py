@@ -16,10 +16,9 @@ from omegaconf.errors import OmegaConfBaseException
 
 from eama.envs.config import REWARD_PRESETS, TEAMS, parse_scenario
 from eama.envs.profiles import PROFILES
-from eama.models import ARCHS
-from eama.models.mlp import ACTIVATIONS as MLP_ACTIVATIONS
+from eama.models.registry import UnknownModelError, model_spec, registered_models
 
-STAGES = tuple(REWARD_PRESETS)  # stage1, stage2, composite: a stage is a reward preset
+REWARDS = tuple(REWARD_PRESETS)  # stage1, stage2, composite: the reward presets a team trains on
 CURRICULA = ("none", "two_stage")
 MAX_LR = 1.0  # the largest learning rate accepted (Table 1: 3e-4; the adaptive rule stays within lr_max)
 
@@ -40,40 +39,38 @@ class ScenarioConfig:
         return f"{self.num_ants}a{self.num_bugs}b"
 
 
-@dataclass
-class MatConfig:
-    d_model: int = 64
-    n_heads: int = 1
-    n_blocks: int = 1
-    d_ff: int = 64
-    std_init: float = 1.0
-
-
-@dataclass
-class MlpConfig:
-    hidden: List[int] = field(default_factory=lambda: [128, 128])
-    centralised_critic: bool = False
-    std_init: float = 0.5
-    activation: str = "elu"
-    shared_trunk: bool = False
+def default_model_options() -> Dict[str, Any]:
+    """{arch: options dataclass with its defaults} for every registered arch (eama.models.registry)."""
+    return {arch: model_spec(arch).default_options() for arch in registered_models()}
 
 
 @dataclass
 class TeamConfig:
+    """One team's settings. Each registered arch has an options block, teams.<team>.<arch>.<option>
+    (read as `tc.mat`, `tc.mlp`, ...; stored in `options`, written flat by Config.to_dict)."""
+
     arch: str = "mat"
-    stage: str = "composite"  # reward when this team does not follow the curriculum
-    curriculum: bool = True  # follow the curriculum's stages (stage1 -> stage2)
+    reward: str = "composite"  # reward preset when this team does not follow the curriculum
+    curriculum: bool = True  # follow the curriculum's phases (stage1 -> stage2)
     frozen: bool = False  # no updates (observation statistics frozen too)
     init_from: Optional[str] = None  # checkpoint path; this team's weights are loaded from it
     lr: Optional[float] = None  # per-team learning rate (None: algo.lr)
-    mat: MatConfig = field(default_factory=MatConfig)
-    mlp: MlpConfig = field(default_factory=MlpConfig)
+    options: Dict[str, Any] = field(default_factory=default_model_options)  # arch -> its options dataclass
+
+    def __getattr__(self, name: str):  # tc.<arch>: that arch's options block
+        opts = self.__dict__.get("options")
+        if not name.startswith("__") and opts is not None and name in opts:
+            return opts[name]
+        raise AttributeError(f"{type(self).__name__!s} has no attribute {name!r}")
 
     def model_kwargs(self) -> dict:
-        """The options of this team's architecture (a third architecture gets none silently)."""
-        if self.arch not in ("mat", "mlp"):
-            raise ConfigError(f"teams.*.arch={self.arch!r} has no options block; expected one of ['mat', 'mlp']")
-        return dict(asdict(getattr(self, self.arch)))
+        """The options of this team's architecture (ConfigError naming the registered archs if unknown)."""
+        try:
+            spec = model_spec(self.arch)
+        except UnknownModelError:
+            raise ConfigError(f"teams.*.arch={self.arch!r} has no options block: no model is registered under that "
+                              f"name; expected one of {list(registered_models())}") from None
+        return dict(asdict(self.options.get(self.arch) or spec.default_options()))
 
 
 @dataclass
@@ -188,20 +185,24 @@ class Config:
         return getattr(self.teams, name)
 
     def phases(self) -> list[dict]:
-        """[{name, epochs, stages: {team: stage}}] in order; a team off the curriculum keeps its stage."""
+        """[{name, epochs, stages: {team: reward preset}}] in order: the curriculum's phases (named
+        after the paper's curriculum stages); a team off the curriculum keeps its `reward`."""
         c, e = self.curriculum, self.train.epochs
-        if c.name == "none" or not any(self.team(t).curriculum for t in TEAMS):  # nobody changes stage
-            return [{"name": "main", "epochs": e, "stages": {t: self.team(t).stage for t in TEAMS}}]
+        if c.name == "none" or not any(self.team(t).curriculum for t in TEAMS):  # nobody changes reward
+            return [{"name": "main", "epochs": e, "stages": {t: self.team(t).reward for t in TEAMS}}]
         n1 = max(1, int(round(e * c.stage1_fraction)))
         out = []
         for name, epochs in (("stage1", n1), ("stage2", e - n1)):
             if epochs > 0:
-                stages = {t: (name if self.team(t).curriculum else self.team(t).stage) for t in TEAMS}
+                stages = {t: (name if self.team(t).curriculum else self.team(t).reward) for t in TEAMS}
                 out.append({"name": name, "epochs": epochs, "stages": stages})
         return out
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        for t in d["teams"].values():  # teams.<team>.<arch>: the options blocks, flat as in the YAML
+            t.update(t.pop("options"))
+        return d
 
     def validate(self) -> "Config":
         errs: list[str] = []
@@ -220,25 +221,15 @@ class Config:
             errs.append(f"profile={self.profile!r} unknown; expected one of {list(PROFILES)}")
         for t in TEAMS:
             tc = self.team(t)
-            if tc.arch not in ARCHS:
-                errs.append(f"teams.{t}.arch={tc.arch!r} unknown; expected one of {list(ARCHS)}")
-            if tc.stage not in STAGES:
-                errs.append(f"teams.{t}.stage={tc.stage!r} unknown; expected one of {list(STAGES)}")
+            if tc.arch not in registered_models():
+                errs.append(f"teams.{t}.arch={tc.arch!r} unknown; expected one of {list(registered_models())}")
+            if tc.reward not in REWARDS:
+                errs.append(f"teams.{t}.reward={tc.reward!r} unknown; expected one of {list(REWARDS)}")
             if tc.lr is not None and not 0 < tc.lr <= MAX_LR:  # also catches NaN and inf
                 errs.append(f"teams.{t}.lr must be a finite number in (0, {MAX_LR:g}], got {tc.lr}")
-            if tc.mat.d_model % max(tc.mat.n_heads, 1) != 0:
-                errs.append(f"teams.{t}.mat.d_model={tc.mat.d_model} not divisible by n_heads={tc.mat.n_heads}")
-            if min(tc.mat.n_heads, tc.mat.n_blocks, tc.mat.d_model, tc.mat.d_ff) < 1:
-                errs.append(f"teams.{t}.mat: d_model, n_heads, n_blocks and d_ff must be >= 1, got {tc.mat}")
-            if not tc.mlp.hidden or min(tc.mlp.hidden) < 1:
-                errs.append(f"teams.{t}.mlp.hidden must be a non-empty list of widths >= 1, got {tc.mlp.hidden}")
-            if tc.mlp.activation not in MLP_ACTIVATIONS:
-                errs.append(f"teams.{t}.mlp.activation={tc.mlp.activation!r} unknown; expected one of "
-                            f"{sorted(MLP_ACTIVATIONS)}")
-            if not tc.mlp.std_init > 0:
-                errs.append(f"teams.{t}.mlp.std_init must be > 0, got {tc.mlp.std_init}")
-            if tc.mlp.shared_trunk and tc.mlp.centralised_critic:
-                errs.append(f"teams.{t}.mlp: shared_trunk and centralised_critic exclude each other")
+            for arch, opts in tc.options.items():
+                if hasattr(opts, "validate"):
+                    errs.extend(opts.validate(f"teams.{t}.{arch}"))
         if self.curriculum.name not in CURRICULA:
             errs.append(f"curriculum={self.curriculum.name!r} unknown; expected one of {list(CURRICULA)}")
         if not 0.0 < self.curriculum.stage1_fraction <= 1.0:
@@ -306,24 +297,82 @@ class Config:
         return self
 
 
+def _model_options(arch: str, block: Any, where: str) -> Any:
+    """The options dataclass of `arch` with `block` merged onto its defaults (unknown keys, bad types: ConfigError)."""
+    try:
+        merged = OmegaConf.merge(OmegaConf.structured(model_spec(arch).options), block or {})
+        return OmegaConf.to_object(merged)
+    except OmegaConfBaseException as err:
+        raise ConfigError(f"invalid configuration: {where}: {err}".strip()) from None
+
+
 def to_config(cfg: DictConfig | dict) -> Config:
-    """Merge a composed Hydra config onto `Config`; unknown keys / bad types raise ConfigError."""
+    """Merge a composed Hydra config onto `Config`; unknown keys / bad types raise ConfigError.
+
+    Each team's options blocks (teams.<team>.<arch>, one per registered arch) are merged onto the
+    arch's options dataclass; a block that is absent gets that dataclass's defaults."""
     if isinstance(cfg, DictConfig):
         cfg = OmegaConf.to_container(cfg, resolve=True)
     cfg = {k: v for k, v in dict(cfg).items() if k != "hydra"}
+    archs = registered_models()
+    blocks: dict[str, dict] = {}
+    teams = cfg.get("teams")
+    if isinstance(teams, dict):
+        teams = {t: dict(tc) if isinstance(tc, dict) else tc for t, tc in teams.items()}
+        for t, tc in teams.items():
+            if isinstance(tc, dict):
+                blocks[t] = {a: tc.pop(a) for a in archs if a in tc}
+        cfg = {**cfg, "teams": teams}
     schema = OmegaConf.structured(Config)
     try:
         merged = OmegaConf.merge(schema, cfg)
         obj: Config = OmegaConf.to_object(merged)  # type: ignore[assignment]
     except OmegaConfBaseException as err:
         raise ConfigError(f"invalid configuration: {err}".strip()) from None
+    for t in TEAMS:
+        given = blocks.get(t, {})
+        obj.team(t).options = {a: _model_options(a, given.get(a), f"teams.{t}.{a}") for a in archs}
     return obj.validate()
 
 
-def from_dict(d: dict) -> Config:
-    """Rebuild a Config from `Config.to_dict()` (checkpoints store the plain dict)."""
+def hydra_model_defaults() -> dict:
+    """The Hydra node `team_models` (first in eama/conf/config.yaml's defaults): every team gets
+    every registered arch's options block, its defaults from the options dataclass (their one source)."""
+    opts = {arch: asdict(model_spec(arch).default_options()) for arch in registered_models()}
+    return {"teams": {t: {a: dict(v) for a, v in opts.items()} for t in TEAMS}}
+
+
+def store_hydra_model_defaults() -> None:
+    """(Re)store the `team_models` node in Hydra's ConfigStore (before composing: picks up archs registered since)."""
+    from hydra.core.config_store import ConfigStore
+
+    ConfigStore.instance().store(name="team_models", node=hydra_model_defaults())
+
+
+def upgrade_config_dict(d: dict) -> dict:
+    """The one place where configs stored by older versions (config.json, checkpoints' "config")
+    are mapped onto today's keys; `from_dict` applies it. Old -> new:
+
+    - no `profile` (before arena profiles existed) -> eama.checkpoint.LEGACY_PROFILE
+    - teams.<team>.stage -> teams.<team>.reward (the team's reward preset)
+    """
     from eama.checkpoint import LEGACY_PROFILE
 
-    if "profile" not in d:  # written before arena profiles existed
-        d = {**d, "profile": LEGACY_PROFILE}
-    return to_config(d)
+    d = dict(d)
+    if "profile" not in d:
+        d["profile"] = LEGACY_PROFILE
+    teams = d.get("teams")
+    if isinstance(teams, dict):
+        teams = {t: dict(tc) if isinstance(tc, dict) else tc for t, tc in teams.items()}
+        for tc in teams.values():
+            if isinstance(tc, dict) and "stage" in tc:
+                stage = tc.pop("stage")
+                tc.setdefault("reward", stage)
+        d["teams"] = teams
+    return d
+
+
+def from_dict(d: dict) -> Config:
+    """Rebuild a Config from `Config.to_dict()` (checkpoints and config.json store the plain dict),
+    including dicts written by older versions (`upgrade_config_dict`)."""
+    return to_config(upgrade_config_dict(d))

@@ -69,6 +69,9 @@ def compose_config(overrides: list[str] | None = None) -> Config:
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
+    from eama.config import store_hydra_model_defaults
+
+    store_hydra_model_defaults()  # the registered archs' options blocks, registered since import included
     GlobalHydra.instance().clear()
     with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
         cfg = compose("config", overrides=list(overrides or []))
@@ -251,8 +254,8 @@ class Experiment:
         p = self._run_dir_path()  # checked again: it may have filled up while the models were built
         if p is None:
             stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-            # "<arch>" for a team on the curriculum, "<arch>.<stage>" for one on a fixed reward.
-            arch = "-".join(tc.arch if (tc.curriculum and cfg.curriculum.name == "two_stage") else f"{tc.arch}.{tc.stage}"
+            # "<arch>" for a team on the curriculum, "<arch>.<reward>" for one on a fixed reward.
+            arch = "-".join(tc.arch if (tc.curriculum and cfg.curriculum.name == "two_stage") else f"{tc.arch}.{tc.reward}"
                             for tc in (cfg.teams.ants, cfg.teams.bugs))
             base = Path(cfg.runs_root) / f"{cfg.experiment}-{self.scenario}-{arch}-s{cfg.seed}-{stamp}"
             p, i = base, 1

@@ -53,7 +53,7 @@ class StudyError(ValueError):
 def team_training(cfg: Config, team: str) -> str:
     """'cur' for a team that follows the two-stage curriculum, else the name of its fixed reward."""
     tc = cfg.team(team)
-    return "cur" if (tc.curriculum and cfg.curriculum.name == "two_stage") else tc.stage
+    return "cur" if (tc.curriculum and cfg.curriculum.name == "two_stage") else tc.reward
 
 
 def matchup_name(cfg: Config) -> str:
@@ -62,7 +62,7 @@ def matchup_name(cfg: Config) -> str:
 
 
 def parse_matchup(name: str) -> dict[str, dict[str, Any]]:
-    """'mat-cur_vs_mlp-composite' -> {team: {arch, curriculum, stage}} (the settings its YAML makes)."""
+    """'mat-cur_vs_mlp-composite' -> {team: {arch, curriculum, reward}} (the settings its YAML makes)."""
     parts = name.split("_vs_")
     if len(parts) != 2 or not all(ARCH_TRAINING.match(p) for p in parts):
         raise StudyError(f"matchup {name!r} is not '<arch>-<training>_vs_<arch>-<training>' with training one "
@@ -71,7 +71,7 @@ def parse_matchup(name: str) -> dict[str, dict[str, Any]]:
     for team, part in zip(TEAMS, parts):
         m = ARCH_TRAINING.match(part)
         cur = m["train"] == "cur"
-        out[team] = {"arch": m["arch"], "curriculum": cur, "stage": "composite" if cur else m["train"]}
+        out[team] = {"arch": m["arch"], "curriculum": cur, "reward": "composite" if cur else m["train"]}
     return out
 
 
@@ -83,11 +83,11 @@ def matchup_yaml(name: str) -> str:
              "teams:                       # per-team settings"]
     for team in TEAMS:
         t = teams[team]
-        how = "on the two-stage curriculum" if t["curriculum"] else f"off the curriculum, on the {t['stage']} reward"
+        how = "on the two-stage curriculum" if t["curriculum"] else f"off the curriculum, on the {t['reward']} reward"
         lines += [f"  {team}:                     # {t['arch'].upper()} {team}, {how}",
                   f"    arch: {t['arch']:<20s} # architecture",
-                  f"    curriculum: {str(t['curriculum']).lower():<14s} # follow the curriculum's stages",
-                  f"    stage: {t['stage']:<19s} # reward when off the curriculum"]
+                  f"    curriculum: {str(t['curriculum']).lower():<14s} # follow the curriculum's phases",
+                  f"    reward: {t['reward']:<18s} # reward preset when off the curriculum"]
     return "\n".join(lines) + "\n"
 
 

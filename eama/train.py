@@ -13,7 +13,9 @@ import hydra
 from omegaconf import DictConfig
 
 from eama.checkpoint import CheckpointError
-from eama.config import ConfigError, to_config
+from eama.config import ConfigError, store_hydra_model_defaults, to_config
+
+store_hydra_model_defaults()  # the node `team_models` of eama/conf/config.yaml's defaults: every arch's options
 
 
 @hydra.main(config_path="conf", config_name="config", version_base="1.3")

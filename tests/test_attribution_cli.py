@@ -65,7 +65,7 @@ def test_run_on_given_samples_and_subsampling_is_stated(ckpt_path, tmp_path):
     assert arrays["count_acting"].tolist() == [5, 4] and meta["subsampling"] == "given rows"
     # Stage 2 mean for query agent 1 is over its 4 alive rows
     from eama.attribution.stages import stage2
-    from eama.models.mat import mat_from_checkpoint
+    from eama.checkpoint import mat_from_checkpoint
     trained, _ = mat_from_checkpoint(ckpt_path, "ants")
     c = stage2(trained, obs)
     np.testing.assert_allclose(arrays["stage2"][0, 1], c[1:, 0, 1].mean(0).numpy(), rtol=1e-5, atol=1e-7)

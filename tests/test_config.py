@@ -13,9 +13,9 @@ DOCUMENTED = [
     ["scenario.num_ants=4", "scenario.num_bugs=2"],
     ["+scenario.env.arena__episode_steps=200"],
     ["arch=mat"], ["arch=mlp"], ["arch=mat", "teams.bugs.arch=mlp"],
-    ["stage=stage1"], ["stage=stage2"], ["stage=composite"],
-    ["teams.bugs.curriculum=false", "teams.bugs.stage=composite"],
-    ["curriculum=none", "stage=composite"], ["curriculum=two_stage"], ["curriculum.stage1_fraction=0.25"],
+    ["reward=stage1"], ["reward=stage2"], ["reward=composite"],
+    ["teams.bugs.curriculum=false", "teams.bugs.reward=composite"],
+    ["curriculum=none", "reward=composite"], ["curriculum=two_stage"], ["curriculum.stage1_fraction=0.25"],
     ["algo=ppo", "algo.lr=1e-4"], ["algo.lr_schedule=fixed"], ["algo.value_norm=false", "algo.clip_value=false"],
     ["teams.bugs.frozen=true"], ["teams.ants.mat.d_model=32", "teams.ants.mat.n_heads=2"],
     ["teams.ants.mlp.centralised_critic=true", "teams.ants.mlp.shared_trunk=false", "arch=mlp"],
@@ -73,13 +73,13 @@ def test_overrides_mean_what_they_say():
     assert (cfg.teams.ants.arch, cfg.teams.bugs.arch, cfg.scenario.label) == ("mat", "mlp", "3a2b")
     cfg = compose_config(["teams.bugs.arch=mlp", "arch=mat"])  # order does not matter
     assert (cfg.teams.ants.arch, cfg.teams.bugs.arch) == ("mat", "mlp")
-    cfg = compose_config(["teams.bugs.curriculum=false", "teams.bugs.stage=composite"])
+    cfg = compose_config(["teams.bugs.curriculum=false", "teams.bugs.reward=composite"])
     assert [p["stages"] for p in cfg.phases()] == [{"ants": "stage1", "bugs": "composite"},
                                                    {"ants": "stage2", "bugs": "composite"}]
     # Nobody on the curriculum: one phase, whatever the curriculum group says.
-    cfg = compose_config(["stage=composite"])
+    cfg = compose_config(["reward=composite"])
     assert cfg.phases() == [{"name": "main", "epochs": 800, "stages": {"ants": "composite", "bugs": "composite"}}]
-    cfg = compose_config(["stage=composite", "curriculum=none"])
+    cfg = compose_config(["reward=composite", "curriculum=none"])
     assert cfg.phases() == [{"name": "main", "epochs": 800, "stages": {"ants": "composite", "bugs": "composite"}}]
     assert compose_config(["scenario.num_ants=4", "scenario.num_bugs=2"]).scenario.label == "4a2b"
 
@@ -87,10 +87,10 @@ def test_overrides_mean_what_they_say():
 @pytest.mark.parametrize("overrides,exc,match", [
     (["scenario=9a9z"], MissingConfigException, "scenario/9a9z"),
     (["arch=gru"], MissingConfigException, "arch/gru"),
-    (["stage=stage9"], MissingConfigException, "stage/stage9"),
+    (["reward=stage9"], MissingConfigException, "reward/stage9"),
     (["curriculum=three"], MissingConfigException, "curriculum/three"),
     (["teams.ants.arch=gru"], ConfigError, r"teams.ants.arch='gru' unknown; expected one of \['mat', 'mlp'\]"),
-    (["teams.bugs.stage=stage9"], ConfigError, "teams.bugs.stage='stage9' unknown"),
+    (["teams.bugs.reward=stage9"], ConfigError, "teams.bugs.reward='stage9' unknown"),
     (["scenario.name=3x2"], ConfigError, "unknown scenario '3x2'"),
     (["scenario.num_ants=0"], ConfigError, "needs >= 1 ant"),
     (["collector.num_envs=0"], ConfigError, "collector.num_envs must be >= 1, got 0"),

@@ -4,8 +4,8 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from eama.checkpoint import FORMAT, CheckpointError
-from eama.models.mat import MultiAgentTransformer, mat_checkpoint, mat_from_checkpoint
+from eama.checkpoint import FORMAT, CheckpointError, mat_checkpoint, mat_from_checkpoint
+from eama.models.mat import MultiAgentTransformer
 
 OBS, ACT = 11, 3
 

@@ -33,8 +33,8 @@ def test_matchup_files_are_what_their_names_say():
         cfg = compose_config([f"+matchup={f.stem}"])
         assert matchup_name(cfg) == f.stem  # the name a run gets is the file that made it
     assert parse_matchup("mat-cur_vs_mlp-composite") == {
-        "ants": {"arch": "mat", "curriculum": True, "stage": "composite"},
-        "bugs": {"arch": "mlp", "curriculum": False, "stage": "composite"}}
+        "ants": {"arch": "mat", "curriculum": True, "reward": "composite"},
+        "bugs": {"arch": "mlp", "curriculum": False, "reward": "composite"}}
     with pytest.raises(StudyError, match="is not '<arch>-<training>_vs_<arch>-<training>'"):
         parse_matchup("mat_vs_mlp")
 

@@ -9,7 +9,7 @@ SMALL = ["teams.ants.mlp.hidden=[32]", "teams.bugs.mlp.hidden=[32]", "arch=mlp",
 @pytest.mark.parametrize("profile, term", [("authors", "center_progress_sq"), ("paper", "center_progress")])
 def test_probe_is_the_stage1_reward_for_curriculum_teams_and_measured_for_the_others(tmp_path, profile, term):
     exp = Experiment.from_overrides(["experiment=smoke", f"run_dir={tmp_path / 'r'}", *SMALL, "train.epochs=3",
-                                     "teams.bugs.curriculum=false", "teams.bugs.stage=composite", f"profile={profile}"])
+                                     "teams.bugs.curriculum=false", "teams.bugs.reward=composite", f"profile={profile}"])
     exp.run()
     m = read_metrics(tmp_path / "r", "stage1")
     assert len(m["collection/ants/reward"]) == 2  # epochs 1, 2 of stage 1 (3 epochs, stage1_fraction 0.5 -> 2)

@@ -258,7 +258,7 @@ def test_init_from_and_frozen_team(tmp_path):
 
 def test_stage_switch_resets_only_the_teams_whose_reward_changes(tmp_path):
     # smoke: 32 frames per epoch, minibatch 16, 2 mini-epochs -> 4 Adam steps per epoch; 1 + 1 epochs.
-    _, summary = smoke(tmp_path, "arch=mlp", "teams.bugs.curriculum=false", "teams.bugs.stage=composite")
+    _, summary = smoke(tmp_path, "arch=mlp", "teams.bugs.curriculum=false", "teams.bugs.reward=composite")
     ck = load_checkpoint(summary["checkpoint"])
 
     def adam_steps(team):

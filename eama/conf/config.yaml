@@ -1,11 +1,12 @@
 # Main config of `python -m eama.train` (schema: eama/config.py::Config; unknown keys fail).
 # With no overrides it runs the laptop job: a two-stage curriculum, 2 ants vs 1 bug, MAT both teams.
 defaults:                    # composition order
+  - team_models              # every team's model options blocks, teams.<team>.<arch>.* (generated from the model registry: eama/models/)
   - _self_                   # values below are defaults; the groups and the experiment preset override them
   - scenario: 2a1b           # team sizes: 2a1b | 3a1b | 3a2b (any m vs n: scenario.num_ants=4 scenario.num_bugs=2)
   - profile: authors         # arena (and MLP baseline) profile: authors (the authors' public task) | paper (the paper's text)
   - arch: mat                # sets BOTH teams' architecture: mat | mlp (one team: teams.bugs.arch=mlp)
-  - stage: null              # optional: stage=stage1|stage2|composite puts both teams on that fixed reward (off the curriculum)
+  - reward: null             # optional: reward=stage1|stage2|composite puts both teams on that fixed reward preset (off the curriculum)
   - curriculum: two_stage    # none | two_stage (stage1 then stage2 for teams with teams.<team>.curriculum=true)
   - algo: ppo                # PPO settings (paper Table 1)
   - logger: default          # default (CSV + wandb offline) | csv (CSV only) | online (CSV + wandb online)
@@ -23,42 +24,20 @@ resume: null                 # path of a run folder or checkpoint to continue (c
 teams:                       # per-team settings; team names are the env's ("ants", "bugs")
   ants:                      # the ants team
     arch: mat                # mat | mlp (the arch group sets both; override one team with teams.ants.arch=...)
-    stage: composite         # reward used when this team is off the curriculum (curriculum=false or curriculum=none)
-    curriculum: true         # follow the curriculum's stages (stage1 -> stage2); false keeps `stage` throughout
+    reward: composite        # reward preset used when this team is off the curriculum (curriculum=false or curriculum=none)
+    curriculum: true         # follow the curriculum's phases (stage1 -> stage2); false keeps `reward` throughout
     frozen: false            # true: never updated (e.g. frozen bugs loaded with init_from)
     init_from: null          # checkpoint path to initialise this team's weights from (its own team entry)
     lr: null                 # per-team learning rate; null uses algo.lr
-    mat:                     # MultiAgentTransformer kwargs (paper: 1 block, 1 head, d_model 64)
-      d_model: 64            # embedding width
-      n_heads: 1             # attention heads
-      n_blocks: 1            # encoder and decoder blocks
-      d_ff: 64               # feed-forward width: d_model, as the reference MAT (1x-wide MLP); 4x cheaper than 256
-      std_init: 1.0          # initial log-std parameter of MAT (std = sigmoid(log_std) * 0.5, about 0.37)
-    mlp:                     # MLPTeamPolicy kwargs (baseline)
-      hidden: [128, 128]     # hidden widths of actor and critic (74k parameters in 3a2b, MAT has 88k; [256, 256] = 214k)
-      centralised_critic: false  # true: critic sees all teammates' observations
-      std_init: 0.5          # initial action std (state-independent)
-      activation: elu        # elu | tanh | relu | gelu
-      shared_trunk: false    # true: actor and critic heads on one trunk (the authors' network; profile=authors sets it)
+    # mat:, mlp:, ...: one options block per registered arch, its defaults in the arch's options dataclass
+    # (MatOptions in eama/models/mat.py, MlpOptions in eama/models/mlp.py); e.g. teams.ants.mat.d_model=32
   bugs:                      # the bugs team
     arch: mat                # mat | mlp
-    stage: composite         # reward when off the curriculum
-    curriculum: true         # follow the curriculum's stages
+    reward: composite        # reward preset when off the curriculum
+    curriculum: true         # follow the curriculum's phases
     frozen: false            # never updated
     init_from: null          # checkpoint to initialise from
     lr: null                 # per-team learning rate; null uses algo.lr
-    mat:                     # MultiAgentTransformer kwargs
-      d_model: 64            # embedding width
-      n_heads: 1             # attention heads
-      n_blocks: 1            # encoder and decoder blocks
-      d_ff: 64               # feed-forward width (reference MAT: = d_model)
-      std_init: 1.0          # initial log-std parameter
-    mlp:                     # MLPTeamPolicy kwargs
-      hidden: [128, 128]     # hidden widths
-      centralised_critic: false  # critic sees all teammates' observations
-      std_init: 0.5          # initial action std
-      activation: elu        # activation
-      shared_trunk: false    # actor and critic on one trunk
 
 collector:                   # data collection
   num_envs: 64               # parallel envs in one batched EnvBase (paper: 1024)

@@ -1,4 +1,8 @@
-"""Team policies: `make_team_policy(arch, team, env_or_specs, **kwargs)` builds MAT or MLP from specs."""
+"""Team policies: `make_team_policy(arch, team, env_or_specs, **kwargs)` builds a registered model from specs.
+
+eama.models is a leaf: it imports nothing from eama outside eama.models. The architectures are
+registered in eama.models.registry (the team-model contract is written there).
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -6,19 +10,17 @@ from typing import Any, Mapping
 
 from torch import nn
 
-ARCHS = ("mat", "mlp")
+from eama.models.registry import get_model, model_spec, register_model, registered_models
+
+
+def __getattr__(name: str):
+    if name == "ARCHS":  # the registered arch names (computed: a model registered later is included)
+        return registered_models()
+    raise AttributeError(f"module 'eama.models' has no attribute {name!r}")
 
 
 def model_class(arch: str) -> type[nn.Module]:
-    if arch == "mat":
-        from eama.models.mat import MultiAgentTransformer
-
-        return MultiAgentTransformer
-    if arch == "mlp":
-        from eama.models.mlp import MLPTeamPolicy
-
-        return MLPTeamPolicy
-    raise ValueError(f"unknown arch {arch!r}; expected one of {list(ARCHS)}")
+    return get_model(arch)
 
 
 def team_dims(team: str, env_or_specs: Any) -> dict[str, int]:
@@ -71,4 +73,5 @@ def make_team_policy(arch: str, team: str, env_or_specs: Any, **kwargs) -> TeamP
     return TeamPolicy(arch, team, model, model_kwargs, TeamActor(model, team), TeamCritic(model, team))
 
 
-__all__ = ["ARCHS", "TeamPolicy", "build_model", "make_team_policy", "model_class", "team_dims"]
+__all__ = ["ARCHS", "TeamPolicy", "build_model", "get_model", "make_team_policy", "model_class", "model_spec",
+           "register_model", "registered_models", "team_dims"]

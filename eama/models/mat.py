@@ -15,6 +15,7 @@ Shapes: observations are [*B, n, obs_dim] (any number of leading batch dims), ac
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import torch
@@ -22,12 +23,35 @@ from torch import nn
 from torch.distributions import Independent, Normal
 
 from eama.models.normalization import RunningNorm
+from eama.models.registry import register_model
 
 # Orthogonal gains. Small gains on attention projections and output heads make the
 # initial network's attention logits ~1e-4 (effectively uniform attention), which the
 # Stage-1 attribution baseline relies on.
 GAIN_SMALL = 0.01
 GAIN_GELU = math.sqrt(2.0)
+
+
+@dataclass
+class MatOptions:
+    """Options of arch "mat" (teams.<team>.mat.*); these defaults are the only ones (docs/training.md)."""
+
+    d_model: int = 64  # embedding width (paper: 64)
+    n_heads: int = 1  # attention heads (paper: 1)
+    n_blocks: int = 1  # encoder and decoder blocks (paper: 1)
+    d_ff: int = 64  # feed-forward width: d_model, as the reference MAT (1x-wide MLP); 4x cheaper than 256
+    std_init: float = 1.0  # initial raw log-std (std = sigmoid(log_std) * 0.5, about 0.37)
+
+    def validate(self, prefix: str) -> list[str]:
+        errs = []
+        if self.d_model % max(self.n_heads, 1) != 0:
+            errs.append(f"{prefix}.d_model={self.d_model} not divisible by n_heads={self.n_heads}")
+        if min(self.n_heads, self.n_blocks, self.d_model, self.d_ff) < 1:
+            errs.append(f"{prefix}: d_model, n_heads, n_blocks and d_ff must be >= 1, got {self}")
+        return errs
+
+
+_D = MatOptions()
 
 
 class MATEncoding(NamedTuple):
@@ -138,6 +162,7 @@ class DecoderBlock(nn.Module):
         return self.ln3(x + self.mlp(x))
 
 
+@register_model("mat", options=MatOptions)
 class MultiAgentTransformer(nn.Module):
     """MAT policy + per-agent value.
 
@@ -146,7 +171,8 @@ class MultiAgentTransformer(nn.Module):
         n_agents: number of agents in the team (>= 1). Inputs must have this many agents.
         d_model: hidden size (the paper: 64). n_heads: attention heads (paper: 1).
         n_blocks: blocks in the encoder and in the decoder (paper: 1).
-        d_ff: MLP hidden size; default d_model (the reference MAT uses a 1x-wide MLP).
+        d_ff: MLP hidden size; None: d_model (the reference MAT uses a 1x-wide MLP).
+    Option defaults come from `MatOptions`.
         std_init: initial value of the raw `log_std` parameter; the std is
             sigmoid(log_std) * 0.5, so 1.0 gives std ~0.366 (the reference's init) and std < 0.5 always.
 
@@ -156,8 +182,8 @@ class MultiAgentTransformer(nn.Module):
     The action mean is the raw Gaussian-head output (no squashing); the env clips to [-1, 1].
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, n_agents: int, d_model: int = 64, n_heads: int = 1,
-                 n_blocks: int = 1, d_ff: int | None = None, std_init: float = 1.0) -> None:
+    def __init__(self, obs_dim: int, act_dim: int, n_agents: int, d_model: int = _D.d_model, n_heads: int = _D.n_heads,
+                 n_blocks: int = _D.n_blocks, d_ff: int | None = None, std_init: float = _D.std_init) -> None:
         super().__init__()
         for name, v in (("obs_dim", obs_dim), ("act_dim", act_dim), ("n_agents", n_agents),
                         ("d_model", d_model), ("n_heads", n_heads), ("n_blocks", n_blocks)):
@@ -249,6 +275,10 @@ class MultiAgentTransformer(nn.Module):
         log_prob = Independent(Normal(mean, std.expand_as(mean)), 1).log_prob(action)
         return action, log_prob, enc.value
 
+    def value(self, obs: torch.Tensor) -> torch.Tensor:
+        """Per-agent value [*B, n, 1] from the encoder alone (no decoding)."""
+        return self.encode(obs).value
+
     def dist(self, obs: torch.Tensor, actions: torch.Tensor):
         """(Independent(Normal(mean, std), 1) with batch shape [*B, n], value [*B, n, 1]) from ONE
         teacher-forced decoder pass over the given actions."""
@@ -260,43 +290,3 @@ class MultiAgentTransformer(nn.Module):
         """Autoregressive mean actions with the means fed forward; differentiable end to end
         (w.r.t. obs and logits_override)."""
         return self._autoregress(self.encode(obs, logits_override).rep, lambda m: m)
-
-
-# -- checkpoints (thin wrappers over eama.checkpoint, the one format and loader) ------------
-def mat_from_checkpoint(ckpt_or_path, team: str) -> tuple[MultiAgentTransformer, MultiAgentTransformer]:
-    """(trained_model, init_model) of `team` ("ants"/"bugs"), both in eval mode on CPU.
-
-    `ckpt_or_path`: a path or run folder (read with `eama.checkpoint.load_checkpoint`) or an
-    already loaded checkpoint dict (checked the same way). Raises `CheckpointError` (a
-    ValueError) for a missing/corrupt/foreign checkpoint or team, ValueError for a non-MAT team.
-    The init model carries the parameters saved at initialisation (the Stage-1 baseline); it
-    shares the trained model's observation normaliser, so both see identical normalised inputs.
-    """
-    from eama.checkpoint import check_checkpoint, load_checkpoint, team_model
-
-    if isinstance(ckpt_or_path, dict):
-        ckpt = check_checkpoint(ckpt_or_path, teams=[team])
-    else:
-        ckpt = load_checkpoint(ckpt_or_path, teams=[team])
-    arch = ckpt["teams"][team]["arch"]
-    if arch != "mat":
-        raise ValueError(f"team {team!r} has arch {arch!r}; attribution needs arch 'mat'")
-    trained, _ = team_model(ckpt, team, "model_state")
-    init, _ = team_model(ckpt, team, "init_model_state")
-    # The normaliser is a data statistic, not a learned parameter: use the trained one in both.
-    init.obs_norm.load_state_dict(trained.obs_norm.state_dict())
-    return trained.eval(), init.eval()
-
-
-def mat_checkpoint(trained: MultiAgentTransformer, init: MultiAgentTransformer, scenario: str,
-                   num_ants: int, num_bugs: int, team: str = "ants", config: dict | None = None,
-                   other_teams: dict | None = None) -> dict:
-    """A checkpoint dict in the project format (eama.checkpoint.FORMAT) holding one MAT team
-    (used for tests/notebooks)."""
-    from eama.checkpoint import FORMAT
-
-    teams = dict(other_teams or {})
-    teams[team] = {"arch": "mat", "model_kwargs": trained.model_kwargs(),
-                   "model_state": trained.state_dict(), "init_model_state": init.state_dict()}
-    return {"format": FORMAT, "scenario": scenario, "num_ants": num_ants, "num_bugs": num_bugs,
-            "config": dict(config or {}), "teams": teams}

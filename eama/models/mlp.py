@@ -13,15 +13,44 @@ TorchRL wrappers in `eama.models.policy` treat both architectures alike.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from dataclasses import dataclass, field
+from typing import List, Sequence
 
 import torch
 from torch import nn
 from torch.distributions import Independent, Normal
 
 from eama.models.normalization import RunningNorm
+from eama.models.registry import register_model
 
 ACTIVATIONS = {"elu": nn.ELU, "tanh": nn.Tanh, "relu": nn.ReLU, "gelu": nn.GELU}
+
+
+@dataclass
+class MlpOptions:
+    """Options of arch "mlp" (teams.<team>.mlp.*); these defaults are the only ones (profile=authors
+    overrides hidden, shared_trunk and std_init: eama/conf/profile/authors.yaml)."""
+
+    hidden: List[int] = field(default_factory=lambda: [128, 128])  # hidden widths of actor and critic (74k parameters in 3a2b)
+    centralised_critic: bool = False  # true: the critic sees all teammates' observations
+    std_init: float = 0.5  # initial action std (state-independent)
+    activation: str = "elu"  # elu | tanh | relu | gelu
+    shared_trunk: bool = False  # true: actor and critic heads on one trunk (the authors' network)
+
+    def validate(self, prefix: str) -> list[str]:
+        errs = []
+        if not self.hidden or min(self.hidden) < 1:
+            errs.append(f"{prefix}.hidden must be a non-empty list of widths >= 1, got {self.hidden}")
+        if self.activation not in ACTIVATIONS:
+            errs.append(f"{prefix}.activation={self.activation!r} unknown; expected one of {sorted(ACTIVATIONS)}")
+        if not self.std_init > 0:
+            errs.append(f"{prefix}.std_init must be > 0, got {self.std_init}")
+        if self.shared_trunk and self.centralised_critic:
+            errs.append(f"{prefix}: shared_trunk and centralised_critic exclude each other")
+        return errs
+
+
+_D = MlpOptions()
 
 
 def _layers(in_dim: int, hidden: Sequence[int], activation: str) -> list[nn.Module]:
@@ -48,6 +77,7 @@ def _mlp(in_dim: int, hidden: Sequence[int], out_dim: int, activation: str, out_
     return nn.Sequential(*_layers(in_dim, hidden, activation), _head(hidden[-1] if hidden else in_dim, out_dim, out_gain))
 
 
+@register_model("mlp", options=MlpOptions)
 class MLPTeamPolicy(nn.Module):
     """Per-agent actor and critic, parameters shared within the team.
 
@@ -58,6 +88,7 @@ class MLPTeamPolicy(nn.Module):
         std_init: initial action std (state-independent, learned as log-std).
         activation: one of elu/tanh/relu/gelu.
         shared_trunk: actor and critic share the hidden layers (linear heads on one trunk).
+    Option defaults come from `MlpOptions`.
     """
 
     def __init__(
@@ -65,11 +96,11 @@ class MLPTeamPolicy(nn.Module):
         obs_dim: int,
         act_dim: int,
         n_agents: int,
-        hidden: Sequence[int] = (128, 128),
-        centralised_critic: bool = False,
-        std_init: float = 0.5,
-        activation: str = "elu",
-        shared_trunk: bool = False,
+        hidden: Sequence[int] = tuple(_D.hidden),
+        centralised_critic: bool = _D.centralised_critic,
+        std_init: float = _D.std_init,
+        activation: str = _D.activation,
+        shared_trunk: bool = _D.shared_trunk,
     ) -> None:
         super().__init__()
         if activation not in ACTIVATIONS:

@@ -1,9 +1,7 @@
 """TorchRL wrappers for a team model (MAT or MLP): an actor with `get_dist` and a critic.
 
-Both wrap ONE nn.Module (the team model) exposing:
-  obs_norm (RunningNorm), act(obs, deterministic) -> (action, log_prob [*B,n], value [*B,n,1]),
-  dist(obs, actions) -> (Independent(Normal) batch [*B,n], value [*B,n,1]).
-`MultiAgentTransformer` and `MLPTeamPolicy` both do.
+Both wrap ONE nn.Module (the team model) that keeps the team-model contract written in
+eama/models/registry.py: obs_norm, act(obs, deterministic), dist(obs, actions), value(obs).
 
 - `TeamActor.forward` (rollout) samples actions (autoregressively for MAT) and writes
   (team,"action"), (team,"action_log_prob"), (team,"state_value").
@@ -27,9 +25,7 @@ _DETERMINISTIC = {InteractionType.DETERMINISTIC, InteractionType.MODE, Interacti
 
 def model_value(model: nn.Module, obs: torch.Tensor) -> torch.Tensor:
     """Per-agent value [*B, n, 1] without sampling (MLP: critic only; MAT: encoder only)."""
-    if hasattr(model, "value"):
-        return model.value(obs)
-    return model.encode(obs).value
+    return model.value(obs)
 
 
 class TeamActor(TensorDictModuleBase):

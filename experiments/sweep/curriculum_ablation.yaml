@@ -4,9 +4,9 @@
 # Each job is one run folder under runs/; compare with experiments/plot_curves.py --group teams.ants.curriculum.
 teams:                       # per-team settings
   ants:                      # the ants team
-    stage: composite         # the reward of non-curriculum ants
+    reward: composite        # the reward preset of non-curriculum ants
   bugs:                      # the bugs team
-    stage: composite         # the reward of non-curriculum bugs
+    reward: composite        # the reward preset of non-curriculum bugs
 hydra:                       # Hydra's own settings
   sweeper:                   # the basic sweeper
     params:                  # the grid (one job per combination)

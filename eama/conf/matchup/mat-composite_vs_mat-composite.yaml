@@ -3,9 +3,9 @@
 teams:                       # per-team settings
   ants:                     # MAT ants, off the curriculum, on the composite reward
     arch: mat                  # architecture
-    curriculum: false          # follow the curriculum's stages
-    stage: composite           # reward when off the curriculum
+    curriculum: false          # follow the curriculum's phases
+    reward: composite          # reward preset when off the curriculum
   bugs:                     # MAT bugs, off the curriculum, on the composite reward
     arch: mat                  # architecture
-    curriculum: false          # follow the curriculum's stages
-    stage: composite           # reward when off the curriculum
+    curriculum: false          # follow the curriculum's phases
+    reward: composite          # reward preset when off the curriculum

@@ -53,8 +53,9 @@ class ArenaConfig:
 
 @dataclass
 class RewardConfig:
-    """One team's reward: a preset of the arena's profile (its term scales and rank parameters)
-    plus overrides. A scale of 0 switches a term off (it is then not computed)."""
+    """One team's reward: the terms' default scales (eama.envs.rewards.reward_term), a preset of the
+    arena's profile (its term scales and rank parameters), then overrides. A scale of 0 switches a
+    term off (it is then not computed)."""
 
     preset: str = "composite"  # one of REWARD_PRESETS, as the profile defines it
     scales: dict[str, float] = field(default_factory=dict)  # per-term overrides of the preset
@@ -63,12 +64,14 @@ class RewardConfig:
 
     def resolve(self, preset) -> tuple[dict[str, float], float, float]:
         """(scales of the terms that are on, r_win, rank_spread) on top of `preset` (a RewardPreset)."""
-        from eama.envs.rewards import TERMS
+        from eama.envs.rewards import TERMS, default_scales
 
         unknown = set(self.scales) - set(TERMS)
         if unknown:
             raise ValueError(f"unknown reward term(s) {sorted(unknown)}; expected some of {sorted(TERMS)}")
-        merged = {k: float(v) for k, v in {**preset.scales, **self.scales}.items()}
+        # The preset's terms first (their order is the summation order), then terms on by their own default scale.
+        merged = {k: float(v) for k, v in {**preset.scales, **{k: v for k, v in default_scales().items()
+                                                              if k not in preset.scales}, **self.scales}.items()}
         r_win = preset.r_win if self.r_win is None else self.r_win
         spread = preset.rank_spread if self.rank_spread is None else self.rank_spread
         bad = {k: v for k, v in {**merged, "r_win": r_win, "rank_spread": spread}.items()

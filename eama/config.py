@@ -7,6 +7,7 @@ before any work starts. docs/training.md explains each choice.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import asdict, dataclass, field
 from typing import Any, Dict, List, Optional
@@ -14,7 +15,7 @@ from typing import Any, Dict, List, Optional
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from eama.envs.config import REWARD_PRESETS, TEAMS, parse_scenario
+from eama.envs.config import REWARD_PRESETS, TEAMS, EnvConfig, parse_scenario
 from eama.envs.profiles import PROFILES
 from eama.models.registry import UnknownModelError, model_spec, registered_models
 
@@ -32,7 +33,6 @@ class ScenarioConfig:
     name: Optional[str] = None  # "{m}a{n}b"; derived from the counts when None
     num_ants: int = 2
     num_bugs: int = 1
-    env: Dict[str, Any] = field(default_factory=dict)  # extra make_env overrides (see eama/envs config)
 
     @property
     def label(self) -> str:
@@ -175,6 +175,10 @@ class Config:
     eval: EvalConfig = field(default_factory=EvalConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
     study: StudyConfig = field(default_factory=StudyConfig)
+    # The arena's settings that differ from its profile: {section: {field: value}}, sections and
+    # fields those of eama.envs.config.EnvConfig (env.arena.episode_steps=16, env.physics.substeps=2,
+    # env.ants_reward.scales.center=0.5); given to make_env as arena__episode_steps=16, ...
+    env: Dict[str, Any] = field(default_factory=dict)
 
     # -- derived --------------------------------------------------------------------------
     @property
@@ -198,11 +202,34 @@ class Config:
                 out.append({"name": name, "epochs": epochs, "stages": stages})
         return out
 
+    def env_overrides(self) -> dict:
+        """`env` as make_env keywords ({"arena__episode_steps": 16, ...}); the profile is not among them."""
+        return flat_env_overrides(self.env)
+
     def to_dict(self) -> dict:
         d = asdict(self)
         for t in d["teams"].values():  # teams.<team>.<arch>: the options blocks, flat as in the YAML
             t.update(t.pop("options"))
         return d
+
+    def _env_errors(self) -> list[str]:
+        """`env` checked against EnvConfig: unknown sections or fields, and bad values (by building it)."""
+        if not isinstance(self.env, dict):
+            return [f"env must be a mapping of sections {list(ENV_SECTIONS)}, got {self.env!r}"]
+        bad = [k for k in self.env if k not in ENV_SECTIONS]
+        if bad:
+            return [f"env.{bad[0]} unknown; expected one of {list(ENV_SECTIONS)}"]
+        for section, fields in self.env.items():
+            if not isinstance(fields, dict):
+                return [f"env.{section} must be a mapping of its fields, got {fields!r}"]
+        if self.profile not in PROFILES or self.scenario.num_ants < 1 or self.scenario.num_bugs < 1:
+            return []  # reported on their own
+        flat = {k.replace("__", "."): v for k, v in self.env_overrides().items()}
+        try:
+            EnvConfig.from_overrides(self.scenario.label, profile=self.profile, **flat)
+        except (ValueError, TypeError) as err:
+            return [f"env: {err}".replace("unknown env override '", "unknown key 'env.")]
+        return []
 
     def validate(self) -> "Config":
         errs: list[str] = []
@@ -230,6 +257,7 @@ class Config:
             for arch, opts in tc.options.items():
                 if hasattr(opts, "validate"):
                     errs.extend(opts.validate(f"teams.{t}.{arch}"))
+        errs.extend(self._env_errors())
         if self.curriculum.name not in CURRICULA:
             errs.append(f"curriculum={self.curriculum.name!r} unknown; expected one of {list(CURRICULA)}")
         if not 0.0 < self.curriculum.stage1_fraction <= 1.0:
@@ -306,6 +334,37 @@ def _model_options(arch: str, block: Any, where: str) -> Any:
         raise ConfigError(f"invalid configuration: {where}: {err}".strip()) from None
 
 
+ENV_SECTIONS = tuple(f.name for f in dataclasses.fields(EnvConfig) if f.name not in ("num_ants", "num_bugs", "profile"))
+
+
+def flat_env_overrides(env: dict) -> dict:
+    """{section: {field: value}} -> make_env keywords {"section__field": value} (nested dicts, such as a
+    reward's scales, go one level deeper: ants_reward__scales__center)."""
+    out: dict = {}
+
+    def walk(prefix: str, node: Any) -> None:
+        if isinstance(node, dict):
+            for k, v in node.items():
+                walk(f"{prefix}__{k}" if prefix else str(k), v)
+        else:
+            out[prefix] = node
+
+    walk("", env or {})
+    return out
+
+
+def _nest_env_overrides(flat: dict) -> dict:
+    """make_env keywords ("arena__episode_steps" or "arena.episode_steps") -> {section: {field: value}}."""
+    out: dict = {}
+    for key, value in flat.items():
+        *path, last = str(key).replace("__", ".").split(".")
+        node = out
+        for name in path:
+            node = node.setdefault(name, {})
+        node[last] = value
+    return out
+
+
 def to_config(cfg: DictConfig | dict) -> Config:
     """Merge a composed Hydra config onto `Config`; unknown keys / bad types raise ConfigError.
 
@@ -313,7 +372,7 @@ def to_config(cfg: DictConfig | dict) -> Config:
     arch's options dataclass; a block that is absent gets that dataclass's defaults."""
     if isinstance(cfg, DictConfig):
         cfg = OmegaConf.to_container(cfg, resolve=True)
-    cfg = {k: v for k, v in dict(cfg).items() if k != "hydra"}
+    cfg = upgrade_config_dict({k: v for k, v in dict(cfg).items() if k != "hydra"})
     archs = registered_models()
     blocks: dict[str, dict] = {}
     teams = cfg.get("teams")
@@ -349,18 +408,28 @@ def store_hydra_model_defaults() -> None:
     ConfigStore.instance().store(name="team_models", node=hydra_model_defaults())
 
 
-def upgrade_config_dict(d: dict) -> dict:
-    """The one place where configs stored by older versions (config.json, checkpoints' "config")
-    are mapped onto today's keys; `from_dict` applies it. Old -> new:
+def upgrade_config_dict(d: dict, stored: bool = False) -> dict:
+    """The one place where old spellings are mapped onto today's keys: configs stored by older
+    versions (config.json, checkpoints' "config"; `from_dict`, `stored=True`) and old override
+    spellings (`to_config` applies it to every config). Old -> new:
 
-    - no `profile` (before arena profiles existed) -> eama.checkpoint.LEGACY_PROFILE
     - teams.<team>.stage -> teams.<team>.reward (the team's reward preset)
+    - scenario.env {"arena__episode_steps": 16} -> env {"arena": {"episode_steps": 16}}
+    - stored only: no `profile` (before arena profiles existed) -> eama.checkpoint.LEGACY_PROFILE
     """
-    from eama.checkpoint import LEGACY_PROFILE
-
     d = dict(d)
-    if "profile" not in d:
+    if stored and "profile" not in d:
+        from eama.checkpoint import LEGACY_PROFILE
+
         d["profile"] = LEGACY_PROFILE
+    scenario = d.get("scenario")
+    if isinstance(scenario, dict) and "env" in scenario:
+        scenario = dict(scenario)
+        old = scenario.pop("env") or {}
+        d["scenario"] = scenario
+        if old:
+            env = _nest_env_overrides(flat_env_overrides(d.get("env") or {}) | dict(old))
+            d["env"] = env
     teams = d.get("teams")
     if isinstance(teams, dict):
         teams = {t: dict(tc) if isinstance(tc, dict) else tc for t, tc in teams.items()}
@@ -375,4 +444,4 @@ def upgrade_config_dict(d: dict) -> dict:
 def from_dict(d: dict) -> Config:
     """Rebuild a Config from `Config.to_dict()` (checkpoints and config.json store the plain dict),
     including dicts written by older versions (`upgrade_config_dict`)."""
-    return to_config(upgrade_config_dict(d))
+    return to_config(upgrade_config_dict(d, stored=True))

@@ -141,9 +141,9 @@ def make_env_fn(cfg: Config, stages: dict[str, str], num_envs: int, seed: int):
 
 
 def arena_overrides(cfg: Config) -> dict:
-    """The run's arena as `make_env` keywords: its profile and its scenario.env overrides (what
+    """The run's arena as `make_env` keywords: its profile and its env section (what
     eama.checkpoint.env_overrides reads back from a checkpoint)."""
-    return {"profile": cfg.profile, **dict(cfg.scenario.env)}
+    return {"profile": cfg.profile, **cfg.env_overrides()}
 
 
 def _worker_env(seed: int, parent_pid: int, env_fn):
@@ -340,7 +340,7 @@ class Experiment:
             raise TrainingError(
                 f"epoch {self.counters['epoch'] + 1}: physics diverged in {resets:.0f} of {world_steps} world-steps "
                 f"({resets / world_steps:.0%}), more than train.max_physics_reset_fraction={limit:g}; check the "
-                f"arena's physics settings (scenario.env: {dict(self.cfg.scenario.env) or 'defaults'}); nothing of "
+                f"arena's physics settings (env: {self.cfg.env or 'defaults'}); nothing of "
                 "this epoch is trained on or saved")
 
     def _check_finite_weights(self) -> None:

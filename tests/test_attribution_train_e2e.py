@@ -24,7 +24,7 @@ def run_dir(tmp_path_factory):
 
 def test_single_mode_on_a_trained_checkpoint_uses_its_arena(run_dir, tmp_path, capsys):
     ck = load_checkpoint(run_dir)
-    T = ck["config"]["scenario"]["env"]["arena__episode_steps"]
+    T = ck["config"]["env"]["arena"]["episode_steps"]
     assert T == 16  # the smoke preset's short episodes (the default arena has 1000 steps)
     out = tmp_path / "single"
     main([f"checkpoint={run_dir}", "mode=single", "step=2", "episodes=8", "steps=4", f"out={out}",

@@ -39,6 +39,9 @@ teams:                       # per-team settings; team names are the env's ("ant
     init_from: null          # checkpoint to initialise from
     lr: null                 # per-team learning rate; null uses algo.lr
 
+env: {}                      # the arena's settings that differ from its profile, {section: {field: value}} with EnvConfig's
+                             # sections (ant, bug, physics, arena, ants_reward, bugs_reward), e.g. +env.arena.episode_steps=200
+
 collector:                   # data collection
   num_envs: 64               # parallel envs in one batched EnvBase (paper: 1024)
   num_workers: 1             # >1: TorchRL MultiSyncCollector, one process per worker with num_envs/num_workers envs each

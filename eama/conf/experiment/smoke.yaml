@@ -10,9 +10,9 @@ algo:                        # PPO settings (conf/algo/ppo.yaml)
 train:                       # loop length and threads
   epochs: 2                  # one epoch per curriculum stage
   checkpoint_every: 1        # checkpoint every epoch (exercises the writer)
-scenario:                    # arena
-  env:                       # make_env overrides
-    arena__episode_steps: 16  # 16-step episodes so resets, outcomes and evaluation all happen within seconds
+env:                         # the arena's settings that differ from its profile (eama.envs.config.EnvConfig)
+  arena:                     # ring and episode rules (ArenaConfig)
+    episode_steps: 16        # 16-step episodes so resets, outcomes and evaluation all happen within seconds
 eval:                        # deterministic evaluation
   episodes: 2                # deterministic episodes after each stage
   num_envs: 2                # evaluation envs

@@ -2,4 +2,4 @@
 name: null                   # optional "{m}a{n}b" label; null derives it from the counts (a mismatch fails)
 num_ants: 2                  # ants team size
 num_bugs: 1                  # bugs team size
-env: {}                      # extra keyword overrides for eama.envs.make_env (e.g. +scenario.env.arena__episode_steps=200)
+# The arena's own settings are the top-level env section (eama/conf/config.yaml), e.g. +env.arena.episode_steps=200

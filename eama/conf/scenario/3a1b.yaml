@@ -2,4 +2,3 @@
 name: null                   # optional "{m}a{n}b" label; null derives it from the counts (a mismatch fails)
 num_ants: 3                  # ants team size
 num_bugs: 1                  # bugs team size
-env: {}                      # extra keyword overrides for eama.envs.make_env

@@ -150,7 +150,7 @@ class StudyConfig:
     team configurations (matchups, `+matchup=<name>`) belong to it. name=None: an ordinary run."""
 
     name: Optional[str] = None
-    root: str = "studies"  # eama/conf/config.yaml: studies/${experiment}
+    root: Optional[str] = None  # None: studies/<experiment> (eama/conf/config.yaml: studies/${experiment}; Config.__post_init__)
     title: str = ""
     opponent: str = ""  # the bugs every condition of the study faces, in words
     conditions: Dict[str, str] = field(default_factory=dict)  # matchup name -> label in figures and tables
@@ -179,6 +179,10 @@ class Config:
     # fields those of eama.envs.config.EnvConfig (env.arena.episode_steps=16, env.physics.substeps=2,
     # env.ants_reward.scales.center=0.5); given to make_env as arena__episode_steps=16, ...
     env: Dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.study.root is None:  # the YAML's studies/${experiment}, for a Config built in Python
+            self.study.root = f"studies/{self.experiment}"
 
     # -- derived --------------------------------------------------------------------------
     @property

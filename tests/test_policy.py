@@ -1,4 +1,5 @@
-"""TorchRL wrappers (TeamActor / TeamCritic) and make_team_policy for both architectures."""
+"""TorchRL wrappers (TeamActor / TeamCritic), make_team_policy and the team-model contract
+(eama/models/registry.py), for every registered architecture."""
 import pytest
 import torch
 from tensordict import TensorDict
@@ -6,9 +7,11 @@ from tensordict.nn import TensorDictSequential
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from eama.models import make_team_policy, team_dims
+from eama.models.registry import model_spec, registered_models
 
-ARCHS = ["mat", "mlp"]
-SMALL = {"mat": dict(d_model=16, d_ff=32), "mlp": dict(hidden=[16])}
+ARCHS = list(registered_models())  # a model added to eama/models/ is checked here with its default options
+_SMALL = {"mat": dict(d_model=16, d_ff=32), "mlp": dict(hidden=[16])}
+SMALL = {a: _SMALL.get(a, {}) for a in ARCHS}
 
 
 def _td(team, B, n, obs_dim):
@@ -34,6 +37,33 @@ def test_rollout_log_prob_equals_get_dist(arch, n):
     # The critic view gives the same values as the rollout.
     v = pol.critic(td.clone())["bugs", "state_value"]
     torch.testing.assert_close(v, td["bugs", "state_value"])
+
+
+@pytest.mark.parametrize("arch", ARCHS)
+def test_team_model_contract(arch):
+    """What the learner, the collector, evaluation and checkpoints call (eama/models/registry.py)."""
+    from eama.checkpoint import team_model
+    from eama.models.normalization import RunningNorm
+
+    n, obs_dim, act_dim = 3, 7, 4
+    pol = make_team_policy(arch, "ants", {"obs_dim": obs_dim, "act_dim": act_dim, "n_agents": n}, **SMALL[arch])
+    m = pol.model
+    assert isinstance(m, model_spec(arch).cls) and isinstance(m.obs_norm, RunningNorm)
+    obs = torch.randn(2, 5, n, obs_dim)
+    a, lp, v = m.act(obs)
+    assert a.shape == (2, 5, n, act_dim) and lp.shape == (2, 5, n) and v.shape == (2, 5, n, 1)
+    mean, _, v_det = m.act(obs, deterministic=True)
+    d, v2 = m.dist(obs, mean)
+    assert d.batch_shape == (2, 5, n) and d.event_shape == (act_dim,)
+    torch.testing.assert_close(d.log_prob(a), lp, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(m.value(obs), v2)
+    torch.testing.assert_close(v_det, v2)
+    assert m.obs_norm.update(obs) == 0 and float(m.obs_norm.count) == 2 * 5 * n
+    # Rebuilt from the checkpoint's model_kwargs (dims + options, plain values) by eama.checkpoint.
+    ck = {"teams": {"ants": {"arch": arch, "model_kwargs": pol.model_kwargs, "model_state": m.state_dict()}}}
+    m2, arch2 = team_model(ck, "ants")
+    assert arch2 == arch
+    torch.testing.assert_close(m2.value(obs), m.value(obs))
 
 
 @pytest.mark.parametrize("k", [0, 1, 2])

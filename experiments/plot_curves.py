@@ -23,7 +23,9 @@ DEFAULT_METRICS = ["collection/ants/episode_reward", "collection/bugs/episode_re
 
 
 def _config_value(run: Path, dotted: str):
-    cfg = json.loads((run / "config.json").read_text())
+    from eama.config import upgrade_config_dict  # config.json of older versions in today's keys (teams.<t>.reward)
+
+    cfg = upgrade_config_dict(json.loads((run / "config.json").read_text()), stored=True)
     for part in dotted.split("."):
         cfg = cfg[part]
     return cfg

@@ -78,6 +78,9 @@ def compose_config(overrides: list[str] | None = None) -> Config:
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
+    from eama.config import store_hydra_model_defaults
+
+    store_hydra_model_defaults()  # the registered archs' options blocks, registered since import included
     GlobalHydra.instance().clear()
     with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
         cfg = compose("config", overrides=list(overrides or []))
@@ -245,7 +248,7 @@ class Experiment:
             raise TrainingError(
                 f"epoch {self.counters['epoch'] + 1}: physics diverged in {resets:.0f} of {world_steps} world-steps "
                 f"({resets / world_steps:.0%}), more than train.max_physics_reset_fraction={limit:g}; check the "
-                f"arena's physics settings (scenario.env: {dict(self.cfg.scenario.env) or 'defaults'}); nothing of "
+                f"arena's physics settings (env: {self.cfg.env or 'defaults'}); nothing of "
                 "this epoch is trained on or saved")
 
     def _check_finite_weights(self) -> None:

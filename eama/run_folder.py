@@ -87,7 +87,7 @@ def run_name(cfg: Config, stamp: str | bool | None = None) -> str:
     """`<experiment>-<scenario>-<arch>-s<seed>-<time>`; `<arch>` per team is the architecture for a
     team on the curriculum and `<arch>.<reward>` for one on a fixed reward (e.g. mat-mlp.composite).
     `stamp`: the time part (None: now; False: none)."""
-    arch = "-".join(tc.arch if (tc.curriculum and cfg.curriculum.name == "two_stage") else f"{tc.arch}.{tc.stage}"
+    arch = "-".join(tc.arch if (tc.curriculum and cfg.curriculum.name == "two_stage") else f"{tc.arch}.{tc.reward}"
                     for tc in (cfg.teams.ants, cfg.teams.bugs))
     name = f"{cfg.experiment}-{cfg.scenario.label}-{arch}-s{cfg.seed}"
     if stamp is False:

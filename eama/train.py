@@ -21,7 +21,9 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from eama.checkpoint import CheckpointError
-from eama.config import ConfigError, to_config
+from eama.config import ConfigError, store_hydra_model_defaults, to_config
+
+store_hydra_model_defaults()  # the node `team_models` of eama/conf/config.yaml's defaults: every arch's options
 
 _STARTED = time.time()  # before Hydra creates the output folder (see _remove_empty_output)
 _STAMP = time.strftime("%Y%m%d-%H%M%S", time.localtime(_STARTED))  # one per process: resolved names never tick

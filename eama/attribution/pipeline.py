@@ -301,8 +301,7 @@ def run(config: AttributionConfig, samples: Samples | tuple | None = None) -> At
     (eama.checkpoint) for a missing/corrupt checkpoint or team, ValueError for a non-MAT team."""
     from eama.attribution.layout import agent_names, quat_groups
     from eama.attribution.runner import STAGES, Aggregate, run_batches, save_npz
-    from eama.checkpoint import env_overrides, load_checkpoint
-    from eama.models.mat import mat_from_checkpoint
+    from eama.checkpoint import env_overrides, load_checkpoint, mat_from_checkpoint
 
     if not isinstance(config, AttributionConfig):
         raise TypeError(f"config must be an AttributionConfig, got {type(config).__name__}")

@@ -87,7 +87,7 @@ def play_episodes(env, policy, episodes: int, max_steps: int | None = None, prog
                             counted[i].append({
                                 "outcome": int(outcome[i]), "length": int(length[i]),
                                 **{f"{t}_return": float(ret[t][i].mean()) for t in teams},
-                                **{f"{t}_rank": float(nxt[t, "rank"][i].float().mean()) for t in teams},
+                                **{f"{t}_rank": float(nxt[t, "info", "rank"][i].float().mean()) for t in teams},
                                 "env": i, "episode": len(counted[i])})
                     for t in teams:
                         ret[t][i] = 0

@@ -46,6 +46,7 @@ from eama.checkpoint import (
 )
 from eama.cli import json_safe
 from eama.config import TEAMS, Config, ConfigError, from_dict
+from eama.envs.arena import reward_terms
 from eama.models import TeamPolicy, make_team_policy
 
 CONF_DIR = Path(__file__).resolve().parent / "conf"  # shipped inside the package
@@ -466,7 +467,7 @@ class Experiment:
         """Per-team reward (live agent-steps) and reward terms; finished episodes' returns, length,
         outcome and elimination ranks; win/draw/loss rates over the last 200 episodes.
 
-        Elimination order, from the (team, "alive") transitions (alive at t, not alive at t+1) of the
+        Elimination order, from the (team, "info", "alive") transitions (alive at t, not alive at t+1) of the
         episodes finished this epoch with a game result (physics resets left out), tracked across
         batches: collection/first_out_{ants,bugs} (fraction of episodes whose first elimination
         includes an agent of that team; a simultaneous ant and bug elimination counts for both),
@@ -487,14 +488,12 @@ class Experiment:
         reset = reset | (done.bool() & (outcome == 0))
         m["collection/physics_resets"] = float(reset.sum())
         for t in TEAMS:
-            alive = data[t, "alive"].bool()
+            alive = data[t, "info", "alive"].bool()
             live = alive & ~reset[:, :, None, None]
             r = nxt[t, "reward"]
             m[f"collection/{t}/reward"] = float(r[live].mean()) if live.any() else 0.0
-            terms = nxt.get((t, "reward_terms"), None)
-            if terms is not None:
-                for name in terms.keys():
-                    m[f"collection/{t}/reward/{name}"] = float(terms[name][live].mean()) if live.any() else 0.0
+            for name, term in reward_terms(nxt, t).items():  # (t, "info", "reward_<name>")
+                m[f"collection/{t}/reward/{name}"] = float(term[live].mean()) if live.any() else 0.0
             m[f"collection/{t}/alive_fraction"] = float(alive.float().mean())
         finished = collections.defaultdict(list)
         for s in range(T):
@@ -502,7 +501,7 @@ class Experiment:
                 self._ret[t] += nxt[t, "reward"][:, s, :, 0]
             self._len += 1
             for t in TEAMS:
-                out = (data[t, "alive"][:, s].bool() & ~nxt[t, "alive"][:, s].bool()).flatten(1).any(1).cpu()
+                out = (data[t, "info", "alive"][:, s].bool() & ~nxt[t, "info", "alive"][:, s].bool()).flatten(1).any(1).cpu()
                 first = out & (self._first_out[t] == 0)
                 self._first_out[t][first] = self._len[first]
             d = done[:, s]
@@ -511,7 +510,7 @@ class Experiment:
                 real = idx[~reset[idx, s]]  # episodes with a game result
                 for t in TEAMS:
                     finished[f"{t}/episode_reward"] += self._ret[t][real].mean(-1).tolist()
-                    finished[f"{t}/rank"] += nxt[t, "rank"][real, s].float().mean((-1, -2)).tolist()
+                    finished[f"{t}/rank"] += nxt[t, "info", "rank"][real, s].float().mean((-1, -2)).tolist()
                     self._ret[t][idx] = 0
                 finished["episode_length"] += self._len[real].tolist()
                 self._len[idx] = 0

@@ -250,7 +250,7 @@ class FormationRecorder:
         out = {}
         for t in TEAMS:
             out[f"{t}_xy"] = td[t, "observation"][..., self._xy_idx[t]].double().cpu().numpy()
-            out[f"{t}_alive"] = td[t, "alive"][..., 0].bool().cpu().numpy()
+            out[f"{t}_alive"] = td[t, "info", "alive"][..., 0].bool().cpu().numpy()
         out["t"] = td["episode_step"].reshape(-1).cpu().numpy() if "episode_step" in td.keys() else None
         return out
 

@@ -58,7 +58,7 @@ class StageOneProbe:
         now = data["next", team, "observation"][..., idx].double()
         frame = SimpleNamespace(xy=now, prev_xy=prev)
         r = sum(scale * TERMS[name](frame) for name, scale in self.scales.items())
-        live = data[team, "alive"][..., 0].bool()
+        live = data[team, "info", "alive"][..., 0].bool()
         reset = data.get(("next", "physics_reset"), None)
         if reset is not None:
             live = live & ~reset.reshape(*live.shape[:2], 1).bool()
@@ -74,7 +74,7 @@ class StageOneProbe:
             if (team, "observation") not in keys or ("next", team, "observation") not in keys:
                 continue  # a batch without observations (hand-built statistics tests): nothing to measure
             r = self.step_rewards(data, team)
-            live = data[team, "alive"][..., 0].bool()
+            live = data[team, "info", "alive"][..., 0].bool()
             out[f"collection/{team}/probe/stage1_reward"] = float(r[live].mean()) if live.any() else 0.0
             finished: list[float] = []
             for s in range(T):

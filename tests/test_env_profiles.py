@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from eama.envs import PROFILES, make_env
+from eama.envs.arena import reward_terms
 from eama.envs.profiles import get_profile
 from eama.envs.world import agent_spec
 from tests.envtools import place, step
@@ -150,7 +151,7 @@ def test_authors_composite_terms_by_hand():
                                          "joint_upper_limit": -0.1, "rank": 1.0}
     env.reset()
     nxt = step(env)
-    terms = nxt["ants", "reward_terms"]
+    terms = reward_terms(nxt, "ants")
     xy = env.sim.state_t[0, env.obs_builder.root_pos[:2, :2]]
     assert torch.allclose(terms["center"][0, :, 0].double(), 0.2 * torch.exp(-xy.norm(dim=-1)), atol=1e-6)
     tau = env.sim.sensordata_t[0, :, :16].mean(0)[:16].reshape(2, 8)
@@ -169,8 +170,8 @@ def test_authors_rank_reward_is_2000_minus_k_minus_1_times_4000_over_n():
     nxt = step(env)
     N = 3
     assert nxt["outcome"].item() == 1
-    assert nxt["bugs", "reward_terms", "rank"].item() == pytest.approx(2000 - (3 - 1) * 4000 / N)
-    assert torch.allclose(nxt["ants", "reward_terms", "rank"][0, :, 0], torch.tensor([2000.0, 2000.0]))
+    assert nxt["bugs", "info", "reward_rank"].item() == pytest.approx(2000 - (3 - 1) * 4000 / N)
+    assert torch.allclose(nxt["ants", "info", "reward_rank"][0, :, 0], torch.tensor([2000.0, 2000.0]))
 
 
 @pytest.mark.parametrize("yaw", [0.0, 1.0, 2.5, -3.0])
@@ -197,7 +198,7 @@ def test_upside_down_term_fires_only_for_an_inverted_torso(yaw):
     a1 = env.world.agents[1]
     s[env.world.qpos_offset + a1.qpos[2:7]] = torch.tensor([0.4, 0.0, 1.0, 0.0, 0.0], dtype=torch.float64)
     nxt = step(env)
-    assert nxt["ants", "reward_terms", "upside_down"][0, :, 0].tolist() == [0.0, -10.0]
+    assert nxt["ants", "info", "reward_upside_down"][0, :, 0].tolist() == [0.0, -10.0]
 
 
 # ---------------------------------------------------------------------------- episode rules
@@ -217,7 +218,7 @@ def test_authors_time_runs_out_at_t_minus_1_bootstrapped():
     assert nxt["done"].all() and nxt["truncated"].all() and not nxt["terminated"].any()
     assert nxt["ants", "done"].all() and not nxt["ants", "terminated"].any()  # the value is bootstrapped
     assert nxt["outcome"][:, 0].tolist() == [3, 3]
-    assert (nxt["ants", "rank"] == 1).all() and (nxt["ants", "reward_terms", "rank"] == 2000).all()
+    assert (nxt["ants", "info", "rank"] == 1).all() and (nxt["ants", "info", "reward_rank"] == 2000).all()
 
 
 def test_authors_last_step_ring_eliminates_and_ranks_the_crowd_last():
@@ -228,10 +229,10 @@ def test_authors_last_step_ring_eliminates_and_ranks_the_crowd_last():
         place(env, 0, g, x, y)
     nxt = [step(env) for _ in range(3)][-1]  # step 3 = T - 1, R(3) = 1.125 m
     # Ant1 and the bug are outside R(3) on the last step: both out, sharing rank 3 (3 alive before).
-    assert nxt["ants", "rank"][0, :, 0].tolist() == [1, 3] and nxt["bugs", "rank"].item() == 3
+    assert nxt["ants", "info", "rank"][0, :, 0].tolist() == [1, 3] and nxt["bugs", "info", "rank"].item() == 3
     assert nxt["outcome"].item() == 1 and nxt["truncated"].item() and not nxt["terminated"].item()
-    assert nxt["bugs", "reward_terms", "rank"].item() == pytest.approx(2000 - 2 * 4000 / 3)
-    assert nxt["ants", "reward_terms", "rank"][0, :, 0].tolist() == pytest.approx([2000, 2000 - 2 * 4000 / 3])
+    assert nxt["bugs", "info", "reward_rank"].item() == pytest.approx(2000 - 2 * 4000 / 3)
+    assert nxt["ants", "info", "reward_rank"][0, :, 0].tolist() == pytest.approx([2000, 2000 - 2 * 4000 / 3])
 
 
 @pytest.mark.parametrize("profile", list(PROFILES))

@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from eama.envs import make_env
+from eama.envs.arena import reward_terms
 from eama.envs.rewards import TeamFrame, chase
 
 
@@ -32,9 +33,9 @@ def test_stage1_reward_is_progress_towards_centre():
         for team in ("ants", "bugs"):
             xy0 = before[team, "observation"][..., 0:2].double()
             xy1 = nxt[team, "observation"][..., 0:2].double()
-            expected = 10.0 * (xy0.norm(dim=-1) - xy1.norm(dim=-1)) * before[team, "alive"][..., 0]
+            expected = 10.0 * (xy0.norm(dim=-1) - xy1.norm(dim=-1)) * before[team, "info", "alive"][..., 0]
             assert torch.allclose(nxt[team, "reward"][..., 0].double(), expected, atol=1e-4)
-            assert torch.equal(nxt[team, "reward"], nxt[team, "reward_terms", "center_progress"])
+            assert torch.equal(nxt[team, "reward"], nxt[team, "info", "reward_center_progress"])
 
 
 def test_stage2_reward_chases_first_alive_opponent():
@@ -44,16 +45,16 @@ def test_stage2_reward_chases_first_alive_opponent():
         # Bug's target: Ant0 while alive (its block starts at 40 in the bug's observation), else Ant1 (at 67).
         b0 = before["bugs", "observation"][:, 0, 0:2].double()
         b1 = nxt["bugs", "observation"][:, 0, 0:2].double()
-        ant0_alive = before["ants", "alive"][:, 0, 0]
+        ant0_alive = before["ants", "info", "alive"][:, 0, 0]
         target = torch.where(ant0_alive[:, None], nxt["bugs", "observation"][:, 0, 40:42].double(),
                              nxt["bugs", "observation"][:, 0, 67:69].double())
-        expected = 10.0 * ((target - b0) * (b1 - b0)).sum(-1).clamp_min(0) * before["bugs", "alive"][:, 0, 0]
+        expected = 10.0 * ((target - b0) * (b1 - b0)).sum(-1).clamp_min(0) * before["bugs", "info", "alive"][:, 0, 0]
         assert torch.allclose(nxt["bugs", "reward"][:, 0, 0].double(), expected, atol=1e-4)
         # Ants target Bug0: its block starts at 59 in a 2a1b ant observation.
         a0 = before["ants", "observation"][..., 0:2].double()
         a1 = nxt["ants", "observation"][..., 0:2].double()
         bug = nxt["ants", "observation"][..., 59:61].double()
-        expected = 10.0 * ((bug - a0) * (a1 - a0)).sum(-1).clamp_min(0) * before["ants", "alive"][..., 0]
+        expected = 10.0 * ((bug - a0) * (a1 - a0)).sum(-1).clamp_min(0) * before["ants", "info", "alive"][..., 0]
         assert torch.allclose(nxt["ants", "reward"][..., 0].double(), expected, atol=1e-4)
         seen_positive += int((expected > 0).sum())
     assert seen_positive > 0
@@ -81,8 +82,8 @@ def test_composite_dense_terms_from_observations():
     for before, nxt in _random_rollout(env, 20, seed=2):
         for team, nj in (("ants", 8), ("bugs", 12)):
             o = nxt[team, "observation"].double()
-            alive = before[team, "alive"][..., 0].double()
-            terms = {k: v[..., 0].double() for k, v in nxt[team, "reward_terms"].items()}
+            alive = before[team, "info", "alive"][..., 0].double()
+            terms = {k: v[..., 0].double() for k, v in reward_terms(nxt, team).items()}
             assert torch.allclose(terms["center"], 20.0 * torch.exp(-o[..., 0:2].norm(dim=-1)) * alive, atol=1e-4)
             flip = (_yaw(o[..., 3:7]).abs() < math.pi / 4).double()
             assert torch.allclose(terms["flip"], -10.0 * flip * alive, atol=1e-6)
@@ -113,7 +114,7 @@ def test_torque_terms_and_physics_match_plain_mj_step():
     ants_f = torch.as_tensor(f[:16]).reshape(2, 8)
     bug_f = torch.as_tensor(f[16:]).reshape(1, 12)
     for team, tf in (("ants", ants_f), ("bugs", bug_f)):
-        terms = nxt[team, "reward_terms"]
+        terms = reward_terms(nxt, team)
         assert torch.allclose(terms["torque"][0, :, 0].double(), -0.0025 * tf.pow(2).sum(-1), rtol=1e-4)
         assert torch.allclose(terms["motion"][0, :, 0].double(), -torch.exp(-tf.abs().sum(-1)), rtol=1e-4, atol=1e-12)
 
@@ -121,8 +122,8 @@ def test_torque_terms_and_physics_match_plain_mj_step():
 def test_zero_scale_switches_a_term_off_and_unknown_term_fails():
     env = make_env("2a1b", profile="paper", num_envs=1, ants_reward__preset="composite", ants_reward__scales={"flip": 0.0})
     td = env.reset()
-    assert "flip" not in td["ants", "reward_terms"].keys()
-    assert "flip" in td["bugs", "reward_terms"].keys()
+    assert "flip" not in reward_terms(td, "ants")
+    assert "flip" in reward_terms(td, "bugs")
     with pytest.raises(ValueError, match="unknown reward term"):
         make_env("2a1b", profile="paper", ants_reward__scales={"dance": 1.0})
     with pytest.raises(ValueError, match="unknown reward preset"):
@@ -132,5 +133,5 @@ def test_zero_scale_switches_a_term_off_and_unknown_term_fails():
 def test_teams_pick_rewards_independently():
     env = make_env("2a1b", profile="paper", num_envs=1, ants_reward="stage2", bugs_reward="composite")
     td = env.reset()
-    assert set(td["ants", "reward_terms"].keys()) == {"chase"}
-    assert set(td["bugs", "reward_terms"].keys()) == {"center", "joint_limit", "torque", "motion", "flip", "rank"}
+    assert set(reward_terms(td, "ants")) == {"chase"}
+    assert set(reward_terms(td, "bugs")) == {"center", "joint_limit", "torque", "motion", "flip", "rank"}

@@ -21,13 +21,13 @@ def test_ant_out_first_then_bug_ranks_and_outcome():
     place(env, 0, 0, 5.0, 0.0)  # Ant0 outside the ring
     nxt = step(env)
     # Ant0 is first out of 3 agents -> rank 3; the game goes on.
-    assert nxt["ants", "alive"][0, :, 0].tolist() == [False, True]
+    assert nxt["ants", "info", "alive"][0, :, 0].tolist() == [False, True]
     assert nxt["ants", "terminated"][0, :, 0].tolist() == [True, False]
-    assert nxt["ants", "rank"][0, 0, 0].item() == 3
+    assert nxt["ants", "info", "rank"][0, 0, 0].item() == 3
     assert not nxt["done"].item() and nxt["outcome"].item() == OUTCOME_ONGOING
     # Sparse rank reward delivered at its own elimination: r_win - (k-1) r_win / agentNum
-    assert nxt["ants", "reward_terms", "rank"][0, 0, 0].item() == pytest.approx(1000 - 2 * 1000 / 3, rel=1e-6)
-    assert nxt["ants", "reward_terms", "rank"][0, 1, 0].item() == 0.0
+    assert nxt["ants", "info", "reward_rank"][0, 0, 0].item() == pytest.approx(1000 - 2 * 1000 / 3, rel=1e-6)
+    assert nxt["ants", "info", "reward_rank"][0, 1, 0].item() == 0.0
     # Removed from play: parked far outside, but others still see it where it left the ring.
     a0 = env.world.agents[0]
     parked_xy = env.sim.state_t[0, env.world.qpos_offset + a0.qpos[:2]]
@@ -38,13 +38,13 @@ def test_ant_out_first_then_bug_ranks_and_outcome():
     place(env, 0, 2, 0.0, -6.0)  # the bug leaves the ring
     td = env.action_spec.zero()
     nxt = env.step(td)["next"]
-    assert nxt["bugs", "rank"][0, 0, 0].item() == 2
-    assert nxt["ants", "rank"][0, :, 0].tolist() == [3, 1]
+    assert nxt["bugs", "info", "rank"][0, 0, 0].item() == 2
+    assert nxt["ants", "info", "rank"][0, :, 0].tolist() == [3, 1]
     assert nxt["done"].item() and nxt["terminated"].item() and not nxt["truncated"].item()
     assert nxt["outcome"].item() == OUTCOME_ANTS
     assert nxt["ants", "terminated"][0, :, 0].tolist() == [True, True]
-    assert nxt["bugs", "reward_terms", "rank"][0, 0, 0].item() == pytest.approx(1000 - 1000 / 3, rel=1e-6)
-    assert nxt["ants", "reward_terms", "rank"][0, :, 0].tolist() == pytest.approx([0.0, 1000.0])
+    assert nxt["bugs", "info", "reward_rank"][0, 0, 0].item() == pytest.approx(1000 - 1000 / 3, rel=1e-6)
+    assert nxt["ants", "info", "reward_rank"][0, :, 0].tolist() == pytest.approx([0.0, 1000.0])
 
 
 def test_bug_wiped_out_means_ants_win_and_survivors_share_rank_1():
@@ -54,8 +54,8 @@ def test_bug_wiped_out_means_ants_win_and_survivors_share_rank_1():
     place(env, 0, 3, 6.0, 0.0)
     nxt = step(env)
     assert nxt["outcome"].item() == OUTCOME_ANTS and nxt["done"].item()
-    assert nxt["bugs", "rank"][0, 0, 0].item() == 4
-    assert nxt["ants", "rank"][0, :, 0].tolist() == [1, 1, 1]
+    assert nxt["bugs", "info", "rank"][0, 0, 0].item() == 4
+    assert nxt["ants", "info", "rank"][0, :, 0].tolist() == [1, 1, 1]
 
 
 def test_ants_wiped_out_means_bugs_win():
@@ -67,8 +67,8 @@ def test_ants_wiped_out_means_bugs_win():
     nxt = step(env)
     assert nxt["outcome"].item() == OUTCOME_BUGS
     # Eliminated in the same step: they share the worse rank (3 agents alive just before).
-    assert nxt["ants", "rank"][0, :, 0].tolist() == [3, 3]
-    assert nxt["bugs", "rank"][0, 0, 0].item() == 1
+    assert nxt["ants", "info", "rank"][0, :, 0].tolist() == [3, 3]
+    assert nxt["bugs", "info", "rank"][0, 0, 0].item() == 1
 
 
 def test_simultaneous_wipe_out_is_a_draw():
@@ -78,7 +78,7 @@ def test_simultaneous_wipe_out_is_a_draw():
     place(env, 0, 1, -5.0, 0.0)
     nxt = step(env)
     assert nxt["outcome"].item() == OUTCOME_DRAW and nxt["done"].item()
-    assert nxt["ants", "rank"][0, 0, 0].item() == 2 and nxt["bugs", "rank"][0, 0, 0].item() == 2
+    assert nxt["ants", "info", "rank"][0, 0, 0].item() == 2 and nxt["bugs", "info", "rank"][0, 0, 0].item() == 2
 
 
 def test_time_out_is_a_draw_with_everyone_rank_1():
@@ -91,8 +91,8 @@ def test_time_out_is_a_draw_with_everyone_rank_1():
         nxt = env.step(td)["next"]
         assert nxt["done"].item() == (t == 2)
     assert nxt["outcome"].item() == OUTCOME_DRAW
-    assert nxt["ants", "rank"][0, :, 0].tolist() == [1, 1] and nxt["bugs", "rank"][0, 0, 0].item() == 1
-    assert nxt["ants", "reward_terms", "rank"][0, :, 0].tolist() == pytest.approx([1000.0, 1000.0])
+    assert nxt["ants", "info", "rank"][0, :, 0].tolist() == [1, 1] and nxt["bugs", "info", "rank"][0, 0, 0].item() == 1
+    assert nxt["ants", "info", "reward_rank"][0, :, 0].tolist() == pytest.approx([1000.0, 1000.0])
 
 
 def test_eliminated_agent_actions_are_ignored_and_it_earns_nothing():
@@ -151,8 +151,8 @@ def test_reset_clears_agent_done_and_ranks():
     place(env, 0, 0, 5.0, 0.0)
     step(env)
     td = env.reset()
-    assert not td["ants", "done"].any() and td["ants", "alive"].all()
-    assert (td["ants", "rank"] == 0).all() and not td["done"].any()
+    assert not td["ants", "done"].any() and td["ants", "info", "alive"].all()
+    assert (td["ants", "info", "rank"] == 0).all() and not td["done"].any()
 
 
 def test_spawn_near_border_at_equal_angles():
@@ -194,4 +194,4 @@ def test_short_arena_eliminates_nobody_on_the_first_step():
     env = make_env("3a2b", profile="paper", num_envs=128, seed=0, arena__episode_steps=16)
     env.reset()
     td = env.step(env.action_spec.zero())
-    assert td["next", "ants", "alive"].all() and td["next", "bugs", "alive"].all()
+    assert td["next", "ants", "info", "alive"].all() and td["next", "bugs", "info", "alive"].all()

@@ -79,7 +79,7 @@ def test_wide_rings_park_eliminated_agents_outside_them():
     env = make_env("2a1b", num_envs=1, arena__radius=30.0)
     env.reset()
     place(env, 0, 0, 31.0, 0.0)  # Ant0 leaves a 30 m ring
-    assert not step(env)["ants", "alive"][0, 0, 0]
+    assert not step(env)["ants", "info", "alive"][0, 0, 0]
     a0 = env.world.agents[0]
     parked = env.sim.state_t[0, env.world.qpos_offset + a0.qpos[:2]].norm().item()
     assert parked > 31.0  # not parked inside the ring (40 m would be)

@@ -36,10 +36,11 @@ def _batch(eliminations, dones, start_alive=None):
                 done[i, s], outcome[i, s] = True, o
                 for t in SIZES:
                     alive[t][i] = True
-    td = TensorDict({t: TensorDict({"alive": pre[t]}, [B, T, n]) for t, n in SIZES.items()}, [B, T])
+    td = TensorDict({t: TensorDict({"info": TensorDict({"alive": pre[t]}, [B, T, n])}, [B, T, n])
+                     for t, n in SIZES.items()}, [B, T])
     td["next"] = TensorDict(
-        {**{t: TensorDict({"alive": post[t], "reward": torch.zeros(B, T, n, 1), "rank": torch.ones(B, T, n, 1)},
-                          [B, T, n]) for t, n in SIZES.items()},
+        {**{t: TensorDict({"info": TensorDict({"alive": post[t], "rank": torch.ones(B, T, n, 1)}, [B, T, n]),
+                           "reward": torch.zeros(B, T, n, 1)}, [B, T, n]) for t, n in SIZES.items()},
          "done": done, "outcome": outcome}, [B, T])
     return td, alive
 

@@ -21,7 +21,7 @@ def _batch(policy, team="ants", dead_agent=0, dead_from=3):
     alive[:, dead_from:, dead_agent] = False
     term = torch.zeros(B, T, N, 1, dtype=torch.bool)
     term[:, dead_from - 1:, dead_agent] = True
-    td[team, "alive"] = alive
+    td[team, "info", "alive"] = alive
     nxt = TensorDict({team: TensorDict({"observation": torch.randn(B, T, N, OBS), "reward": torch.randn(B, T, N, 1),
                                         "done": term.clone(), "terminated": term.clone()}, [B, T, N]),
                       "done": torch.zeros(B, T, 1, dtype=torch.bool),
@@ -63,7 +63,7 @@ def test_critic_term_is_rl_games_half_c_squared_error_over_live_steps():
     out = tr.loss(flat)
     with torch.no_grad():
         v = pol.model.value(flat["ants", "observation"])
-    live = flat["ants", "alive"]
+    live = flat["ants", "info", "alive"]
     sq = (v - flat["ants", "value_target"]).square()
     by_hand = 0.5 * 2.0 * sq[live].mean()
     assert float(out["loss_critic"]) == pytest.approx(float(by_hand), rel=1e-5)
@@ -169,7 +169,7 @@ def test_advantage_normalised_over_live_steps_only():
     tr = TeamPPO(pol, AlgoConfig(minibatch_size=4))
     data = _batch(pol, dead_agent=2, dead_from=2)
     tr.compute_advantages(data)
-    a = data["ants", "advantage"][data["ants", "alive"]]
+    a = data["ants", "advantage"][data["ants", "info", "alive"]]
     assert abs(float(a.mean())) < 1e-5 and abs(float(a.std()) - 1) < 1e-4
 
 

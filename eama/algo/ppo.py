@@ -1,7 +1,7 @@
 """Per-team PPO: TorchRL ClipPPOLoss + GAE, one Adam per team, both teams on the same batch.
 
 Choices the paper leaves open (docs/training.md):
-- Agent-level episodes. An agent's step t is *live* when (team,"alive") is True in the observation
+- Agent-level episodes. An agent's step t is *live* when (team,"info","alive") is True in the observation
   at t. The step at which it is eliminated is live and its (next) terminated flag is True, so GAE
   bootstraps its value to zero there. Later steps are masked out of every loss term
   (ClipPPOLoss `loss_mask_key`) and out of advantage normalisation; GAE never crosses them
@@ -76,7 +76,7 @@ class TeamPPO:
             "value": (team, "state_value"),
             "advantage": (team, "advantage"),
             "value_target": (team, "value_target"),
-            "mask": (team, "alive"),
+            "mask": (team, "info", "alive"),
             "reward": (team, "reward"),
             "done": (team, "done"),
             "terminated": (team, "terminated"),

@@ -67,7 +67,7 @@ def collect(ckpt: dict, team: str, num_envs: int, seed: int = 0, max_steps: int 
         for t in it:
             if t % keep_every == 0:
                 obs_k.append(td[team, "observation"].clone())
-                alive_k.append(td[team, "alive"].squeeze(-1).clone())
+                alive_k.append(td[team, "info", "alive"].squeeze(-1).clone())
                 steps_k.append(t)
                 valid_k.append(running.clone())
                 if record_env is not None:

@@ -43,9 +43,27 @@ def _flag(shape) -> Categorical:
     return Categorical(n=2, shape=shape, dtype=torch.bool)
 
 
+INFO = "info"  # per-team sub-tensordict of extras (TorchRL's multi-agent convention, as VmasEnv's)
+REWARD_PREFIX = "reward_"  # (team, "info", "reward_<term>"): one scaled reward term
+
+
+def reward_term_key(team: str, term: str) -> tuple[str, str, str]:
+    """Where the env writes one reward term: (team, "info", "reward_<term>")."""
+    return (team, INFO, REWARD_PREFIX + term)
+
+
+def reward_terms(td: TensorDictBase, team: str) -> dict[str, torch.Tensor]:
+    """{term: [.., n, 1] tensor} of the scaled reward terms in `td` (a step's "next", or a batch's)."""
+    info = td.get((team, INFO), None)
+    if info is None:
+        return {}
+    return {k[len(REWARD_PREFIX):]: info.get(k) for k in info.keys() if k.startswith(REWARD_PREFIX)}
+
+
 class SumoEnv(EnvBase):
-    """m Ants vs n Bugs. Keys per team: observation, action, reward, done, terminated, alive,
-    rank, reward_terms/<term>; root: done, terminated, truncated, outcome, episode_step, physics_reset."""
+    """m Ants vs n Bugs. Keys per team: observation, action, reward, done, terminated, and the
+    extras under (team, "info"): alive, rank, reward_<term>; root: done, terminated, truncated,
+    outcome, episode_step, physics_reset. `group_map`: {"ants": ["ants_0", ..], "bugs": [..]}."""
 
     batch_locked = True
 
@@ -148,9 +166,9 @@ class SumoEnv(EnvBase):
         for team in TEAMS:
             n = self.team_sizes[team]
             shape = (B, n)
-            terms = Composite({k: Unbounded((B, n, 1)) for k in self.reward_scales[team]}, shape=shape)
-            obs[team] = Composite(observation=Unbounded((B, n, D)), alive=_flag((B, n, 1)),
-                                  rank=Unbounded((B, n, 1), dtype=torch.long), reward_terms=terms, shape=shape)
+            info = Composite(alive=_flag((B, n, 1)), rank=Unbounded((B, n, 1), dtype=torch.long),
+                             **{REWARD_PREFIX + k: Unbounded((B, n, 1)) for k in self.reward_scales[team]}, shape=shape)
+            obs[team] = Composite(observation=Unbounded((B, n, D)), info=info, shape=shape)
             act[team] = Composite(action=Bounded(-1.0, 1.0, (B, n, self.act_dims[team])), shape=shape)
             rew[team] = Composite(reward=Unbounded((B, n, 1)), shape=shape)
             done[team] = Composite(done=_flag((B, n, 1)), terminated=_flag((B, n, 1)), shape=shape)
@@ -331,7 +349,7 @@ class SumoEnv(EnvBase):
             sl = self._team_agents[team]
             out[team, "reward"] = rewards[team][..., None].to(torch.float32)
             for name, value in terms[team].items():
-                out[team, "reward_terms", name] = value[..., None].to(torch.float32)
+                out[reward_term_key(team, name)] = value[..., None].to(torch.float32)
             out[team, "terminated"] = agent_term[:, sl, None]
             out[team, "done"] = (agent_term[:, sl] | (diverged | cut | ended)[:, None])[..., None]
         return out.to(self.device) if self.device != torch.device("cpu") else out
@@ -382,12 +400,40 @@ class SumoEnv(EnvBase):
         for team in TEAMS:
             sl = self._team_agents[team]
             n = self.team_sizes[team]
-            td[team] = TensorDict({"observation": obs[:, sl], "alive": self.alive[:, sl, None].clone(),
-                                   "rank": self.rank[:, sl, None].clone(),
-                                   "reward_terms": TensorDict({k: torch.zeros(B, n, 1) for k in self.reward_scales[team]},
-                                                              batch_size=[B, n])}, batch_size=[B, n])
+            info = {"alive": self.alive[:, sl, None].clone(), "rank": self.rank[:, sl, None].clone(),
+                    **{REWARD_PREFIX + k: torch.zeros(B, n, 1) for k in self.reward_scales[team]}}
+            td[team] = TensorDict({"observation": obs[:, sl], INFO: TensorDict(info, batch_size=[B, n])},
+                                  batch_size=[B, n])
         return td
 
+    # ------------------------------------------------------------------ multi-agent conventions
+    @property
+    def group_map(self) -> dict[str, list[str]]:
+        """TorchRL's group map: {"ants": ["ants_0", ...], "bugs": ["bugs_0", ...]}; each group is
+        the sub-tensordict of that name, its agents along its last batch dimension."""
+        return {t: [f"{t}_{i}" for i in range(self.team_sizes[t])] for t in TEAMS}
+
+    @property
+    def agent_names(self) -> list[str]:
+        return [a for agents in self.group_map.values() for a in agents]
+
+    def render(self, mode: str = "rgb_array", env_index: int = 0, width: int = 480, height: int = 360) -> np.ndarray:
+        """The current state of world `env_index` (default 0) as an [H, W, 3] uint8 frame (offscreen,
+        e.g. MUJOCO_GL=egl), drawn by eama.envs.render.ArenaRenderer (kept until `close`)."""
+        if mode != "rgb_array":
+            raise ValueError(f"render mode {mode!r} is not supported; only 'rgb_array'")
+        r = getattr(self, "_renderer", None)
+        if r is None or (r.width, r.height) != (width, height):
+            from eama.envs.render import ArenaRenderer
+
+            if r is not None:
+                r.close()
+            r = self._renderer = ArenaRenderer(self, width=width, height=height)
+        return r.render(env_index)
+
     def close(self, *, raise_if_closed: bool = True) -> None:
+        r = self.__dict__.pop("_renderer", None)
+        if r is not None:
+            r.close()
         self.sim.close()
         super().close(raise_if_closed=raise_if_closed)

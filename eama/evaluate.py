@@ -21,6 +21,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from eama.cli import json_safe
 from eama.envs.config import TEAMS
+from eama.envs.episodes import play
 
 OUTCOMES = {1: "ants_win", 2: "bugs_win", 3: "draw"}
 
@@ -36,68 +37,20 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
-@torch.no_grad()
 def play_episodes(env, policy, episodes: int, max_steps: int | None = None, progress: str | None = None
                   ) -> dict[str, Any]:
-    """Play until `episodes` episodes are counted; per-episode outcome, length, mean per-agent returns, ranks.
+    """Play until `episodes` episodes are counted, actions deterministic; per-episode outcome, length,
+    mean per-agent returns, ranks, summarised (win/draw rates with CIs, means).
 
-    Which episodes count never depends on how long they last or how they end: env i of the B
-    auto-resetting envs counts only its own first episodes, ceil(episodes / B) at most, taken round by
-    round (every env's k-th episode before any env's (k+1)-th; the last round truncated in env order).
-    Keeping the first `episodes` done events instead would let a quick second episode in one env
-    displace a long first one in another, under-counting long games (draws last to T).
-    An episode cut short by a physics reset (root "physics_reset") is no game result: it
-    is skipped ("physics_resets_skipped") and that env plays one more, so the rates add up to 1.
-    Results carry "env" and "episode" (index among that env's counted episodes).
-    `progress`: a label for a progress bar over env steps (none when None).
+    The episodes are played and counted by the arena's one episode loop, `eama.envs.episodes.play`
+    (which episodes count never depends on how long they last or how they end; episodes cut short by
+    a physics reset are skipped, "physics_resets_skipped", and replayed). Results carry "env" and
+    "episode" (index among that env's counted episodes). `progress`: a progress bar label.
     """
-    teams = list(env.team_sizes)
-    B = env.batch_size[0]
-    rounds, rem = divmod(episodes, B)
-    need = [rounds + (i < rem) for i in range(B)]  # per-env quota: round-major, last round in env order
-    per_env = max(need)
-    max_steps = max_steps or (env.cfg.arena.episode_steps + 1) * (per_env + 2)
-    ret = {t: torch.zeros(B, env.team_sizes[t]) for t in teams}
-    length = torch.zeros(B, dtype=torch.long)
-    counted: list[list[dict]] = [[] for _ in range(B)]
-    skipped = 0
-    with set_exploration_type(ExplorationType.DETERMINISTIC):
-        td = env.reset()
-        steps = range(max_steps)
-        if progress is not None:
-            from tqdm import tqdm
-
-            steps = tqdm(steps, desc=progress, leave=False, file=sys.stderr)
-        for _ in steps:
-            td = policy(td)
-            td, td_next = env.step_and_maybe_reset(td)
-            nxt = td["next"]
-            for t in teams:
-                ret[t] += nxt[t, "reward"][..., 0].cpu()
-            length += 1
-            done = nxt["done"].reshape(B).cpu()
-            if done.any():
-                outcome = nxt["outcome"].reshape(B).cpu()
-                reset = nxt.get("physics_reset", torch.zeros(B, dtype=torch.bool)).reshape(B).cpu()
-                for i in done.nonzero().flatten().tolist():
-                    if len(counted[i]) < need[i]:
-                        if bool(reset[i]) or int(outcome[i]) == 0:
-                            skipped += 1
-                        else:
-                            counted[i].append({
-                                "outcome": int(outcome[i]), "length": int(length[i]),
-                                **{f"{t}_return": float(ret[t][i].mean()) for t in teams},
-                                **{f"{t}_rank": float(nxt[t, "info", "rank"][i].float().mean()) for t in teams},
-                                "env": i, "episode": len(counted[i])})
-                    for t in teams:
-                        ret[t][i] = 0
-                    length[i] = 0
-            td = td_next
-            if all(len(c) >= n for c, n in zip(counted, need)):
-                break
-    results = [counted[i][k] for k in range(per_env) for i in range(B) if k < len(counted[i])]
-    out = summarize(results)
-    out["physics_resets_skipped"] = skipped
+    played = play(env, policy, episodes, max_steps=max_steps, exploration=ExplorationType.DETERMINISTIC,
+                  progress=progress)
+    out = summarize(played.results)
+    out["physics_resets_skipped"] = played.physics_resets_skipped
     return out
 
 

@@ -187,3 +187,14 @@ def test_benchmarl_mappo_runs_on_the_arena(tmp_path):
     assert len(first) == 2 and all(s[-1] == 94 for s in first), first  # a 2a1b agent's observation, no extras
     exp.run()
     assert exp.n_iters_performed == 2
+
+
+def test_env_package_imports_nothing_above_it():
+    import subprocess
+    import sys
+
+    mods = "eama.envs, eama.envs.render, eama.envs.describe, eama.envs.episodes, eama.envs.marl, eama.envs.benchmarl_task"
+    code = (f"import {mods}, sys; print(sorted(m for m in sys.modules if m.startswith('eama.') "
+            "and not m.startswith('eama.envs')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "[]"

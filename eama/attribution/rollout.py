@@ -46,6 +46,7 @@ def collect(ckpt: dict, team: str, num_envs: int, seed: int = 0, max_steps: int 
     env's physics state at the kept steps (to render snapshots afterwards).
     `env_overrides` go to `make_env`: pass the checkpoint's arena (`eama.checkpoint.env_overrides`)."""
     from eama.envs import make_env
+    from eama.envs.episodes import play
 
     if keep_every < 1:
         raise ValueError(f"keep_every must be >= 1, got {keep_every}")
@@ -54,34 +55,46 @@ def collect(ckpt: dict, team: str, num_envs: int, seed: int = 0, max_steps: int 
     if team not in models:
         raise KeyError(f"team {team!r} not in checkpoint; teams: {sorted(models)}")
     horizon = max_steps if max_steps is not None else env.cfg.arena.episode_steps + 1
-    td = env.reset()
     obs_k, alive_k, steps_k, valid_k, states_k = [], [], [], [], []
-    start = td[team, "observation"].clone()
     running = torch.ones(num_envs, dtype=torch.bool)
     lengths = torch.full((num_envs,), horizon, dtype=torch.long)
-    it = range(horizon)
-    if progress:
-        from tqdm.auto import tqdm
-        it = tqdm(it, desc="rollout", leave=False)
+    start = {}
+
+    def keep(td, t: int) -> None:  # the observation after t steps
+        obs_k.append(td[team, "observation"].clone())
+        alive_k.append(td[team, "info", "alive"].squeeze(-1).clone())
+        steps_k.append(t)
+        valid_k.append(running.clone())
+        if record_env is not None:
+            states_k.append(env.sim.state_t[record_env].clone())
+
+    def on_reset(td) -> None:
+        start["obs"] = td[team, "observation"].clone()
+        keep(td, 0)
+
+    def on_step(td, t: int) -> bool:
+        nonlocal running, lengths
+        done = td["next", "done"].reshape(-1)
+        lengths = torch.where(running & done, torch.full_like(lengths, t), lengths)
+        running &= ~done
+        if not running.any():
+            return True
+        if t % keep_every == 0 and t < horizon:
+            keep(td["next"], t)
+        return False
+
+    def policy(td):
+        for name, m in models.items():
+            td[name, "action"] = m.act(td[name, "observation"], deterministic=deterministic)[0].clamp(-1, 1)
+        return td
+
     try:
-        for t in it:
-            if t % keep_every == 0:
-                obs_k.append(td[team, "observation"].clone())
-                alive_k.append(td[team, "info", "alive"].squeeze(-1).clone())
-                steps_k.append(t)
-                valid_k.append(running.clone())
-                if record_env is not None:
-                    states_k.append(env.sim.state_t[record_env].clone())
-            for name, m in models.items():
-                td[name, "action"] = m.act(td[name, "observation"], deterministic=deterministic)[0].clamp(-1, 1)
-            td = env.step(td)["next"]
-            done = td["done"].reshape(-1)
-            lengths = torch.where(running & done, torch.full_like(lengths, t + 1), lengths)
-            running &= ~done
-            if not running.any():
-                break
+        # the arena's one episode loop, without resets (a finished env stays finished, its rows invalid)
+        play(env, policy, max_steps=horizon, reset=False, on_reset=on_reset, on_step=on_step,
+             progress="rollout" if progress else None)
     finally:
         env.close()
+    start = start["obs"]
     return Rollout(torch.stack(obs_k), torch.stack(alive_k), torch.tensor(steps_k), torch.stack(valid_k),
                    start, lengths, keep_every, torch.stack(states_k) if states_k else None)
 

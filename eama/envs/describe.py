@@ -232,19 +232,23 @@ def total_torque(model: mujoco.MjModel) -> float:
 def arena_contest(scenario: str, episodes: int = 8, seed: int = 0, ants: str = "chase", bugs: str = "chase",
                   **overrides) -> dict:
     """Full arena episodes, every agent on the scripted ChasePolicy with its team's strategy; outcome counts."""
+    from torchrl.envs.utils import ExplorationType
+
     from eama.envs import OUTCOME_ANTS, OUTCOME_BUGS, OUTCOME_DRAW, make_env
-    from eama.evaluate import play_episodes  # one counted episode per world, physics resets skipped
+    from eama.envs.episodes import play  # one counted episode per world, physics resets skipped
 
     env = make_env(scenario, num_envs=episodes, seed=seed, **overrides)
     try:
         policy = gaits.ChasePolicy(env, strategies={"ants": ants, "bugs": bugs})
-        s = play_episodes(env, policy, episodes, progress=f"arena {scenario}")
+        results = play(env, policy, episodes, exploration=ExplorationType.DETERMINISTIC,
+                       progress=f"arena {scenario}").results
     finally:
         env.close()
-    count = collections.Counter(r["outcome"] for r in s["results"])
+    count = collections.Counter(r["outcome"] for r in results)
+    mean_length = sum(r["length"] for r in results) / len(results) if results else float("nan")
     return {"scenario": scenario, "episodes": episodes, "ants_strategy": ants, "bugs_strategy": bugs,
             "ants": count[OUTCOME_ANTS], "bugs": count[OUTCOME_BUGS], "draw": count[OUTCOME_DRAW],
-            "mean_length": float(s["mean_length"])}
+            "mean_length": float(mean_length)}
 
 
 def group_push_resistance(num_ants: int, spacing: float = 1.0, cfg: EnvConfig | None = None,

@@ -28,7 +28,7 @@ import mujoco
 import numpy as np
 import torch
 
-from eama.cli import parse_overrides
+from eama.envs.episodes import play
 
 # Warm colours for ants, cool for bugs: each agent distinct, each team recognisable.
 ANT_COLORS = ((0.89, 0.10, 0.11), (1.00, 0.50, 0.00), (0.95, 0.85, 0.15), (0.65, 0.34, 0.16), (0.97, 0.51, 0.75))
@@ -181,32 +181,23 @@ def render_episode(env, policy: Policy, steps: int | None = None, every: int = 1
     renderer = renderer or ArenaRenderer(env, width=width, height=height, elevation=elevation)
     ep = Episode(frames=[], timesteps=[], radii=[], names=[a.name for a in env.world.agents], colors=renderer.colors)
 
-    def grab() -> None:
+    def grab(*_) -> None:
         t = int(env.step_count[env_index])
         ep.frames.append(renderer.render(env_index))
         ep.timesteps.append(t)
         ep.radii.append(float(env.radius(env.step_count[env_index:env_index + 1])[0]))
 
-    td = env.reset()
-    grab()
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=steps, desc="render", leave=False, file=sys.stderr)
-    for k in range(1, steps + 1):
-        td = policy(td)
-        td = env.step(td)["next"]
-        done = bool(td["done"][env_index])
+    def on_step(td, k: int) -> bool:
+        done = bool(td["next", "done"][env_index])
         if k % every == 0 or done or k == steps:
             grab()
-        if bar is not None:
-            bar.update(1)
         if done:
-            ep.outcome = int(td["outcome"][env_index])
-            break
-    if bar is not None:
-        bar.close()
+            ep.outcome = int(td["next", "outcome"][env_index])
+        return done
+
+    # the arena's one episode loop, without resets: the frames are those of env_index's first episode
+    play(env, policy, max_steps=steps, reset=False, on_reset=grab, on_step=on_step,
+         progress="render" if progress else None)
     if own:
         renderer.close()
     return ep
@@ -321,8 +312,26 @@ _DEFAULTS = {"scenario": "3a2b", "steps": None, "policy": "scripted", "seed": 0,
              "width": 480, "height": 360, "frames": 6, "format": "mp4", "elevation": -60.0, "profile": "authors"}
 
 
+def _parse_overrides(argv: list[str], defaults: dict, types: dict, prog: str) -> dict:
+    """`key=value` pairs against typed defaults (str, int, float): the env package's own copy of
+    eama.cli.parse_overrides' rules and messages, so that eama.envs imports nothing above it."""
+    out = dict(defaults)
+    for item in argv:
+        if "=" not in item:
+            raise SystemExit(f"{prog}: argument {item!r} is not key=value; known keys: {', '.join(sorted(defaults))}")
+        key, value = item.split("=", 1)
+        if key not in defaults:
+            raise SystemExit(f"{prog}: unknown key {key!r}; expected one of {', '.join(sorted(defaults))}")
+        kind = types[key]
+        try:
+            out[key] = kind(value)
+        except ValueError:
+            raise SystemExit(f"{prog}: {key}={value!r} is not a valid {kind.__name__}") from None
+    return out
+
+
 def parse_args(argv: list[str]) -> dict:
-    args = parse_overrides(argv, _DEFAULTS, types=_ARGS, prog="render")
+    args = _parse_overrides(argv, _DEFAULTS, types=_ARGS, prog="render")
     if args["policy"] not in POLICIES:
         raise SystemExit(f"render: unknown policy {args['policy']!r}; expected one of {', '.join(POLICIES)}")
     if args["out"] is None:

@@ -8,6 +8,7 @@ import collections
 import torch
 from tensordict import TensorDictBase
 
+from eama.envs.arena import reward_terms
 from eama.envs.config import TEAMS
 
 RECENT = 200  # episodes in the logged win/draw/loss window (checkpointed as counters["recent_outcomes"])
@@ -39,7 +40,7 @@ class EpisodeStats:
         """Per-team reward (live agent-steps) and reward terms; finished episodes' returns, length,
         outcome and elimination ranks; win/draw/loss rates over the last RECENT episodes.
 
-        Elimination order, from the (team, "alive") transitions (alive at t, not alive at t+1) of the
+        Elimination order, from the (team, "info", "alive") transitions (alive at t, not alive at t+1) of the
         episodes finished this batch with a game result (physics resets left out), tracked across
         batches: collection/first_out_{ants,bugs} (fraction of episodes whose first elimination
         includes an agent of that team; a simultaneous ant and bug elimination counts for both),
@@ -60,14 +61,12 @@ class EpisodeStats:
         reset = reset | (done.bool() & (outcome == 0))
         m["collection/physics_resets"] = float(reset.sum())
         for t in TEAMS:
-            alive = data[t, "alive"].bool()
+            alive = data[t, "info", "alive"].bool()
             live = alive & ~reset[:, :, None, None]
             r = nxt[t, "reward"]
             m[f"collection/{t}/reward"] = float(r[live].mean()) if live.any() else 0.0
-            terms = nxt.get((t, "reward_terms"), None)
-            if terms is not None:
-                for name in terms.keys():
-                    m[f"collection/{t}/reward/{name}"] = float(terms[name][live].mean()) if live.any() else 0.0
+            for name, term in reward_terms(nxt, t).items():  # (t, "info", "reward_<name>")
+                m[f"collection/{t}/reward/{name}"] = float(term[live].mean()) if live.any() else 0.0
             m[f"collection/{t}/alive_fraction"] = float(alive.float().mean())
         finished = collections.defaultdict(list)
         for s in range(T):
@@ -75,7 +74,7 @@ class EpisodeStats:
                 self._ret[t] += nxt[t, "reward"][:, s, :, 0]
             self._len += 1
             for t in TEAMS:
-                out = (data[t, "alive"][:, s].bool() & ~nxt[t, "alive"][:, s].bool()).flatten(1).any(1).cpu()
+                out = (data[t, "info", "alive"][:, s].bool() & ~nxt[t, "info", "alive"][:, s].bool()).flatten(1).any(1).cpu()
                 first = out & (self._first_out[t] == 0)
                 self._first_out[t][first] = self._len[first]
             d = done[:, s]
@@ -84,7 +83,7 @@ class EpisodeStats:
                 real = idx[~reset[idx, s]]  # episodes with a game result
                 for t in TEAMS:
                     finished[f"{t}/episode_reward"] += self._ret[t][real].mean(-1).tolist()
-                    finished[f"{t}/rank"] += nxt[t, "rank"][real, s].float().mean((-1, -2)).tolist()
+                    finished[f"{t}/rank"] += nxt[t, "info", "rank"][real, s].float().mean((-1, -2)).tolist()
                     self._ret[t][idx] = 0
                 finished["episode_length"] += self._len[real].tolist()
                 self._len[idx] = 0

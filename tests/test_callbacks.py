@@ -23,7 +23,7 @@ class Recorder(Callback):
     def on_batch_collected(self, exp, data, metrics):
         assert "train/ants/kl" not in metrics  # before the update
         self.calls.append(("collected", exp.counters["epoch"] + 1))
-        metrics["custom/live_ants"] = float(data["ants", "alive"].float().sum())
+        metrics["custom/live_ants"] = float(data["ants", "info", "alive"].float().sum())
 
     def on_batch_end(self, exp, data, metrics):
         assert "train/ants/kl" in metrics and "time/collect_s" in metrics  # after the update

@@ -170,6 +170,29 @@ def team_model(ckpt: dict, team: str, which: str = "model_state") -> tuple[torch
     return model, entry["arch"]
 
 
+INIT_ONLY_KWARGS = frozenset({"std_init"})  # model kwargs that only shape the initialisation
+
+
+def load_team_weights(pol, entry: dict, team: str, source: str | None = None) -> None:
+    """Load a checkpoint team entry's weights into the TeamPolicy `pol`; CheckpointError if the models differ.
+
+    Constructor kwargs in INIT_ONLY_KWARGS (std_init: the initial log-std, overwritten by the
+    loaded weights) are not compared; checkpoints written by mat_checkpoint() omit them.
+    """
+    where = f" ({source})" if source else ""
+    ck_kw = {k: v for k, v in dict(entry["model_kwargs"]).items() if k not in INIT_ONLY_KWARGS}
+    cfg_kw = {k: v for k, v in dict(pol.model_kwargs).items() if k not in INIT_ONLY_KWARGS}
+    if ck_kw != cfg_kw:
+        diff = {k: (ck_kw.get(k), cfg_kw.get(k)) for k in set(ck_kw) | set(cfg_kw) if ck_kw.get(k) != cfg_kw.get(k)}
+        raise CheckpointError(f"team {team!r}{where}: checkpoint model differs from this config's "
+                              f"(checkpoint, config): {diff}")
+    try:
+        pol.model.load_state_dict(entry["model_state"])
+    except RuntimeError as err:
+        raise CheckpointError(f"team {team!r}{where}: checkpoint weights do not fit this config's model: "
+                              f"{err}") from None
+
+
 def mat_from_checkpoint(ckpt_or_path, team: str):
     """(trained_model, init_model) of a MAT `team` ("ants"/"bugs"), both in eval mode on CPU.
 

@@ -40,7 +40,7 @@ from eama.checkpoint import (
     CheckpointError,
     check_profile,
     load_checkpoint,
-    nonfinite_weights,
+    load_team_weights,
     rng_state,
     save_checkpoint,
     set_rng_state,
@@ -50,6 +50,7 @@ from eama.collection import arena_overrides, make_collector, make_env_fn
 from eama.config import TEAMS, Config, from_dict
 from eama.curves import plot_curves
 from eama.episode_stats import EpisodeStats
+from eama.guards import TrainingError, check_finite_weights, check_physics
 from eama.metrics_log import MetricsLog
 from eama.models import TeamPolicy, make_team_policy
 from eama.run_folder import (
@@ -63,14 +64,6 @@ from eama.run_folder import (
 )
 
 CONF_DIR = Path(__file__).resolve().parent / "conf"  # shipped inside the package
-
-
-INIT_ONLY_KWARGS = frozenset({"std_init"})  # model kwargs that only shape the initialisation
-
-
-class TrainingError(RuntimeError):
-    """Training stopped because going on would only produce garbage (non-finite weights, physics
-    diverging in most worlds). The run folder keeps its last good checkpoint and metrics."""
 
 
 def compose_config(overrides: list[str] | None = None) -> Config:
@@ -162,7 +155,7 @@ class Experiment:
             self.init_states[team] = copy.deepcopy(pol.model.state_dict())
             if team in self.init_ckpts:
                 entry = self.init_ckpts[team]["teams"][team]
-                self._load_model(pol, entry, team, source=self.init_ckpts[team]["_path"])
+                load_team_weights(pol, entry, team, source=self.init_ckpts[team]["_path"])
                 # Keep the original initialisation (the attribution baseline) of the loaded lineage.
                 self.init_states[team] = entry["init_model_state"]
             self.policies[team] = pol
@@ -185,30 +178,10 @@ class Experiment:
         self.run_dir = make_run_dir(self.cfg, self.resume_ckpt)  # only now, with everything built and checked
         self.metrics_log = MetricsLog(self.run_dir, self.cfg, self.counters)
 
-    @staticmethod
-    def _load_model(pol: TeamPolicy, entry: dict, team: str, source: str | None = None) -> None:
-        """Load a checkpoint entry's weights into `pol`; CheckpointError if the models differ.
-
-        Constructor kwargs in INIT_ONLY_KWARGS (std_init: the initial log-std, overwritten by the
-        loaded weights) are not compared; checkpoints written by mat_checkpoint() omit them.
-        """
-        where = f" ({source})" if source else ""
-        ck_kw = {k: v for k, v in dict(entry["model_kwargs"]).items() if k not in INIT_ONLY_KWARGS}
-        cfg_kw = {k: v for k, v in dict(pol.model_kwargs).items() if k not in INIT_ONLY_KWARGS}
-        if ck_kw != cfg_kw:
-            diff = {k: (ck_kw.get(k), cfg_kw.get(k)) for k in set(ck_kw) | set(cfg_kw) if ck_kw.get(k) != cfg_kw.get(k)}
-            raise CheckpointError(f"team {team!r}{where}: checkpoint model differs from this config's "
-                                  f"(checkpoint, config): {diff}")
-        try:
-            pol.model.load_state_dict(entry["model_state"])
-        except RuntimeError as err:
-            raise CheckpointError(f"team {team!r}{where}: checkpoint weights do not fit this config's model: "
-                                  f"{err}") from None
-
     def _restore(self, ck: dict) -> None:
         for team in TEAMS:
             entry = ck["teams"][team]
-            self._load_model(self.policies[team], entry, team)
+            load_team_weights(self.policies[team], entry, team)
             self.init_states[team] = entry["init_model_state"]
             self.trainers[team].load_state_dict(entry)
         counters = dict(ck["counters"])
@@ -239,31 +212,6 @@ class Experiment:
         path = save_checkpoint(self.checkpoint(), self.run_dir / "checkpoints" / f"{name}.pt")
         self._saved_epoch = self.counters["epoch"]
         return path
-
-    def _check_physics(self, resets: float, world_steps: int) -> None:
-        """TrainingError when most world-steps of a batch end in a physics reset: such a batch is
-        length-1 non-episodes, and training on it would only hide the broken physics settings."""
-        limit = self.cfg.train.max_physics_reset_fraction
-        if resets > limit * world_steps:
-            raise TrainingError(
-                f"epoch {self.counters['epoch'] + 1}: physics diverged in {resets:.0f} of {world_steps} world-steps "
-                f"({resets / world_steps:.0%}), more than train.max_physics_reset_fraction={limit:g}; check the "
-                f"arena's physics settings (env: {self.cfg.env or 'defaults'}); nothing of "
-                "this epoch is trained on or saved")
-
-    def _check_finite_weights(self) -> None:
-        """TrainingError if an update left NaN/inf in a model (the next collection would feed NaN
-        actions to the env, and no checkpoint may hold them)."""
-        for t, pol in self.policies.items():
-            bad = nonfinite_weights({"teams": {t: {"model_state": pol.model.state_dict()}}})
-            if bad:
-                saved = getattr(self, "_saved_epoch", None)
-                saved = "none written yet" if saved is None else f"epoch {saved}"
-                raise TrainingError(
-                    f"epoch {self.counters['epoch'] + 1}: the {t} team's weights hold NaN/inf after the update "
-                    f"({', '.join(b.split('/', 1)[1] for b in bad[:3])}) at lr {self.trainers[t].lr:g}; nothing of "
-                    f"this epoch is saved (last checkpoint: {saved}); lower teams.{t}.lr / algo.lr and start "
-                    "again (init_from= the last checkpoint keeps its weights)")
 
     # ------------------------------------------------------------------ collector
     def make_collector(self, stages: dict[str, str]):
@@ -367,14 +315,14 @@ class Experiment:
                     data = data.reshape(cfg.collector.num_envs, -1)
                 metrics = self.stats(data)
                 c["episodes"] += int(metrics["collection/episodes_finished"])
-                self._check_physics(metrics["collection/physics_resets"], data.numel())
+                check_physics(metrics["collection/physics_resets"], data.numel(), cfg, c["epoch"] + 1)
                 self.callbacks.on_batch_collected(self, data, metrics)
                 t1 = time.perf_counter()
                 faults.set_epoch(c["epoch"] + 1)
                 torch.set_num_threads(cfg.train.update_threads)  # the simulation threads idle meanwhile
                 metrics.update(ppo_step(self.trainers, data))
                 torch.set_num_threads(cfg.train.torch_threads)
-                self._check_finite_weights()
+                check_finite_weights(self.policies, self.trainers, c["epoch"] + 1, getattr(self, "_saved_epoch", None))
                 if cfg.collector.num_workers > 1:
                     collector.update_policy_weights_()
                 t_train = time.perf_counter() - t1

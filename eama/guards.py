@@ -1,0 +1,41 @@
+"""Checks that stop a training run before it produces garbage: physics diverging in most worlds of
+a batch, non-finite weights after an update. Each raises TrainingError with one line saying what
+happened and what to change; the run folder keeps its last good checkpoint and metrics."""
+from __future__ import annotations
+
+from eama.checkpoint import nonfinite_weights
+from eama.config import Config
+
+
+class TrainingError(RuntimeError):
+    """Training stopped because going on would only produce garbage (non-finite weights, physics
+    diverging in most worlds). The run folder keeps its last good checkpoint and metrics."""
+
+
+def check_physics(resets: float, world_steps: int, cfg: Config, epoch: int) -> None:
+    """TrainingError when most world-steps of a batch end in a physics reset: such a batch is
+    length-1 non-episodes, and training on it would only hide the broken physics settings."""
+    limit = cfg.train.max_physics_reset_fraction
+    if resets > limit * world_steps:
+        raise TrainingError(
+            f"epoch {epoch}: physics diverged in {resets:.0f} of {world_steps} world-steps "
+            f"({resets / world_steps:.0%}), more than train.max_physics_reset_fraction={limit:g}; check the "
+            f"arena's physics settings (env: {cfg.env or 'defaults'}); nothing of "
+            "this epoch is trained on or saved")
+
+
+def check_finite_weights(policies: dict, trainers: dict, epoch: int, saved_epoch: int | None) -> None:
+    """TrainingError if an update left NaN/inf in a model (the next collection would feed NaN
+    actions to the env, and no checkpoint may hold them)."""
+    for t, pol in policies.items():
+        bad = nonfinite_weights({"teams": {t: {"model_state": pol.model.state_dict()}}})
+        if bad:
+            saved = "none written yet" if saved_epoch is None else f"epoch {saved_epoch}"
+            raise TrainingError(
+                f"epoch {epoch}: the {t} team's weights hold NaN/inf after the update "
+                f"({', '.join(b.split('/', 1)[1] for b in bad[:3])}) at lr {trainers[t].lr:g}; nothing of "
+                f"this epoch is saved (last checkpoint: {saved}); lower teams.{t}.lr / algo.lr and start "
+                "again (init_from= the last checkpoint keeps its weights)")
+
+
+__all__ = ["TrainingError", "check_finite_weights", "check_physics"]

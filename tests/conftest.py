@@ -1,3 +1,8 @@
+"""Shared test settings and fixtures: a tiny MAT, a synthetic MAT checkpoint, finished smoke runs.
+
+The fixtures that train or write files are session-scoped and cached: tests that only read a
+finished run (evaluation, attribution, checkpoints) share one instead of training their own. A test
+that changes a run folder (resume, kills) must train its own."""
 import os
 
 import pytest
@@ -7,7 +12,51 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 # Two MuJoCo threads share the two cores with torch: keep torch on one.
 torch.set_num_threads(1)
 
+# Small model options for smoke trainings (seconds on 2 cores; the architecture, not the size, is tested).
+SMALL_MODELS = ("teams.ants.mat.d_model=16", "teams.bugs.mat.d_model=16", "teams.ants.mat.d_ff=32",
+                "teams.bugs.mat.d_ff=32", "teams.ants.mlp.hidden=[32]", "teams.bugs.mlp.hidden=[32]")
+
 
 @pytest.fixture(autouse=True)
 def _seed():
     torch.manual_seed(0)
+
+
+@pytest.fixture
+def tiny_mat():
+    """`tiny_mat(obs_dim, act_dim, n_agents, seed=0, **options)`: a seeded MultiAgentTransformer (d_model 16 unless given)."""
+    from eama.models.mat import MultiAgentTransformer
+
+    def make(obs_dim: int, act_dim: int, n_agents: int, seed: int = 0, **options):
+        torch.manual_seed(seed)
+        return MultiAgentTransformer(obs_dim, act_dim, n_agents, **{"d_model": 16, **options})
+
+    return make
+
+
+@pytest.fixture(scope="session")
+def synthetic_ckpt(tmp_path_factory):
+    """A synthetic 2a1b MAT ants checkpoint (d_model 8): attribution without a training."""
+    from eama.attribution.synthetic import synthetic_checkpoint
+
+    p = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
+    synthetic_checkpoint(p, scenario="2a1b", d_model=8)
+    return p
+
+
+@pytest.fixture(scope="session")
+def smoke_run(tmp_path_factory):
+    """`smoke_run(*overrides) -> summary`: a finished `experiment=smoke` run with SMALL_MODELS and the
+    given overrides, trained once per session and shared. Read it; never write into its folder."""
+    from eama.experiment import Experiment
+
+    cache: dict[tuple[str, ...], dict] = {}
+
+    def get(*overrides: str) -> dict:
+        key = tuple(overrides)
+        if key not in cache:
+            d = tmp_path_factory.mktemp("smoke") / "run"
+            cache[key] = Experiment.from_overrides(["experiment=smoke", f"run_dir={d}", *SMALL_MODELS, *key]).run()
+        return cache[key]
+
+    return get

@@ -9,16 +9,13 @@ from nbclient import NotebookClient
 
 from eama.attribute import main, run
 from eama.attribution.runner import load_npz
-from eama.attribution.synthetic import synthetic_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope="module")
-def ckpt_path(tmp_path_factory):
-    p = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
-    synthetic_checkpoint(p, scenario="2a1b", d_model=8)
-    return p
+@pytest.fixture
+def ckpt_path(synthetic_ckpt):
+    return synthetic_ckpt
 
 
 def test_cli_aggregate(ckpt_path, tmp_path, capsys):

@@ -8,16 +8,13 @@ import eama.attribution.runner as runner
 from eama.attribute import main
 from eama.attribution.pipeline import AttributionConfig, AttributionError, Samples, aggregate, case_study, run
 from eama.attribution.runner import Stage, load_npz, register_stage
-from eama.attribution.synthetic import synthetic_checkpoint
 
 TINY = {"episodes": 2, "max_steps": 6, "keep_every": 3, "steps": 4, "deletion_random": 2, "progress": False}
 
 
-@pytest.fixture(scope="module")
-def ckpt_path(tmp_path_factory):
-    p = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
-    synthetic_checkpoint(p, scenario="2a1b", d_model=8)
-    return p
+@pytest.fixture
+def ckpt_path(synthetic_ckpt):
+    return synthetic_ckpt
 
 
 BAD_FIELDS = [  # (field, value, what the message must say after the field's name)

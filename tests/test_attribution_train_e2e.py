@@ -1,6 +1,7 @@
 """End to end from a real smoke training: `python -m eama.attribute` (in-process main) on the run's
 checkpoint, for the ants' and the bugs' MAT, in the arena the checkpoint was trained in."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,17 +10,10 @@ from eama.attribute import main
 from eama.attribution.runner import load_npz
 from eama.checkpoint import load_checkpoint
 
-SMALL = ["teams.ants.mat.d_model=16", "teams.bugs.mat.d_model=16", "teams.ants.mat.d_ff=32",
-         "teams.bugs.mat.d_ff=32"]
 
-
-@pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
-    from eama.experiment import Experiment
-    d = tmp_path_factory.mktemp("smoke") / "run"
-    Experiment.from_overrides(["experiment=smoke", "arch=mat", "scenario=3a2b", f"run_dir={d}", "logger=csv",
-                               "eval.video=false", *SMALL]).run()
-    return d
+@pytest.fixture
+def run_dir(smoke_run):
+    return Path(smoke_run("arch=mat", "scenario=3a2b", "logger=csv", "eval.video=false")["run_dir"])
 
 
 def test_single_mode_on_a_trained_checkpoint_uses_its_arena(run_dir, tmp_path, capsys):

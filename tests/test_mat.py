@@ -10,9 +10,10 @@ from eama.models.mat import MultiAgentTransformer
 OBS, ACT = 11, 3
 
 
-def _model(n, seed=0, **kw):
-    torch.manual_seed(seed)
-    return MultiAgentTransformer(OBS, ACT, n, d_model=16, **kw)
+@pytest.fixture
+def model(tiny_mat):
+    """model(n, seed=0, **options): the module's tiny MAT (OBS x ACT, d_model 16)."""
+    return lambda n, seed=0, **kw: tiny_mat(OBS, ACT, n, seed=seed, **kw)
 
 
 def _scale_up(model, gain=1.0, seed=1):
@@ -28,8 +29,8 @@ def _scale_up(model, gain=1.0, seed=1):
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 5])
-def test_shapes(n):
-    m = _model(n, n_heads=2)
+def test_shapes(model, n):
+    m = model(n, n_heads=2)
     obs = torch.randn(2, 3, n, OBS)
     a, lp, v = m.act(obs)
     assert a.shape == (2, 3, n, ACT) and lp.shape == (2, 3, n) and v.shape == (2, 3, n, 1)
@@ -45,8 +46,8 @@ def test_shapes(n):
 
 
 @pytest.mark.parametrize("n", [1, 3, 5])
-def test_teacher_forced_log_prob_equals_autoregressive(n):
-    m = _scale_up(_model(n))
+def test_teacher_forced_log_prob_equals_autoregressive(model, n):
+    m = _scale_up(model(n))
     obs = torch.randn(7, n, OBS)
     with torch.no_grad():
         a, lp, v = m.act(obs)
@@ -59,8 +60,8 @@ def test_teacher_forced_log_prob_equals_autoregressive(n):
     torch.testing.assert_close(lp, by_hand)
 
 
-def test_deterministic_act_is_the_mean_chain():
-    m = _scale_up(_model(4))
+def test_deterministic_act_is_the_mean_chain(model):
+    m = _scale_up(model(4))
     obs = torch.randn(5, 4, OBS)
     with torch.no_grad():
         a, _, _ = m.act(obs, deterministic=True)
@@ -71,9 +72,9 @@ def test_deterministic_act_is_the_mean_chain():
 
 
 @pytest.mark.parametrize("k", [0, 1, 2])
-def test_decoder_causality(k):
+def test_decoder_causality(model, k):
     n = 4
-    m = _scale_up(_model(n))
+    m = _scale_up(model(n))
     obs = torch.randn(6, n, OBS)
     a = torch.randn(6, n, ACT)
     b = a.clone()
@@ -85,9 +86,9 @@ def test_decoder_causality(k):
     assert (ma[:, k + 1] - mb[:, k + 1]).abs().max() > 1e-3  # agent k+1 sees the change
 
 
-def test_encoder_permutation_equivariance():
+def test_encoder_permutation_equivariance(model):
     n = 5
-    m = _scale_up(_model(n))
+    m = _scale_up(model(n))
     obs = torch.randn(3, n, OBS)
     perm = torch.tensor([3, 0, 4, 2, 1])
     with torch.no_grad():
@@ -103,9 +104,9 @@ def test_encoder_permutation_equivariance():
         assert (m.encode(obs2).rep[:, 0] - e.rep[:, 0]).abs().max() > 1e-3
 
 
-def test_logits_match_hand_computation():
+def test_logits_match_hand_computation(model):
     n, h = 3, 2
-    m = _scale_up(_model(n, n_heads=h))
+    m = _scale_up(model(n, n_heads=h))
     with torch.no_grad():
         m.obs_norm.update(torch.randn(100, OBS) * 3 + 1)
     obs = torch.randn(4, n, OBS, dtype=torch.float64)
@@ -138,9 +139,9 @@ def test_init_logits_are_tiny():
     assert big.mean() > 0.1 and init.mean() < 1e-3 * big.mean()
 
 
-def test_logits_override():
+def test_logits_override(model):
     n = 3
-    m = _scale_up(_model(n))
+    m = _scale_up(model(n))
     obs = torch.randn(5, n, OBS)
     enc = m.encode(obs)
     same = m.encode(obs, logits_override=enc.logits)
@@ -154,9 +155,9 @@ def test_logits_override():
         m.encode(obs, logits_override=torch.zeros(5, 1, n, n + 1))
 
 
-def test_override_applies_to_block_zero_only_with_two_blocks():
+def test_override_applies_to_block_zero_only_with_two_blocks(model):
     n = 3
-    m = _scale_up(_model(n, n_blocks=2))
+    m = _scale_up(model(n, n_blocks=2))
     obs = torch.randn(4, n, OBS)
     enc = m.encode(obs)
     # replacing block 0's logits by those block 0 computes is the identity; other blocks untouched
@@ -168,8 +169,8 @@ def test_override_applies_to_block_zero_only_with_two_blocks():
     torch.testing.assert_close(enc.logits, q @ k.transpose(-1, -2) / math.sqrt(m.d_k))
 
 
-def test_bad_inputs_are_named():
-    m = _model(3)
+def test_bad_inputs_are_named(model):
+    m = model(3)
     with pytest.raises(ValueError, match=r"obs must be \[\*B, n_agents=3, 11\]"):
         m.encode(torch.randn(2, 4, OBS))
     with pytest.raises(ValueError, match="actions"):
@@ -180,9 +181,9 @@ def test_bad_inputs_are_named():
         MultiAgentTransformer(OBS, ACT, 0)
 
 
-def test_checkpoint_round_trip(tmp_path):
-    init = _model(3, seed=0)
-    trained = _scale_up(_model(3, seed=0))
+def test_checkpoint_round_trip(model, tmp_path):
+    init = model(3, seed=0)
+    trained = _scale_up(model(3, seed=0))
     with torch.no_grad():
         trained.obs_norm.update(torch.randn(50, OBS))
     ckpt = mat_checkpoint(trained, init, "3a2b", 3, 2, team="ants",

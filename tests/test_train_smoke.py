@@ -14,10 +14,10 @@ from eama.experiment import Experiment
 from eama.metrics_log import read_metrics
 from eama.models.policy import TeamActor
 from eama.run_folder import RunDirError
+from tests.conftest import SMALL_MODELS
 
 ROOT = Path(__file__).resolve().parent.parent
-SMALL = ["teams.ants.mat.d_model=16", "teams.bugs.mat.d_model=16", "teams.ants.mat.d_ff=32",
-         "teams.bugs.mat.d_ff=32", "teams.ants.mlp.hidden=[32]", "teams.bugs.mlp.hidden=[32]"]
+SMALL = list(SMALL_MODELS)
 
 
 def smoke(tmp_path, *overrides, name="run"):
@@ -27,8 +27,8 @@ def smoke(tmp_path, *overrides, name="run"):
 
 @pytest.mark.parametrize("scenario", ["2a1b", "3a1b", "3a2b"])
 @pytest.mark.parametrize("arch", ["mat", "mlp"])
-def test_smoke_trains_and_writes_checkpoint(tmp_path, scenario, arch):
-    exp, summary = smoke(tmp_path, f"scenario={scenario}", f"arch={arch}")
+def test_smoke_trains_and_writes_checkpoint(smoke_run, scenario, arch):
+    summary = smoke_run(f"scenario={scenario}", f"arch={arch}")
     ck = load_checkpoint(summary["checkpoint"], scenario=scenario, teams=["ants", "bugs"])
     m, n = int(scenario[0]), int(scenario[2])
     assert ck["format"] == FORMAT and (ck["num_ants"], ck["num_bugs"]) == (m, n)
@@ -271,11 +271,11 @@ def test_stage_switch_resets_only_the_teams_whose_reward_changes(tmp_path):
     assert ck["teams"]["bugs"]["value_norm_state"]["count"] > ck["teams"]["ants"]["value_norm_state"]["count"]
 
 
-def test_evaluate_any_pair_of_checkpoints(tmp_path):
+def test_evaluate_any_pair_of_checkpoints(smoke_run):
     from eama.evaluate import evaluate_checkpoints, wilson_interval
 
-    _, a = smoke(tmp_path, "arch=mat", name="a")
-    _, b = smoke(tmp_path, "arch=mlp", name="b")
+    a = smoke_run("scenario=2a1b", "arch=mat")  # the runs test_smoke_trains_and_writes_checkpoint checked
+    b = smoke_run("scenario=2a1b", "arch=mlp")
     s = evaluate_checkpoints(a["checkpoint"], b["checkpoint"], episodes=5, num_envs=3, video=False,
                              env_overrides={"arena__episode_steps": 12})
     assert s["episodes"] == 5 and (s["ants_arch"], s["bugs_arch"]) == ("mat", "mlp")
@@ -283,7 +283,7 @@ def test_evaluate_any_pair_of_checkpoints(tmp_path):
     assert all(r["length"] <= 12 for r in s["results"])
     lo, hi = wilson_interval(3, 10)  # textbook value: 0.108-0.603
     assert (round(lo, 3), round(hi, 3)) == (0.108, 0.603)
-    _, c = smoke(tmp_path, "arch=mlp", "scenario=3a1b", name="c")
+    c = smoke_run("scenario=3a1b", "arch=mlp")
     with pytest.raises(CheckpointError, match="same scenario"):
         evaluate_checkpoints(a["checkpoint"], c["checkpoint"], episodes=1, video=False)
 

@@ -177,7 +177,7 @@ def test_env_section_is_checked_against_envconfig():
 
 # ------------------------------------------------------------------ reward terms
 def test_a_registered_toy_reward_term_is_reported_and_summed():
-    from eama.envs import make_env
+    from eama.envs import make_env, reward_terms
     from eama.envs.rewards import TERMS, reward_term, unregister_term
 
     @reward_term(scale=0.5, height=2.0)
@@ -192,12 +192,11 @@ def test_a_registered_toy_reward_term_is_reported_and_summed():
         assert "toy_distance" not in off  # scale 0: off
         td = env.rand_step(env.reset())
         nxt = td["next"]
-        keys = [k for k in nxt.keys(True, True) if isinstance(k, tuple) and k[0] == "ants" and k[-1] == "toy_distance"]
-        assert len(keys) == 1
-        terms = nxt.get(keys[0][:-1])
-        total = sum(terms.get(k) for k in terms.keys())
+        assert ("ants", "info", "reward_toy_distance") in nxt.keys(True, True)  # where every term is reported
+        terms = reward_terms(nxt, "ants")
+        total = sum(terms.values())
         torch.testing.assert_close(total, nxt["ants", "reward"])
-        assert (terms.get("toy_distance") > 0).all()
+        assert (terms["toy_distance"] > 0).all()
         env.close()
     finally:
         unregister_term("toy_distance")

@@ -5,6 +5,7 @@ defaults:                    # composition order
   - _self_                   # values below are defaults; the groups and the experiment preset override them
   - scenario: 2a1b           # team sizes: 2a1b | 3a1b | 3a2b (any m vs n: scenario.num_ants=4 scenario.num_bugs=2)
   - profile: authors         # arena (and MLP baseline) profile: authors (the authors' public task) | paper (the paper's text)
+  - env: default             # the arena's changes to its profile: default (none) | gear_bound (servo force bounded at 15); fields: +env.<section>.<field>=...
   - arch: mat                # sets BOTH teams' architecture: mat | mlp (one team: teams.bugs.arch=mlp)
   - reward: null             # optional: reward=stage1|stage2|composite puts both teams on that fixed reward preset (off the curriculum)
   - curriculum: two_stage    # none | two_stage (stage1 then stage2 for teams with teams.<team>.curriculum=true)

@@ -136,8 +136,8 @@ def test_crossplay_every_ants_policy_against_every_bugs_policy(campaign, tmp_pat
 
 def test_bad_inputs_name_what_is_wrong(campaign, tmp_path):
     from eama.crossplay import CrossplayError, collect_runs, load_policies
-    from eama.report import ReportError, load_run
     from eama.report import main as report_main
+    from eama.report_data import ReportError, load_run
 
     empty = tmp_path / "empty"
     empty.mkdir()

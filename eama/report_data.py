@@ -1,0 +1,227 @@
+"""The numbers behind `python -m eama.report`: study runs loaded from their folders and the statistics over seeds.
+
+`load_run` reads one finished run (config.json, metrics.csv, summary.json, provenance) into a `RunData`:
+the ants' stage-1 reward over the stage-1 epochs (the probe of eama/probes.py) and their training win
+rate over the stage-2 epochs, the last deterministic evaluation and formation metrics, frames and
+compute. `load_study` gathers a study folder's conditions (eama/study.py); `mean_ci`, `diff_ci`,
+`smooth` and `aggregate` give means over seeds with 95% Student-t intervals. Figures, claims and the
+markdown report: eama/report.py.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+STAGE1 = "collection/ants/probe/stage1_episode_reward"
+STAGE1_FALLBACK = "collection/ants/episode_reward"  # equal to the probe while the ants are paid the stage-1 reward
+WIN = "collection/ants_win_rate"
+WINDOW = 0.1  # share of a window's epochs averaged for "first" / "final" values
+# 0.975 quantiles of Student's t for 1..30 degrees of freedom (beyond: 1.96 + 2.4/df, within 0.002)
+T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
+        2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+
+
+class ReportError(ValueError):
+    """A study folder or run cannot be reported (no runs, missing metrics, ...)."""
+
+
+# ------------------------------------------------------------------ statistics
+def t975(df: int) -> float:
+    if df < 1:
+        return float("nan")
+    return T975[df - 1] if df <= len(T975) else 1.96 + 2.4 / df
+
+
+def mean_ci(values) -> tuple[float, float, float, int]:
+    """(mean, lo, hi, n): 95% Student-t interval over seeds; NaN bounds for a single seed."""
+    v = np.asarray([x for x in values if x is not None and not math.isnan(x)], dtype=np.float64)
+    n = len(v)
+    if n == 0:
+        return float("nan"), float("nan"), float("nan"), 0
+    m = float(v.mean())
+    if n == 1:
+        return m, float("nan"), float("nan"), 1
+    half = t975(n - 1) * float(v.std(ddof=1)) / math.sqrt(n)
+    return m, m - half, m + half, n
+
+
+def diff_ci(a, b) -> tuple[float, float, float, int]:
+    """Difference of two independent means with a Welch-style interval (t at min(n_a, n_b) - 1 df)."""
+    ma, _, _, na = mean_ci(a)
+    mb, _, _, nb = mean_ci(b)
+    if na == 0 or nb == 0:
+        return float("nan"), float("nan"), float("nan"), 0
+    m = ma - mb
+    if na < 2 or nb < 2:
+        return m, float("nan"), float("nan"), min(na, nb)
+    se = math.sqrt(np.var(a, ddof=1) / na + np.var(b, ddof=1) / nb)
+    half = t975(min(na, nb) - 1) * se
+    return m, m - half, m + half, min(na, nb)
+
+
+def smooth(ys: np.ndarray, window: int) -> np.ndarray:
+    """Trailing moving average (the first points average what exists so far)."""
+    if window <= 1 or len(ys) == 0:
+        return ys
+    c = np.cumsum(np.insert(ys, 0, 0.0))
+    idx = np.arange(1, len(ys) + 1)
+    lo = np.maximum(idx - window, 0)
+    return (c[idx] - c[lo]) / (idx - lo)
+
+
+# ------------------------------------------------------------------ one run
+@dataclass
+class RunData:
+    path: Path
+    name: str
+    seed: int
+    config: dict
+    stage1_epochs: int
+    epochs: int
+    stage1: tuple[np.ndarray, np.ndarray]  # (epoch, ants stage-1 reward per agent and episode)
+    stage2: tuple[np.ndarray, np.ndarray]  # (epoch - stage1_epochs, ants training win rate)
+    eval_wins: int | None = None
+    eval_episodes: int | None = None
+    formation: dict[str, float] = field(default_factory=dict)
+    frames: int = 0
+    wall_s: float = 0.0
+    cores: int | None = None
+    code: dict = field(default_factory=dict)
+
+    def first(self, which: str) -> float:
+        xs, ys = getattr(self, which)
+        w = max(1, int(round(WINDOW * len(ys))))
+        return float(np.mean(ys[:w])) if len(ys) else float("nan")
+
+    def final(self, which: str) -> float:
+        xs, ys = getattr(self, which)
+        w = max(1, int(round(WINDOW * len(ys))))
+        return float(np.mean(ys[-w:])) if len(ys) else float("nan")
+
+    @property
+    def cpu_hours(self) -> float | None:
+        return None if self.cores is None else self.wall_s * self.cores / 3600.0
+
+
+def _series(metrics: dict, name: str, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
+    pts = sorted((e, v) for e, v in metrics.get(name, []) if lo <= e <= hi and not math.isnan(v))
+    return (np.array([e for e, _ in pts], dtype=np.int64), np.array([v for _, v in pts], dtype=np.float64))
+
+
+def load_run(run: Path) -> RunData:
+    from eama.config import from_dict
+    from eama.metrics_log import read_metrics
+    from eama.provenance import read_provenance
+
+    run = Path(run)
+    for f in ("config.json", "metrics.csv", "summary.json"):
+        if not (run / f).is_file():
+            raise ReportError(f"run {str(run)!r} has no {f}")
+    cfg_d = json.loads((run / "config.json").read_text())
+    cfg = from_dict(cfg_d)
+    E = cfg.train.epochs
+    n1 = max(1, int(round(E * cfg.curriculum.stage1_fraction)))
+    m = read_metrics(run)
+    s1 = _series(m, STAGE1, 1, n1)
+    if not len(s1[0]):
+        ants_on_stage1 = cfg.teams.ants.curriculum and cfg.curriculum.name == "two_stage"
+        if ants_on_stage1:
+            s1 = _series(read_metrics(run, "stage1"), STAGE1_FALLBACK, 1, n1)
+        if not len(s1[0]):
+            raise ReportError(f"run {str(run)!r} has no {STAGE1} in epochs 1-{n1} of its metrics.csv"
+                              + ("" if ants_on_stage1 else f" (nor, off the curriculum, a stage-1 {STAGE1_FALLBACK})")
+                              + "; runs from before eama/probes.py lack it: rerun them")
+    e2, w2 = _series(m, WIN, n1 + 1, E) if E > n1 else _series(m, WIN, 1, E)
+    if not len(e2):
+        raise ReportError(f"run {str(run)!r} has no {WIN} in epochs {n1 + 1}-{E} of its metrics.csv")
+    s2 = (e2 - n1 if E > n1 else e2, w2)
+    summary = json.loads((run / "summary.json").read_text())
+    counters = summary.get("counters") or {}
+    data = RunData(path=run, name=run.name, seed=cfg.seed, config=cfg_d, stage1_epochs=n1, epochs=E, stage1=s1,
+                   stage2=s2, frames=int(counters.get("frames", 0)), wall_s=float(counters.get("wall_time_s", 0.0)),
+                   code=summary.get("code") or {})
+    sessions = read_provenance(run).get("sessions") or []
+    if sessions:
+        data.cores = int(sessions[-1].get("cores") or 0) or None
+    ev = m.get("eval/ants_win_rate", [])
+    if ev:
+        last = max(e for e, _ in ev)
+        rate = [v for e, v in ev if e == last][-1]
+        n_ep = [v for e, v in m.get("eval/episodes", []) if e == last]
+        if n_ep:
+            data.eval_episodes = int(n_ep[-1])
+            data.eval_wins = int(round(rate * data.eval_episodes))
+        for name, pts in m.items():
+            if name.startswith("eval/formation/"):
+                vals = [v for e, v in pts if e == last]
+                if vals:
+                    data.formation[name.split("/", 2)[2]] = vals[-1]
+    return data
+
+
+# ------------------------------------------------------------------ studies
+@dataclass
+class Condition:
+    matchup: str
+    label: str
+    runs: list[RunData]
+    unfinished: list[Path]
+
+
+@dataclass
+class Study:
+    name: str
+    title: str
+    opponent: str
+    scenario: str
+    experiment: str
+    folder: Path
+    conditions: list[Condition]
+
+    def by_label(self, label: str) -> Condition | None:
+        return next((c for c in self.conditions if c.label == label), None)
+
+
+def load_study(folder: Path) -> Study:
+    from eama.study import is_finished, read_study, study_runs
+
+    doc = read_study(folder)
+    runs = study_runs(folder)
+    if not any(runs.values()):
+        raise ReportError(f"study folder {str(folder)!r} has no runs yet (none of {sorted(doc['conditions'])} in its "
+                          f"pool {doc['pool']})")
+    conds = []
+    for matchup, label in doc["conditions"].items():
+        done = [r for r in runs[matchup] if is_finished(r)]
+        conds.append(Condition(matchup, label, [load_run(r) for r in done],
+                               [r for r in runs[matchup] if not is_finished(r)]))
+    if not any(c.runs for c in conds):
+        raise ReportError(f"study folder {str(folder)!r} has no finished run (summary.json) yet")
+    return Study(doc["study"], doc.get("title") or doc["study"], doc.get("opponent", ""), doc["scenario"],
+                 doc.get("experiment", "?"), Path(folder), conds)
+
+
+def aggregate(runs: list[RunData], which: str, window: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(x, mean, lo, hi) over seeds on the epochs every seed logged (each seed smoothed first)."""
+    if not runs:
+        return (np.array([]),) * 4
+    common = set(getattr(runs[0], which)[0].tolist())
+    for r in runs[1:]:
+        common &= set(getattr(r, which)[0].tolist())
+    x = np.array(sorted(common))
+    ys = []
+    for r in runs:
+        xs, vs = getattr(r, which)
+        sm = smooth(vs, window)
+        pos = {e: k for k, e in enumerate(xs.tolist())}
+        ys.append([sm[pos[e]] for e in x])
+    Y = np.asarray(ys)
+    mean = Y.mean(0) if len(x) else np.array([])
+    if len(runs) > 1 and len(x):
+        half = t975(len(runs) - 1) * Y.std(0, ddof=1) / math.sqrt(len(runs))
+        return x, mean, mean - half, mean + half
+    return x, mean, np.full_like(mean, np.nan), np.full_like(mean, np.nan)

@@ -142,8 +142,8 @@ def check_profile(ckpt: dict, profile: str | None, what: str = "profile") -> Non
 
 def env_overrides(ckpt: dict) -> dict[str, Any]:
     """The `make_env` arguments of the arena the checkpoint was trained in: its profile and its
-    config's env section (config.scenario.env in checkpoints written before it; eama.config.upgrade_config_dict)."""
-    from eama.config import flat_env_overrides, upgrade_config_dict
+    config's env section (config.scenario.env in checkpoints written before it; eama.config_compat.upgrade_config_dict)."""
+    from eama.config_compat import flat_env_overrides, upgrade_config_dict
 
     over = flat_env_overrides(upgrade_config_dict(ckpt.get("config") or {}).get("env") or {})
     profile = checkpoint_profile(ckpt)

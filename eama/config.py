@@ -15,6 +15,7 @@ from typing import Any, Dict, List, Optional
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from eama.config_compat import flat_env_overrides, upgrade_config_dict
 from eama.envs.config import REWARD_PRESETS, TEAMS, EnvConfig, parse_scenario
 from eama.envs.profiles import PROFILES
 from eama.models.registry import UnknownModelError, model_spec, registered_models
@@ -341,33 +342,6 @@ def _model_options(arch: str, block: Any, where: str) -> Any:
 ENV_SECTIONS = tuple(f.name for f in dataclasses.fields(EnvConfig) if f.name not in ("num_ants", "num_bugs", "profile"))
 
 
-def flat_env_overrides(env: dict) -> dict:
-    """{section: {field: value}} -> make_env keywords {"section__field": value} (nested dicts, such as a
-    reward's scales, go one level deeper: ants_reward__scales__center)."""
-    out: dict = {}
-
-    def walk(prefix: str, node: Any) -> None:
-        if isinstance(node, dict):
-            for k, v in node.items():
-                walk(f"{prefix}__{k}" if prefix else str(k), v)
-        else:
-            out[prefix] = node
-
-    walk("", env or {})
-    return out
-
-
-def _nest_env_overrides(flat: dict) -> dict:
-    """make_env keywords ("arena__episode_steps" or "arena.episode_steps") -> {section: {field: value}}."""
-    out: dict = {}
-    for key, value in flat.items():
-        *path, last = str(key).replace("__", ".").split(".")
-        node = out
-        for name in path:
-            node = node.setdefault(name, {})
-        node[last] = value
-    return out
-
 
 def to_config(cfg: DictConfig | dict) -> Config:
     """Merge a composed Hydra config onto `Config`; unknown keys / bad types raise ConfigError.
@@ -411,38 +385,6 @@ def store_hydra_model_defaults() -> None:
 
     ConfigStore.instance().store(name="team_models", node=hydra_model_defaults())
 
-
-def upgrade_config_dict(d: dict, stored: bool = False) -> dict:
-    """The one place where old spellings are mapped onto today's keys: configs stored by older
-    versions (config.json, checkpoints' "config"; `from_dict`, `stored=True`) and old override
-    spellings (`to_config` applies it to every config). Old -> new:
-
-    - teams.<team>.stage -> teams.<team>.reward (the team's reward preset)
-    - scenario.env {"arena__episode_steps": 16} -> env {"arena": {"episode_steps": 16}}
-    - stored only: no `profile` (before arena profiles existed) -> eama.checkpoint.LEGACY_PROFILE
-    """
-    d = dict(d)
-    if stored and "profile" not in d:
-        from eama.checkpoint import LEGACY_PROFILE
-
-        d["profile"] = LEGACY_PROFILE
-    scenario = d.get("scenario")
-    if isinstance(scenario, dict) and "env" in scenario:
-        scenario = dict(scenario)
-        old = scenario.pop("env") or {}
-        d["scenario"] = scenario
-        if old:
-            env = _nest_env_overrides(flat_env_overrides(d.get("env") or {}) | dict(old))
-            d["env"] = env
-    teams = d.get("teams")
-    if isinstance(teams, dict):
-        teams = {t: dict(tc) if isinstance(tc, dict) else tc for t, tc in teams.items()}
-        for tc in teams.values():
-            if isinstance(tc, dict) and "stage" in tc:
-                stage = tc.pop("stage")
-                tc.setdefault("reward", stage)
-        d["teams"] = teams
-    return d
 
 
 def from_dict(d: dict) -> Config:

@@ -23,7 +23,7 @@ DEFAULT_METRICS = ["collection/ants/episode_reward", "collection/bugs/episode_re
 
 
 def _config_value(run: Path, dotted: str):
-    from eama.config import upgrade_config_dict  # config.json of older versions in today's keys (teams.<t>.reward)
+    from eama.config_compat import upgrade_config_dict  # config.json of older versions in today's keys (teams.<t>.reward)
 
     cfg = upgrade_config_dict(json.loads((run / "config.json").read_text()), stored=True)
     for part in dotted.split("."):

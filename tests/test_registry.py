@@ -1,6 +1,6 @@
 """Registries and contracts: a toy model and a toy reward term, registered here, need no other
 edit to train, evaluate and be reported; eama.models is a leaf; every default lives once; stored
-configs of older versions load (eama.config.upgrade_config_dict)."""
+configs of older versions load (eama.config_compat.upgrade_config_dict)."""
 import ast
 import dataclasses
 import json

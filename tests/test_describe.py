@@ -1,4 +1,5 @@
-"""Agent metrics of `eama.envs.describe` and the scripted gaits, against hand-derived values."""
+"""Agent metrics and team balance of `eama.envs.describe` (eama.envs.measurements, eama.envs.balance) and the
+scripted gaits, against hand-derived values."""
 import dataclasses
 import math
 import xml.etree.ElementTree as ET
@@ -6,7 +7,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from eama.envs import PROFILES, describe, gaits, make_env
+from eama.envs import PROFILES, balance, describe, gaits, make_env, measurements
 from eama.envs.agents import ASSETS
 from eama.envs.config import EnvConfig
 from eama.envs.profiles import get_profile
@@ -52,8 +53,8 @@ def _hand_footprint(xml: str) -> float:
 
 @pytest.fixture(scope="module")
 def metrics():
-    return {"ant": describe.agent_metrics(default_ant(), gait=False),
-            "bug": describe.agent_metrics(default_bug(), gait=False)}
+    return {"ant": measurements.agent_metrics(default_ant(), gait=False),
+            "bug": measurements.agent_metrics(default_bug(), gait=False)}
 
 
 @pytest.mark.parametrize("kind", ["ant", "bug"])
@@ -68,7 +69,7 @@ def test_total_torque_is_actuators_times_limit(metrics, kind, dof):
     assert metrics[kind]["dof"] == dof
     assert metrics[kind]["total_torque"] == pytest.approx(dof * cfg.max_torque)
     stronger = dataclasses.replace(cfg, max_torque=cfg.max_torque + 2.0)
-    model = describe.single_agent_model(stronger)
+    model = measurements.single_agent_model(stronger)
     assert np.abs(model.actuator_forcerange).max(1).sum() == pytest.approx(dof * (cfg.max_torque + 2.0))
 
 
@@ -86,27 +87,27 @@ def test_push_resistance_is_about_sliding_friction(metrics, kind):
 
 
 def test_single_ant_column_equals_single_push(metrics):
-    assert describe.group_push_resistance(1, cfg=EnvConfig(profile="paper")) == pytest.approx(
+    assert balance.group_push_resistance(1, cfg=EnvConfig(profile="paper")) == pytest.approx(
         metrics["ant"]["push"], rel=0.1)
 
 
 @pytest.mark.parametrize("kind", ["ant", "bug"])
 def test_authors_bodies_mass_and_unbounded_servo_torque(kind):
     cfg = get_profile("authors").make(kind)
-    m = describe.single_agent_model(cfg)
+    m = measurements.single_agent_model(cfg)
     assert m.body_subtreemass[1] == pytest.approx(_hand_mass(cfg.xml, cfg.density), rel=1e-6)
     # Unbounded kp-85 servos: per joint, 85 x the largest |target - angle| with targets in [-1, 1] rad.
     expect = 0.0
     for j in range(m.nu):
         lo, hi = m.jnt_range[m.actuator_trnid[j, 0]]
         expect += 85.0 * max(abs(1.0 - lo), abs(hi + 1.0))
-    assert describe.total_torque(m) == pytest.approx(expect)
+    assert measurements.total_torque(m) == pytest.approx(expect)
     assert expect > 100 * m.nu  # far above the paper bodies' 6 and 15 N m caps
 
 
 def test_joint_speed_grows_with_torque():
-    weak = describe.measure_joint_speed(describe._Rig(dataclasses.replace(default_ant(), max_torque=2.0)))
-    strong = describe.measure_joint_speed(describe._Rig(dataclasses.replace(default_ant(), max_torque=8.0)))
+    weak = measurements.measure_joint_speed(measurements._Rig(dataclasses.replace(default_ant(), max_torque=2.0)))
+    strong = measurements.measure_joint_speed(measurements._Rig(dataclasses.replace(default_ant(), max_torque=8.0)))
     assert 0 < weak < strong
 
 
@@ -173,12 +174,12 @@ def test_cli_rejects_bad_episodes(capsys):
 
 def test_arena_contest_counts_every_episode():
     # Short episodes (T = 150) keep it fast; every episode must end in exactly one outcome.
-    r = describe.arena_contest("1a1b", episodes=3, seed=0, arena__episode_steps=150, profile="paper")
+    r = balance.arena_contest("1a1b", episodes=3, seed=0, arena__episode_steps=150, profile="paper")
     assert r["ants"] + r["bugs"] + r["draw"] == 3
     assert 0 < r["mean_length"] <= 150
 
 
 def test_push_contest_one_ant_is_pushed_back():
     # One scripted bug walks through one scripted ant (docs/agents.md): its x goes down.
-    r = describe.push_contest(1, seconds=3.0, cfg=EnvConfig(profile="paper"))
+    r = balance.push_contest(1, seconds=3.0, cfg=EnvConfig(profile="paper"))
     assert r["bug_dx"] < -0.3

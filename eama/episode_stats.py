@@ -8,8 +8,8 @@ import collections
 import torch
 from tensordict import TensorDictBase
 
-from eama.envs.arena import reward_terms
 from eama.envs.config import TEAMS
+from eama.envs.specs import reward_terms
 
 RECENT = 200  # episodes in the logged win/draw/loss window (checkpointed as counters["recent_outcomes"])
 

@@ -8,8 +8,8 @@ import pytest
 import torch
 
 from eama.envs import PROFILES, make_env
-from eama.envs.arena import reward_terms
 from eama.envs.profiles import get_profile
+from eama.envs.specs import reward_terms
 from eama.envs.world import agent_spec
 from tests.envtools import place, step
 

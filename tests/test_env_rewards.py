@@ -8,8 +8,8 @@ import pytest
 import torch
 
 from eama.envs import make_env
-from eama.envs.arena import reward_terms
 from eama.envs.rewards import TeamFrame, chase
+from eama.envs.specs import reward_terms
 
 
 def _random_rollout(env, steps, seed=0):

@@ -1,10 +1,11 @@
 """The sumo arena: m Ants vs n Bugs in MuJoCo, as a batched TorchRL environment."""
 from __future__ import annotations
 
-from eama.envs.arena import INFO, OUTCOME_ANTS, OUTCOME_BUGS, OUTCOME_DRAW, OUTCOME_ONGOING, SumoEnv, reward_terms
+from eama.envs.arena import OUTCOME_ANTS, OUTCOME_BUGS, OUTCOME_DRAW, OUTCOME_ONGOING, SumoEnv
 from eama.envs.config import REWARD_PRESETS, TEAMS, EnvConfig, parse_scenario
 from eama.envs.layout import CATEGORIES, ObsEntry, observation_layout, observation_size, quaternion_groups
 from eama.envs.profiles import DEFAULT_PROFILE, PROFILES
+from eama.envs.specs import INFO, reward_terms
 
 __all__ = ["make_env", "SumoEnv", "INFO", "reward_terms", "EnvConfig", "parse_scenario", "observation_layout", "observation_size",
            "quaternion_groups", "ObsEntry", "CATEGORIES", "TEAMS", "REWARD_PRESETS", "OUTCOME_ONGOING",

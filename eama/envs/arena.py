@@ -26,38 +26,17 @@ import secrets
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from eama.envs.config import TEAMS, EnvConfig
 from eama.envs.observations import ObservationBuilder, Quantities
 from eama.envs.rewards import TeamFrame, compute_terms
 from eama.envs.simulator import BatchedSimulator
+from eama.envs.specs import arena_specs, observation_td, reward_term_key, team_action
 from eama.envs.world import build_world
 
 OUTCOME_ONGOING, OUTCOME_ANTS, OUTCOME_BUGS, OUTCOME_DRAW = 0, 1, 2, 3
 PARK_RADIUS = 40.0  # [m] where eliminated agents are parked (further for rings wider than 15 m)
-
-
-def _flag(shape) -> Categorical:
-    return Categorical(n=2, shape=shape, dtype=torch.bool)
-
-
-INFO = "info"  # per-team sub-tensordict of extras (TorchRL's multi-agent convention, as VmasEnv's)
-REWARD_PREFIX = "reward_"  # (team, "info", "reward_<term>"): one scaled reward term
-
-
-def reward_term_key(team: str, term: str) -> tuple[str, str, str]:
-    """Where the env writes one reward term: (team, "info", "reward_<term>")."""
-    return (team, INFO, REWARD_PREFIX + term)
-
-
-def reward_terms(td: TensorDictBase, team: str) -> dict[str, torch.Tensor]:
-    """{term: [.., n, 1] tensor} of the scaled reward terms in `td` (a step's "next", or a batch's)."""
-    info = td.get((team, INFO), None)
-    if info is None:
-        return {}
-    return {k[len(REWARD_PREFIX):]: info.get(k) for k in info.keys() if k.startswith(REWARD_PREFIX)}
 
 
 class SumoEnv(EnvBase):
@@ -160,25 +139,12 @@ class SumoEnv(EnvBase):
                                              dtype=torch.float64)[self._joint_owner]
 
     def _make_specs(self) -> None:
-        B = self.num_envs
-        D = self.obs_builder.obs_dim
-        obs, act, rew, done = {}, {}, {}, {}
-        for team in TEAMS:
-            n = self.team_sizes[team]
-            shape = (B, n)
-            info = Composite(alive=_flag((B, n, 1)), rank=Unbounded((B, n, 1), dtype=torch.long),
-                             **{REWARD_PREFIX + k: Unbounded((B, n, 1)) for k in self.reward_scales[team]}, shape=shape)
-            obs[team] = Composite(observation=Unbounded((B, n, D)), info=info, shape=shape)
-            act[team] = Composite(action=Bounded(-1.0, 1.0, (B, n, self.act_dims[team])), shape=shape)
-            rew[team] = Composite(reward=Unbounded((B, n, 1)), shape=shape)
-            done[team] = Composite(done=_flag((B, n, 1)), terminated=_flag((B, n, 1)), shape=shape)
-        self.observation_spec = Composite(**obs, outcome=Unbounded((B, 1), dtype=torch.long),
-                                          episode_step=Unbounded((B, 1), dtype=torch.long),
-                                          physics_reset=_flag((B, 1)), shape=(B,))
-        self.action_spec = Composite(**act, shape=(B,))
-        self.reward_spec = Composite(**rew, shape=(B,))
-        self.done_spec = Composite(**done, done=_flag((B, 1)), terminated=_flag((B, 1)), truncated=_flag((B, 1)),
-                                   shape=(B,))
+        obs, act, rew, done = arena_specs(self.num_envs, self.obs_builder.obs_dim, self.team_sizes, self.act_dims,
+                                          self.reward_scales)
+        self.observation_spec = obs
+        self.action_spec = act
+        self.reward_spec = rew
+        self.done_spec = done
 
     def _set_seed(self, seed: int | None) -> None:
         # seed=None: fresh entropy without touching torch's global generator
@@ -261,18 +227,7 @@ class SumoEnv(EnvBase):
     def _actions_to_ctrl(self, tensordict: TensorDictBase) -> torch.Tensor:
         parts = []
         for team in TEAMS:
-            key = (team, "action")
-            expected = (self.num_envs, self.team_sizes[team], self.act_dims[team])
-            action = tensordict.get(key, None)
-            if action is None:
-                raise KeyError(f"missing action {key}; expected a tensor of shape {expected}")
-            if tuple(action.shape) != expected:
-                raise ValueError(f"action {key} has shape {tuple(action.shape)}; expected {expected}")
-            if not action.is_floating_point():
-                raise TypeError(f"action {key} has dtype {action.dtype}; expected a floating-point tensor")
-            if not torch.isfinite(action).all():
-                bad = (~torch.isfinite(action)).reshape(self.num_envs, -1).any(-1).nonzero().squeeze(-1)
-                raise ValueError(f"action {key} holds NaN/inf in env(s) {bad[:8].tolist()}; actions must be finite")
+            action = team_action(tensordict, team, (self.num_envs, self.team_sizes[team], self.act_dims[team]))
             parts.append(action.reshape(self.num_envs, -1))
         # Clipping to the action bounds is the field's norm (documented in docs/environment.md).
         a = torch.cat(parts, dim=1).to("cpu", torch.float64).clamp(-1.0, 1.0)
@@ -393,18 +348,8 @@ class SumoEnv(EnvBase):
         return rewards, terms
 
     def _observation_td(self, q: Quantities, radius: torch.Tensor, physics_reset: torch.Tensor) -> TensorDict:
-        obs = self.obs_builder.observe(q, radius)
-        B = self.num_envs
-        td = TensorDict({"episode_step": self.step_count[:, None].clone(), "physics_reset": physics_reset[:, None],
-                         "outcome": torch.zeros(B, 1, dtype=torch.long)}, batch_size=[B])
-        for team in TEAMS:
-            sl = self._team_agents[team]
-            n = self.team_sizes[team]
-            info = {"alive": self.alive[:, sl, None].clone(), "rank": self.rank[:, sl, None].clone(),
-                    **{REWARD_PREFIX + k: torch.zeros(B, n, 1) for k in self.reward_scales[team]}}
-            td[team] = TensorDict({"observation": obs[:, sl], INFO: TensorDict(info, batch_size=[B, n])},
-                                  batch_size=[B, n])
-        return td
+        return observation_td(self.obs_builder.observe(q, radius), self.step_count, physics_reset, self.alive,
+                              self.rank, self._team_agents, self.reward_scales)
 
     # ------------------------------------------------------------------ multi-agent conventions
     @property

@@ -33,7 +33,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs import Transform
 
-from eama.envs.arena import INFO
+from eama.envs.specs import INFO
 
 MASK = "mask"
 

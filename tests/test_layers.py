@@ -20,11 +20,11 @@ LAYERS = [
     ("eama.curves", 2), ("eama.callbacks", 2), ("eama.collection", 2), ("eama.guards", 2), ("eama.experiment", 3),
     ("eama.study", 4), ("eama.report", 4), ("eama.report_data", 4), ("eama.attribution_claims", 4), ("eama.crossplay", 4),
     ("eama.results", 4),
-    ("eama.train", 5), ("eama.attribute", 5), ("eama.bench", 5),
+    ("eama.train", 5), ("eama.attribute", 5), ("eama.bench", 5), ("eama.render", 5),
     ("eama", 0),  # the package root (eama/__init__.py) imports nothing of eama
 ]
 CLOSED = {"eama.envs": "the arena knows no policy, evaluation or CLI", "eama.models": "models are a leaf"}
-COMMANDS = ("eama.train", "eama.attribute", "eama.bench")  # command lines: nothing below imports them
+COMMANDS = ("eama.train", "eama.attribute", "eama.bench", "eama.render")  # command lines: nothing below imports them
 
 
 def _module(path: Path) -> str:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from eama import render as render_cli
 from eama.envs import make_env, render
 from tests.envtools import place
 
@@ -130,17 +131,17 @@ def test_strip_indices_uniform():
 
 def test_bad_arguments():
     with pytest.raises(SystemExit, match="unknown key 'colour'"):
-        render.parse_args(["colour=red"])
+        render_cli.parse_args(["colour=red"])
     with pytest.raises(SystemExit, match="not key=value"):
-        render.parse_args(["3a2b"])
+        render_cli.parse_args(["3a2b"])
     with pytest.raises(SystemExit, match="steps='ten' is not a valid int"):
-        render.parse_args(["steps=ten"])
+        render_cli.parse_args(["steps=ten"])
     with pytest.raises(SystemExit, match="unknown policy 'smart'"):
-        render.parse_args(["policy=smart"])
+        render_cli.parse_args(["policy=smart"])
     with pytest.raises(SystemExit, match="unknown scenario '3x2'"):
-        render.main(["scenario=3x2"])
+        render_cli.main(["scenario=3x2"])
     with pytest.raises(SystemExit, match=r"render: unknown arena profile 'isaac'; expected one of \['authors', 'paper'\]"):
-        render.main(["profile=isaac"])
+        render_cli.main(["profile=isaac"])
     env = make_env("1a1b", num_envs=1)
     with pytest.raises(ValueError, match="width must be an integer >= 16"):
         render.ArenaRenderer(env, width=8, height=64)
@@ -155,7 +156,7 @@ def test_bad_arguments():
 
 def test_cli_end_to_end(tmp_path):
     out = tmp_path / "cli"
-    paths = render.main(["scenario=1a1b", "steps=4", "every=2", "width=64", "height=48", "frames=3",
+    paths = render_cli.main(["scenario=1a1b", "steps=4", "every=2", "width=64", "height=48", "frames=3",
                          "policy=random", f"out={out}", "format=gif"])
     assert paths["strip"].exists() and paths["video"].suffix == ".gif"
     assert len(imageio.mimread(paths["video"])) == 3

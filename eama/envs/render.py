@@ -1,6 +1,6 @@
 """Render one arena episode offscreen: a video and a strip of snapshots like the paper's Figure 7.
 
-    MUJOCO_GL=egl python -m eama.envs.render scenario=3a2b [policy=scripted|random|zero] [steps=1000]
+    MUJOCO_GL=egl python -m eama.render scenario=3a2b [policy=scripted|random|zero] [steps=1000]
         [seed=0] [out=outputs/render/3a2b_scripted] [fps=15] [every=4] [width=480] [height=360]
         [frames=6] [format=mp4|gif]
 
@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import copy
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -303,63 +302,3 @@ def write_outputs(ep: Episode, out: str | Path, fps: int = 15, strip_frames: int
             imageio.mimwrite(vpath, frames, duration=1000 / fps, loop=0)
         paths["video"] = vpath
     return paths
-
-
-# ---------------------------------------------------------------------------- CLI
-_ARGS = {"scenario": str, "steps": int, "policy": str, "seed": int, "out": str, "fps": int, "every": int,
-         "width": int, "height": int, "frames": int, "format": str, "elevation": float, "profile": str}
-_DEFAULTS = {"scenario": "3a2b", "steps": None, "policy": "scripted", "seed": 0, "out": None, "fps": 15, "every": 4,
-             "width": 480, "height": 360, "frames": 6, "format": "mp4", "elevation": -60.0, "profile": "authors"}
-
-
-def _parse_overrides(argv: list[str], defaults: dict, types: dict, prog: str) -> dict:
-    """`key=value` pairs against typed defaults (str, int, float): the env package's own copy of
-    eama.cli.parse_overrides' rules and messages, so that eama.envs imports nothing above it."""
-    out = dict(defaults)
-    for item in argv:
-        if "=" not in item:
-            raise SystemExit(f"{prog}: argument {item!r} is not key=value; known keys: {', '.join(sorted(defaults))}")
-        key, value = item.split("=", 1)
-        if key not in defaults:
-            raise SystemExit(f"{prog}: unknown key {key!r}; expected one of {', '.join(sorted(defaults))}")
-        kind = types[key]
-        try:
-            out[key] = kind(value)
-        except ValueError:
-            raise SystemExit(f"{prog}: {key}={value!r} is not a valid {kind.__name__}") from None
-    return out
-
-
-def parse_args(argv: list[str]) -> dict:
-    args = _parse_overrides(argv, _DEFAULTS, types=_ARGS, prog="render")
-    if args["policy"] not in POLICIES:
-        raise SystemExit(f"render: unknown policy {args['policy']!r}; expected one of {', '.join(POLICIES)}")
-    if args["out"] is None:
-        args["out"] = f"outputs/render/{args['scenario']}_{args['policy']}"
-    return args
-
-
-def main(argv: list[str] | None = None) -> dict[str, Path]:
-    from eama.envs import make_env
-
-    args = parse_args(sys.argv[1:] if argv is None else argv)
-    try:
-        env = make_env(args["scenario"], num_envs=1, seed=args["seed"], profile=args["profile"])
-    except ValueError as err:
-        raise SystemExit(f"render: {err}") from None
-    torch.manual_seed(args["seed"])
-    policy = make_policy(args["policy"], env, seed=args["seed"])
-    ep = render_episode(env, policy, steps=args["steps"], every=args["every"], width=args["width"],
-                        height=args["height"], elevation=args["elevation"])
-    paths = write_outputs(ep, args["out"], fps=args["fps"], strip_frames=args["frames"], video_format=args["format"])
-    names = {1: "ants win", 2: "bugs win", 3: "draw"}
-    print(f"{args['scenario']} policy={args['policy']} seed={args['seed']}: {len(ep.frames)} frames, "
-          f"last step {ep.timesteps[-1]}, outcome: {names.get(ep.outcome, 'running')}")
-    for kind, p in paths.items():
-        print(f"{kind}: {p}")
-    env.close()
-    return paths
-
-
-if __name__ == "__main__":
-    main()

@@ -1,0 +1,58 @@
+"""`python -m eama.render`: render one episode of the arena to a video and a snapshot strip (Figure 7 style).
+
+    MUJOCO_GL=egl python -m eama.render scenario=3a2b [policy=scripted|random|zero] [steps=1000]
+        [seed=0] [profile=authors|paper] [out=outputs/render/...] [fps=15] [every=4] [width=480]
+        [height=360] [frames=6] [format=mp4|gif] [elevation=-60]
+
+The command line over eama.envs.render (the renderer, the episode recording and the writers), kept
+out of the env package so that it imports nothing above itself.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import torch
+
+from eama.cli import parse_overrides
+from eama.envs.render import POLICIES, make_policy, render_episode, write_outputs
+
+_ARGS = {"scenario": str, "steps": int, "policy": str, "seed": int, "out": str, "fps": int, "every": int,
+         "width": int, "height": int, "frames": int, "format": str, "elevation": float, "profile": str}
+_DEFAULTS = {"scenario": "3a2b", "steps": None, "policy": "scripted", "seed": 0, "out": None, "fps": 15, "every": 4,
+             "width": 480, "height": 360, "frames": 6, "format": "mp4", "elevation": -60.0, "profile": "authors"}
+
+
+def parse_args(argv: list[str]) -> dict:
+    args = parse_overrides(argv, _DEFAULTS, types=_ARGS, prog="render")
+    if args["policy"] not in POLICIES:
+        raise SystemExit(f"render: unknown policy {args['policy']!r}; expected one of {', '.join(POLICIES)}")
+    if args["out"] is None:
+        args["out"] = f"outputs/render/{args['scenario']}_{args['policy']}"
+    return args
+
+
+def main(argv: list[str] | None = None) -> dict[str, Path]:
+    from eama.envs import make_env
+
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        env = make_env(args["scenario"], num_envs=1, seed=args["seed"], profile=args["profile"])
+    except ValueError as err:
+        raise SystemExit(f"render: {err}") from None
+    torch.manual_seed(args["seed"])
+    policy = make_policy(args["policy"], env, seed=args["seed"])
+    ep = render_episode(env, policy, steps=args["steps"], every=args["every"], width=args["width"],
+                        height=args["height"], elevation=args["elevation"])
+    paths = write_outputs(ep, args["out"], fps=args["fps"], strip_frames=args["frames"], video_format=args["format"])
+    names = {1: "ants win", 2: "bugs win", 3: "draw"}
+    print(f"{args['scenario']} policy={args['policy']} seed={args['seed']}: {len(ep.frames)} frames, "
+          f"last step {ep.timesteps[-1]}, outcome: {names.get(ep.outcome, 'running')}")
+    for kind, p in paths.items():
+        print(f"{kind}: {p}")
+    env.close()
+    return paths
+
+
+if __name__ == "__main__":
+    main()

@@ -22,7 +22,7 @@ train: $(STAMP)
 	$(PY) -m eama.train $(ARGS)
 
 test: $(STAMP)
-	$(VENV)/bin/ruff check eama tests experiments
+	$(VENV)/bin/ruff check eama tests scripts
 	$(PY) -m pytest -q $(ARGS)
 
 bench: $(STAMP)

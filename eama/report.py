@@ -16,7 +16,7 @@ Writes into --out (default reports/<name of the first folder>):
 The stage-1 quantity is the stage-1 reward per agent and episode measured for every team
 (eama/probes.py), so curriculum and non-curriculum ants are on one scale, as in the paper's figures;
 the stage-1 window of a non-curriculum run is its first stage1_fraction of epochs (the paper's first
-1000 of 2000). Verdict rules: eama/claims.py and docs/experiments.md.
+1000 of 2000). Verdict rules: eama/claims.py and docs/studies.md.
 """
 from __future__ import annotations
 
@@ -224,7 +224,7 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
     L += ["## The paper's claims", "",
           "eama's number: mean over seeds with a 95% Student-t interval (differences: Welch-style); "
           "stage-1 reward = last 10% of the stage-1 epochs, win rate = last 10% of the stage-2 epochs "
-          "(training episodes). Verdict rules: docs/experiments.md. Runs at a budget other than the paper's are "
+          "(training episodes). Verdict rules: docs/studies.md. Runs at a budget other than the paper's are "
           "'not comparable' (the note gives the verdict by the numbers).", "",
           "| claim | figure | scenario | study | condition | paper | eama [95% CI] | seeds | verdict | note | "
           "deterministic eval win rate [Wilson 95%] | frames | CPU-h |",

@@ -1,12 +1,12 @@
 """`python -m eama.results <study root> <dest>`: copy what the report and cross-play need into a folder
-meant for git (e.g. experiments/results/laptop): per finished run its config, metrics, summary,
+meant for git (e.g. results/laptop): per finished run its config, metrics, summary,
 provenance, curves and episode strip, and its final team weights without the optimiser states;
 per study its study.json. Unfinished runs are listed, not copied; existing files are replaced only
 by the same run's newer export (a run's folder is its identity).
 
-    python -m eama.results studies/laptop experiments/results/laptop
-    python -m eama.report experiments/results/laptop          # the report reads the exported tree as it is
-    python -m eama.crossplay experiments/results/laptop --scenario 3a2b
+    python -m eama.results studies/laptop results/laptop
+    python -m eama.report results/laptop          # the report reads the exported tree as it is
+    python -m eama.crossplay results/laptop --scenario 3a2b
 """
 from __future__ import annotations
 
@@ -75,7 +75,7 @@ def export(root: str | Path, dest: str | Path) -> dict[str, list[str]]:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m eama.results", description=__doc__.split("\n")[0])
     parser.add_argument("root", help="a study root (studies/laptop)")
-    parser.add_argument("dest", help="where to copy (experiments/results/laptop)")
+    parser.add_argument("dest", help="where to copy (results/laptop)")
     args = parser.parse_args(argv)
     out = export(args.root, args.dest)
     print(f"exported {len(out['exported'])} finished run(s) to {args.dest}; "

@@ -9,7 +9,7 @@ team off the curriculum on the composite reward). A *study* (`eama/conf/study/<n
 matchups it compares (`study.conditions`, matchup -> label) and sweeps them through
 `hydra.sweeper.params`; the seeds and the size come from the command line.
 
-Layout under `study.root` (default `studies/<experiment>`), docs/experiments.md:
+Layout under `study.root` (default `studies/<experiment>`), docs/studies.md:
 
     <root>/runs/<scenario>/<matchup>-s<seed>/      the pool: every run once (a Experiment run folder)
     <root>/<study>/<scenario>/study.json           the study: its conditions, the pool it reads

@@ -124,7 +124,7 @@ def test_every_yaml_key_is_commented():
     from pathlib import Path
 
     root = Path(__file__).resolve().parent.parent
-    files = sorted((root / "eama" / "conf").rglob("*.yaml")) + sorted((root / "experiments" / "sweep").glob("*.yaml"))
+    files = sorted((root / "eama" / "conf").rglob("*.yaml")) + sorted((root / "scripts" / "sweep").glob("*.yaml"))
     assert len(files) >= 15
     key = re.compile(r"^\s*(- )?[A-Za-z_@+/][\w.@/+-]*:")
     missing = [f"{f.relative_to(root)}:{i}: {line.strip()}" for f in files
@@ -135,7 +135,7 @@ def test_every_yaml_key_is_commented():
 
 @pytest.mark.parametrize("sweep", ["arch_ablation", "curriculum_ablation", "laptop_seeds", "smoke_grid"])
 def test_sweep_configs_compose(sweep):
-    """experiments/sweep/*.yaml (used with --config-dir experiments +sweep=NAME): the file composes and every
+    """scripts/sweep/*.yaml (used with --config-dir scripts +sweep=NAME): the file composes and every
     value of every swept parameter composes with it."""
     from pathlib import Path
 
@@ -145,7 +145,7 @@ def test_sweep_configs_compose(sweep):
     from eama.config import to_config
 
     root = Path(__file__).resolve().parent.parent
-    extra = [f"+sweep={sweep}", f"hydra.searchpath=[file://{root / 'experiments'}]"]
+    extra = [f"+sweep={sweep}", f"hydra.searchpath=[file://{root / 'scripts'}]"]
     GlobalHydra.instance().clear()
     with initialize_config_dir(str(root / "eama" / "conf"), version_base="1.3"):
         base = compose("config", overrides=extra, return_hydra_config=True)

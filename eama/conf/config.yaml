@@ -61,7 +61,7 @@ eval:                        # deterministic evaluation
   video: true                # render one evaluation episode to the run folder when eama.envs.render exists
   formation: true            # formation metrics of the evaluation episodes (eama.formation, docs/formation.md) as eval/formation/*
 
-study:                       # studies (docs/experiments.md): set by +study=<name> (conf/study/); name null = an ordinary run
+study:                       # studies (docs/studies.md): set by +study=<name> (conf/study/); name null = an ordinary run
   name: null                 # the study this run belongs to (its run folder is then <root>/runs/<scenario>/<matchup>-s<seed>)
   root: studies/${experiment}  # campaign folder: the run pool and one folder per study; relative paths are from the launch directory
   title: ""                  # a line for figures and tables

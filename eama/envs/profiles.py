@@ -97,7 +97,7 @@ def _authors_agent(xml: str, density: float) -> AgentConfig:
 def _authors_physics() -> PhysicsConfig:
     # The task steps 1/60 s with 2 substeps (1/120 s physics, 60 Hz control). MuJoCo with these
     # unbounded servos is not stable enough at 1/120 s (contacts softened to 2 dt: 167 mm deepest
-    # penetration under random actions, against 55 mm at 1/240 s; experiments/physics_stability.py,
+    # penetration under random actions, against 55 mm at 1/240 s; scripts/physics_stability.py,
     # docs/environment.md), so this profile keeps 1/240 s x 4: the same 60 Hz control.
     return PhysicsConfig(timestep=1.0 / 240.0, substeps=4)
 

@@ -1,7 +1,7 @@
 # @package _global_
 # Section 5.3 in one sweep: architecture ablation + robustness (4 matchups, all on the curriculum).
 #   python -m eama.train -m +study=arch scenario=3a2b experiment=laptop seed=0,1,2
-study:                       # docs/experiments.md
+study:                       # docs/studies.md
   name: arch                 # combined: fills the folders of its parts
   title: Paper Section 5.3   # title
   parts: [arch_ablation, arch_robustness]  # studies it fills

@@ -1,7 +1,7 @@
 # @package _global_
 # Paper Section 5.3, Architecture Ablation: MAT vs MLP ants (curriculum) against MLP bugs (curriculum).
 #   python -m eama.train -m +study=arch_ablation scenario=3a2b experiment=laptop seed=0,1,2
-study:                       # docs/experiments.md
+study:                       # docs/studies.md
   name: arch_ablation        # folder <root>/arch_ablation/<scenario>/
   title: Architecture ablation  # panel title
   opponent: curriculum MLP bugs  # what every condition faces

@@ -1,7 +1,7 @@
 # @package _global_
 # Paper Section 5.3, Architecture Robustness: the same MAT and MLP ants against MAT bugs (all on the curriculum).
 #   python -m eama.train -m +study=arch_robustness scenario=3a2b experiment=laptop seed=0,1,2
-study:                       # docs/experiments.md
+study:                       # docs/studies.md
   name: arch_robustness      # folder <root>/arch_robustness/<scenario>/
   title: Architecture robustness  # panel title
   opponent: curriculum MAT bugs  # what every condition faces

@@ -1,7 +1,7 @@
 # @package _global_
 # Section 5.2 in one sweep: curriculum ablation + robustness (4 matchups, MLP teams).
 #   python -m eama.train -m +study=curriculum scenario=3a2b experiment=laptop seed=0,1,2
-study:                       # docs/experiments.md
+study:                       # docs/studies.md
   name: curriculum           # combined: fills the folders of its parts
   title: Paper Section 5.2   # title
   parts: [curriculum_ablation, curriculum_robustness]  # studies it fills

@@ -2,7 +2,7 @@
 # Paper Section 5.2, Curriculum Ablation (Figures 5/6 left, 12/13, 14/15): curriculum vs non-curriculum
 # ants against non-curriculum bugs, MLP teams ("Both methods use simple multilayer perceptrons").
 #   python -m eama.train -m +study=curriculum_ablation scenario=3a2b experiment=laptop seed=0,1,2
-study:                       # docs/experiments.md
+study:                       # docs/studies.md
   name: curriculum_ablation  # folder <root>/curriculum_ablation/<scenario>/
   title: Curriculum ablation # panel title
   opponent: non-curriculum MLP bugs  # what every condition faces

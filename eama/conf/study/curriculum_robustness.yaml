@@ -1,7 +1,7 @@
 # @package _global_
 # Paper Section 5.2, Curriculum Robustness: the same two kinds of ants against curriculum-trained bugs (MLP teams).
 #   python -m eama.train -m +study=curriculum_robustness scenario=3a2b experiment=laptop seed=0,1,2
-study:                       # docs/experiments.md
+study:                       # docs/studies.md
   name: curriculum_robustness  # folder <root>/curriculum_robustness/<scenario>/
   title: Curriculum robustness  # panel title
   opponent: curriculum MLP bugs  # what every condition faces

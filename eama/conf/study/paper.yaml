@@ -2,7 +2,7 @@
 # All four studies of the paper (Sections 5.2-5.3) in one sweep: 7 matchups, the shared one
 # (mlp-cur_vs_mlp-cur) once; each run is linked into every study folder that uses it.
 #   python -m eama.train -m +study=paper scenario=3a2b experiment=laptop seed=0,1,2
-study:                       # docs/experiments.md
+study:                       # docs/studies.md
   name: paper                # combined: fills the folders of its parts
   title: Paper Sections 5.2-5.3  # title
   parts: [curriculum_ablation, curriculum_robustness, arch_ablation, arch_robustness]  # studies it fills

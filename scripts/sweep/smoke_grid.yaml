@@ -1,6 +1,6 @@
 # @package _global_
 # Seconds-long grid over every scenario and arch (checks a sweep end to end).
-# python -m eama.train -m --config-dir experiments +sweep=smoke_grid experiment=smoke
+# python -m eama.train -m --config-dir scripts +sweep=smoke_grid experiment=smoke
 hydra:                       # Hydra's own settings
   sweeper:                   # the basic sweeper
     params:                  # the grid (one job per combination)

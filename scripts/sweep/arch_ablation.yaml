@@ -1,6 +1,6 @@
 # @package _global_
 # Paper Section 5.3 (Architecture Ablation / Robustness): MAT vs MLP ants against MLP or MAT bugs, all on the curriculum.
-# python -m eama.train -m --config-dir experiments +sweep=arch_ablation experiment=paper
+# python -m eama.train -m --config-dir scripts +sweep=arch_ablation experiment=paper
 hydra:                       # Hydra's own settings
   sweeper:                   # the basic sweeper
     params:                  # the grid (one job per combination)

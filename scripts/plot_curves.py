@@ -1,7 +1,7 @@
 """Plot training curves of one or more run folders (their metrics.csv), mean +- std over runs per group.
 
-    python experiments/plot_curves.py runs/laptop-* --out curves.png
-    python experiments/plot_curves.py runs/paper-* --group teams.ants.arch --metrics collection/ants/episode_reward collection/ants_win_rate
+    python scripts/plot_curves.py runs/laptop-* --out curves.png
+    python scripts/plot_curves.py runs/paper-* --group teams.ants.arch --metrics collection/ants/episode_reward collection/ants_win_rate
 
 Runs are grouped by a config value (dotted path into the run's config.json; default: one curve per
 run); curves are smoothed with a moving average (--smooth epochs) and stage boundaries are marked.

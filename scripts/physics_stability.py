@@ -1,6 +1,6 @@
 """Compare physics settings under long random rollouts: divergences, penetration, speed.
 
-    python experiments/physics_stability.py [num_envs] [steps] [profile] [key=value,...]
+    python scripts/physics_stability.py [num_envs] [steps] [profile] [key=value,...]
 
 For each (timestep, substeps, integrator) at 60 Hz control (or 30 Hz for the coarse one), runs
 3a2b of an arena profile (default: both, "authors" then "paper") with uniform random actions and

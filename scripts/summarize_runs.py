@@ -1,6 +1,6 @@
 """Initial vs final numbers of run folders, per stage (the tables in docs/training.md).
 
-    python experiments/summarize_runs.py runs/laptop-* [--window 20]
+    python scripts/summarize_runs.py runs/laptop-* [--window 20]
 
 For each run and each phase: the mean of a metric over the phase's first and last `window` epochs
 (per-step reward, per-episode reward of each team, the stage's reward term, ants win rate,

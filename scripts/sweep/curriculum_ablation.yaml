@@ -1,7 +1,7 @@
 # @package _global_
 # Paper Section 5.2 (Curriculum Ablation / Robustness): curriculum vs non-curriculum (composite) MLP teams.
-# python -m eama.train -m --config-dir experiments +sweep=curriculum_ablation experiment=paper
-# Each job is one run folder under runs/; compare with experiments/plot_curves.py --group teams.ants.curriculum.
+# python -m eama.train -m --config-dir scripts +sweep=curriculum_ablation experiment=paper
+# Each job is one run folder under runs/; compare with scripts/plot_curves.py --group teams.ants.curriculum.
 teams:                       # per-team settings
   ants:                      # the ants team
     reward: composite        # the reward preset of non-curriculum ants

@@ -1,4 +1,5 @@
-"""The built wheel carries its Hydra config (eama/conf) and runs the smoke job outside a checkout."""
+"""The built wheel carries its Hydra config (eama/conf) and, installed in a fresh venv, runs the smoke job
+outside a checkout."""
 import json
 import os
 import subprocess
@@ -26,17 +27,29 @@ def test_wheel_ships_conf_and_trains_from_an_install(tmp_path):
     names = zipfile.ZipFile(wheel).namelist()
     assert {"eama/conf/config.yaml", "eama/conf/profile/authors.yaml", "eama/conf/study/paper.yaml",
             "eama/envs/assets/bug_authors.xml"} <= set(names)
-    site = tmp_path / "site"
+    # A fresh venv: the wheel installed into its own site-packages, the dependencies (torch, mujoco, ...)
+    # reached through a .pth line to this environment's site-packages (whose .pth files, the
+    # checkout's editable install among them, a plain path entry does not run).
+    import site as site_mod
+    import sysconfig
+
+    fresh = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(fresh)], check=True, capture_output=True)
+    py = fresh / "bin" / "python"
+    site = Path(subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                               check=True, capture_output=True, text=True).stdout.strip())
+    deps = [p for p in {sysconfig.get_paths()["purelib"], *site_mod.getsitepackages()} if Path(p).is_dir()]
+    (site / "_eama_test_deps.pth").write_text("\n".join(sorted(deps)) + "\n")
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(wheel)],
                    check=True, capture_output=True)
     work = tmp_path / "elsewhere"
     work.mkdir()
-    env = {**os.environ, "PYTHONPATH": str(site), "MUJOCO_GL": "egl"}
-    where = subprocess.run([sys.executable, "-c", "import eama; print(eama.__file__)"], cwd=work, env=env,
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")} | {"MUJOCO_GL": "egl"}
+    where = subprocess.run([str(py), "-c", "import eama; print(eama.__file__)"], cwd=work, env=env,
                            check=True, capture_output=True, text=True).stdout.strip()
-    assert Path(where).is_relative_to(site), where
+    assert Path(where).is_relative_to(site), where  # the wheel's copy, not the checkout's
     run = work / "run"
-    subprocess.run([sys.executable, "-m", "eama.train", "experiment=smoke", f"run_dir={run}", "logger=csv",
+    subprocess.run([str(py), "-m", "eama.train", "experiment=smoke", f"run_dir={run}", "logger=csv",
                     "eval.video=false"], cwd=work, env=env, check=True, capture_output=True, text=True)
     summary = json.loads((run / "summary.json").read_text())
     assert [p["name"] for p in summary["phases"]] == ["stage1", "stage2"] and (run / "checkpoints" / "last.pt").is_file()

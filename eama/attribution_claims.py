@@ -142,6 +142,17 @@ def _budget_note(run: Path) -> str | None:
     return f"budget {c['frames'] / paper:.1%} of the paper's {paper / 1e6:.0f} M frames"
 
 
+def _compute(run: Path) -> dict[str, Any]:
+    """The attributed run's training compute (frames, CPU-hours) as the report counts it, if the run is there."""
+    from eama.report_data import ReportError, load_run
+
+    try:
+        r = load_run(run)
+    except (ReportError, OSError, ValueError, KeyError):
+        return {}
+    return {"frames": r.frames, "cpu_hours": r.cpu_hours, "runs": [r.name]}
+
+
 def claim_rows(roots: list[Path], judge_any_budget: bool = False) -> list[dict[str, Any]]:
     """Rows of the report's claims table for every attribution claim whose output exists under a
     root (one row per claim and attributed run); the verdict follows eama.report's budget rule."""
@@ -155,14 +166,16 @@ def claim_rows(roots: list[Path], judge_any_budget: bool = False) -> list[dict[s
                 arrays, meta = load_output(folder)
                 got = check(claim, arrays, meta)
                 by_numbers = "agree" if got["ok"] else "disagree"
-                note = _budget_note(Path(root) / "runs" / scen / run)
+                run_dir = Path(root) / "runs" / scen / run
+                note = _budget_note(run_dir)
+                compute = _compute(run_dir)
                 rows.append({"id": claim.id, "figure": claim.figure, "scenario": scen, "study": f"attribution ({mode})",
                              "subject": run, "other": None, "metric": claim.test, "paper": claim.paper,
                              "text": claim.text, "value": got["value"], "lo": float("nan"), "hi": float("nan"),
                              "seeds": 1, "verdict": by_numbers if (note is None or judge_any_budget) else "not comparable",
                              "note": "; ".join(x for x in (got["shown"], note and f"{note}; by the numbers: {by_numbers}")
                                                if x),
-                             "samples": int(meta.get("samples", 0)), "output": str(folder)})
+                             "samples": int(meta.get("samples", 0)), "output": str(folder), **compute})
     return rows
 
 

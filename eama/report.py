@@ -23,13 +23,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from eama.claims import CLAIMS, FIGURES, PAPER_EPOCHS, PAPER_FRAMES_PER_EPOCH, Claim
-from eama.report_data import ReportError, RunData, Study, aggregate, diff_ci, load_study, mean_ci
+from eama.report_data import NoRunsYet, ReportError, RunData, Study, aggregate, diff_ci, load_study, mean_ci
 
 STUDY_ORDER = ("curriculum_ablation", "curriculum_robustness", "arch_ablation", "arch_robustness")
 
@@ -192,7 +193,8 @@ def _cpu(h) -> str:
 
 
 def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False,
-                 smooth_window: int | None = None) -> dict[str, Any]:
+                 smooth_window: int | None = None, empty: list[str] = ()) -> dict[str, Any]:
+    """report.md/report.json and the figures into `out`; `empty`: study folders left out for having no runs yet."""
     from eama.formation import DESCRIPTIONS, METRICS
 
     out.mkdir(parents=True, exist_ok=True)
@@ -268,6 +270,8 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
         f = row["formation"]
         L.append(f"| {row['scenario']} | {row['study']} | {row['condition']} | "
                  + " | ".join(_fmt(*f[m][:3]) for m in (*METRICS, "joint_pushes")) + " |")
+    if empty:
+        L += ["", "## Studies with no runs yet (left out)", ""] + [f"- {Path(f).parent.name}/{Path(f).name}" for f in empty]
     unfinished = [(s, c, p) for s in studies for c in s.conditions for p in c.unfinished]
     if unfinished:
         L += ["", "## Unfinished runs (left out)", ""]
@@ -286,9 +290,20 @@ def report(paths: list[str | Path], out: str | Path | None = None, judge_any_bud
     from eama.study import find_study_folders
 
     folders = find_study_folders(paths)
-    studies = [load_study(f) for f in folders]
+    studies, empty = [], []
+    for f in folders:
+        try:
+            studies.append(load_study(f))
+        except NoRunsYet as err:
+            if len(folders) == 1:
+                raise
+            empty.append((f, err))
+    if not studies:  # every folder is empty: say so for the first
+        raise empty[0][1]
+    for f, _ in empty:  # a campaign in progress: its later studies have no runs yet
+        print(f"eama.report: {f} has no finished or started runs yet; left out", file=sys.stderr)
     out = Path(out) if out else Path("reports") / Path(paths[0]).resolve().name
-    return write_report(studies, out, judge_any_budget, smooth_window)
+    return write_report(studies, out, judge_any_budget, smooth_window, empty=[str(f) for f, _ in empty])
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:

@@ -29,6 +29,10 @@ class ReportError(ValueError):
     """A study folder or run cannot be reported (no runs, missing metrics, ...)."""
 
 
+class NoRunsYet(ReportError):
+    """A study folder none of whose runs has started (a campaign in progress)."""
+
+
 # ------------------------------------------------------------------ statistics
 def t975(df: int) -> float:
     if df < 1:
@@ -192,7 +196,7 @@ def load_study(folder: Path) -> Study:
     doc = read_study(folder)
     runs = study_runs(folder)
     if not any(runs.values()):
-        raise ReportError(f"study folder {str(folder)!r} has no runs yet (none of {sorted(doc['conditions'])} in its "
+        raise NoRunsYet(f"study folder {str(folder)!r} has no runs yet (none of {sorted(doc['conditions'])} in its "
                           f"pool {doc['pool']})")
     conds = []
     for matchup, label in doc["conditions"].items():

@@ -185,3 +185,24 @@ def test_exported_results_report_and_crossplay_like_the_pool(campaign, tmp_path)
     assert len(res["records"]) == 16
     with pytest.raises(SystemExit, match="holds no run pool"):
         export(tmp_path / "nothing", tmp_path / "x")
+
+
+def test_a_campaign_in_progress_reports_what_has_run(campaign, tmp_path):
+    """A root whose later study has no run yet (a campaign in progress) is reported without it; that
+    study folder alone is an error naming it."""
+    from eama.report import report
+    from eama.report_data import NoRunsYet
+
+    root = tmp_path / "root"
+    shutil.copytree(campaign["root"], root, symlinks=True)
+    later = root / "curriculum_ablation" / "2a1b"
+    later.mkdir(parents=True)
+    doc = json.loads((root / "arch_ablation" / "2a1b" / "study.json").read_text())
+    doc.update(name="curriculum_ablation", conditions={"mlp-cur_vs_mlp-composite": "curriculum ants",
+                                                       "mlp-composite_vs_mlp-composite": "non-curriculum ants"})
+    (later / "study.json").write_text(json.dumps(doc))
+    out = report([root], tmp_path / "rep")
+    assert {s["name"] for s in out["studies"]} == {"arch_ablation", "arch_robustness"}
+    assert "## Studies with no runs yet (left out)\n\n- curriculum_ablation/2a1b" in (tmp_path / "rep" / "report.md").read_text()
+    with pytest.raises(NoRunsYet, match="curriculum_ablation/2a1b' has no runs yet"):
+        report([later], tmp_path / "rep2")

@@ -32,3 +32,42 @@ def test_a_new_scenario_trains_at_smoke_size(smoke_run):
     assert summary["phases"][-1]["eval"]["eval/episodes"] == 2
     state = ck["teams"]["ants"]["model_state"]
     assert all(torch.isfinite(v).all() for v in state.values() if v.is_floating_point())
+
+
+def test_the_recipes_in_docs_extending_run_as_written(tmp_path, monkeypatch):
+    """docs/extending.md's Python snippets, executed as written: the model trains at smoke size through
+    the CLI's composition, the reward term is reported, the stage registers, the callback stops a run."""
+    import dataclasses
+    import re
+    from pathlib import Path
+
+    import eama.attribution.runner as runner
+    from eama.envs import reward_terms
+    from eama.envs.rewards import unregister_term
+    from eama.experiment import Experiment
+    from eama.models.registry import unregister_model
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "extending.md").read_text()
+    model_src, term_src, stage_src, callback_src = re.findall(r"```python\n(.*?)```", text, re.S)
+    monkeypatch.setattr(runner, "STAGES", dict(runner.STAGES))  # the stage registers into a copy
+    try:
+        exec(model_src, {})
+        cfg = compose_config(["experiment=smoke", "teams.ants.arch=gated", "teams.bugs.arch=gated",
+                              "teams.ants.gated.hidden=32"])
+        summary = Experiment(dataclasses.replace(cfg, run_dir=str(tmp_path / "gated"))).run()
+        ck = load_checkpoint(summary["checkpoint"])
+        assert ck["teams"]["ants"]["arch"] == "gated" and ck["teams"]["ants"]["model_kwargs"]["hidden"] == 32
+        exec("from eama.envs.rewards import TeamFrame, reward_term\nimport torch\n" + term_src, {})
+        env = make_env("2a1b", num_envs=2, seed=0, ants_reward__scales__near_opponent=0.1)
+        term = reward_terms(env.rand_step(env.reset())["next"], "ants")["near_opponent"]
+        assert set(term.unique().tolist()) <= {0.0, 0.1}  # scaled indicator
+        env.close()
+        exec(stage_src, {})
+        assert list(runner.STAGES)[-1] == "squared_logits"
+        src = callback_src.replace('["scenario=3a2b"]', f'["experiment=smoke", "train.epochs=4", "run_dir={tmp_path / "cb"}"]')
+        src = src.replace("> 0.9", ">= 0.0")  # stop at the first epoch that has a win rate
+        exec(src, {})
+        assert not (tmp_path / "cb" / "summary.json").exists() and (tmp_path / "cb" / "checkpoints" / "last.pt").is_file()
+    finally:
+        unregister_model("gated")
+        unregister_term("near_opponent")

@@ -28,7 +28,6 @@ from typing import Any
 
 import numpy as np
 
-from eama.claims import PAPER_EPOCHS, PAPER_FRAMES_PER_EPOCH
 from eama.envs import CATEGORIES, observation_layout
 
 
@@ -130,27 +129,23 @@ def find_outputs(root: Path) -> dict[tuple[str, str, str], Path]:
     return out
 
 
-def _budget_note(run: Path) -> str | None:
-    """None when the attributed run had the paper's budget, else the share of it (as eama.report says it)."""
-    try:
-        c = json.loads((run / "summary.json").read_text())["counters"]
-    except (OSError, ValueError, KeyError):
-        return "budget unknown (no summary.json of the attributed run)"
-    paper = PAPER_FRAMES_PER_EPOCH * PAPER_EPOCHS
-    if c["frames"] == paper and c["epoch"] == PAPER_EPOCHS:
-        return None
-    return f"budget {c['frames'] / paper:.1%} of the paper's {paper / 1e6:.0f} M frames"
+def _attributed_run(run: Path) -> tuple[str | None, dict[str, Any]]:
+    """(budget note as eama.report words it, training compute) of the attributed run folder."""
+    from types import SimpleNamespace
 
-
-def _compute(run: Path) -> dict[str, Any]:
-    """The attributed run's training compute (frames, CPU-hours) as the report counts it, if the run is there."""
+    from eama.report import budget_note
     from eama.report_data import ReportError, load_run
 
     try:
+        c = json.loads((run / "summary.json").read_text())["counters"]
+    except (OSError, ValueError, KeyError):
+        return "budget unknown (no summary.json of the attributed run)", {}
+    note = budget_note([SimpleNamespace(frames=c["frames"], epochs=c["epoch"])])
+    try:
         r = load_run(run)
-    except (ReportError, OSError, ValueError, KeyError):
-        return {}
-    return {"frames": r.frames, "cpu_hours": r.cpu_hours, "runs": [r.name]}
+    except (ReportError, OSError, ValueError, KeyError):  # no metrics to count CPU-hours from
+        return note, {}
+    return note, {"frames": r.frames, "cpu_hours": r.cpu_hours, "runs": [r.name]}
 
 
 def claim_rows(roots: list[Path], judge_any_budget: bool = False) -> list[dict[str, Any]]:
@@ -159,16 +154,16 @@ def claim_rows(roots: list[Path], judge_any_budget: bool = False) -> list[dict[s
     rows = []
     for root in roots:
         outputs = find_outputs(root)
+        loaded: dict[Path, tuple] = {}  # each output and its run read once, however many claims use them
         for claim in ATTRIBUTION_CLAIMS:
             for (scen, run, mode), folder in outputs.items():
                 if scen != claim.scenario or mode != claim.mode:
                     continue
-                arrays, meta = load_output(folder)
+                if folder not in loaded:
+                    loaded[folder] = (*load_output(folder), *_attributed_run(Path(root) / "runs" / scen / run))
+                arrays, meta, note, compute = loaded[folder]
                 got = check(claim, arrays, meta)
                 by_numbers = "agree" if got["ok"] else "disagree"
-                run_dir = Path(root) / "runs" / scen / run
-                note = _budget_note(run_dir)
-                compute = _compute(run_dir)
                 rows.append({"id": claim.id, "figure": claim.figure, "scenario": scen, "study": f"attribution ({mode})",
                              "subject": run, "other": None, "metric": claim.test, "paper": claim.paper,
                              "text": claim.text, "value": got["value"], "lo": float("nan"), "hi": float("nan"),

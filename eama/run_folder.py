@@ -134,14 +134,35 @@ def remove_temp_files(run_dir: Path) -> None:
               f"{[str(f.relative_to(run_dir)) for f in stale]}", file=sys.stderr)
 
 
+def relocate_summary(summary: dict, run_dir: Path) -> dict:
+    """A summary read from `run_dir` with the paths it recorded under its old folder (summary.json stores
+    absolute paths; a copied or moved run would name where it was trained) rebased onto `run_dir`."""
+    old = summary.get("run_dir")
+    if not isinstance(old, str) or Path(old) == Path(run_dir):
+        return summary
+    new = str(run_dir)
+
+    def rebase(v):
+        if isinstance(v, str) and (v == old or v.startswith(old + "/")):
+            return new + v[len(old):]
+        if isinstance(v, dict):
+            return {k: rebase(x) for k, x in v.items()}
+        if isinstance(v, list):
+            return [rebase(x) for x in v]
+        return v
+
+    return rebase(summary)
+
+
 def read_summary(run_dir: Path, phases: list[dict]) -> dict | None:
-    """summary.json if it is there, parses and lists every phase (else None: write it again)."""
+    """summary.json if it is there, parses and lists every phase (else None: write it again), its paths
+    rebased onto `run_dir` (relocate_summary)."""
     try:
         done = json.loads((run_dir / SUMMARY).read_text())
     except (OSError, ValueError):
         return None
     names = [ph.get("name") for ph in done.get("phases", [])] if isinstance(done, dict) else None
-    return done if names == [p["name"] for p in phases] else None
+    return relocate_summary(done, run_dir) if names == [p["name"] for p in phases] else None
 
 
 def write_summary(run_dir: Path, summary: dict) -> dict:
@@ -185,4 +206,4 @@ def phase_results_from_metrics(run_dir: Path, phases: list[dict], counters: dict
 
 
 __all__ = ["RunDirError", "SUMMARY", "check_resume_overrides", "load_resumable", "make_run_dir", "phase_results_from_metrics",
-           "planned_run_dir", "read_summary", "remove_temp_files", "run_name", "write_atomic", "write_summary"]
+           "planned_run_dir", "read_summary", "relocate_summary", "remove_temp_files", "run_name", "write_atomic", "write_summary"]

@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from eama.config import TEAMS, Config, ConfigError, from_dict
+from eama.run_folder import relocate_summary
 
 CONF_DIR = Path(__file__).resolve().parent / "conf"  # shipped inside the package
 STUDY_FILE = "study.json"
@@ -321,7 +322,7 @@ def run_prepared(plan: StudyRun, log=None) -> dict[str, Any]:
         plan = prepare_run(original)  # again under the lock: another process may have finished it meanwhile
         log(f"eama.study: {cfg.study.name} / {cfg.scenario.label} / {plan.run_dir.name}: {plan.note}")
         if plan.action == "skip":
-            summary = json.loads((plan.run_dir / "summary.json").read_text())
+            summary = relocate_summary(json.loads((plan.run_dir / "summary.json").read_text()), plan.run_dir)
             summary["skipped"] = "finished"
         else:
             if plan.action == "restart":

@@ -206,3 +206,33 @@ def test_a_campaign_in_progress_reports_what_has_run(campaign, tmp_path):
     assert "## Studies with no runs yet (left out)\n\n- curriculum_ablation/2a1b" in (tmp_path / "rep" / "report.md").read_text()
     with pytest.raises(NoRunsYet, match="curriculum_ablation/2a1b' has no runs yet"):
         report([later], tmp_path / "rep2")
+
+
+def test_a_moved_study_names_where_its_runs_are_now(campaign, tmp_path):
+    """summary.json stores absolute paths; a copied pool (results/ into a new worktree) is skipped as
+    finished and reports its own folder, not the one it was trained in."""
+    from eama.experiment import compose_config
+    from eama.study import run_study_job
+
+    moved = tmp_path / "moved"
+    shutil.copytree(campaign["root"], moved, symlinks=True)
+    run = moved / "runs" / "2a1b" / "mat-cur_vs_mat-cur-s0"
+    stored = json.loads((run / "summary.json").read_text())
+    assert stored["run_dir"] == str(campaign["root"] / "runs" / "2a1b" / "mat-cur_vs_mat-cur-s0")
+    robust = [a if not a.startswith("study.root=") else f"study.root={moved}" for a in campaign["robust"]]
+    s = run_study_job(compose_config([*robust, "+matchup=mat-cur_vs_mat-cur"]))
+    assert s["skipped"] == "finished" and s["run_dir"] == str(run)
+    assert s["checkpoint"] == str(run / "checkpoints" / "last.pt") and Path(s["checkpoint"]).is_file()
+    assert [p["checkpoint"] for p in s["phases"]] == [str(run / "checkpoints" / f"{p['name']}.pt") for p in s["phases"]]
+    assert json.loads((run / "summary.json").read_text()) == stored  # the file itself is left as it was
+
+
+def test_relocate_summary_rebases_only_paths_under_the_old_folder():
+    from eama.run_folder import relocate_summary
+
+    old = {"run_dir": "/a/runs/x", "checkpoint": "/a/runs/x/checkpoints/last.pt", "other": "/a/runs/xy/f",
+           "video": {"strip": "/a/runs/x/s.png"}, "phases": [{"checkpoint": "/a/runs/x/c/p.pt"}], "n": 3}
+    new = relocate_summary(old, Path("/b/y"))
+    assert new == {"run_dir": "/b/y", "checkpoint": "/b/y/checkpoints/last.pt", "other": "/a/runs/xy/f",
+                   "video": {"strip": "/b/y/s.png"}, "phases": [{"checkpoint": "/b/y/c/p.pt"}], "n": 3}
+    assert relocate_summary(old, Path("/a/runs/x")) is old

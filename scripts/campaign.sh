@@ -7,13 +7,15 @@
 #     nohup scripts/campaign.sh 1 > campaign-s1.log 2>&1 &
 # Re-running continues: finished runs are skipped, an unfinished one resumes from its last.pt.
 # Chains must not share a seed (two processes never work on one run folder: eama.study locks it).
+# SCENARIO=2a1b scripts/campaign.sh K runs the same chain for another scenario (default 3a2b).
 # When runs finish: python -m eama.results studies/laptop results/laptop (in the main checkout).
 set -euo pipefail
 SEED=${1:?usage: scripts/campaign.sh SEED [PYTHON]}
 PY=${2:-.venv/bin/python}
+SCENARIO=${SCENARIO:-3a2b}
 cd "$(dirname "$0")/.."
 export MUJOCO_GL=egl OMP_WAIT_POLICY=PASSIVE
 for study in arch_robustness arch_ablation paper; do
-  nice -n 10 "$PY" -m eama.train -m +study=$study scenario=3a2b experiment=laptop seed="$SEED" logger=csv \
+  nice -n 10 "$PY" -m eama.train -m +study=$study scenario="$SCENARIO" experiment=laptop seed="$SEED" logger=csv \
       train.update_threads=1 logger.progress_bar=false logger.print_every=25
 done

@@ -94,6 +94,7 @@ class RunData:
     frames: int = 0
     wall_s: float = 0.0
     cores: int | None = None
+    cpu_s: float | None = None  # CPU-seconds, each session's epochs at that session's cores (session_cpu_seconds)
     code: dict = field(default_factory=dict)
 
     def first(self, which: str) -> float:
@@ -108,7 +109,31 @@ class RunData:
 
     @property
     def cpu_hours(self) -> float | None:
+        if self.cpu_s is not None:
+            return self.cpu_s / 3600.0
         return None if self.cores is None else self.wall_s * self.cores / 3600.0
+
+
+def session_cpu_seconds(sessions: list[dict], metrics: dict) -> float | None:
+    """Training CPU-seconds of a run trained over several (re)starts: each epoch's time/collect_s +
+    time/train_s (they sum to counters.wall_time_s) times the cores of the session that trained it
+    (epochs start_epoch + 1 .. the next session's start_epoch). None without cores or epoch times."""
+    cores = [int(s.get("cores") or 0) for s in sessions]
+    if not sessions or not all(cores):
+        return None
+    times: dict[int, float] = {}
+    for name in ("time/collect_s", "time/train_s"):
+        last = dict(metrics.get(name, []))  # one value per epoch (a repeated epoch: its latest row)
+        for e, v in last.items():
+            times[e] = times.get(e, 0.0) + v
+    if not times:
+        return None
+    starts = [int(s.get("start_epoch") or 0) for s in sessions]
+    total = 0.0
+    for e, t in times.items():
+        k = max((i for i, s0 in enumerate(starts) if s0 < e), default=0)
+        total += t * cores[k]
+    return total
 
 
 def _series(metrics: dict, name: str, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
@@ -151,6 +176,8 @@ def load_run(run: Path) -> RunData:
     sessions = read_provenance(run).get("sessions") or []
     if sessions:
         data.cores = int(sessions[-1].get("cores") or 0) or None
+        if len({s.get("cores") for s in sessions}) > 1:  # resumed on other hardware: price each session's epochs
+            data.cpu_s = session_cpu_seconds(sessions, m)
     ev = m.get("eval/ants_win_rate", [])
     if ev:
         last = max(e for e, _ in ev)

@@ -86,6 +86,12 @@ def collect_runs(paths: list[str | Path], log=None) -> list[Path]:
             log(f"eama.crossplay: {r} is not finished (no summary.json); left out")
     if not finished:
         raise CrossplayError(f"none of the runs under {[str(p) for p in paths]} is finished (summary.json)")
+    by_name: dict[str, Path] = {}
+    for r in finished:  # policies are keyed by run name in the matrix, the ratings and the tables
+        if r.name in by_name:
+            raise CrossplayError(f"two different runs are named {r.name!r}: {str(by_name[r.name])!r} and {str(r)!r}; "
+                                 "give the runs of one pool (or the pool and its export, not both)")
+        by_name[r.name] = r
     return sorted(finished, key=lambda r: r.name)
 
 

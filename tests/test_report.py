@@ -48,3 +48,21 @@ def test_cpu_hours_of_a_resumed_run_count_each_session_at_its_own_cores(tmp_path
     sessions = ({"cores": 2, "start_epoch": 0}, {"cores": 16, "start_epoch": 10})
     r = load_run(make_run(tmp_path / "run-s1", epochs=10, sessions=sessions, epoch_time=lambda e: 360.0))
     assert r.cpu_hours == pytest.approx(2.0)
+
+
+def test_crossplay_refuses_two_different_runs_of_one_name(tmp_path):
+    # The matrix, the ratings and the tables key policies by run name: two runs named alike (a pool and
+    # another root, say) would overwrite each other's pairings silently.
+    from eama.crossplay import CrossplayError, collect_runs
+
+    for root in ("laptop", "smoke"):
+        run = tmp_path / root / "mat-cur_vs_mat-cur-s0"
+        (run / "checkpoints").mkdir(parents=True)
+        (run / "config.json").write_text("{}")
+        (run / "summary.json").write_text("{}")
+    with pytest.raises(CrossplayError, match="mat-cur_vs_mat-cur-s0"):
+        collect_runs([tmp_path / "laptop" / "mat-cur_vs_mat-cur-s0", tmp_path / "smoke" / "mat-cur_vs_mat-cur-s0"],
+                     log=lambda msg: None)
+    # the same run named twice (and a link to it) is one policy
+    (tmp_path / "link").symlink_to(tmp_path / "laptop" / "mat-cur_vs_mat-cur-s0")
+    assert len(collect_runs([tmp_path / "laptop" / "mat-cur_vs_mat-cur-s0", tmp_path / "link"], log=lambda m: None)) == 1

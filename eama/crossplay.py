@@ -99,6 +99,7 @@ def load_policies(runs: list[Path], scenario: str | None = None) -> tuple[list[P
     """(ants policies, bugs policies, scenario, arena overrides) from the runs' last checkpoints."""
     from eama.checkpoint import CheckpointError, env_overrides, load_checkpoint, team_model
     from eama.config import from_dict
+    from eama.evaluate import arena_differences
     from eama.study import matchup_name, team_training
 
     cks = {}
@@ -118,12 +119,14 @@ def load_policies(runs: list[Path], scenario: str | None = None) -> tuple[list[P
         shown = ", ".join(f"{s} (e.g. {r})" for s, r in scenarios.items())
         raise CrossplayError(f"runs of different scenarios cannot meet: {shown}; give the runs of one scenario, or "
                              "pick one with --scenario")
-    arenas: dict[str, Path] = {}
-    for r, ck in cks.items():
-        arenas.setdefault(json.dumps(env_overrides(ck), sort_keys=True), r)
-    if len(arenas) > 1:
-        shown = "; ".join(f"{a} (e.g. {r})" for a, r in arenas.items())
-        raise CrossplayError(f"runs trained in different arenas (scenario.env overrides): {shown}; cross-play needs one arena")
+    scen = next(iter(scenarios))
+    first, arena = next(iter(cks)), env_overrides(next(iter(cks.values())))
+    for r, ck in cks.items():  # one game: settings that only change speed (physics.nthread) may differ
+        diff = arena_differences(scen, arena, env_overrides(ck))
+        if diff:
+            shown = ", ".join(f"{k}: {a!r} vs {b!r}" for k, (a, b) in diff.items())
+            raise CrossplayError(f"runs trained in different arenas (scenario.env overrides): {str(first)!r} and "
+                                 f"{str(r)!r} differ in {shown}; cross-play needs one arena")
     ants, bugs = [], []
     for r, ck in cks.items():
         cfg = from_dict(ck["config"])
@@ -131,7 +134,7 @@ def load_policies(runs: list[Path], scenario: str | None = None) -> tuple[list[P
             model, arch = team_model(ck, team)
             bucket.append(Policy(team=team, run=r, run_name=r.name, config=f"{arch}-{team_training(cfg, team)}",
                                  matchup=matchup_name(cfg), seed=cfg.seed, model=model.eval()))
-    return ants, bugs, next(iter(scenarios)), json.loads(next(iter(arenas)))
+    return ants, bugs, scen, arena
 
 
 # ------------------------------------------------------------------ playing

@@ -236,3 +236,31 @@ def test_relocate_summary_rebases_only_paths_under_the_old_folder():
     assert new == {"run_dir": "/b/y", "checkpoint": "/b/y/checkpoints/last.pt", "other": "/a/runs/xy/f",
                    "video": {"strip": "/b/y/s.png"}, "phases": [{"checkpoint": "/b/y/c/p.pt"}], "n": 3}
     assert relocate_summary(old, Path("/a/runs/x")) is old
+
+
+def test_crossplay_needs_one_arena_but_not_one_thread_count(campaign, tmp_path):
+    """Runs trained with another physics.nthread (another machine) play one game; another ring radius
+    is another arena, refused with the key named."""
+    import torch
+
+    from eama.crossplay import CrossplayError, load_policies
+
+    pool = campaign["root"] / "runs" / "2a1b"
+    names = ("mat-cur_vs_mlp-cur-s0", "mlp-cur_vs_mlp-cur-s0")
+    runs = [tmp_path / n for n in names]
+    for n, r in zip(names, runs):
+        shutil.copytree(pool / n, r)
+
+    def set_env(run, env):
+        path = run / "checkpoints" / "last.pt"
+        ck = torch.load(path, weights_only=False)
+        for section, fields in env.items():  # onto the run's own (the smoke size sets episode_steps)
+            ck["config"].setdefault("env", {}).setdefault(section, {}).update(fields)
+        torch.save(ck, path)
+
+    set_env(runs[1], {"physics": {"nthread": 3}})
+    ants, bugs, scen, _ = load_policies(runs)
+    assert scen == "2a1b" and len(ants) == len(bugs) == 2
+    set_env(runs[1], {"arena": {"radius": 4.0}})
+    with pytest.raises(CrossplayError, match=r"different arenas.*arena__radius: .* vs 4\.0; cross-play needs one arena"):
+        load_policies(runs)

@@ -1,8 +1,9 @@
 """`python -m eama.results <study root> <dest>`: copy what the report and cross-play need into a folder
 meant for git (e.g. results/laptop): per finished run its config, metrics, summary,
 provenance, curves and episode strip, and its final team weights without the optimiser states;
-per study its study.json. Unfinished runs are listed, not copied; existing files are replaced only
-by the same run's newer export (a run's folder is its identity).
+per study its study.json. Unfinished runs are listed, not copied; a run exported before is exported
+again over its old copy (a run's folder is its identity), and one whose summary.json changed (it was
+trained again) is listed as replaced (git keeps the old one).
 
     python -m eama.results studies/laptop results/laptop
     python -m eama.report results/laptop          # the report reads the exported tree as it is
@@ -49,7 +50,7 @@ def export(root: str | Path, dest: str | Path) -> dict[str, list[str]]:
     pools = sorted(p for p in (root / "runs").glob("*") if p.is_dir()) if (root / "runs").is_dir() else []
     if not pools:
         raise SystemExit(f"eama.results: {str(root)!r} holds no run pool (expected {root}/runs/<scenario>/<run>/)")
-    out: dict[str, list[str]] = {"exported": [], "unfinished": []}
+    out: dict[str, list[str]] = {"exported": [], "unfinished": [], "replaced": []}
     for pool in pools:
         for run in sorted(p for p in pool.iterdir() if p.is_dir() and not p.name.startswith(".")):
             rel = run.relative_to(root)
@@ -57,6 +58,8 @@ def export(root: str | Path, dest: str | Path) -> dict[str, list[str]]:
                 out["unfinished"].append(str(rel))
                 continue
             target = dest / rel
+            if (target / "summary.json").is_file() and (target / "summary.json").read_bytes() != (run / "summary.json").read_bytes():
+                out["replaced"].append(str(rel))
             target.mkdir(parents=True, exist_ok=True)
             for name in RUN_FILES:
                 if (run / name).is_file():
@@ -80,6 +83,8 @@ def main(argv: list[str] | None = None) -> None:
     out = export(args.root, args.dest)
     print(f"exported {len(out['exported'])} finished run(s) to {args.dest}; "
           f"{len(out['unfinished'])} unfinished left out: {out['unfinished'] or 'none'}", file=sys.stderr)
+    if out["replaced"]:
+        print(f"replaced earlier exports of runs trained again: {out['replaced']}", file=sys.stderr)
     print(json.dumps(out))
 
 

@@ -183,6 +183,14 @@ def test_exported_results_report_and_crossplay_like_the_pool(campaign, tmp_path)
     res = crossplay_main([str(tmp_path / "results"), "--episodes", "2", "--envs-per-pairing", "2", "--bootstrap",
                           "5", "--out", str(tmp_path / "xp")])
     assert len(res["records"]) == 16
+    # Exported again: the same runs, nothing listed as replaced; an export whose run was trained again since
+    # (here: its old summary differs) is replaced by the new one and listed.
+    assert export(campaign["root"], tmp_path / "results")["replaced"] == []
+    old = tmp_path / "results" / out["exported"][1] / "summary.json"
+    old.write_text(old.read_text().replace('"phases"', '"phases_of_an_older_training"', 1))
+    again = export(campaign["root"], tmp_path / "results")
+    assert again["replaced"] == [out["exported"][1]] and again["exported"] == out["exported"]
+    assert old.read_bytes() == (campaign["root"] / out["exported"][1] / "summary.json").read_bytes()
     with pytest.raises(SystemExit, match="holds no run pool"):
         export(tmp_path / "nothing", tmp_path / "x")
 

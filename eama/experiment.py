@@ -308,7 +308,7 @@ class Experiment:
         collector = self.make_collector(phase["stages"])
         self.stats.reset(cfg.collector.num_envs)
         try:
-            t0 = time.perf_counter()
+            t0, p0 = time.perf_counter(), time.process_time()
             for data in collector:
                 t_collect = time.perf_counter() - t0
                 if data.ndim != 2:  # [num_envs, horizon]
@@ -334,6 +334,8 @@ class Experiment:
                 metrics.update({"time/collect_s": t_collect, "time/train_s": t_train,
                                 "time/frames_per_s": frames / max(t_collect + t_train, 1e-9),
                                 "time/env_frames_per_s": frames / max(t_collect, 1e-9)})
+                if cfg.collector.num_workers == 1:  # all simulation in this process: its CPU time is the run's
+                    metrics["time/cpu_s"] = time.process_time() - p0
                 self.callbacks.on_batch_end(self, data, metrics)
                 self.log(metrics, phase["name"])
                 # (not at the phase's last epoch: the phase-end evaluation follows, the same episodes)
@@ -346,7 +348,7 @@ class Experiment:
                     break
                 if cfg.train.checkpoint_every and c["epoch"] % cfg.train.checkpoint_every == 0:
                     self.save("last")
-                t0 = time.perf_counter()
+                t0, p0 = time.perf_counter(), time.process_time()
         finally:
             collector.shutdown()
 

@@ -213,13 +213,17 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
     commits = sorted({(r.code.get("commit") or "unknown", r.code.get("dirty")) for r in all_runs.values()},
                      key=str)
     unknown = sum(r.cpu_hours is None for r in all_runs.values())  # no cores recorded (provenance.json)
+    measured = sum(r.cpu_measured for r in all_runs.values())
+    how = ("process CPU time logged per epoch" if measured == len(all_runs) else
+           "training wall time x cores available to the job"
+           + (f"; measured process CPU time for {measured} of the runs" if measured else ""))
     uncounted = f"; {unknown} run(s) of unknown cores not counted" if unknown else ""
     L = ["# eama study report", "",
          f"Studies: {', '.join(f'{s.name}/{s.scenario}' for s in studies)}; experiment size(s): "
          f"{', '.join(sorted({s.experiment for s in studies}))}; {len(all_runs)} finished runs, "
          f"{_frames(sum(r.frames for r in all_runs.values()))} frames, "
          f"{_cpu(sum(r.cpu_hours or 0 for r in all_runs.values()))} CPU-hours "
-         f"(training wall time x cores available to the job{uncounted}).",
+         f"({how}{uncounted}).",
          "Code: " + ", ".join(f"{c[:10] if c != 'unknown' else c}{' (dirty)' if d else ''}" for c, d in commits) + ".",
          ""]
     for scen in scenarios:

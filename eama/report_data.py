@@ -94,7 +94,8 @@ class RunData:
     frames: int = 0
     wall_s: float = 0.0
     cores: int | None = None
-    cpu_s: float | None = None  # CPU-seconds, each session's epochs at that session's cores (session_cpu_seconds)
+    cpu_s: float | None = None  # CPU-seconds: measured (time/cpu_s), else each session's epochs at its cores
+    cpu_measured: bool = False  # cpu_s is the process CPU time logged per epoch, not wall time x cores
     code: dict = field(default_factory=dict)
 
     def first(self, which: str) -> float:
@@ -178,6 +179,9 @@ def load_run(run: Path) -> RunData:
         data.cores = int(sessions[-1].get("cores") or 0) or None
         if len({s.get("cores") for s in sessions}) > 1:  # resumed on other hardware: price each session's epochs
             data.cpu_s = session_cpu_seconds(sessions, m)
+    cpu = dict(m.get("time/cpu_s", []))  # measured in every trained epoch (one collector process): used as is
+    if cpu and set(cpu) == {e for e, _ in m.get("time/collect_s", [])}:
+        data.cpu_s, data.cpu_measured = float(sum(cpu.values())), True
     ev = m.get("eval/ants_win_rate", [])
     if ev:
         last = max(e for e, _ in ev)

@@ -50,6 +50,21 @@ def test_cpu_hours_of_a_resumed_run_count_each_session_at_its_own_cores(tmp_path
     assert r.cpu_hours == pytest.approx(2.0)
 
 
+def test_measured_cpu_time_replaces_wall_time_times_cores_only_when_every_epoch_has_it(tmp_path):
+    # Two trainings sharing 2 cores: 10 epochs of 360 s wall, 300 CPU-s each -> 3000 CPU-s (not 7200).
+    def with_cpu(run, epochs):
+        with open(run / "metrics.csv", "a", newline="") as f:
+            for e in epochs:
+                csv.writer(f).writerow([e, 0, "stage1" if e <= 5 else "stage2", "time/cpu_s", 300.0])
+        return run
+
+    r = load_run(with_cpu(make_run(tmp_path / "a-s0", epochs=10, epoch_time=lambda e: 360.0), range(1, 11)))
+    assert r.cpu_measured and r.cpu_hours == pytest.approx(3000 / 3600)
+    # measured in only some epochs (a run resumed under code that logs it): wall time x cores, 2 CPU-hours
+    r = load_run(with_cpu(make_run(tmp_path / "b-s0", epochs=10, epoch_time=lambda e: 360.0), range(6, 11)))
+    assert not r.cpu_measured and r.cpu_hours == pytest.approx(2.0)
+
+
 def test_crossplay_refuses_two_different_runs_of_one_name(tmp_path):
     # The matrix, the ratings and the tables key policies by run name: two runs named alike (a pool and
     # another root, say) would overwrite each other's pairings silently.
@@ -66,3 +81,20 @@ def test_crossplay_refuses_two_different_runs_of_one_name(tmp_path):
     # the same run named twice (and a link to it) is one policy
     (tmp_path / "link").symlink_to(tmp_path / "laptop" / "mat-cur_vs_mat-cur-s0")
     assert len(collect_runs([tmp_path / "laptop" / "mat-cur_vs_mat-cur-s0", tmp_path / "link"], log=lambda m: None)) == 1
+
+
+def test_a_training_logs_its_process_cpu_time_within_wall_time_times_cores(smoke_run):
+    # Bounds from the definition: CPU time is positive and at most the epoch's wall time on every core.
+    from pathlib import Path
+
+    from eama.metrics_log import read_metrics
+    from eama.provenance import available_cores
+
+    run = Path(smoke_run()["run_dir"])
+    m = read_metrics(run)
+    cpu, collect, train = (dict(m[k]) for k in ("time/cpu_s", "time/collect_s", "time/train_s"))
+    assert set(cpu) == set(collect) == set(range(1, len(collect) + 1))
+    for e, c in cpu.items():
+        assert 0 < c <= (collect[e] + train[e]) * available_cores() * 1.05 + 0.05, e
+    r = load_run(run)
+    assert r.cpu_measured and r.cpu_hours == pytest.approx(sum(cpu.values()) / 3600)

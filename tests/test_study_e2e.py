@@ -209,12 +209,16 @@ def test_a_campaign_in_progress_reports_what_has_run(campaign, tmp_path):
     doc.update(name="curriculum_ablation", conditions={"mlp-cur_vs_mlp-composite": "curriculum ants",
                                                        "mlp-composite_vs_mlp-composite": "non-curriculum ants"})
     (later / "study.json").write_text(json.dumps(doc))
-    (root / "runs" / "2a1b" / "mlp-cur_vs_mlp-cur-s0" / "provenance.json").unlink()  # a run of unknown cores
+    old_run = root / "runs" / "2a1b" / "mlp-cur_vs_mlp-cur-s0"  # as if from before time/cpu_s, of unknown cores
+    (old_run / "provenance.json").unlink()
+    lines = (old_run / "metrics.csv").read_text().splitlines()
+    (old_run / "metrics.csv").write_text("\n".join(x for x in lines if ",time/cpu_s," not in x) + "\n")
     out = report([root], tmp_path / "rep")
     assert {s["name"] for s in out["studies"]} == {"arch_ablation", "arch_robustness"}
     md = (tmp_path / "rep" / "report.md").read_text()
     assert "## Studies with no runs yet (left out)\n\n- curriculum_ablation/2a1b" in md
-    assert "4 finished runs" in md and "cores available to the job; 1 run(s) of unknown cores not counted)." in md
+    assert "4 finished runs" in md and ("CPU-hours (training wall time x cores available to the job; measured process "
+                                        "CPU time for 3 of the runs; 1 run(s) of unknown cores not counted).") in md
     with pytest.raises(NoRunsYet, match="curriculum_ablation/2a1b' has no runs yet"):
         report([later], tmp_path / "rep2")
 

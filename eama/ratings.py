@@ -7,8 +7,9 @@ Every game is an ants policy i against a bugs policy j; the model is
 with h the ants' side advantage (the game is asymmetric: the two teams are different bodies). A
 draw counts half a win for each side (the usual convention of Elo and of Bradley-Terry with ties
 split). Only a_i - b_j + h is seen in the data, so the scale has two free offsets; they are fixed by
-centring each team's ratings (mean a = mean b = 0), which a small ridge prior (lambda/2)(|a|^2 + |b|^2)
-also enforces at its optimum and which keeps the estimates finite for perfect records. Ratings are
+centring each team's ratings (mean a = mean b = 0) after the fit. A small ridge prior
+(lambda/2)(|a|^2 + |b|^2 + h^2) keeps every estimate finite for perfect records (h too: when the ants
+win every game, the likelihood alone would push h to infinity); the centring moves no prediction. Ratings are
 then comparable within a team directly and across teams through h: ants i beats bugs j with
 probability sigmoid(a_i - b_j + h). `elo()` turns logits into Elo points (400 / ln 10 per logit).
 
@@ -67,7 +68,7 @@ def fit_bradley_terry(scores, games, ridge: float = 1e-2, tol: float = 1e-10, ma
     def objective(theta):
         z = design(theta)
         ll = (s * -np.logaddexp(0, -z) + (n - s) * -np.logaddexp(0, z)).sum()
-        return -ll + 0.5 * ridge * (theta[:A + B] ** 2).sum()
+        return -ll + 0.5 * ridge * (theta ** 2).sum()
 
     f = objective(theta)
     for it in range(1, max_iter + 1):
@@ -75,7 +76,7 @@ def fit_bradley_terry(scores, games, ridge: float = 1e-2, tol: float = 1e-10, ma
         r = s - n * p  # d ll / d z
         w = n * p * (1 - p)  # -d2 ll / d z2
         grad = np.concatenate([-r.sum(1), r.sum(0), [-r.sum()]])
-        grad[:A + B] += ridge * theta[:A + B]
+        grad += ridge * theta
         H = np.zeros((A + B + 1, A + B + 1))
         H[:A, :A] = np.diag(w.sum(1))
         H[A:A + B, A:A + B] = np.diag(w.sum(0))
@@ -84,7 +85,7 @@ def fit_bradley_terry(scores, games, ridge: float = 1e-2, tol: float = 1e-10, ma
         H[-1, -1] = w.sum()
         H[:A, -1] = H[-1, :A] = w.sum(1)
         H[A:A + B, -1] = H[-1, A:A + B] = -w.sum(0)
-        H[:A + B, :A + B] += ridge * np.eye(A + B)
+        H += ridge * np.eye(A + B + 1)
         step = np.linalg.lstsq(H, grad, rcond=None)[0]
         t = 1.0
         while True:  # backtracking keeps every step a descent step
@@ -97,7 +98,7 @@ def fit_bradley_terry(scores, games, ridge: float = 1e-2, tol: float = 1e-10, ma
         if np.abs(t * step).max() < tol or abs(f_old - f) < tol * max(1.0, abs(f)):
             break
     a, b, h = theta[:A].copy(), theta[A:A + B].copy(), float(theta[-1])
-    # The ridge optimum is centred already; remove round-off so that the convention holds exactly.
+    # Centre each team (a shift of a and b against h changes no a_i - b_j + h).
     h += a.mean() - b.mean()
     a -= a.mean()
     b -= b.mean()

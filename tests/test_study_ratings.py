@@ -53,3 +53,14 @@ def test_perfect_records_stay_finite_and_bootstrap_covers_the_fit():
     assert (r.ants_ci[:, 0] <= r.ants + 1e-9).all() and (r.ants + 1e-9 >= r.ants_ci[:, 0]).all()
     assert (r.ants <= r.ants_ci[:, 1] + 1e-9).all() and r.side_ci[0] <= r.side <= r.side_ci[1]
     assert float(elo(1.0)) == pytest.approx(1500 + 400 / math.log(10)) and ELO_PER_LOGIT == pytest.approx(173.7, abs=0.1)
+
+
+def test_a_side_that_wins_every_game_gets_a_finite_side_term_at_the_ridge_optimum():
+    # One pairing, 10 of 10 won. The ridge (lambda/2)(a^2 + b^2 + h^2) on z = a - b + h is smallest at
+    # a = -b = h = z/3, i.e. (lambda/2) z^2 / 3, so the optimum solves 10 (1 - sigmoid(z)) = lambda z / 3;
+    # after centring, the side term is all of z.
+    lam = 1e-2
+    r = fit_bradley_terry([[10]], [[10]], ridge=lam)
+    z = r.side
+    assert r.iterations < 100 and 3 < z < 15
+    assert 10 * (1 - 1 / (1 + math.exp(-z))) == pytest.approx(lam * z / 3, rel=1e-6)

@@ -31,11 +31,12 @@ from eama.probes import self_xy_index
 NEAR = 1.5  # [m] ants within this planar distance of a bug count for its encirclement
 OUTWARD_EPS = 1e-3  # [m] a bug "moved outward" when its distance from the centre grew by more than this in a step
 CONTACT_TOL = 1e-4  # [m] contacts with penetration distance <= this count (MuJoCo reports dist <= margin)
-METRICS = ("spacing", "collinearity", "coverage", "multi_contact", "joint_push")
+METRICS = ("spacing", "collinearity", "coverage", "contact", "multi_contact", "joint_push")
 DESCRIPTIONS = {
     "spacing": "mean pairwise distance of the alive ants [m]",
     "collinearity": "1 - lambda_min/lambda_max of the alive ants' 2-D position covariance (1: a rod)",
     "coverage": f"1 - largest angular gap / 2 pi of the ants within {NEAR} m around each alive bug (mean over bugs)",
+    "contact": "fraction of steps in which some bug touches an ant (do the teams fight at all?)",
     "multi_contact": "fraction of steps in which some bug touches >= 2 ants",
     "joint_push": "fraction of steps in which a bug touched by >= 2 ants moves outward",
 }
@@ -203,6 +204,7 @@ def step_metrics(ants_xy, ants_alive, bugs_xy, bugs_alive, contacts, bugs_xy_nex
     return {"spacing": pairwise_spacing(ants_xy, ants_alive),
             "collinearity": collinearity(ants_xy, ants_alive),
             "coverage": coverage,
+            "contact": (counts >= 1).any(-1).astype(np.float64),
             "multi_contact": (counts >= 2).any(-1).astype(np.float64),
             "joint_push": joint_pushes(contacts, ants_alive, bugs_alive, bugs_xy, bugs_xy_next).any(-1)
             .astype(np.float64)}

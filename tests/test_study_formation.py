@@ -64,6 +64,22 @@ def test_contacts_and_joint_pushes_from_arrays():
     assert joint_pushes(c, None, [False, True], bug, nxt).tolist() == [False, False]
 
 
+def test_contact_counts_one_ant_multi_contact_two_and_dead_agents_none():
+    from eama.formation import step_metrics
+
+    xy = np.zeros((3, 3, 2))  # 3 worlds, 3 ants; geometry does not enter these two metrics
+    bugs = np.zeros((3, 2, 2))
+    c = np.zeros((3, 3, 2), dtype=bool)
+    c[0, 1, 0] = True  # world 0: one ant on bug 0
+    c[1, 0, 1] = c[1, 2, 1] = True  # world 1: two ants on bug 1
+    c[2, 0, 0] = c[2, 1, 0] = True  # world 2: two ants on bug 0, which is out of play
+    bugs_alive = np.array([[True, True], [True, True], [False, True]])
+    m = step_metrics(xy, np.ones((3, 3), bool), bugs, bugs_alive, c, bugs)
+    assert m["contact"].tolist() == [1.0, 1.0, 0.0] and m["multi_contact"].tolist() == [0.0, 1.0, 0.0]
+    ants_alive = np.array([[True, False, True], [True, True, True], [True, True, True]])  # world 0's toucher is out
+    assert step_metrics(xy, ants_alive, bugs, bugs_alive, c, bugs)["contact"].tolist() == [0.0, 1.0, 0.0]
+
+
 def scripted_episode_env():
     # The paper profile's bodies: the distances below are placed against their reach (bug 0.73 m).
     env = make_env("3a1b", num_envs=1, seed=0, arena__radius=9.0, arena__episode_steps=3, profile="paper")
@@ -118,7 +134,7 @@ def test_recorder_measures_the_episodes_play_episodes_counts():
     assert cov[0] == pytest.approx(0.5)
     assert series["spacing"][1][0] == pytest.approx((1.4 + 2 * math.hypot(0.7, 3.0)) / 3, rel=1e-6)
     assert series["collinearity"][1][0] == pytest.approx(1 - (2 * 0.49 / 3) / 2, rel=1e-5)
-    assert series["multi_contact"][1][0] == 1.0
+    assert series["multi_contact"][1][0] == 1.0 and series["contact"][1][0] == 1.0
     summary = rec.summary(s["results"])
     assert summary["eval/formation/episodes"] == 2.0
     assert 1 / 3 <= summary["eval/formation/multi_contact"] <= 1.0

@@ -261,7 +261,7 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
             cpu = [r.cpu_hours for r in c.runs]
             L.append(f"| {s.scenario} | {s.name} | {c.label} | {c.matchup} | {len(c.runs)} | {_fmt(*s1[:3])} | "
                      f"{_fmt(*s2[:3])} | {ev_s} | {_frames(sum(r.frames for r in c.runs))} | "
-                     f"{_cpu(None if None in cpu else sum(cpu))} |")
+                     f"{_cpu(None if None in cpu else sum(cpu)) if cpu else '-'} |")
             table.append({"scenario": s.scenario, "study": s.name, "condition": c.label, "matchup": c.matchup,
                           "seeds": [r.seed for r in c.runs], "stage1_reward": s1, "train_win_rate": s2,
                           "eval_wins": k, "eval_episodes": n,

@@ -209,13 +209,20 @@ def test_a_campaign_in_progress_reports_what_has_run(campaign, tmp_path):
     doc.update(name="curriculum_ablation", conditions={"mlp-cur_vs_mlp-composite": "curriculum ants",
                                                        "mlp-composite_vs_mlp-composite": "non-curriculum ants"})
     (later / "study.json").write_text(json.dumps(doc))
+    partial = root / "curriculum_robustness" / "2a1b"  # one condition has run, the other not yet
+    partial.mkdir(parents=True)
+    doc.update(study="curriculum_robustness", conditions={"mlp-cur_vs_mlp-cur": "curriculum ants",
+                                                         "mlp-composite_vs_mlp-cur": "non-curriculum ants"})
+    (partial / "study.json").write_text(json.dumps(doc))
     old_run = root / "runs" / "2a1b" / "mlp-cur_vs_mlp-cur-s0"  # as if from before time/cpu_s, of unknown cores
     (old_run / "provenance.json").unlink()
     lines = (old_run / "metrics.csv").read_text().splitlines()
     (old_run / "metrics.csv").write_text("\n".join(x for x in lines if ",time/cpu_s," not in x) + "\n")
     out = report([root], tmp_path / "rep")
-    assert {s["name"] for s in out["studies"]} == {"arch_ablation", "arch_robustness"}
+    assert {s["name"] for s in out["studies"]} == {"arch_ablation", "arch_robustness", "curriculum_robustness"}
     md = (tmp_path / "rep" / "report.md").read_text()
+    # the condition without runs: nothing measured, no compute (not "0 CPU-s")
+    assert "| 2a1b | curriculum_robustness | non-curriculum ants | mlp-composite_vs_mlp-cur | 0 | - | - | - | - | - |" in md
     assert "## Studies with no runs yet (left out)\n\n- curriculum_ablation/2a1b" in md
     assert "4 finished runs" in md and ("CPU-hours (training wall time x cores available to the job; measured process "
                                         "CPU time for 3 of the runs; 1 run(s) of unknown cores not counted).") in md

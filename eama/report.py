@@ -239,9 +239,10 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
           "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in claims:
         cond = c["subject"] + (f" - {c['other']}" if c["other"] else "")
+        cpu = _cpu(c.get("cpu_hours")) if c.get("frames") else "-"  # no runs behind it: nothing was spent
         L.append(f"| {c['id']}: {c['text']} | {c['figure']} | {c['scenario']} | {c['study']} | {cond} ({c['metric']}) | "
                  f"{c['paper']} | {_fmt(c['value'], c['lo'], c['hi'])} | {c['seeds']} | **{c['verdict']}** | "
-                 f"{c.get('note', '')} | {c.get('eval', '')} | {_frames(c.get('frames'))} | {_cpu(c.get('cpu_hours'))} |")
+                 f"{c.get('note', '')} | {c.get('eval', '')} | {_frames(c.get('frames'))} | {cpu} |")
     if not claims:
         L.append("| (no study of this report has a claim in the paper) |||||||||||")
     L += ["", "## Final numbers per condition", "",

@@ -120,7 +120,8 @@ def load_policies(runs: list[Path], scenario: str | None = None) -> tuple[list[P
         raise CrossplayError(f"runs of different scenarios cannot meet: {shown}; give the runs of one scenario, or "
                              "pick one with --scenario")
     scen = next(iter(scenarios))
-    first, arena = next(iter(cks)), env_overrides(next(iter(cks.values())))
+    first = next(iter(cks))
+    arena = env_overrides(cks[first])
     for r, ck in cks.items():  # one game: settings that only change speed (physics.nthread) may differ
         diff = arena_differences(scen, arena, env_overrides(ck))
         if diff:

@@ -177,11 +177,11 @@ def load_run(run: Path) -> RunData:
     sessions = read_provenance(run).get("sessions") or []
     if sessions:
         data.cores = int(sessions[-1].get("cores") or 0) or None
-        if len({s.get("cores") for s in sessions}) > 1:  # resumed on other hardware: price each session's epochs
-            data.cpu_s = session_cpu_seconds(sessions, m)
     cpu = dict(m.get("time/cpu_s", []))  # measured in every trained epoch (one collector process): used as is
     if cpu and set(cpu) == {e for e, _ in m.get("time/collect_s", [])}:
         data.cpu_s, data.cpu_measured = float(sum(cpu.values())), True
+    elif len({s.get("cores") for s in sessions}) > 1:  # resumed on other hardware: price each session's epochs
+        data.cpu_s = session_cpu_seconds(sessions, m)
     ev = m.get("eval/ants_win_rate", [])
     if ev:
         last = max(e for e, _ in ev)

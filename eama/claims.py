@@ -7,6 +7,7 @@ says about it. Quantities (eama/report.py computes them per seed, then mean and 
 - stage1_reward: the ants' stage-1 reward per agent and episode at the end of stage 1 (mean of the
   last 10% of the stage-1 epochs; collection/ants/probe/stage1_episode_reward, eama/probes.py);
 - stage1_rise: that value minus the mean of the first 10% of stage-1 epochs;
+- stage1_peak: the highest mean over any 10% of consecutive stage-1 epochs (for "stays below ... throughout");
 - stage2_win_rate: the ants' training win rate (last 200 episodes) at the end of training (mean of
   the last 10% of the stage-2 epochs).
 
@@ -25,7 +26,7 @@ class Claim:
     figure: str
     scenario: str
     study: str
-    metric: str  # stage1_reward | stage1_rise | stage2_win_rate
+    metric: str  # stage1_reward | stage1_rise | stage1_peak | stage2_win_rate
     kind: str  # approx | below | above | range | diff_approx | diff_range
     subject: str  # condition label
     value: float | None = None
@@ -56,12 +57,12 @@ CLAIMS: tuple[Claim, ...] = (
     # ---- 3 Ants vs 2 Bugs (main text) ---------------------------------------------------------
     _c("5a", "Fig. 5", "3a2b", CA, "stage1_rise", "above", CUR, value=0.0, text="curriculum ants' reward rises steadily"),
     _c("5b", "Fig. 5", "3a2b", CR, "stage1_rise", "above", CUR, value=0.0, text="curriculum ants' reward rises steadily"),
-    _c("5c", "Fig. 5", "3a2b", CA, "stage1_reward", "below", NON, value=1.0, text="non-curriculum ants stay near zero or below 1.0"),
-    _c("5d", "Fig. 5", "3a2b", CR, "stage1_reward", "below", NON, value=1.0, text="non-curriculum ants stay near zero or below 1.0"),
+    _c("5c", "Fig. 5", "3a2b", CA, "stage1_peak", "below", NON, value=1.0, text="non-curriculum ants stay near zero or below 1.0"),
+    _c("5d", "Fig. 5", "3a2b", CR, "stage1_peak", "below", NON, value=1.0, text="non-curriculum ants stay near zero or below 1.0"),
     _c("5e", "Fig. 5", "3a2b", AA, "stage1_reward", "approx", MAT, value=9.0, text="Transformer ants reach rewards near 9"),
     _c("5f", "Fig. 5", "3a2b", AR, "stage1_reward", "above", MAT, value=0.0, text="Transformer ants remain positive"),
-    _c("5g", "Fig. 5", "3a2b", AA, "stage1_reward", "below", MLP, value=0.0, text="MLP ants stay below zero throughout"),
-    _c("5h", "Fig. 5", "3a2b", AR, "stage1_reward", "below", MLP, value=0.0, text="MLP ants stay below zero throughout"),
+    _c("5g", "Fig. 5", "3a2b", AA, "stage1_peak", "below", MLP, value=0.0, text="MLP ants stay below zero throughout"),
+    _c("5h", "Fig. 5", "3a2b", AR, "stage1_peak", "below", MLP, value=0.0, text="MLP ants stay below zero throughout"),
     _c("6a", "Fig. 6", "3a2b", CA, "stage2_win_rate", "diff_range", CUR, other=NON, lo=0.2, hi=0.3, tol=0.05,
        text="curriculum ants outscore non-curriculum ants by 0.2-0.3"),
     _c("6b", "Fig. 6", "3a2b", CR, "stage2_win_rate", "diff_range", CUR, other=NON, lo=0.2, hi=0.3, tol=0.05,

@@ -81,6 +81,8 @@ def _run_value(r: RunData, metric: str) -> float:
         return r.final("stage1")
     if metric == "stage1_rise":
         return r.final("stage1") - r.first("stage1")
+    if metric == "stage1_peak":
+        return r.peak("stage1")
     if metric == "stage2_win_rate":
         return r.final("stage2")
     raise ValueError(f"unknown claim metric {metric!r}")
@@ -96,21 +98,39 @@ def budget_note(runs: list[RunData]) -> str | None:
     return f"budget {share:.1%} of the paper's {paper / 1e6:.0f} M frames per run"
 
 
-def judge(claim: Claim, value: float) -> str:
+def accepted(claim: Claim) -> tuple[float, float, bool]:
+    """(a, b, open): the values the claim accepts, [a, b], or (a, b) when open (below / above)."""
     tol = claim.tolerance()
+    if claim.kind in ("approx", "diff_approx"):
+        return claim.value - tol, claim.value + tol, False
+    if claim.kind == "below":
+        return -math.inf, claim.value, True
+    if claim.kind == "above":
+        return claim.value, math.inf, True
+    if claim.kind in ("range", "diff_range"):
+        return claim.lo - tol, claim.hi + tol, False
+    raise ValueError(f"unknown claim kind {claim.kind!r}")
+
+
+def judge(claim: Claim, value: float) -> str:
     if math.isnan(value):
         return "not comparable"
-    if claim.kind in ("approx", "diff_approx"):
-        ok = abs(value - claim.value) <= tol
-    elif claim.kind == "below":
-        ok = value < claim.value
-    elif claim.kind == "above":
-        ok = value > claim.value
-    elif claim.kind in ("range", "diff_range"):
-        ok = claim.lo - tol <= value <= claim.hi + tol
-    else:
-        raise ValueError(f"unknown claim kind {claim.kind!r}")
+    a, b, open_ = accepted(claim)
+    ok = a < value < b if open_ else a <= value <= b
     return "agree" if ok else "disagree"
+
+
+def judge_interval(claim: Claim, lo: float, hi: float) -> str:
+    """The verdict over the whole 95% interval: 'agree' / 'disagree' when all of it does, 'straddles' when
+    it crosses the claim's boundary, '-' without an interval (one seed)."""
+    if math.isnan(lo) or math.isnan(hi):
+        return "-"
+    if judge(claim, lo) == judge(claim, hi) == "agree":
+        return "agree"  # the accepted set is an interval: both ends inside means all of it is
+    a, b, open_ = accepted(claim)
+    if (hi <= a or lo >= b) if open_ else (hi < a or lo > b):  # no value of the interval is accepted
+        return "disagree"
+    return "straddles"
 
 
 def paper_text(claim: Claim) -> str:
@@ -149,6 +169,7 @@ def evaluate_claims(studies: list[Study], judge_any_budget: bool = False) -> lis
         else:
             m, lo, hi, n = mean_ci(a)
         by_numbers = judge(c, m)
+        row["ci_verdict"] = judge_interval(c, lo, hi)
         note = budget_note(runs)
         verdict = by_numbers if (note is None or judge_any_budget) else "not comparable"
         cpu = [r.cpu_hours for r in runs]
@@ -230,21 +251,23 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
         L += [f"![stage-1 reward {scen}]({Path(files[f'stage1_{scen}']).name})", "",
               f"![stage-2 win rate {scen}]({Path(files[f'stage2_{scen}']).name})", ""]
     L += ["## The paper's claims", "",
-          "eama's number: mean over seeds with a 95% Student-t interval (differences: Welch-style); "
-          "stage-1 reward = last 10% of the stage-1 epochs, win rate = last 10% of the stage-2 epochs "
-          "(training episodes). Verdict rules: docs/studies.md. Runs at a budget other than the paper's are "
-          "'not comparable' (the note gives the verdict by the numbers).", "",
-          "| claim | figure | scenario | study | condition | paper | eama [95% CI] | seeds | verdict | note | "
+          "eama's number: mean over seeds with a 95% Student-t interval (differences: Welch, "
+          "Welch-Satterthwaite df); stage-1 reward = last 10% of the stage-1 epochs, stage1_peak = highest mean "
+          "over any 10% of consecutive stage-1 epochs, win rate = last 10% of the stage-2 epochs "
+          "(training episodes). The verdict judges the mean; 'over the CI' judges the whole interval "
+          "(agree / disagree / straddles the claim's boundary; '-' for one seed). Verdict rules: docs/studies.md. "
+          "Runs at a budget other than the paper's are 'not comparable' (the note gives the verdict by the numbers).", "",
+          "| claim | figure | scenario | study | condition | paper | eama [95% CI] | seeds | verdict | over the CI | note | "
           "deterministic eval win rate [Wilson 95%] | frames | CPU-h |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in claims:
         cond = c["subject"] + (f" - {c['other']}" if c["other"] else "")
         cpu = _cpu(c.get("cpu_hours")) if c.get("frames") else "-"  # no runs behind it: nothing was spent
         L.append(f"| {c['id']}: {c['text']} | {c['figure']} | {c['scenario']} | {c['study']} | {cond} ({c['metric']}) | "
                  f"{c['paper']} | {_fmt(c['value'], c['lo'], c['hi'])} | {c['seeds']} | **{c['verdict']}** | "
-                 f"{c.get('note', '')} | {c.get('eval', '')} | {_frames(c.get('frames'))} | {cpu} |")
+                 f"{c.get('ci_verdict', '-')} | {c.get('note', '')} | {c.get('eval', '')} | {_frames(c.get('frames'))} | {cpu} |")
     if not claims:
-        L.append("| (no study of this report has a claim in the paper) |||||||||||")
+        L.append("| (no study of this report has a claim in the paper) ||||||||||||")
     L += ["", "## Final numbers per condition", "",
           "Training-time numbers: mean [95% t-interval] over seeds. Deterministic evaluation: the runs' last "
           "evaluation (`eval/`, policy means), wins pooled over seeds, Wilson 95% interval.", "",
@@ -269,14 +292,15 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
                           "formation": {m: mean_ci([r.formation.get(m, float("nan")) for r in c.runs])
                                         for m in (*METRICS, "joint_pushes")}})
     L += ["", "## Formation metrics (deterministic evaluation episodes; docs/formation.md)", "",
-          "Per-episode means of the runs' last evaluation, then mean [95% t-interval] over seeds. "
+          "Per-episode means of the runs' last evaluation, then mean [95% t-interval] over seeds (3 decimals: "
+          "rare events such as joint pushes are fractions of a step in a hundred). "
           + "; ".join(f"{k}: {v}" for k, v in DESCRIPTIONS.items()) + ".", "",
           "| scenario | study | condition | " + " | ".join(METRICS) + " | joint pushes / episode |",
           "|---|---|---|" + "---|" * (len(METRICS) + 1)]
     for row in table:
         f = row["formation"]
         L.append(f"| {row['scenario']} | {row['study']} | {row['condition']} | "
-                 + " | ".join(_fmt(*f[m][:3]) for m in (*METRICS, "joint_pushes")) + " |")
+                 + " | ".join(_fmt(*f[m][:3], digits=3) for m in (*METRICS, "joint_pushes")) + " |")
     if empty:
         L += ["", "## Studies with no runs yet (left out)", ""] + [f"- {Path(f).parent.name}/{Path(f).name}" for f in empty]
     unfinished = [(s, c, p) for s in studies for c in s.conditions for p in c.unfinished]

@@ -20,9 +20,7 @@ STAGE1 = "collection/ants/probe/stage1_episode_reward"
 STAGE1_FALLBACK = "collection/ants/episode_reward"  # equal to the probe while the ants are paid the stage-1 reward
 WIN = "collection/ants_win_rate"
 WINDOW = 0.1  # share of a window's epochs averaged for "first" / "final" values
-# 0.975 quantiles of Student's t for 1..30 degrees of freedom (beyond: 1.96 + 2.4/df, within 0.002)
-T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
-        2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+
 
 
 class ReportError(ValueError):
@@ -34,15 +32,36 @@ class NoRunsYet(ReportError):
 
 
 # ------------------------------------------------------------------ statistics
-def t975(df: int) -> float:
-    if df < 1:
+def t_cdf(x: float, df: float) -> float:
+    """Student's t CDF at x >= 0 for real df > 0: 1/2 plus the density integrated over [0, x] (Simpson, 2000
+    intervals; the density is smooth there, so this is accurate to ~1e-9 for the quantiles used here)."""
+    k = np.arange(2001)
+    t = x * k / 2000
+    logc = math.lgamma((df + 1) / 2) - math.lgamma(df / 2) - 0.5 * math.log(df * math.pi)
+    f = np.exp(logc - (df + 1) / 2 * np.log1p(t * t / df))
+    w = np.where((k == 0) | (k == 2000), 1.0, np.where(k % 2 == 1, 4.0, 2.0))
+    return 0.5 + float((w * f).sum()) * (x / 2000) / 3
+
+
+def t975(df: float) -> float:
+    """The 0.975 quantile of Student's t for real df > 0 (Welch-Satterthwaite df are not integers): t_cdf
+    inverted by bisection. NaN for df < 1 or NaN df (fewer than two seeds)."""
+    if not df >= 1:
         return float("nan")
-    return T975[df - 1] if df <= len(T975) else 1.96 + 2.4 / df
+    lo, hi = 1.959, 12.71  # the quantile for df = inf and df = 1 bracket every df >= 1
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if t_cdf(mid, df) < 0.975 else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def _finite(values) -> np.ndarray:
+    return np.asarray([x for x in values if x is not None and not math.isnan(x)], dtype=np.float64)
 
 
 def mean_ci(values) -> tuple[float, float, float, int]:
     """(mean, lo, hi, n): 95% Student-t interval over seeds; NaN bounds for a single seed."""
-    v = np.asarray([x for x in values if x is not None and not math.isnan(x)], dtype=np.float64)
+    v = _finite(values)
     n = len(v)
     if n == 0:
         return float("nan"), float("nan"), float("nan"), 0
@@ -53,17 +72,26 @@ def mean_ci(values) -> tuple[float, float, float, int]:
     return m, m - half, m + half, n
 
 
+def welch_df(va: float, na: int, vb: float, nb: int) -> float:
+    """Welch-Satterthwaite degrees of freedom of a difference of two means (sample variances va, vb)."""
+    qa, qb = va / na, vb / nb
+    if qa + qb == 0:
+        return float("inf")
+    return (qa + qb) ** 2 / (qa * qa / (na - 1) + qb * qb / (nb - 1))
+
+
 def diff_ci(a, b) -> tuple[float, float, float, int]:
-    """Difference of two independent means with a Welch-style interval (t at min(n_a, n_b) - 1 df)."""
-    ma, _, _, na = mean_ci(a)
-    mb, _, _, nb = mean_ci(b)
+    """Difference of two independent means, 95% Welch interval (Welch-Satterthwaite df); n = min(n_a, n_b)."""
+    a, b = _finite(a), _finite(b)
+    na, nb = len(a), len(b)
     if na == 0 or nb == 0:
         return float("nan"), float("nan"), float("nan"), 0
-    m = ma - mb
+    m = float(a.mean() - b.mean())
     if na < 2 or nb < 2:
         return m, float("nan"), float("nan"), min(na, nb)
-    se = math.sqrt(np.var(a, ddof=1) / na + np.var(b, ddof=1) / nb)
-    half = t975(min(na, nb) - 1) * se
+    va, vb = float(a.var(ddof=1)), float(b.var(ddof=1))
+    se = math.sqrt(va / na + vb / nb)
+    half = 0.0 if se == 0 else t975(welch_df(va, na, vb, nb)) * se
     return m, m - half, m + half, min(na, nb)
 
 
@@ -98,15 +126,38 @@ class RunData:
     cpu_measured: bool = False  # cpu_s is the process CPU time logged per epoch, not wall time x cores
     code: dict = field(default_factory=dict)
 
-    def first(self, which: str) -> float:
+    def span(self, which: str) -> int:
+        """Epochs in the window: stage1 covers epochs 1..stage1_epochs, stage2 the rest (numbered from 1)."""
+        if which == "stage1":
+            return self.stage1_epochs
+        return self.epochs - self.stage1_epochs if self.epochs > self.stage1_epochs else self.epochs
+
+    def _window(self, which: str, at_end: bool) -> float:
+        """Mean over the first / last WINDOW of the window's epochs (by epoch number, so that sparse or
+        uneven logging weighs the same epochs); the nearest logged point if none lies in it."""
         xs, ys = getattr(self, which)
-        w = max(1, int(round(WINDOW * len(ys))))
-        return float(np.mean(ys[:w])) if len(ys) else float("nan")
+        if not len(ys):
+            return float("nan")
+        n = self.span(which)
+        w = max(1, int(round(WINDOW * n)))
+        sel = xs > n - w if at_end else xs <= w
+        return float(np.mean(ys[sel])) if sel.any() else float(ys[-1] if at_end else ys[0])
+
+    def first(self, which: str) -> float:
+        return self._window(which, at_end=False)
 
     def final(self, which: str) -> float:
+        return self._window(which, at_end=True)
+
+    def peak(self, which: str) -> float:
+        """Highest mean over any WINDOW of consecutive epochs of the window: "stays below x throughout"
+        asks that this be below x (a single noisy epoch does not count as the curve rising)."""
         xs, ys = getattr(self, which)
-        w = max(1, int(round(WINDOW * len(ys))))
-        return float(np.mean(ys[-w:])) if len(ys) else float("nan")
+        if not len(ys):
+            return float("nan")
+        w = max(1, int(round(WINDOW * self.span(which))))
+        means = [ys[(xs > e - w) & (xs <= e)].mean() for e in xs if e >= w]
+        return float(max(means)) if means else float(ys.mean())
 
     @property
     def cpu_hours(self) -> float | None:

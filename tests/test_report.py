@@ -1,6 +1,7 @@
 """eama/report_data.py on hand-built run folders: values checked against hand computations."""
 import csv
 import json
+import math
 
 import pytest
 
@@ -8,9 +9,11 @@ from eama.config import Config
 from eama.report_data import load_run
 
 
-def make_run(folder, epochs=10, sessions=({"cores": 2, "start_epoch": 0},), epoch_time=None):
-    """A finished run folder with the files load_run reads: stage-1 reward r = epoch, win rate = epoch / 100,
-    and per-epoch training times `epoch_time(e)` (collect + train seconds)."""
+def make_run(folder, epochs=10, sessions=({"cores": 2, "start_epoch": 0},), epoch_time=None, stage1=float,
+             logged=lambda e: True):
+    """A finished run folder with the files load_run reads: stage-1 reward r = stage1(epoch) (default the
+    epoch), win rate = epoch / 100, and per-epoch training times `epoch_time(e)` (collect + train seconds);
+    the stage-1 reward is logged in the epochs where logged(e)."""
     folder.mkdir(parents=True)
     cfg = Config()
     cfg.train.epochs = epochs
@@ -22,7 +25,8 @@ def make_run(folder, epochs=10, sessions=({"cores": 2, "start_epoch": 0},), epoc
         w.writerow(["epoch", "frames", "phase", "name", "value"])
         for e in range(1, epochs + 1):
             phase = "stage1" if e <= n1 else "stage2"
-            w.writerow([e, 0, phase, "collection/ants/probe/stage1_episode_reward", float(e)])
+            if logged(e):
+                w.writerow([e, 0, phase, "collection/ants/probe/stage1_episode_reward", stage1(e)])
             w.writerow([e, 0, phase, "collection/ants_win_rate", e / 100])
             w.writerow([e, 0, phase, "time/collect_s", 0.75 * epoch_time(e)])
             w.writerow([e, 0, phase, "time/train_s", 0.25 * epoch_time(e)])
@@ -98,3 +102,71 @@ def test_a_training_logs_its_process_cpu_time_within_wall_time_times_cores(smoke
         assert 0 < c <= (collect[e] + train[e]) * available_cores() * 1.05 + 0.05, e
     r = load_run(run)
     assert r.cpu_measured and r.cpu_hours == pytest.approx(sum(cpu.values()) / 3600)
+
+
+def test_t_quantile_matches_the_printed_table_and_closed_forms():
+    from eama.report_data import t975
+
+    # Student's t 0.975 quantiles as printed in statistics tables (e.g. NIST/SEMATECH e-Handbook, Table 1.3.6.7.2)
+    for df, q in {1: 12.706, 2: 4.303, 3: 3.182, 5: 2.571, 10: 2.228, 30: 2.042, 100: 1.984}.items():
+        assert t975(df) == pytest.approx(q, abs=1e-3), df
+    # closed forms: df=1 is Cauchy, tan(0.475 pi); df=2 solves 1/2 + t / (2 sqrt(2 + t^2)) = 0.975
+    assert t975(1) == pytest.approx(math.tan(0.475 * math.pi), abs=1e-6)
+    assert t975(2) == pytest.approx(0.95 * math.sqrt(2 / (1 - 0.95 ** 2)), abs=1e-6)
+    # real df (Welch) lie between their integer neighbours; fewer than 1 df has no interval
+    assert t975(3) < t975(2.5) < t975(2)
+    assert math.isnan(t975(0)) and math.isnan(t975(float("nan")))
+
+
+def test_welch_interval_uses_welch_satterthwaite_df_and_ignores_missing_values():
+    from eama.report_data import diff_ci, t975, welch_df
+
+    # equal sizes and variances: df = 2(n - 1) = 4; se = sqrt(1/3 + 1/3)
+    m, lo, hi, n = diff_ci([0.0, 1.0, 2.0], [1.0, 2.0, 3.0])
+    half = 2.776 * math.sqrt(2 / 3)
+    assert (m, n) == (-1.0, 3) and lo == pytest.approx(-1 - half, abs=2e-3) and hi == pytest.approx(-1 + half, abs=2e-3)
+    # unequal variances (1 and 4, n = 3 each): df = (1/3 + 4/3)^2 / ((1/3)^2 / 2 + (4/3)^2 / 2) = 50/17
+    assert welch_df(1.0, 3, 4.0, 3) == pytest.approx(50 / 17)
+    m, lo, hi, _ = diff_ci([0.0, 1.0, 2.0], [0.0, 2.0, 4.0])
+    assert hi - m == pytest.approx(t975(50 / 17) * math.sqrt(5 / 3))
+    # a seed whose value is missing (NaN) is left out, not turned into a NaN interval
+    assert diff_ci([0.0, float("nan"), 1.0, 2.0], [1.0, 2.0, None, 3.0]) == diff_ci([0.0, 1.0, 2.0], [1.0, 2.0, 3.0])
+
+
+def test_first_and_final_windows_count_epochs_not_logged_points(tmp_path):
+    # 100 epochs, stage 1 = epochs 1-50, so a 10% window is 5 epochs. The reward r = epoch is logged every
+    # epoch up to 25, then every 5th: 30 points. By epochs: first = mean(1..5) = 3, final = the one point in
+    # epochs 46-50, 50 (by points the last 3 would be 40, 45, 50 -> 45).
+    r = load_run(make_run(tmp_path / "a-s0", epochs=100, logged=lambda e: e <= 25 or e % 5 == 0))
+    assert len(r.stage1[0]) == 30
+    assert r.first("stage1") == pytest.approx(3.0) and r.final("stage1") == pytest.approx(50.0)
+
+
+def test_peak_is_the_best_window_of_consecutive_epochs(tmp_path):
+    # a hump r = 10 - |e - 20| over stage-1 epochs 1-50: the best 5 consecutive epochs are 18-22,
+    # mean (8 + 9 + 10 + 9 + 8) / 5 = 8.8, while the final value is 10 - mean(26..30) = -18
+    from eama.claims import CLAIMS
+    from eama.report import _run_value, judge
+
+    r = load_run(make_run(tmp_path / "a-s0", epochs=100, stage1=lambda e: 10.0 - abs(e - 20)))
+    assert r.peak("stage1") == pytest.approx(8.8) and r.final("stage1") == pytest.approx(-18.0)
+    stays_below_zero = next(c for c in CLAIMS if c.id == "5g")
+    assert judge(stays_below_zero, _run_value(r, stays_below_zero.metric)) == "disagree"  # it rose above zero
+    # a one-epoch spike of 100 on -5 is averaged over its window: (100 - 4 * 5) / 5 = 16
+    r = load_run(make_run(tmp_path / "b-s0", epochs=100, stage1=lambda e: 100.0 if e == 30 else -5.0))
+    assert r.peak("stage1") == pytest.approx(16.0)
+
+
+def test_the_interval_verdict_judges_every_value_of_the_interval():
+    from eama.claims import Claim
+    from eama.report import judge_interval
+
+    near = Claim("x", "f", "3a2b", "s", "stage2_win_rate", "approx", "MAT ants", value=0.9)  # accepts [0.8, 1.0]
+    assert judge_interval(near, 0.82, 0.95) == "agree"
+    assert judge_interval(near, 0.5, 0.7) == "disagree"
+    assert judge_interval(near, 0.7, 0.85) == "straddles"
+    assert judge_interval(near, float("nan"), float("nan")) == "-"
+    below = Claim("y", "f", "3a2b", "s", "stage1_peak", "below", "MLP ants", value=0.0)  # accepts (-inf, 0)
+    assert judge_interval(below, -2.0, -1.0) == "agree"
+    assert judge_interval(below, 0.0, 1.0) == "disagree"  # 0 itself is not below 0
+    assert judge_interval(below, -1.0, 1.0) == "straddles"

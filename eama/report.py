@@ -254,7 +254,7 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
           "eama's number: mean over seeds with a 95% Student-t interval (differences: Welch, "
           "Welch-Satterthwaite df); stage-1 reward = last 10% of the stage-1 epochs, stage1_peak = highest mean "
           "over any 10% of consecutive stage-1 epochs, win rate = last 10% of the stage-2 epochs "
-          "(training episodes). The verdict judges the mean; 'over the CI' judges the whole interval "
+          "(training episodes). The verdict judges the mean; 'over the CI' judges the whole interval by the numbers "
           "(agree / disagree / straddles the claim's boundary; '-' for one seed). Verdict rules: docs/studies.md. "
           "Runs at a budget other than the paper's are 'not comparable' (the note gives the verdict by the numbers).", "",
           "| claim | figure | scenario | study | condition | paper | eama [95% CI] | seeds | verdict | over the CI | note | "

@@ -95,11 +95,17 @@ def run_name(cfg: Config, stamp: str | bool | None = None) -> str:
     return f"{name}-{stamp or _dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
 
 
+def resume_run_dir(checkpoint: str | os.PathLike) -> Path:
+    """The run folder that holds a resumable checkpoint file (<run>/checkpoints/<name>.pt), wherever it
+    was moved: the one rule for where `resume=` writes (train.py's Hydra output folder uses it too)."""
+    return Path(checkpoint).resolve().parent.parent
+
+
 def planned_run_dir(cfg: Config, resume_ckpt: dict | None) -> Path | None:
     """The run folder this run will use (None: auto-named at creation); nothing is created.
     Raises RunDirError for an explicit run_dir that exists and is not empty."""
     if resume_ckpt is not None:  # the folder that holds the checkpoint, wherever it was moved
-        return Path(resume_ckpt["_path"]).resolve().parent.parent
+        return resume_run_dir(resume_ckpt["_path"])
     if cfg.run_dir:
         p = Path(cfg.run_dir)
         if p.exists() and (not p.is_dir() or any(p.iterdir())):
@@ -206,4 +212,5 @@ def phase_results_from_metrics(run_dir: Path, phases: list[dict], counters: dict
 
 
 __all__ = ["RunDirError", "SUMMARY", "check_resume_overrides", "load_resumable", "make_run_dir", "phase_results_from_metrics",
-           "planned_run_dir", "read_summary", "relocate_summary", "remove_temp_files", "run_name", "write_atomic", "write_summary"]
+           "planned_run_dir", "read_summary", "resume_run_dir",
+           "relocate_summary", "remove_temp_files", "run_name", "write_atomic", "write_summary"]

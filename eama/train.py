@@ -45,8 +45,15 @@ def output_dir(kind: str, *, _root_) -> str:
 
         return "." if kind == "run" else study_run_name(cfg)
     if cfg.resume:
-        p = Path(cfg.resume)
-        return str(p.parent.parent if p.suffix == ".pt" else p) if kind == "run" else "resume"
+        from eama.checkpoint import resolve_checkpoint_path
+        from eama.run_folder import resume_run_dir
+
+        if kind != "run":
+            return "resume"
+        try:
+            return str(resume_run_dir(resolve_checkpoint_path(cfg.resume)))
+        except CheckpointError:  # reported by main(); Hydra needs some folder meanwhile
+            return "."
     if cfg.run_dir:
         return cfg.run_dir if kind == "run" else Path(cfg.run_dir).name
     return str(Path(cfg.runs_root) / run_name(cfg, _STAMP)) if kind == "run" else run_name(cfg, stamp=False)

@@ -23,6 +23,23 @@ def _seed():
 
 
 @pytest.fixture
+def hydra_compose():
+    """Hydra's compose function over eama/conf as `python -m eama.train` sees it: the `team_models` node
+    stored first (without it 'team_models' is missing unless some earlier test imported eama.train)."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from eama.config import store_hydra_model_defaults
+    from eama.experiment import CONF_DIR
+
+    store_hydra_model_defaults()
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        yield compose
+    GlobalHydra.instance().clear()
+
+
+@pytest.fixture
 def tiny_mat():
     """`tiny_mat(obs_dim, act_dim, n_agents, seed=0, **options)`: a seeded MultiAgentTransformer (d_model 16 unless given)."""
     from eama.models.mat import MultiAgentTransformer

@@ -134,27 +134,21 @@ def test_every_yaml_key_is_commented():
 
 
 @pytest.mark.parametrize("sweep", ["arch_ablation", "curriculum_ablation", "laptop_seeds", "smoke_grid"])
-def test_sweep_configs_compose(sweep):
+def test_sweep_configs_compose(sweep, hydra_compose):
     """scripts/sweep/*.yaml (used with --config-dir scripts +sweep=NAME): the file composes and every
     value of every swept parameter composes with it."""
     from pathlib import Path
-
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
 
     from eama.config import to_config
 
     root = Path(__file__).resolve().parent.parent
     extra = [f"+sweep={sweep}", f"hydra.searchpath=[file://{root / 'scripts'}]"]
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(str(root / "eama" / "conf"), version_base="1.3"):
-        base = compose("config", overrides=extra, return_hydra_config=True)
-        params = dict(base.hydra.sweeper.params)
-        assert params
-        for key, values in params.items():
-            for v in str(values).split(","):
-                to_config(compose("config", overrides=extra + [f"{key}={v}"]))
-    GlobalHydra.instance().clear()
+    base = hydra_compose("config", overrides=extra, return_hydra_config=True)
+    params = dict(base.hydra.sweeper.params)
+    assert params
+    for key, values in params.items():
+        for v in str(values).split(","):
+            to_config(hydra_compose("config", overrides=extra + [f"{key}={v}"]))
 
 
 def test_model_kwargs_belong_to_the_teams_architecture():

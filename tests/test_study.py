@@ -141,19 +141,13 @@ def test_code_version_in_and_outside_a_checkout(tmp_path, monkeypatch):
     assert [e["start_epoch"] for e in s] == [0, 25] and s[1]["start_frames"] == 100 and s[0]["cores"] >= 1
 
 
-def test_launcher_plugins_compose_with_a_study():
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        for launcher, target in (("joblib", "JoblibLauncher"), ("submitit_slurm", "SlurmLauncher"),
-                                 ("submitit_local", "LocalLauncher")):
-            cfg = compose("config", overrides=["+study=arch_ablation", f"hydra/launcher={launcher}"],
-                          return_hydra_config=True)
-            assert cfg.hydra.launcher._target_.endswith(target)
-            assert cfg.hydra.sweeper.params["+matchup"] == "mat-cur_vs_mlp-cur,mlp-cur_vs_mlp-cur"
-    GlobalHydra.instance().clear()
+def test_launcher_plugins_compose_with_a_study(hydra_compose):
+    for launcher, target in (("joblib", "JoblibLauncher"), ("submitit_slurm", "SlurmLauncher"),
+                             ("submitit_local", "LocalLauncher")):
+        cfg = hydra_compose("config", overrides=["+study=arch_ablation", f"hydra/launcher={launcher}"],
+                            return_hydra_config=True)
+        assert cfg.hydra.launcher._target_.endswith(target)
+        assert cfg.hydra.sweeper.params["+matchup"] == "mat-cur_vs_mlp-cur,mlp-cur_vs_mlp-cur"
 
 
 def test_unknown_study_fails_with_its_name():
@@ -161,3 +155,20 @@ def test_unknown_study_fails_with_its_name():
 
     with pytest.raises(MissingConfigException, match=r"Could not find 'study/nope'(.|\n)*arch_ablation"):
         compose_config(["+study=nope", "experiment=smoke"])
+
+
+def test_hydra_output_folder_of_a_resume_is_the_run_folder_it_continues(tmp_path, hydra_compose):
+    # eama.train's ${eama_output:run} resolver and run_folder.planned_run_dir share resume_run_dir: Hydra's
+    # bookkeeping lands in the run that resume= continues, whether it names the folder or a checkpoint in it.
+    import eama.train  # noqa: F401  (registers the resolver)
+    from eama.run_folder import resume_run_dir
+
+    run = tmp_path / "runs" / "r"
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "checkpoints" / "last.pt").write_bytes(b"")  # resolving the folder only needs the file to exist
+    (tmp_path / "link").symlink_to(run)
+    for resume in (run, run / "checkpoints" / "last.pt", tmp_path / "link"):
+        cfg = hydra_compose("config", overrides=[f"resume={resume}"], return_hydra_config=True)
+        assert cfg.hydra.run.dir == str(run.resolve()) == str(resume_run_dir(run / "checkpoints" / "last.pt"))
+    cfg = hydra_compose("config", overrides=[f"resume={tmp_path / 'missing'}"], return_hydra_config=True)
+    assert cfg.hydra.run.dir == "."  # main() then stops with the checkpoint error

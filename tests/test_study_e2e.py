@@ -286,3 +286,62 @@ def test_crossplay_needs_one_arena_but_not_one_thread_count(campaign, tmp_path):
     set_env(runs[1], {"arena": {"radius": 4.0}})
     with pytest.raises(CrossplayError, match=r"different arenas.*arena__radius: .* vs 4\.0; cross-play needs one arena"):
         load_policies(runs)
+
+
+def test_status_shows_each_run_finished_running_stopped_or_not_started(campaign, tmp_path, monkeypatch):
+    """eama.status on a copy of the smoke campaign plus an unfinished run made from a finished one: its
+    epoch from metrics.csv, 'running' only while another process holds its lock (and then the time left
+    from the mean epoch time), 'stopped' once that process is gone; asking takes no lock."""
+    import csv
+    import time
+
+    from eama.status import campaign_status, format_status, main
+
+    root = tmp_path / "studies"
+    shutil.copytree(campaign["root"], root, symlinks=True)
+    pool = root / "runs" / "2a1b"
+    run = pool / "mat-cur_vs_mlp-cur-s7"
+    shutil.copytree(pool / "mat-cur_vs_mlp-cur-s0", run)
+    (run / "summary.json").unlink()
+    with open(run / "metrics.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    kept = [rows[0]] + [r for r in rows[1:] if int(r[0]) <= 2]  # killed after epoch 2
+    with open(run / "metrics.csv", "w", newline="") as f:
+        csv.writer(f).writerows(kept)
+    epochs = json.loads((run / "config.json").read_text())["train"]["epochs"]
+    per_epoch = sum(float(r[4]) for r in kept[1:] if r[3] in ("time/collect_s", "time/train_s")) / 2
+
+    def row(entries, matchup):
+        e = next(e for e in entries if e["study"] == "arch_ablation")
+        return next(r for r in e["rows"] if r["matchup"] == matchup)["runs"]
+
+    st = row(campaign_status([root], seeds=[0, 9]), "mat-cur_vs_mlp-cur")
+    assert sorted(st) == [0, 7, 9] and st[0]["state"] == "finished" and st[9]["state"] == "missing"
+    assert st[7] == {"state": "stopped", "epoch": 2, "epochs": epochs, "left_s": None}
+    # another process works on it (holds eama.study's lock): running, with the time left
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from pathlib import Path\n"
+                               "from eama.study import run_lock\n"
+                               f"with run_lock(Path({str(run)!r})) as mine:\n"
+                               "    print(mine, flush=True); time.sleep(60)"], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "True"
+        import fcntl
+
+        def no_locking(*a):
+            raise AssertionError("eama.status took a lock")
+
+        monkeypatch.setattr(fcntl, "lockf", no_locking)
+        monkeypatch.setattr(fcntl, "flock", no_locking)
+        st = row(campaign_status([root]), "mat-cur_vs_mlp-cur")[7]
+        assert st["state"] == "running" and st["left_s"] == pytest.approx((epochs - 2) * per_epoch)
+        assert "2/%d running" % epochs in format_status(campaign_status([root / "arch_ablation"]))
+    finally:
+        holder.kill()
+        holder.wait()
+    time.sleep(0.1)
+    assert row(campaign_status([root]), "mat-cur_vs_mlp-cur")[7]["state"] == "stopped"
+    assert len(main([str(root / "arch_ablation" / "2a1b")])) == 1
+    with pytest.raises(SystemExit, match="holds no study"):
+        main([str(tmp_path)])
+    with pytest.raises(SystemExit, match="--seeds='1,x'"):
+        main([str(root), "--seeds", "1,x"])

@@ -8,6 +8,8 @@ Writes into --out (default reports/<name of the first folder>):
     stage1_reward_<scenario>.png    Figure 5 / 12 / 14 layout: the ants' stage-1 reward over the stage-1 epochs,
                                     one panel per study, mean over seeds with a 95% t-interval band
     stage2_win_rate_<scenario>.png  Figure 6 / 13 / 15 layout: the ants' training win rate over the stage-2 epochs
+    claims_<scenario>.png           the claims as a picture: the values the paper's number accepts, eama's mean,
+                                    95% interval and seeds
     report.md                       the claims table (paper vs eama, agree / disagree / not comparable, compute),
                                     final numbers per condition with deterministic evaluation (Wilson 95%),
                                     formation metrics (docs/formation.md), unfinished runs
@@ -76,6 +78,61 @@ def plot_panels(studies: list[Study], which: str, path: Path, smooth_window: int
 
 
 # ------------------------------------------------------------------ claims
+SHORT_METRIC = {"stage2_win_rate": "", "stage1_reward": " (final)", "stage1_rise": " (rise)", "stage1_peak": " (peak)"}
+
+
+def plot_claims(rows: list[dict[str, Any]], scenario: str, path: Path) -> Path | None:
+    """The claims of one scenario as a picture: per claim the values the paper's number accepts (shaded),
+    eama's mean with its 95% interval (bar; green: agrees by the numbers, red: not) and each seed (dots).
+    Win-rate claims left, stage-1 reward claims right. None when the scenario has no measured claim."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    by_id = {c.id: c for c in CLAIMS}
+    rows = [r for r in rows if r["scenario"] == scenario and r["id"] in by_id]
+    groups = [[r for r in rows if r["metric"] == "stage2_win_rate"], [r for r in rows if r["metric"] != "stage2_win_rate"]]
+    groups = [g for g in groups if g]
+    if not groups or not any(r["seeds"] for r in rows):
+        return None
+    height = 0.9 + 0.32 * max(len(g) for g in groups)
+    fig, axes = plt.subplots(1, len(groups), figsize=(7.5 * len(groups), height), squeeze=False, layout="constrained")
+    for ax, g in zip(axes[0], groups):
+        vals = [v for r in g for v in [r["value"], r["lo"], r["hi"], *r.get("values", [])] if not math.isnan(v)]
+        marks = [x for r in g for x in accepted(by_id[r["id"]])[:2] if math.isfinite(x)]
+        lo_x, hi_x = min(vals + marks), max(vals + marks)
+        pad = 0.06 * (hi_x - lo_x or 1.0)
+        lo_x, hi_x = lo_x - pad, hi_x + pad
+        for y, r in enumerate(reversed(g)):
+            a, b, _ = accepted(by_id[r["id"]])
+            ax.fill_betweenx([y - 0.35, y + 0.35], max(a, lo_x), min(b, hi_x), color="0.85", lw=0)
+            if r["seeds"]:
+                color = "tab:green" if r.get("by_numbers") == "agree" else "tab:red"
+                if not math.isnan(r["lo"]):
+                    ax.plot([r["lo"], r["hi"]], [y, y], color=color, lw=2, solid_capstyle="butt")
+                ax.plot([r["value"]], [y], "D", color=color, ms=5)
+                if not r["other"]:
+                    ax.plot(r.get("values", []), [y] * len(r.get("values", [])), "o", mfc="none", mec="k", ms=4)
+            else:
+                ax.text(lo_x + pad, y, "no runs yet", va="center", fontsize=6, color="0.4")
+        labels = [f"{r['id']} {r['study'].replace('_', ' ').replace('curriculum', 'cur.').replace('robustness', 'robust.')}: "
+                  f"{r['subject']}" + (f" - {r['other']}" if r["other"] else "") + SHORT_METRIC[r["metric"]]
+                  for r in reversed(g)]
+        ax.set_yticks(range(len(g)), labels, fontsize=6)
+        ax.set_ylim(-0.6, len(g) - 0.4)
+        ax.set_xlim(lo_x, hi_x)
+        ax.tick_params(axis="x", labelsize=7)
+        ax.set_xlabel("ants training win rate (differences: between conditions)" if g[0]["metric"] == "stage2_win_rate"
+                      else "ants stage-1 reward per episode (final / rise / peak, per claim)", fontsize=7)
+        ax.grid(axis="x", lw=0.3)
+    fig.suptitle(f"{scenario}: the paper's claims (grey: values its number accepts) and eama's mean, 95% interval "
+                 "(green: agrees by the numbers, red: not) and seeds (circles)", fontsize=8)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
 def _run_value(r: RunData, metric: str) -> float:
     if metric == "stage1_reward":
         return r.final("stage1")
@@ -169,12 +226,14 @@ def evaluate_claims(studies: list[Study], judge_any_budget: bool = False) -> lis
         else:
             m, lo, hi, n = mean_ci(a)
         by_numbers = judge(c, m)
+        row["by_numbers"] = by_numbers
         row["ci_verdict"] = judge_interval(c, lo, hi)
         note = budget_note(runs)
         verdict = by_numbers if (note is None or judge_any_budget) else "not comparable"
         cpu = [r.cpu_hours for r in runs]
         if c.metric == "stage2_win_rate":  # the deterministic evaluation beside the training-time rate
             row["eval"] = _eval_text(subj.runs) + (f" vs {_eval_text(oth.runs)}" if oth is not None else "")
+        row["values"] = a  # per seed, for the claims figure (a difference's seeds are not paired: its mean only)
         row.update(value=m, lo=lo, hi=hi, seeds=n, verdict=verdict,
                    note=(f"{note}; by the numbers: {by_numbers}" if note else ""),
                    frames=sum(r.frames for r in runs), cpu_hours=None if None in cpu else sum(cpu),
@@ -229,6 +288,10 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
     claims = evaluate_claims(studies, judge_any_budget)
     from eama.attribution_claims import claim_rows  # Sections 5.4-5.5, from <root>/attribution/ outputs
 
+    for scen in scenarios:
+        made = plot_claims(claims, scen, out / f"claims_{scen}.png")
+        if made:
+            files[f"claims_{scen}"] = str(made)
     claims += claim_rows(sorted({s.folder.parent.parent for s in studies}, key=str), judge_any_budget)
     all_runs = {r.path.resolve(): r for s in studies for c in s.conditions for r in c.runs}
     commits = sorted({(r.code.get("commit") or "unknown", r.code.get("dirty")) for r in all_runs.values()},
@@ -256,8 +319,11 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
           "over any 10% of consecutive stage-1 epochs, win rate = last 10% of the stage-2 epochs "
           "(training episodes). The verdict judges the mean; 'over the CI' judges the whole interval by the numbers "
           "(agree / disagree / straddles the claim's boundary; '-' for one seed). Verdict rules: docs/studies.md. "
-          "Runs at a budget other than the paper's are 'not comparable' (the note gives the verdict by the numbers).", "",
-          "| claim | figure | scenario | study | condition | paper | eama [95% CI] | seeds | verdict | over the CI | note | "
+          "Runs at a budget other than the paper's are 'not comparable' (the note gives the verdict by the numbers).", ""]
+    for scen in scenarios:
+        if f"claims_{scen}" in files:
+            L += [f"![the paper's claims, {scen}](claims_{scen}.png)", ""]
+    L += ["| claim | figure | scenario | study | condition | paper | eama [95% CI] | seeds | verdict | over the CI | note | "
           "deterministic eval win rate [Wilson 95%] | frames | CPU-h |",
           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in claims:

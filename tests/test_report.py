@@ -170,3 +170,22 @@ def test_the_interval_verdict_judges_every_value_of_the_interval():
     assert judge_interval(below, -2.0, -1.0) == "agree"
     assert judge_interval(below, 0.0, 1.0) == "disagree"  # 0 itself is not below 0
     assert judge_interval(below, -1.0, 1.0) == "straddles"
+
+
+def test_claims_figure_draws_a_scenarios_measured_claims_only(tmp_path):
+    from eama.claims import CLAIMS
+    from eama.report import plot_claims
+
+    def row(cid, value, values=(), seeds=None):
+        c = next(c for c in CLAIMS if c.id == cid)
+        return {"id": c.id, "scenario": c.scenario, "study": c.study, "subject": c.subject, "other": c.other,
+                "metric": c.metric, "value": value, "lo": value - 0.1, "hi": value + 0.1, "values": list(values),
+                "seeds": len(values) if seeds is None else seeds, "by_numbers": "agree"}
+
+    nan = float("nan")
+    unmeasured = [row("6c", nan, seeds=0), row("5e", nan, seeds=0)]
+    assert plot_claims(unmeasured, "3a2b", tmp_path / "none.png") is None and not (tmp_path / "none.png").exists()
+    measured = unmeasured + [row("6d", 0.57, [0.55, 0.59]), row("5g", -38.0, [-39.0, -37.0])]
+    assert plot_claims(measured, "2a1b", tmp_path / "other.png") is None  # no 2v1 claim among them
+    out = plot_claims(measured, "3a2b", tmp_path / "claims.png")
+    assert out == tmp_path / "claims.png" and out.stat().st_size > 10_000

@@ -22,7 +22,6 @@ WIN = "collection/ants_win_rate"
 WINDOW = 0.1  # share of a window's epochs averaged for "first" / "final" values
 
 
-
 class ReportError(ValueError):
     """A study folder or run cannot be reported (no runs, missing metrics, ...)."""
 

@@ -92,13 +92,20 @@ def campaign_status(paths: list[str | Path], seeds: list[int] = ()) -> list[dict
     from eama.study import find_study_folders, read_study, study_runs
 
     out = []
+    states: dict[Path, dict[str, Any]] = {}  # a run shared by several studies is read once
+
+    def state(run_dir: Path) -> dict[str, Any]:
+        if run_dir not in states:
+            states[run_dir] = run_state(run_dir)
+        return states[run_dir]
+
     for folder in find_study_folders(paths):
         doc = read_study(folder)
         found = study_runs(folder)
         all_seeds = sorted({int(p.name.rsplit("-s", 1)[1]) for runs in found.values() for p in runs} | set(seeds))
         pool = (folder / doc["pool"]).resolve()
         rows = [{"label": label, "matchup": m,
-                 "runs": {s: run_state(pool / f"{m}-s{s}") for s in all_seeds}}
+                 "runs": {s: state(pool / f"{m}-s{s}") for s in all_seeds}}
                 for m, label in doc["conditions"].items()]
         out.append({"study": doc["study"], "scenario": doc["scenario"], "folder": str(folder), "pool": str(pool),
                     "seeds": all_seeds, "rows": rows})

@@ -47,6 +47,7 @@ def t975(df: float) -> float:
     inverted by bisection. NaN for df < 1 or NaN df (fewer than two seeds)."""
     if not df >= 1:
         return float("nan")
+    df = min(df, 1e6)  # beyond, t is the normal's 1.95996 to 1e-6 (and lgamma would lose precision)
     lo, hi = 1.959, 12.71  # the quantile for df = inf and df = 1 bracket every df >= 1
     for _ in range(50):
         mid = 0.5 * (lo + hi)
@@ -150,13 +151,21 @@ class RunData:
 
     def peak(self, which: str) -> float:
         """Highest mean over any WINDOW of consecutive epochs of the window: "stays below x throughout"
-        asks that this be below x (a single noisy epoch does not count as the curve rising)."""
+        asks that this be below x (a single noisy epoch does not count as the curve rising). A window
+        holding fewer than half its epochs' worth of logged points (sparse logging) is extended back
+        to that many points, so that it never rests on one point."""
         xs, ys = getattr(self, which)
         if not len(ys):
             return float("nan")
         w = max(1, int(round(WINDOW * self.span(which))))
-        means = [ys[(xs > e - w) & (xs <= e)].mean() for e in xs if e >= w]
-        return float(max(means)) if means else float(ys.mean())
+        need = min(len(ys), (w + 1) // 2)
+        means = []
+        for i, e in enumerate(xs.tolist()):
+            if e < w or i + 1 < need:
+                continue
+            lo = min(int(np.searchsorted(xs, e - w, side="right")), i + 1 - need)
+            means.append(float(ys[lo:i + 1].mean()))
+        return max(means) if means else float(ys.mean())
 
     @property
     def cpu_hours(self) -> float | None:

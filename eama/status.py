@@ -3,8 +3,8 @@
 For every study folder (eama/study.py) under the paths, one row per condition and one column per seed:
 `done`, `412/800 running ~40 min left` (another process holds the run's lock, eama.study.run_lock),
 `412/800 stopped` (an unfinished run nobody is working on: the same sweep command resumes it) or `-`
-(not started). Seeds are those of the runs found, plus `--seeds`. Reads only small files (config.json,
-the tail and timings of metrics.csv); never creates, locks or changes anything (a
+(not started). Seeds are those of the runs found, plus `--seeds`. Reads only config.json and
+metrics.csv (the epoch timings); never creates, locks or changes anything (a
 run's lock is asked about with F_GETLK, not taken).
 
     python -m eama.status studies/laptop --seeds 0,1,2
@@ -26,7 +26,8 @@ FLOCK = "hhqqi4x"  # Linux's struct flock: l_type, l_whence, l_start, l_len, l_p
 
 def lock_held(run_dir: Path) -> bool:
     """True when another process holds the run's lock (eama.study.run_lock). Asked with F_GETLK, which
-    takes no lock: probing by taking it could make a job that starts at that moment skip its run."""
+    takes no lock: probing by taking it could make a job that starts at that moment skip its run. Call
+    it from a process that holds no run lock (POSIX: closing the probe's descriptor would release it)."""
     f = run_dir.parent / ".locks" / f"{run_dir.name}.lock"
     if not f.is_file():
         return False

@@ -116,6 +116,7 @@ def test_t_quantile_matches_the_printed_table_and_closed_forms():
     # real df (Welch) lie between their integer neighbours; fewer than 1 df has no interval
     assert t975(3) < t975(2.5) < t975(2)
     assert math.isnan(t975(0)) and math.isnan(t975(float("nan")))
+    assert t975(float("inf")) == pytest.approx(1.959964, abs=1e-5)  # the normal's quantile
 
 
 def test_welch_interval_uses_welch_satterthwaite_df_and_ignores_missing_values():
@@ -155,6 +156,11 @@ def test_peak_is_the_best_window_of_consecutive_epochs(tmp_path):
     # a one-epoch spike of 100 on -5 is averaged over its window: (100 - 4 * 5) / 5 = 16
     r = load_run(make_run(tmp_path / "b-s0", epochs=100, stage1=lambda e: 100.0 if e == 30 else -5.0))
     assert r.peak("stage1") == pytest.approx(16.0)
+    # logged only every 10th epoch (-5, -5, 3, -5, -5): a 5-epoch window holds one point, so each window
+    # is extended back to 3 points (half of 5, rounded up); the best, (-5 - 5 + 3) / 3, not the lone 3
+    r = load_run(make_run(tmp_path / "c-s0", epochs=100, stage1=lambda e: 3.0 if e == 30 else -5.0,
+                          logged=lambda e: e % 10 == 0))
+    assert r.peak("stage1") == pytest.approx(-7 / 3)
 
 
 def test_the_interval_verdict_judges_every_value_of_the_interval():

@@ -5,7 +5,14 @@ per study its study.json. Unfinished runs are listed, not copied; a run exported
 again over its old copy (a run's folder is its identity), and one whose summary.json changed (it was
 trained again) is listed as replaced (git keeps the old one).
 
+`--unfinished` also copies each unfinished run that has a checkpoint, whole (its checkpoint keeps the
+optimiser states: it is resume state), so that a campaign on a machine that does not last (a session,
+a preemptible node) goes on elsewhere: copy the exported runs back into a pool and re-run the sweep
+command, which resumes them. Exported again once finished, the run's copy is replaced by its results
+(weights only). An unfinished run never overwrites a finished export.
+
     python -m eama.results studies/laptop results/laptop
+    python -m eama.results studies/laptop results/laptop --unfinished   # also the runs in flight
     python -m eama.report results/laptop          # the report reads the exported tree as it is
     python -m eama.crossplay results/laptop --scenario 3a2b
 """
@@ -43,27 +50,41 @@ def export_weights(src: Path, dest: Path) -> None:
     tmp.replace(dest)
 
 
-def export(root: str | Path, dest: str | Path) -> dict[str, list[str]]:
+def copy_run_files(run: Path, target: Path) -> None:
+    target.mkdir(parents=True, exist_ok=True)
+    for name in RUN_FILES:
+        if (run / name).is_file():
+            shutil.copy2(run / name, target / name)
+
+
+def export(root: str | Path, dest: str | Path, unfinished: bool = False) -> dict[str, list[str]]:
     """Copy the finished runs of every scenario pool under `root` (root/runs/<scenario>/<run>) and every
-    study's study.json to `dest`, keeping the layout. Returns {"exported": [...], "unfinished": [...]}."""
+    study's study.json to `dest`, keeping the layout; with `unfinished`, also each unfinished run that has
+    a checkpoint, whole. Returns {"exported", "unfinished", "replaced", "in_flight"}: lists of run paths
+    relative to `root` ("in_flight": the unfinished runs copied)."""
     root, dest = Path(root), Path(dest)
     pools = sorted(p for p in (root / "runs").glob("*") if p.is_dir()) if (root / "runs").is_dir() else []
     if not pools:
         raise SystemExit(f"eama.results: {str(root)!r} holds no run pool (expected {root}/runs/<scenario>/<run>/)")
-    out: dict[str, list[str]] = {"exported": [], "unfinished": [], "replaced": []}
+    out: dict[str, list[str]] = {"exported": [], "unfinished": [], "replaced": [], "in_flight": []}
     for pool in pools:
         for run in sorted(p for p in pool.iterdir() if p.is_dir() and not p.name.startswith(".")):
             rel = run.relative_to(root)
+            target = dest / rel
             if not finished(run):
                 out["unfinished"].append(str(rel))
+                ckpt = run / "checkpoints" / "last.pt"
+                if unfinished and ckpt.is_file() and not (target / "summary.json").is_file():
+                    copy_run_files(run, target)
+                    (target / "checkpoints").mkdir(exist_ok=True)
+                    tmp = target / "checkpoints" / ".last.pt.tmp"
+                    shutil.copy2(ckpt, tmp)  # whole: the optimiser states are what resuming needs
+                    tmp.replace(target / "checkpoints" / "last.pt")
+                    out["in_flight"].append(str(rel))
                 continue
-            target = dest / rel
             if (target / "summary.json").is_file() and (target / "summary.json").read_bytes() != (run / "summary.json").read_bytes():
                 out["replaced"].append(str(rel))
-            target.mkdir(parents=True, exist_ok=True)
-            for name in RUN_FILES:
-                if (run / name).is_file():
-                    shutil.copy2(run / name, target / name)
+            copy_run_files(run, target)
             export_weights(run / "checkpoints" / "last.pt", target / "checkpoints" / "last.pt")
             out["exported"].append(str(rel))
     for study in sorted(root.glob("*/*/study.json")):
@@ -79,10 +100,14 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m eama.results", description=__doc__.split("\n")[0])
     parser.add_argument("root", help="a study root (studies/laptop)")
     parser.add_argument("dest", help="where to copy (results/laptop)")
+    parser.add_argument("--unfinished", action="store_true",
+                        help="also copy unfinished runs with a checkpoint, whole, to resume them elsewhere")
     args = parser.parse_args(argv)
-    out = export(args.root, args.dest)
-    print(f"exported {len(out['exported'])} finished run(s) to {args.dest}; "
-          f"{len(out['unfinished'])} unfinished left out: {out['unfinished'] or 'none'}", file=sys.stderr)
+    out = export(args.root, args.dest, unfinished=args.unfinished)
+    left = [r for r in out["unfinished"] if r not in out["in_flight"]]
+    print(f"exported {len(out['exported'])} finished run(s) to {args.dest}"
+          + (f", and {len(out['in_flight'])} unfinished one(s) whole, to resume: {out['in_flight']}" if out["in_flight"] else "")
+          + f"; {len(left)} unfinished left out: {left or 'none'}", file=sys.stderr)
     if out["replaced"]:
         print(f"replaced earlier exports of runs trained again: {out['replaced']}", file=sys.stderr)
     print(json.dumps(out))

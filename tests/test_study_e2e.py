@@ -345,3 +345,48 @@ def test_status_shows_each_run_finished_running_stopped_or_not_started(campaign,
         main([str(tmp_path)])
     with pytest.raises(SystemExit, match="--seeds='1,x'"):
         main([str(root), "--seeds", "1,x"])
+
+
+def test_runs_in_flight_are_exported_whole_and_resume_from_the_export(campaign, tmp_path):
+    """eama.results --unfinished: an unfinished run is copied with its optimiser states, never over a finished
+    export; copied back into a pool on another machine, the sweep command resumes it, and exported again
+    once finished it becomes results (weights only)."""
+    import torch
+
+    from eama.experiment import compose_config
+    from eama.results import export
+    from eama.results import main as results_main
+    from eama.study import prepare_run, run_prepared
+
+    root = tmp_path / "studies"
+    shutil.copytree(campaign["root"], root, symlinks=True)
+    pool = root / "runs" / "2a1b"
+    run = pool / "mat-cur_vs_mat-cur-s0"  # the fixture's robustness run, made unfinished again
+    (run / "summary.json").unlink()
+    results = tmp_path / "results"
+    assert export(root, results)["in_flight"] == []  # by default unfinished runs are left out
+    out = export(root, results, unfinished=True)
+    rel = "runs/2a1b/mat-cur_vs_mat-cur-s0"
+    assert out["in_flight"] == [rel] and rel in out["unfinished"] and rel not in out["exported"]
+    ck = torch.load(results / rel / "checkpoints" / "last.pt", weights_only=False)
+    assert all("optimizer_state" in e for e in ck["teams"].values())
+    assert not (results / rel / "summary.json").exists()
+    # another machine: the export copied into a fresh pool; the same study command resumes the run
+    elsewhere = tmp_path / "elsewhere"
+    shutil.copytree(results / "runs", elsewhere / "runs")
+    cfg = compose_config([o for o in campaign["robust"] if not o.startswith("study.root=")]
+                         + ["+matchup=mat-cur_vs_mat-cur", f"study.root={elsewhere}"])
+    plan = prepare_run(cfg)
+    assert plan.action == "resume" and plan.run_dir == (elsewhere / rel).resolve()
+    summary = run_prepared(plan, log=lambda m: None)
+    assert (elsewhere / rel / "summary.json").is_file() and summary["counters"]["epoch"] == 4
+    # exported once finished: results now, weights only; an unfinished run never overwrites it
+    again = export(elsewhere, results, unfinished=True)
+    assert rel in again["exported"] and again["in_flight"] == []
+    ck = torch.load(results / rel / "checkpoints" / "last.pt", weights_only=False)
+    assert all("optimizer_state" not in e for e in ck["teams"].values())
+    (elsewhere / rel / "summary.json").unlink()
+    assert export(elsewhere, results, unfinished=True)["in_flight"] == []
+    assert (results / rel / "summary.json").is_file()
+    results_main([str(root), str(tmp_path / "r2"), "--unfinished"])
+    assert (tmp_path / "r2" / rel / "checkpoints" / "last.pt").is_file()

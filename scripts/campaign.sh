@@ -6,9 +6,11 @@
 #     nohup scripts/campaign.sh 0 > campaign-s0.log 2>&1 &
 #     nohup scripts/campaign.sh 1 > campaign-s1.log 2>&1 &
 # Re-running continues: finished runs are skipped, an unfinished one resumes from its last.pt.
-# Chains must not share a seed (two processes never work on one run folder: eama.study locks it).
+# Two chains may share a seed: a run being trained is locked (eama.study.run_lock) and the other
+# chain skips it and goes on to the next; `python -m eama.status studies/laptop` shows where each stands.
 # SCENARIO=2a1b scripts/campaign.sh K runs the same chain for another scenario (default 3a2b).
-# When runs finish: python -m eama.results studies/laptop results/laptop (in the main checkout).
+# When runs finish: python -m eama.results studies/laptop results/laptop (in the main checkout); before
+# the machine goes, add --unfinished to keep the runs in flight (they resume from the export).
 set -euo pipefail
 SEED=${1:?usage: scripts/campaign.sh SEED [PYTHON]}
 PY=${2:-.venv/bin/python}

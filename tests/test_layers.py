@@ -19,7 +19,7 @@ LAYERS = [
     ("eama.evaluate", 2), ("eama.run_folder", 2), ("eama.metrics_log", 2), ("eama.episode_stats", 2),
     ("eama.curves", 2), ("eama.callbacks", 2), ("eama.collection", 2), ("eama.guards", 2), ("eama.experiment", 3),
     ("eama.study", 4), ("eama.report", 4), ("eama.report_data", 4), ("eama.attribution_claims", 4), ("eama.crossplay", 4),
-    ("eama.results", 4),
+    ("eama.results", 4), ("eama.status", 4),
     ("eama.train", 5), ("eama.attribute", 5), ("eama.bench", 5), ("eama.render", 5),
     ("eama", 0),  # the package root (eama/__init__.py) imports nothing of eama
 ]

@@ -35,7 +35,9 @@ def _module(path: Path) -> str:
 
 
 def _layer(module: str) -> int | None:
-    best = max((p for p, _ in LAYERS if module == p or module.startswith(p + ".")), key=len, default=None)
+    # "eama" is the package root only: a prefix match would give every unplaced module its layer 0
+    best = max((p for p, _ in LAYERS if module == p or (p != "eama" and module.startswith(p + "."))), key=len,
+               default=None)
     return dict(LAYERS)[best] if best else None
 
 
@@ -86,3 +88,4 @@ def test_the_checker_sees_a_violation(tmp_path):
     f.write_text("import os\nfrom eama.config import Config\n\ndef g():\n    from eama.experiment import Experiment\n")
     assert [t for _, t in _eama_imports(f)] == ["eama.config", "eama.experiment"]
     assert _layer("eama.envs.arena") == 0 and _layer("eama.experiment") == 3 and _layer("eama.bench.env") == 5
+    assert _layer("eama") == 0 and _layer("eama.not_placed_yet") is None  # a new module must be placed

@@ -42,17 +42,16 @@ def lock_held(run_dir: Path) -> bool:
 
 def epoch_times(run_dir: Path) -> dict[int, float]:
     """{epoch: collect + train seconds} from metrics.csv (the epochs trained so far)."""
-    import csv
+    from eama.metrics_log import read_metrics
 
-    out: dict[int, float] = {}
     try:
-        with open(run_dir / "metrics.csv", newline="") as f:
-            for row in csv.DictReader(f):
-                if row["name"] in ("time/collect_s", "time/train_s"):
-                    e = int(row["epoch"])
-                    out[e] = out.get(e, 0.0) + float(row["value"])
+        m = read_metrics(run_dir)
     except (OSError, KeyError, ValueError):
-        pass
+        return {}
+    out: dict[int, float] = {}
+    for name in ("time/collect_s", "time/train_s"):
+        for e, v in m.get(name, []):
+            out[e] = out.get(e, 0.0) + v
     return out
 
 

@@ -7,6 +7,12 @@
 Policies are the final checkpoints (checkpoints/last.pt) of finished runs (summary.json); a run
 shared by several study folders is played once. All runs must be of one scenario and one arena.
 
+Incremental: a pairing already in --out's crossplay.json, played with the same settings (scenario,
+arena, episodes, worlds per pairing, seed, actions, formation) by the same two policies (run names
+and a digest of each team's weights), is kept and not played again, so a growing campaign plays only
+its new pairings (`--fresh` plays every pairing). A kept pairing was played in an earlier batch, so
+its episodes differ from those a fresh run would draw, not in distribution.
+
 Batched by policy, not by pairing: the pairings are packed into a few large SumoEnv batches
 (`envs_per_pairing` worlds per pairing, at most `max_worlds` worlds per batch), and at every step
 each ants policy acts once on all the worlds where it plays (one forward per policy and step, not
@@ -21,6 +27,7 @@ per pairing); episodes are counted by `eama.evaluate.play_episodes`, so each pai
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import sys
@@ -47,6 +54,7 @@ class Policy:
     matchup: str
     seed: int
     model: torch.nn.Module = field(repr=False)
+    digest: str = ""  # of the team's weights: the same policy in a pool and in its export has one digest
 
     @property
     def label(self) -> str:
@@ -134,8 +142,19 @@ def load_policies(runs: list[Path], scenario: str | None = None) -> tuple[list[P
         for team, bucket in (("ants", ants), ("bugs", bugs)):
             model, arch = team_model(ck, team)
             bucket.append(Policy(team=team, run=r, run_name=r.name, config=f"{arch}-{team_training(cfg, team)}",
-                                 matchup=matchup_name(cfg), seed=cfg.seed, model=model.eval()))
+                                 matchup=matchup_name(cfg), seed=cfg.seed, model=model.eval(),
+                                 digest=weights_digest(model)))
     return ants, bugs, scen, arena
+
+
+def weights_digest(model: torch.nn.Module) -> str:
+    """sha256 (16 hex digits) of a model's state_dict: names, dtypes, shapes and bytes."""
+    h = hashlib.sha256()
+    for name, t in sorted(model.state_dict().items()):
+        t = t.detach().cpu().contiguous()
+        h.update(f"{name}|{t.dtype}|{tuple(t.shape)}|".encode())
+        h.update(t.reshape(-1).view(torch.uint8).numpy().tobytes())
+    return h.hexdigest()[:16]
 
 
 # ------------------------------------------------------------------ playing
@@ -172,8 +191,10 @@ def envs_per_pairing_for(episodes: int, wanted: int) -> int:
 
 def play_pairings(ants: list[Policy], bugs: list[Policy], scenario: str, arena: dict, episodes: int = 32,
                   envs_per_pairing: int = 8, max_worlds: int = 2048, seed: int = 0, deterministic: bool = True,
-                  formation: bool = False, progress: bool = True) -> list[dict[str, Any]]:
-    """Every ants policy against every bugs policy; one record per pairing."""
+                  formation: bool = False, progress: bool = True,
+                  pairings: list[tuple[int, int]] | None = None) -> list[dict[str, Any]]:
+    """Every ants policy against every bugs policy (or the given (ants index, bugs index) pairings); one
+    record per pairing."""
     from eama.envs import make_env
     from eama.evaluate import play_episodes, wilson_interval
 
@@ -181,7 +202,10 @@ def play_pairings(ants: list[Policy], bugs: list[Policy], scenario: str, arena: 
         raise CrossplayError(f"episodes, envs_per_pairing and max_worlds must be >= 1, got {episodes}, "
                              f"{envs_per_pairing}, {max_worlds}")
     E = envs_per_pairing_for(episodes, envs_per_pairing)
-    pairings = [(i, j) for i in range(len(ants)) for j in range(len(bugs))]
+    if pairings is None:
+        pairings = [(i, j) for i in range(len(ants)) for j in range(len(bugs))]
+    if not pairings:
+        return []
     per_batch = max(1, max_worlds // E)
     chunks = [pairings[k:k + per_batch] for k in range(0, len(pairings), per_batch)]
     records: list[dict[str, Any]] = []
@@ -214,7 +238,8 @@ def play_pairings(ants: list[Policy], bugs: list[Policy], scenario: str, arena: 
             w = sum(r["outcome"] == 1 for r, _ in rs)
             d = sum(r["outcome"] == 3 for r, _ in rs)
             lo, hi = wilson_interval(w, n)
-            rec = {"ants_run": ants[i].run_name, "bugs_run": bugs[j].run_name, "ants_config": ants[i].config,
+            rec = {"ants_run": ants[i].run_name, "bugs_run": bugs[j].run_name, "ants_digest": ants[i].digest,
+                   "bugs_digest": bugs[j].digest, "ants_config": ants[i].config,
                    "bugs_config": bugs[j].config, "co_trained": ants[i].run == bugs[j].run, "episodes": n, "wins": w,
                    "draws": d, "losses": n - w - d, "ants_win_rate": w / n if n else float("nan"),
                    "ants_win_ci95": [lo, hi], "mean_length": sum(r["length"] for r, _ in rs) / max(n, 1)}
@@ -350,13 +375,16 @@ def robustness(records) -> str:
 
 
 def write_outputs(records, ants, bugs, scenario: str, out: Path, deterministic: bool, n_boot: int = 200,
-                  seed: int = 0) -> dict[str, Path]:
+                  seed: int = 0, settings: dict[str, Any] | None = None) -> dict[str, Path]:
     import csv
+
+    from eama.run_folder import write_atomic
 
     out.mkdir(parents=True, exist_ok=True)
     mode = "deterministic (means)" if deterministic else "sampled actions"
     paths = {"json": out / "crossplay.json", "csv": out / "crossplay.csv"}
-    paths["json"].write_text(json.dumps({"scenario": scenario, "actions": mode, "pairings": records}, indent=1))
+    write_atomic(paths["json"], json.dumps({"scenario": scenario, "actions": mode, "settings": settings,
+                                            "pairings": records}, indent=1))
     with open(paths["csv"], "w", newline="") as f:
         keys = [k for k in records[0] if k != "ants_win_ci95"] + ["ci_lo", "ci_hi"]
         wr = csv.DictWriter(f, fieldnames=keys)
@@ -376,17 +404,62 @@ def write_outputs(records, ants, bugs, scenario: str, out: Path, deterministic: 
     return paths
 
 
+# ------------------------------------------------------------------ incremental
+def play_settings(scenario: str, arena: dict, episodes: int, envs_per_pairing: int, seed: int,
+                  deterministic: bool, formation: bool) -> dict[str, Any]:
+    """What decides a pairing's episodes (not max_worlds: it only packs pairings into batches)."""
+    from eama.cli import json_safe
+
+    return json.loads(json.dumps(json_safe({
+        "scenario": scenario, "arena": arena, "episodes": episodes,
+        "envs_per_pairing": envs_per_pairing_for(episodes, envs_per_pairing), "seed": seed,
+        "actions": "deterministic" if deterministic else "sampled", "formation": formation})))
+
+
+def _pairing_key(ants_run: str, ants_digest: str, bugs_run: str, bugs_digest: str) -> tuple[str, str, str, str]:
+    return ants_run, ants_digest, bugs_run, bugs_digest
+
+
+def kept_pairings(out: Path, settings: dict[str, Any]) -> dict[tuple[str, str, str, str], dict[str, Any]]:
+    """The records of `out`/crossplay.json played with `settings`, by (ants run, digest, bugs run, digest);
+    none when the file is missing, unreadable or played otherwise."""
+    try:
+        doc = json.loads((Path(out) / "crossplay.json").read_text())
+    except (OSError, ValueError):
+        return {}
+    if not isinstance(doc, dict) or doc.get("settings") != settings:
+        return {}
+    kept = {}
+    for r in doc.get("pairings", []):
+        if isinstance(r, dict) and r.get("ants_digest") and r.get("bugs_digest"):
+            kept[_pairing_key(r["ants_run"], r["ants_digest"], r["bugs_run"], r["bugs_digest"])] = r
+    return kept
+
+
 def crossplay(paths: list[str | Path], out: str | Path = "reports/crossplay", episodes: int = 32,
               envs_per_pairing: int = 8, max_worlds: int = 2048, seed: int = 0, sampled: bool = False,
-              scenario: str | None = None, formation: bool = False, n_boot: int = 200, progress: bool = True
-              ) -> dict[str, Any]:
-    runs = collect_runs(paths)
+              scenario: str | None = None, formation: bool = False, n_boot: int = 200, progress: bool = True,
+              fresh: bool = False, log=None) -> dict[str, Any]:
+    log = log or (lambda msg: print(msg, file=sys.stderr))
+    runs = collect_runs(paths, log)
     ants, bugs, scen, arena = load_policies(runs, scenario)
-    records = play_pairings(ants, bugs, scen, arena, episodes, envs_per_pairing, max_worlds, seed,
-                            deterministic=not sampled, formation=formation, progress=progress)
-    files = write_outputs(records, ants, bugs, scen, Path(out), deterministic=not sampled, n_boot=n_boot, seed=seed)
+    settings = play_settings(scen, arena, episodes, envs_per_pairing, seed, not sampled, formation)
+    kept = {} if fresh else kept_pairings(Path(out), settings)
+    everything = [(i, j) for i in range(len(ants)) for j in range(len(bugs))]
+    old = {(i, j): kept.get(_pairing_key(ants[i].run_name, ants[i].digest, bugs[j].run_name, bugs[j].digest))
+           for i, j in everything}
+    todo = [ij for ij in everything if old[ij] is None]
+    if len(todo) < len(everything):
+        log(f"eama.crossplay: {len(everything) - len(todo)} of {len(everything)} pairings kept from "
+            f"{Path(out) / 'crossplay.json'} (same policies and settings; --fresh plays them again)")
+    played = iter(play_pairings(ants, bugs, scen, arena, episodes, envs_per_pairing, max_worlds, seed,
+                                deterministic=not sampled, formation=formation, progress=progress, pairings=todo))
+    records = [old[ij] if old[ij] is not None else next(played) for ij in everything]
+    files = write_outputs(records, ants, bugs, scen, Path(out), deterministic=not sampled, n_boot=n_boot, seed=seed,
+                          settings=settings)
     return {"scenario": scen, "records": records, "files": {k: str(v) for k, v in files.items()},
-            "ants": [p.run_name for p in ants], "bugs": [p.run_name for p in bugs]}
+            "ants": [p.run_name for p in ants], "bugs": [p.run_name for p in bugs], "played": len(todo),
+            "kept": len(everything) - len(todo)}
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -402,17 +475,18 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--scenario", default=None, help="keep only the runs of this scenario")
     ap.add_argument("--formation", action="store_true", help="also measure formations (slower: contacts per step)")
     ap.add_argument("--bootstrap", type=int, default=200, help="bootstrap resamples for the rating intervals")
+    ap.add_argument("--fresh", action="store_true", help="play every pairing, even those --out already holds")
     args = ap.parse_args(argv)
     from eama.study import StudyError
 
     try:
         res = crossplay(args.paths, args.out, args.episodes, args.envs_per_pairing, args.max_worlds, args.seed,
-                        args.sampled, args.scenario, args.formation, args.bootstrap)
+                        args.sampled, args.scenario, args.formation, args.bootstrap, fresh=args.fresh)
     except (CrossplayError, StudyError) as err:
         raise SystemExit(f"eama.crossplay: {err}") from None
 
     print(f"{res['scenario']}: {len(res['ants'])} ants x {len(res['bugs'])} bugs policies, "
-          f"{len(res['records'])} pairings")
+          f"{len(res['records'])} pairings ({res['played']} played, {res['kept']} kept)")
     for k, v in res["files"].items():
         print(f"{k:12s} {v}")
     return res

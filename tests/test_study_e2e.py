@@ -134,6 +134,42 @@ def test_crossplay_every_ants_policy_against_every_bugs_policy(campaign, tmp_pat
     assert "never met" in Path(res["files"]["robustness"]).read_text()
 
 
+def test_crossplay_plays_only_the_pairings_it_has_not_played(campaign, tmp_path):
+    """A pairing already in --out with the same policies and settings is kept; new policies, other
+    settings or --fresh play again."""
+    from eama.crossplay import main
+
+    args = ["--episodes", "2", "--envs-per-pairing", "2", "--bootstrap", "5", "--out", str(tmp_path / "xp")]
+    part = main([str(campaign["root"] / "arch_ablation"), *args])  # 2 runs: 2 ants x 2 bugs
+    assert (part["played"], part["kept"]) == (4, 0)
+    whole = main([str(campaign["root"]), *args])
+    assert (whole["played"], whole["kept"]) == (12, 4) and len(whole["records"]) == 16
+    first = {(r["ants_run"], r["bugs_run"]): r for r in part["records"]}
+    assert [r for r in whole["records"] if (r["ants_run"], r["bugs_run"]) in first] == list(first.values())
+    again = main([str(campaign["root"]), *args])
+    assert (again["played"], again["kept"]) == (0, 16) and again["records"] == whole["records"]
+    assert main([str(campaign["root"]), *args, "--seed", "1"])["played"] == 16
+    assert main([str(campaign["root"] / "arch_ablation"), *args, "--seed", "1", "--fresh"])["played"] == 4
+
+
+def test_weights_digest_tells_weights_apart_not_copies():
+    import copy
+
+    import torch
+
+    from eama.crossplay import weights_digest
+
+    a = torch.nn.Sequential(torch.nn.Linear(3, 2), torch.nn.Tanh(), torch.nn.Linear(2, 1))
+    b = copy.deepcopy(a)
+    assert weights_digest(a) == weights_digest(b)
+    with torch.no_grad():
+        b[2].bias.add_(1e-6)
+    assert weights_digest(a) != weights_digest(b)
+    c = torch.nn.Sequential(torch.nn.Linear(3, 2), torch.nn.Tanh(), torch.nn.Linear(2, 1))
+    c.load_state_dict({k: v.double().float() for k, v in a.state_dict().items()})
+    assert weights_digest(c) == weights_digest(a)
+
+
 def test_bad_inputs_name_what_is_wrong(campaign, tmp_path):
     from eama.crossplay import CrossplayError, collect_runs, load_policies
     from eama.report import main as report_main
@@ -183,6 +219,10 @@ def test_exported_results_report_and_crossplay_like_the_pool(campaign, tmp_path)
     res = crossplay_main([str(tmp_path / "results"), "--episodes", "2", "--envs-per-pairing", "2", "--bootstrap",
                           "5", "--out", str(tmp_path / "xp")])
     assert len(res["records"]) == 16
+    # The pool's policies are the export's (same weights): cross-play of the pool keeps every pairing.
+    pool = crossplay_main([str(campaign["root"]), "--episodes", "2", "--envs-per-pairing", "2", "--bootstrap", "5",
+                           "--out", str(tmp_path / "xp")])
+    assert (pool["played"], pool["kept"]) == (0, 16) and pool["records"] == res["records"]
     # Exported again: the same runs, nothing listed as replaced; an export whose run was trained again since
     # (here: its old summary differs) is replaced by the new one and listed.
     assert export(campaign["root"], tmp_path / "results")["replaced"] == []

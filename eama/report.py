@@ -369,17 +369,41 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
                  + " | ".join(_fmt(*f[m][:3], digits=3) for m in (*METRICS, "joint_pushes")) + " |")
     if empty:
         L += ["", "## Studies with no runs yet (left out)", ""] + [f"- {Path(f).parent.name}/{Path(f).name}" for f in empty]
-    unfinished = [(s, c, p) for s in studies for c in s.conditions for p in c.unfinished]
+    unfinished = unfinished_runs(studies)
     if unfinished:
         L += ["", "## Unfinished runs (left out)", ""]
-        L += [f"- {s.name}/{s.scenario}: {p}" for s, c, p in unfinished]
+        L += [f"- {u['study']}/{u['scenario']}, {u['condition']}: {u['run']}, trained to epoch {u['epoch']} of "
+              f"{u['epochs'] or '?'} ({u['state']})" for u in unfinished]
     (out / "report.md").write_text("\n".join(L) + "\n")
     files["report"] = str(out / "report.md")
-    doc = {"studies": [{"name": s.name, "scenario": s.scenario, "folder": str(s.folder)} for s in studies],
-           "claims": claims, "conditions": table, "files": files}
+    doc = {"studies": [{"name": s.name, "scenario": s.scenario, "folder": _shown(s.folder)} for s in studies],
+           "claims": claims, "conditions": table, "unfinished": unfinished, "files": files}
     (out / "report.json").write_text(json.dumps(doc, indent=1, default=str))
     files["json"] = str(out / "report.json")
     return doc
+
+
+def _shown(p: Path) -> str:
+    """`p` relative to the working directory when under it: the report is committed, its machine's paths are not."""
+    try:
+        return str(Path(p).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(p)
+
+
+def unfinished_runs(studies: list[Study]) -> list[dict[str, Any]]:
+    """The runs left out of the report, each with how far it trained (eama.status reads it)."""
+    from eama.status import run_state
+
+    out = []
+    for s in studies:
+        for c in s.conditions:
+            for p in c.unfinished:
+                st = run_state(p)
+                out.append({"study": s.name, "scenario": s.scenario, "condition": c.label, "run": p.name,
+                            "folder": _shown(p), "state": st["state"], "epoch": st.get("epoch", 0),
+                            "epochs": st.get("epochs")})
+    return out
 
 
 def report(paths: list[str | Path], out: str | Path | None = None, judge_any_budget: bool = False,

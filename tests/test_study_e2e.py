@@ -380,6 +380,15 @@ def test_status_shows_each_run_finished_running_stopped_or_not_started(campaign,
         holder.wait()
     time.sleep(0.1)
     assert row(campaign_status([root]), "mat-cur_vs_mlp-cur")[7]["state"] == "stopped"
+    # the report leaves it out and says how far it trained
+    from eama.report import main as report_main
+
+    doc = report_main([str(root / "arch_ablation"), "--out", str(tmp_path / "rep")])
+    (u,) = doc["unfinished"]
+    assert Path(u.pop("folder")).resolve() == run.resolve()
+    assert u == {"study": "arch_ablation", "scenario": "2a1b", "condition": "MAT ants", "run": run.name,
+                 "state": "stopped", "epoch": 2, "epochs": epochs}
+    assert f"MAT ants: {run.name}, trained to epoch 2 of {epochs} (stopped)" in (tmp_path / "rep" / "report.md").read_text()
     assert len(main([str(root / "arch_ablation" / "2a1b")])) == 1
     with pytest.raises(SystemExit, match="holds no study"):
         main([str(tmp_path)])

@@ -378,7 +378,7 @@ def write_outputs(records, ants, bugs, scenario: str, out: Path, deterministic: 
                   seed: int = 0, settings: dict[str, Any] | None = None) -> dict[str, Path]:
     import csv
 
-    from eama.run_folder import write_atomic
+    from eama.atomic import write_atomic
 
     out.mkdir(parents=True, exist_ok=True)
     mode = "deterministic (means)" if deterministic else "sampled actions"

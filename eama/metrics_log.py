@@ -12,12 +12,14 @@ import json
 import os
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from eama.config import Config
-from eama.run_folder import write_atomic
+from eama.atomic import write_atomic
+
+if TYPE_CHECKING:  # a type only: the readers below stay importable without torch (eama.status)
+    from eama.config import Config
 
 HEADER = ["epoch", "frames", "phase", "name", "value"]
 

@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from eama.atomic import write_atomic
 from eama.checkpoint import CheckpointError, load_checkpoint
 from eama.cli import json_safe
 from eama.config import Config, ConfigError, from_dict
@@ -71,16 +72,6 @@ def load_resumable(path: str) -> dict:
                               f"curriculum this version runs in {len(now)} phase(s) (an older checkpoint); start "
                               "a new run with init_from=")
     return ck
-
-
-def write_atomic(path: Path, text: str) -> None:
-    """Write a small text file so that a kill leaves either the old or the new file, never half of one."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def run_name(cfg: Config, stamp: str | bool | None = None) -> str:

@@ -57,7 +57,7 @@ def epoch_times(run_dir: Path) -> dict[int, float]:
 
 def run_state(run_dir: Path) -> dict[str, Any]:
     """{"state": finished | running | stopped | missing, "epoch", "epochs", "left_s"} of one pool run."""
-    from eama.study import is_finished
+    from eama.study_folders import is_finished
 
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
@@ -89,7 +89,7 @@ def _cell(s: dict[str, Any]) -> str:
 
 def campaign_status(paths: list[str | Path], seeds: list[int] = ()) -> list[dict[str, Any]]:
     """One entry per study folder: {"study", "scenario", "folder", "rows": [{"label", "matchup", "runs": {seed: state}}]}."""
-    from eama.study import find_study_folders, read_study, study_runs
+    from eama.study_folders import find_study_folders, read_study, study_runs
 
     out = []
     states: dict[Path, dict[str, Any]] = {}  # a run shared by several studies is read once
@@ -145,7 +145,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     ap.add_argument("paths", nargs="+", help="a study root (studies/laptop), study folders, or a study")
     ap.add_argument("--seeds", default="", help="seeds the campaign will run, comma-separated (e.g. 0,1,2)")
     args = ap.parse_args(argv)
-    from eama.study import StudyError
+    from eama.study_folders import StudyError
 
     try:
         seeds = [int(s) for s in args.seeds.split(",") if s.strip()]

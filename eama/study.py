@@ -36,18 +36,14 @@ from typing import Any, Iterator
 
 from eama.config import TEAMS, Config, ConfigError, from_dict
 from eama.run_folder import relocate_summary
+from eama.study_folders import STUDY_FILE, StudyError, find_study_folders, is_finished, read_study, study_runs
 
 CONF_DIR = Path(__file__).resolve().parent / "conf"  # shipped inside the package
-STUDY_FILE = "study.json"
 ARCH_TRAINING = re.compile(r"^(?P<arch>[a-z]+)-(?P<train>cur|stage1|stage2|composite)$")
 # Settings that say where and how verbosely a run is kept, not what it computes: two configs that
 # differ only here are the same run (a moved study root, a different logger or thread count).
 BOOKKEEPING = ("run_dir", "runs_root", "resume", "logger", "study", "train.torch_threads", "train.update_threads",
                "eval.video")
-
-
-class StudyError(ValueError):
-    """A study setting or a study folder is not what a study run needs."""
 
 
 # ------------------------------------------------------------------ names
@@ -338,49 +334,6 @@ def run_study_job(cfg: Config, log=None) -> dict[str, Any]:
     return run_prepared(prepare_run(cfg), log=log)
 
 
-# ------------------------------------------------------------------ reading study folders
-def find_study_folders(paths: list[str | os.PathLike]) -> list[Path]:
-    """Study folders (holding study.json) at or below each path, depth <= 2; StudyError for a path that
-    holds none."""
-    out: list[Path] = []
-    for p in map(Path, paths):
-        if not p.exists():
-            raise StudyError(f"{str(p)!r} does not exist")
-        found = [p] if (p / STUDY_FILE).is_file() else sorted(
-            {f.parent for pat in (f"*/{STUDY_FILE}", f"*/*/{STUDY_FILE}") for f in p.glob(pat)})
-        if not found:
-            raise StudyError(f"{str(p)!r} holds no study (no {STUDY_FILE} in it or two levels below); give a "
-                             "study folder such as <root>/<study>/<scenario>, made by python -m eama.train -m +study=...")
-        out += [f for f in found if f not in out]
-    return out
-
-
-def read_study(folder: Path) -> dict[str, Any]:
-    doc = json.loads((Path(folder) / STUDY_FILE).read_text())
-    doc["folder"] = str(folder)
-    return doc
-
-
-def study_runs(folder: Path) -> dict[str, list[Path]]:
-    """{condition: [run folders in the pool, by seed]} of a study folder (all runs, finished or not)."""
-    doc = read_study(folder)
-    pool = (Path(folder) / doc["pool"]).resolve()
-    out = {}
-    for cond in doc["conditions"]:
-        runs = [p for p in pool.glob(f"{cond}-s*") if p.is_dir() and re.fullmatch(rf"{re.escape(cond)}-s\d+", p.name)]
-        out[cond] = sorted(runs, key=lambda p: int(p.name.rsplit("-s", 1)[1]))
-    return out
-
-
-def is_finished(run_dir: Path) -> bool:
-    """summary.json exists and reads (a run killed while writing it resumes at its end and writes it again)."""
-    try:
-        json.loads((Path(run_dir) / "summary.json").read_text())
-        return True
-    except (OSError, ValueError):
-        return False
-
-
 __all__ = ["StudyError", "StudyRun", "matchup_name", "parse_matchup", "matchup_yaml", "run_name", "prepare_run",
            "run_prepared", "run_study_job", "find_study_folders", "read_study", "study_runs", "is_finished", "config_differences",
-           "ConfigError"]
+           "ConfigError", "STUDY_FILE"]

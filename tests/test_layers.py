@@ -13,7 +13,7 @@ PKG = Path(__file__).resolve().parents[1] / "eama"
 
 # (module prefix, layer); the longest matching prefix decides. A new module must be placed here.
 LAYERS = [
-    ("eama.envs", 0), ("eama.models", 0), ("eama.faults", 0), ("eama.cli", 0),
+    ("eama.envs", 0), ("eama.models", 0), ("eama.faults", 0), ("eama.cli", 0), ("eama.atomic", 0), ("eama.study_folders", 0),
     ("eama.config", 1), ("eama.config_compat", 1), ("eama.checkpoint", 1), ("eama.algo", 1), ("eama.probes", 1), ("eama.formation", 1),
     ("eama.ratings", 1), ("eama.provenance", 1), ("eama.claims", 1), ("eama.attribution", 2),
     ("eama.evaluate", 2), ("eama.run_folder", 2), ("eama.metrics_log", 2), ("eama.episode_stats", 2),

@@ -390,6 +390,12 @@ def test_status_shows_each_run_finished_running_stopped_or_not_started(campaign,
                  "state": "stopped", "epoch": 2, "epochs": epochs}
     assert f"MAT ants: {run.name}, trained to epoch 2 of {epochs} (stopped)" in (tmp_path / "rep" / "report.md").read_text()
     assert len(main([str(root / "arch_ablation" / "2a1b")])) == 1
+    # it answers at once: reading the folders imports no torch (eama.study_folders, eama.metrics_log)
+    probe = subprocess.run([sys.executable, "-c", "import sys\nfrom eama.status import main\n"
+                            f"main([{str(root)!r}])\nprint('torch' in sys.modules)"],
+                           cwd=ROOT, capture_output=True, text=True)
+    assert probe.returncode == 0 and "2/%d stopped" % epochs in probe.stdout, probe.stderr
+    assert probe.stdout.strip().splitlines()[-1] == "False"
     with pytest.raises(SystemExit, match="holds no study"):
         main([str(tmp_path)])
     with pytest.raises(SystemExit, match="--seeds='1,x'"):

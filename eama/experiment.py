@@ -105,6 +105,7 @@ class Experiment:
         self.callbacks = Callbacks([*built_in, *callbacks])
         self.phase: dict | None = None  # the phase being trained
         self._stop_reason: str | None = None
+        self._stop_signal: int | None = None  # the signal that asked for the stop (eama/signals.py)
 
     @classmethod
     def from_overrides(cls, overrides: list[str] | None = None, callbacks: list[Callback] | tuple = ()) -> "Experiment":
@@ -221,10 +222,11 @@ class Experiment:
     def log(self, metrics: dict[str, Any], phase: str) -> None:
         self.metrics_log.log(metrics, phase)
 
-    def request_stop(self, reason: str) -> None:
-        """End the run cleanly after the current epoch (a callback's early stop): last.pt is written,
-        summary.json is not, and `resume=` continues the run later."""
+    def request_stop(self, reason: str, signum: int | None = None) -> None:
+        """End the run cleanly after the current epoch (a callback's early stop, or SIGTERM / SIGUSR1:
+        eama/signals.py): last.pt is written, summary.json is not, and `resume=` continues the run later."""
         self._stop_reason = str(reason)
+        self._stop_signal = signum if signum is not None else self._stop_signal
 
     # ------------------------------------------------------------------ evaluation
     def evaluate(self, stages: dict[str, str], episodes: int | None = None) -> dict[str, Any]:
@@ -272,34 +274,38 @@ class Experiment:
         from eama.provenance import record_session  # the code of this (re)start
 
         record_session(self.run_dir, c)
-        try:
-            self.callbacks.on_setup(self)
-            if pending is not None:  # killed during its evaluation: the checkpoint holds that phase's end
-                print(f"eama: redoing the evaluation after {pending['name']} that the kill interrupted", file=sys.stderr)
-                self._end_phase(self.phases.index(pending))
-            for pi in range(c["phase_index"], len(self.phases)):
-                phase = self.phase = self.phases[pi]
-                if pi > 0 and c["phase_epoch"] == 0 and self.cfg.curriculum.reset_optimizer:
-                    for team, tr in self.trainers.items():
-                        # only a team whose reward changes starts afresh; frozen teams are left untouched
-                        if not tr.frozen and phase["stages"][team] != self.phases[pi - 1]["stages"][team]:
-                            tr.reset_optimizer()
-                if c["phase_epoch"] < phase["epochs"]:
-                    self.callbacks.on_phase_start(self, phase)
-                    self._run_phase(phase)
-                if self._stop_reason is not None:
+        from eama.signals import stop_on_signals
+
+        with stop_on_signals(self.request_stop):  # SIGTERM / SIGUSR1: stop after this epoch, last.pt written
+            try:
+                self.callbacks.on_setup(self)
+                if pending is not None:  # killed during its evaluation: the checkpoint holds that phase's end
+                    print(f"eama: redoing the evaluation after {pending['name']} that the kill interrupted", file=sys.stderr)
+                    self._end_phase(self.phases.index(pending))
+                for pi in range(c["phase_index"], len(self.phases)):
+                    phase = self.phase = self.phases[pi]
+                    if pi > 0 and c["phase_epoch"] == 0 and self.cfg.curriculum.reset_optimizer:
+                        for team, tr in self.trainers.items():
+                            # only a team whose reward changes starts afresh; frozen teams are left untouched
+                            if not tr.frozen and phase["stages"][team] != self.phases[pi - 1]["stages"][team]:
+                                tr.reset_optimizer()
+                    if c["phase_epoch"] < phase["epochs"]:
+                        self.callbacks.on_phase_start(self, phase)
+                        self._run_phase(phase)
+                    if self._stop_reason is not None:
+                        self.save("last")
+                        print(f"eama: stopped at epoch {c['epoch']}: {self._stop_reason}; resume={self.run_dir} "
+                              "continues it", file=sys.stderr)
+                        return {"run_dir": str(self.run_dir), "stopped": self._stop_reason, "signal": self._stop_signal,
+                                "counters": dict(c), "checkpoint": str(self.run_dir / "checkpoints" / "last.pt"),
+                                "phases": []}
+                    c["phase_index"], c["phase_epoch"] = pi + 1, 0
+                    self.save(phase["name"])  # the phase's training is safe before its evaluation starts
                     self.save("last")
-                    print(f"eama: stopped at epoch {c['epoch']}: {self._stop_reason}; resume={self.run_dir} "
-                          "continues it", file=sys.stderr)
-                    return {"run_dir": str(self.run_dir), "stopped": self._stop_reason, "counters": dict(c),
-                            "checkpoint": str(self.run_dir / "checkpoints" / "last.pt"), "phases": []}
-                c["phase_index"], c["phase_epoch"] = pi + 1, 0
-                self.save(phase["name"])  # the phase's training is safe before its evaluation starts
-                self.save("last")
-                self._end_phase(pi)
-        finally:
-            self.callbacks.on_close(self)
-            self.metrics_log.close()
+                    self._end_phase(pi)
+            finally:
+                self.callbacks.on_close(self)
+                self.metrics_log.close()
         faults.point("summary", c["epoch"])
         return self._finish_run()
 

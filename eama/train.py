@@ -99,6 +99,15 @@ def main(cfg: DictConfig) -> float:
         summary = run_prepared(plan) if plan is not None else exp.run()
     except errors + (TrainingError,) as err:  # stopped cleanly; the last good checkpoint stays
         sys.exit(f"eama.train: {err}")
+    from eama import signals
+
+    if summary.get("stopped"):
+        print(f"\nrun folder : {summary['run_dir']} (stopped at epoch {summary['counters']['epoch']}: "
+              f"{summary['stopped']}; last.pt written)")
+    if signals.received() is not None:  # SIGTERM / SIGUSR1: this command ends here, a sweep too
+        sys.exit(signals.exit_code(signals.received()))
+    if summary.get("stopped"):
+        return float("nan")
     if summary.get("skipped"):
         print(f"\nrun folder : {summary['run_dir']} (skipped: {summary['skipped']})")
         last = summary["phases"][-1].get("eval", {}) if summary.get("phases") else {}

@@ -17,7 +17,7 @@ LAYERS = [
     ("eama.config", 1), ("eama.config_compat", 1), ("eama.checkpoint", 1), ("eama.algo", 1), ("eama.probes", 1), ("eama.formation", 1),
     ("eama.ratings", 1), ("eama.provenance", 1), ("eama.claims", 1), ("eama.attribution", 2),
     ("eama.evaluate", 2), ("eama.run_folder", 2), ("eama.metrics_log", 2), ("eama.episode_stats", 2),
-    ("eama.curves", 2), ("eama.callbacks", 2), ("eama.collection", 2), ("eama.guards", 2), ("eama.experiment", 3),
+    ("eama.curves", 2), ("eama.callbacks", 2), ("eama.collection", 2), ("eama.guards", 2), ("eama.signals", 2), ("eama.experiment", 3),
     ("eama.study", 4), ("eama.report", 4), ("eama.report_data", 4), ("eama.attribution_claims", 4), ("eama.crossplay", 4),
     ("eama.results", 4), ("eama.status", 4),
     ("eama.train", 5), ("eama.attribute", 5), ("eama.bench", 5), ("eama.render", 5),

@@ -55,6 +55,47 @@ def campaign(tmp_path_factory):
     return {"root": root, "sweep": r, "resume": r2, "robust": robust}
 
 
+def test_sigterm_stops_the_sweep_after_its_epoch_and_the_same_command_resumes(tmp_path):
+    """SIGTERM (a scheduler's warning, eama/signals.py): the run in progress ends its epoch, writes last.pt
+    and no summary, the sweep starts no further job and exits 143; the same command resumes that epoch."""
+    import signal
+    import time
+
+    import torch
+
+    root = tmp_path / "studies"
+    args = ["+study=arch_ablation", "experiment=smoke", "scenario=2a1b", "seed=0", f"study.root={root}",
+            "train.epochs=12", *SMALL]
+    pool = root / "runs" / "2a1b"
+
+    def logged(run):
+        try:
+            return max((e for e, _ in read_metrics(run).get("time/collect_s", [])), default=0)
+        except (OSError, ValueError, KeyError):  # not there yet, or a line being written
+            return 0
+
+    p = subprocess.Popen([sys.executable, "-m", "eama.train", "-m", *args], cwd=ROOT, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 240
+    while time.time() < deadline and p.poll() is None and not any(logged(r) >= 2 for r in pool.glob("*-s0")):
+        time.sleep(0.05)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=240)
+    assert p.returncode == 128 + signal.SIGTERM, err[-3000:]
+    assert "SIGTERM received: stopping after this epoch" in err
+    (run,) = pool.glob("*-s0")  # the sweep's second job never started
+    assert not (run / "summary.json").exists()
+    epoch = logged(run)
+    assert 2 <= epoch < 12
+    ck = torch.load(run / "checkpoints" / "last.pt", weights_only=False)
+    assert ck["counters"]["epoch"] == epoch  # stopped at an epoch's end: nothing trained is lost
+    again = _train(*args)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert f"resuming {run.resolve()}/checkpoints/last.pt at epoch {epoch} " in again.stderr
+    assert "dropped" not in again.stderr  # no row was logged after the checkpoint
+    assert len([r for r in pool.glob("*-s0") if (r / "summary.json").is_file()]) == 2
+
+
 def test_sweep_places_every_run_once_and_records_its_code(campaign):
     root = campaign["root"]
     pool = root / "runs" / "2a1b"

@@ -33,6 +33,9 @@ def _worker_env(seed: int, parent_pid: int, env_fn):
     this, `collector.num_workers > 1` runs differ from the first batch on. Called in the parent
     process (TorchRL may build an env there for its specs), it leaves the parent's RNGs alone."""
     if os.getpid() != parent_pid:
+        from eama.signals import ignore_stop_signals
+
+        ignore_stop_signals()  # SIGTERM to the whole job: the run stops after its epoch and closes the workers
         random.seed(seed)
         np.random.seed(seed)
         torch.manual_seed(seed)

@@ -7,11 +7,11 @@
 Policies are the final checkpoints (checkpoints/last.pt) of finished runs (summary.json); a run
 shared by several study folders is played once. All runs must be of one scenario and one arena.
 
-Incremental: a pairing already in --out's crossplay.json, played with the same settings (scenario,
-arena, episodes, worlds per pairing, seed, actions, formation) by the same two policies (run names
-and a digest of each team's weights), is kept and not played again, so a growing campaign plays only
-its new pairings (`--fresh` plays every pairing). A kept pairing was played in an earlier batch, so
-its episodes differ from those a fresh run would draw, not in distribution.
+Incremental: a pairing already in --out's crossplay.json, played with the same settings (the game
+as resolved, episodes, worlds per pairing, seed, actions, formation, CROSSPLAY_VERSION) by the same
+two policies (run names and a digest of each team's model and weights), is kept and not played
+again, so a growing campaign plays only its new pairings (`--fresh` plays every pairing);
+crossplay.json is rewritten after each batch, so a killed call keeps the batches it finished.
 
 Batched by policy, not by pairing: the pairings are packed into a few large SumoEnv batches
 (`envs_per_pairing` worlds per pairing, at most `max_worlds` worlds per batch), and at every step
@@ -143,13 +143,23 @@ def load_policies(runs: list[Path], scenario: str | None = None) -> tuple[list[P
             model, arch = team_model(ck, team)
             bucket.append(Policy(team=team, run=r, run_name=r.name, config=f"{arch}-{team_training(cfg, team)}",
                                  matchup=matchup_name(cfg), seed=cfg.seed, model=model.eval(),
-                                 digest=weights_digest(model)))
+                                 digest=weights_digest(model, _model_spec(ck["teams"][team]))))
     return ants, bugs, scen, arena
 
 
-def weights_digest(model: torch.nn.Module) -> str:
-    """sha256 (16 hex digits) of a model's state_dict: names, dtypes, shapes and bytes."""
-    h = hashlib.sha256()
+def _model_spec(entry: dict) -> str:
+    """A checkpoint team entry's architecture and constructor settings (not the initialisation-only ones)."""
+    from eama.checkpoint import INIT_ONLY_KWARGS
+    from eama.cli import json_safe
+
+    kwargs = {k: v for k, v in dict(entry.get("model_kwargs") or {}).items() if k not in INIT_ONLY_KWARGS}
+    return f"{entry['arch']}|{json.dumps(json_safe(kwargs), sort_keys=True)}"
+
+
+def weights_digest(model: torch.nn.Module, spec: str = "") -> str:
+    """sha256 (16 hex digits) of a model's `spec` (its architecture and constructor settings: a head
+    count changes no shape) and its state_dict: names, dtypes, shapes and bytes."""
+    h = hashlib.sha256(spec.encode())
     for name, t in sorted(model.state_dict().items()):
         t = t.detach().cpu().contiguous()
         h.update(f"{name}|{t.dtype}|{tuple(t.shape)}|".encode())
@@ -189,12 +199,23 @@ def envs_per_pairing_for(episodes: int, wanted: int) -> int:
     return max(d for d in range(1, max(1, min(wanted, episodes)) + 1) if episodes % d == 0)
 
 
+def _batch_seed(seed: int, keys: list[tuple[str, ...]]) -> int:
+    h = hashlib.sha256(f"{seed}|{keys!r}".encode()).hexdigest()
+    return int(h[:8], 16)
+
+
+def _pairing_key(ants_run: str, ants_digest: str, bugs_run: str, bugs_digest: str) -> tuple[str, str, str, str]:
+    return ants_run, ants_digest, bugs_run, bugs_digest
+
+
 def play_pairings(ants: list[Policy], bugs: list[Policy], scenario: str, arena: dict, episodes: int = 32,
                   envs_per_pairing: int = 8, max_worlds: int = 2048, seed: int = 0, deterministic: bool = True,
                   formation: bool = False, progress: bool = True,
-                  pairings: list[tuple[int, int]] | None = None) -> list[dict[str, Any]]:
+                  pairings: list[tuple[int, int]] | None = None, on_batch=None) -> list[dict[str, Any]]:
     """Every ants policy against every bugs policy (or the given (ants index, bugs index) pairings); one
-    record per pairing."""
+    record per pairing, in the order of the pairings. `on_batch(pairings, records)` after each batch.
+    A batch's seeds come from its pairings (policies and digests), so pairings played in separate
+    calls never share spawn states or action noise."""
     from eama.envs import make_env
     from eama.evaluate import play_episodes, wilson_interval
 
@@ -209,7 +230,6 @@ def play_pairings(ants: list[Policy], bugs: list[Policy], scenario: str, arena: 
     per_batch = max(1, max_worlds // E)
     chunks = [pairings[k:k + per_batch] for k in range(0, len(pairings), per_batch)]
     records: list[dict[str, Any]] = []
-    torch.manual_seed(seed)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -218,7 +238,10 @@ def play_pairings(ants: list[Policy], bugs: list[Policy], scenario: str, arena: 
     for c, chunk in enumerate(chunks):
         ants_of = np.repeat([i for i, _ in chunk], E)
         bugs_of = np.repeat([j for _, j in chunk], E)
-        env = make_env(scenario, num_envs=len(chunk) * E, seed=seed + 1009 * c, **arena)
+        batch_seed = _batch_seed(seed, [(ants[i].run_name, ants[i].digest, bugs[j].run_name, bugs[j].digest)
+                                        for i, j in chunk])
+        torch.manual_seed(batch_seed)  # the sampled actions' noise
+        env = make_env(scenario, num_envs=len(chunk) * E, seed=batch_seed, **arena)
         recorder = None
         if formation:
             from eama.formation import FormationRecorder
@@ -250,6 +273,8 @@ def play_pairings(ants: list[Policy], bugs: list[Policy], scenario: str, arena: 
                     vals = [f[k] for _, f in rs if f is not None and not math.isnan(f[k])]
                     rec[f"formation/{k}"] = sum(vals) / len(vals) if vals else float("nan")
             records.append(rec)
+        if on_batch is not None:
+            on_batch(chunk, records[-len(chunk):])
         if bar is not None:
             bar.update(len(chunk))
     if bar is not None:
@@ -383,7 +408,7 @@ def write_outputs(records, ants, bugs, scenario: str, out: Path, deterministic: 
     out.mkdir(parents=True, exist_ok=True)
     mode = "deterministic (means)" if deterministic else "sampled actions"
     paths = {"json": out / "crossplay.json", "csv": out / "crossplay.csv"}
-    write_atomic(paths["json"], json.dumps({"scenario": scenario, "actions": mode, "settings": settings,
+    write_atomic(paths["json"], json.dumps({"scenario": scenario, "actions": mode, "settings": settings, "complete": True,
                                             "pairings": records}, indent=1))
     with open(paths["csv"], "w", newline="") as f:
         keys = [k for k in records[0] if k != "ants_win_ci95"] + ["ci_lo", "ci_hi"]
@@ -405,29 +430,55 @@ def write_outputs(records, ants, bugs, scenario: str, out: Path, deterministic: 
 
 
 # ------------------------------------------------------------------ incremental
+CROSSPLAY_VERSION = 2  # of how a pairing is played and recorded: records of another version are played again
+
+
 def play_settings(scenario: str, arena: dict, episodes: int, envs_per_pairing: int, seed: int,
                   deterministic: bool, formation: bool) -> dict[str, Any]:
-    """What decides a pairing's episodes (not max_worlds: it only packs pairings into batches)."""
-    from eama.cli import json_safe
+    """What decides a pairing's episodes: the game as this code resolves it (the whole EnvConfig, not
+    only the overrides, so a changed default is another game; physics.nthread only changes speed)
+    and how it is played (not max_worlds: it only packs pairings into batches)."""
+    import dataclasses
 
+    from eama.cli import json_safe
+    from eama.envs import EnvConfig
+    from eama.evaluate import ARENA_IGNORED
+
+    game = dataclasses.asdict(EnvConfig.from_overrides(scenario, **arena))
+    for key in ARENA_IGNORED:
+        *path, last = key.split(".")
+        node = game
+        for part in path:
+            node = node.get(part, {})
+        node.pop(last, None)
     return json.loads(json.dumps(json_safe({
-        "scenario": scenario, "arena": arena, "episodes": episodes,
+        "version": CROSSPLAY_VERSION, "scenario": scenario, "game": game, "episodes": episodes,
         "envs_per_pairing": envs_per_pairing_for(episodes, envs_per_pairing), "seed": seed,
         "actions": "deterministic" if deterministic else "sampled", "formation": formation})))
 
 
-def _pairing_key(ants_run: str, ants_digest: str, bugs_run: str, bugs_digest: str) -> tuple[str, str, str, str]:
-    return ants_run, ants_digest, bugs_run, bugs_digest
+def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [d for k in sorted(set(a) | set(b)) for d in _differences(a.get(k), b.get(k), f"{prefix}{k}.")]
+    return [] if a == b else [prefix.rstrip(".")]
 
 
-def kept_pairings(out: Path, settings: dict[str, Any]) -> dict[tuple[str, str, str, str], dict[str, Any]]:
+def kept_pairings(out: Path, settings: dict[str, Any], log=None) -> dict[tuple[str, str, str, str], dict[str, Any]]:
     """The records of `out`/crossplay.json played with `settings`, by (ants run, digest, bugs run, digest);
-    none when the file is missing, unreadable or played otherwise."""
+    none when the file is missing, unreadable or played otherwise (said, with the settings that differ)."""
+    log = log or (lambda msg: print(msg, file=sys.stderr))
+    path = Path(out) / "crossplay.json"
     try:
-        doc = json.loads((Path(out) / "crossplay.json").read_text())
-    except (OSError, ValueError):
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        return {}
+    except (OSError, ValueError) as err:
+        log(f"eama.crossplay: {path} is unreadable ({err}); every pairing is played")
         return {}
     if not isinstance(doc, dict) or doc.get("settings") != settings:
+        old = doc.get("settings") if isinstance(doc, dict) else None
+        shown = ", ".join(_differences(old, settings)[:6]) if isinstance(old, dict) else "none recorded"
+        log(f"eama.crossplay: {path} was played with other settings ({shown}); every pairing is played")
         return {}
     kept = {}
     for r in doc.get("pairings", []):
@@ -440,21 +491,40 @@ def crossplay(paths: list[str | Path], out: str | Path = "reports/crossplay", ep
               envs_per_pairing: int = 8, max_worlds: int = 2048, seed: int = 0, sampled: bool = False,
               scenario: str | None = None, formation: bool = False, n_boot: int = 200, progress: bool = True,
               fresh: bool = False, log=None) -> dict[str, Any]:
+    """Cross-play of the runs under `paths` into `out`, playing only the pairings `out` does not hold
+    yet (unless `fresh`); crossplay.json is rewritten after every batch, so a killed call loses only
+    the batch it was in. `out` then describes exactly the runs given: pairings of other runs it held
+    are dropped."""
+    from eama.atomic import write_atomic
+
     log = log or (lambda msg: print(msg, file=sys.stderr))
     runs = collect_runs(paths, log)
     ants, bugs, scen, arena = load_policies(runs, scenario)
     settings = play_settings(scen, arena, episodes, envs_per_pairing, seed, not sampled, formation)
-    kept = {} if fresh else kept_pairings(Path(out), settings)
+    kept = {} if fresh else kept_pairings(Path(out), settings, log)
     everything = [(i, j) for i in range(len(ants)) for j in range(len(bugs))]
-    old = {(i, j): kept.get(_pairing_key(ants[i].run_name, ants[i].digest, bugs[j].run_name, bugs[j].digest))
-           for i, j in everything}
-    todo = [ij for ij in everything if old[ij] is None]
-    if len(todo) < len(everything):
-        log(f"eama.crossplay: {len(everything) - len(todo)} of {len(everything)} pairings kept from "
-            f"{Path(out) / 'crossplay.json'} (same policies and settings; --fresh plays them again)")
-    played = iter(play_pairings(ants, bugs, scen, arena, episodes, envs_per_pairing, max_worlds, seed,
-                                deterministic=not sampled, formation=formation, progress=progress, pairings=todo))
-    records = [old[ij] if old[ij] is not None else next(played) for ij in everything]
+    done: dict[tuple[int, int], dict[str, Any]] = {}
+    for i, j in everything:
+        r = kept.get(_pairing_key(ants[i].run_name, ants[i].digest, bugs[j].run_name, bugs[j].digest))
+        if r is not None:  # its labels as this code gives them
+            done[i, j] = {**r, "ants_config": ants[i].config, "bugs_config": bugs[j].config,
+                          "co_trained": ants[i].run == bugs[j].run}
+    todo = [ij for ij in everything if ij not in done]
+    if done:
+        log(f"eama.crossplay: {len(done)} of {len(everything)} pairings kept from {Path(out) / 'crossplay.json'} "
+            "(same policies and settings; --fresh plays them again)")
+    mode = "deterministic (means)" if not sampled else "sampled actions"
+
+    def save(chunk: list[tuple[int, int]], records: list[dict[str, Any]]) -> None:
+        done.update(zip(chunk, records))
+        Path(out).mkdir(parents=True, exist_ok=True)
+        write_atomic(Path(out) / "crossplay.json", json.dumps(
+            {"scenario": scen, "actions": mode, "settings": settings, "complete": False,
+             "pairings": [done[ij] for ij in everything if ij in done]}, indent=1))
+
+    play_pairings(ants, bugs, scen, arena, episodes, envs_per_pairing, max_worlds, seed, deterministic=not sampled,
+                  formation=formation, progress=progress, pairings=todo, on_batch=save)
+    records = [done[ij] for ij in everything]
     files = write_outputs(records, ants, bugs, scen, Path(out), deterministic=not sampled, n_boot=n_boot, seed=seed,
                           settings=settings)
     return {"scenario": scen, "records": records, "files": {k: str(v) for k, v in files.items()},

@@ -284,6 +284,8 @@ class Experiment:
                     self._end_phase(self.phases.index(pending))
                 for pi in range(c["phase_index"], len(self.phases)):
                     phase = self.phase = self.phases[pi]
+                    if self._stop_reason is not None:  # asked during setup or the last phase-end evaluation
+                        return self._stopped()
                     if pi > 0 and c["phase_epoch"] == 0 and self.cfg.curriculum.reset_optimizer:
                         for team, tr in self.trainers.items():
                             # only a team whose reward changes starts afresh; frozen teams are left untouched
@@ -293,12 +295,7 @@ class Experiment:
                         self.callbacks.on_phase_start(self, phase)
                         self._run_phase(phase)
                     if self._stop_reason is not None:
-                        self.save("last")
-                        print(f"eama: stopped at epoch {c['epoch']}: {self._stop_reason}; resume={self.run_dir} "
-                              "continues it", file=sys.stderr)
-                        return {"run_dir": str(self.run_dir), "stopped": self._stop_reason, "signal": self._stop_signal,
-                                "counters": dict(c), "checkpoint": str(self.run_dir / "checkpoints" / "last.pt"),
-                                "phases": []}
+                        return self._stopped()
                     c["phase_index"], c["phase_epoch"] = pi + 1, 0
                     self.save(phase["name"])  # the phase's training is safe before its evaluation starts
                     self.save("last")
@@ -308,6 +305,15 @@ class Experiment:
                 self.metrics_log.close()
         faults.point("summary", c["epoch"])
         return self._finish_run()
+
+    def _stopped(self) -> dict[str, Any]:
+        """End a run asked to stop (request_stop): last.pt written, no summary.json."""
+        c = self.counters
+        self.save("last")
+        print(f"eama: stopped at epoch {c['epoch']}: {self._stop_reason}; resume={self.run_dir} continues it",
+              file=sys.stderr)
+        return {"run_dir": str(self.run_dir), "stopped": self._stop_reason, "signal": self._stop_signal,
+                "counters": dict(c), "checkpoint": str(self.run_dir / "checkpoints" / "last.pt"), "phases": []}
 
     def _run_phase(self, phase: dict) -> None:
         cfg, c = self.cfg, self.counters

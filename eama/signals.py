@@ -1,13 +1,14 @@
-"""Stop a run cleanly on SIGTERM or SIGUSR1: what a scheduler sends before it kills a job (SLURM:
-`scancel --signal=TERM`, `#SBATCH --signal=USR1@120`; a shell's `kill`). The run finishes the epoch
-it is in, writes last.pt (no summary.json) and the command exits with 128 + the signal's number, so
-a sweep stops there and the same command resumes it with nothing lost. A second signal acts as it
-would have without eama (SIGTERM: the process ends at once)."""
+"""Stop a run cleanly on SIGTERM or SIGUSR1: what a scheduler sends before it kills a job (SLURM's
+time limit, `scancel --signal=USR1`, `#SBATCH --signal=USR1@120` for a job step; a shell's `kill`).
+The run finishes the epoch it is in, writes last.pt (no summary.json; a signal during the last
+phase's evaluation lets the run finish instead) and the command exits with 128 + the signal's
+number, so a sequential sweep stops there and the same command resumes it with nothing lost. A
+second signal acts as it would have without eama (SIGTERM: the process ends at once)."""
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
-import sys
 import threading
 from typing import Callable, Iterator
 
@@ -16,29 +17,38 @@ _received: int | None = None  # a signal is sent to the process: the command lin
 
 
 def received() -> int | None:
-    """The stop signal this process received during a run, if any (the command then exits with
-    `exit_code` instead of going on to a sweep's next job)."""
+    """The stop signal received during this process's last `stop_on_signals` block, if any (the
+    command then exits with `exit_code` instead of going on to a sweep's next job)."""
     return _received
 
 
 @contextlib.contextmanager
 def stop_on_signals(request_stop: Callable[[str, int], None]) -> Iterator[None]:
-    """Within the block, SIGTERM / SIGUSR1 call `request_stop(reason, signum)` once. Signals whose
-    handler someone else installed (a launcher, a test runner) are left to it; outside the main
-    thread (where Python cannot install handlers) nothing changes."""
+    """Within the block, the first SIGTERM / SIGUSR1 calls `request_stop(reason, signum)`, and the
+    handlers that were there before come back at once (a second signal acts as before). Signals
+    whose handler someone else installed (a launcher, a test runner) are left to it; outside the
+    main thread (where Python cannot install handlers) nothing changes."""
+    global _received
+    _received = None
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     previous: dict[int, object] = {}
 
+    def restore() -> None:
+        for s, h in previous.items():
+            if signal.getsignal(s) is handler:  # not one someone installed meanwhile
+                signal.signal(s, h)
+
     def handler(signum, frame):
         global _received
         _received = signum
+        restore()
+        request_stop(f"{signal.Signals(signum).name} received", signum)
         name = signal.Signals(signum).name
-        signal.signal(signum, previous.get(signum, signal.SIG_DFL))  # a second one acts as before
-        print(f"eama: {name} received: stopping after this epoch with last.pt written (send {name} again to "
-              "stop at once)", file=sys.stderr, flush=True)
-        request_stop(f"{name} received", signum)
+        with contextlib.suppress(OSError):  # os.write, not print: a handler may interrupt a print
+            os.write(2, f"eama: {name} received: stopping after this epoch with last.pt written (send it "
+                        "again to stop at once)\n".encode())
 
     for s in STOP_SIGNALS:
         if signal.getsignal(s) == signal.SIG_DFL:
@@ -46,8 +56,14 @@ def stop_on_signals(request_stop: Callable[[str, int], None]) -> Iterator[None]:
     try:
         yield
     finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
+        restore()
+
+
+def ignore_stop_signals() -> None:
+    """For helper processes of a run (collector workers): the run's own process stops them after its
+    epoch; a scheduler signalling every process of the job must not kill them first."""
+    for s in STOP_SIGNALS:
+        signal.signal(s, signal.SIG_IGN)
 
 
 def exit_code(signum: int) -> int:
@@ -55,4 +71,4 @@ def exit_code(signum: int) -> int:
     return 128 + int(signum)
 
 
-__all__ = ["STOP_SIGNALS", "exit_code", "received", "stop_on_signals"]
+__all__ = ["STOP_SIGNALS", "exit_code", "ignore_stop_signals", "received", "stop_on_signals"]

@@ -11,8 +11,9 @@
 # SCENARIO=2a1b scripts/campaign.sh K runs the same chain for another scenario (default 3a2b).
 # When runs finish: python -m eama.results studies/laptop results/laptop (in the main checkout); before
 # the machine goes, stop the chains with `pkill -TERM -f "eama.train -m"` (each run ends its epoch with
-# last.pt written, exits 143 and this script stops: set -e), then export with --unfinished to keep
-# the runs in flight (they resume from the export).
+# last.pt written, exits 143 and this script stops: set -e; chains started from a commit before the
+# signal handling, eama/signals.py, die at once instead and lose the epochs since their last
+# checkpoint), then export with --unfinished to keep the runs in flight (they resume from the export).
 set -euo pipefail
 SEED=${1:?usage: scripts/campaign.sh SEED [PYTHON]}
 PY=${2:-.venv/bin/python}

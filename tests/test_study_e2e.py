@@ -193,6 +193,48 @@ def test_crossplay_plays_only_the_pairings_it_has_not_played(campaign, tmp_path)
     assert main([str(campaign["root"] / "arch_ablation"), *args, "--seed", "1", "--fresh"])["played"] == 4
 
 
+def test_crossplay_replays_a_changed_policy_and_keeps_the_batches_a_crash_spared(campaign, tmp_path, monkeypatch):
+    """The weights are part of a pairing's key: one run's ants changed replay exactly that ants' row.
+    crossplay.json is written after each batch: a call that dies in its second batch keeps the first."""
+    import torch
+
+    import eama.envs
+    from eama.crossplay import main
+
+    root = tmp_path / "studies"
+    shutil.copytree(campaign["root"], root, symlinks=True)
+    args = ["--episodes", "2", "--envs-per-pairing", "2", "--bootstrap", "5", "--out", str(tmp_path / "xp")]
+    assert main([str(root), *args])["played"] == 16
+    ck_path = root / "runs" / "2a1b" / "mlp-cur_vs_mlp-cur-s0" / "checkpoints" / "last.pt"
+    ck = torch.load(ck_path, weights_only=False)
+    state = ck["teams"]["ants"]["model_state"]
+    name = next(k for k, v in state.items() if v.is_floating_point())
+    state[name] = state[name] + 1e-3
+    torch.save(ck, ck_path)
+    again = main([str(root), *args])
+    assert (again["played"], again["kept"]) == (4, 12)  # the changed ants against the 4 bugs
+    # two pairings per batch (4 worlds of 2); the second batch dies
+    real, calls = eama.envs.make_env, []
+
+    def dying(*a, **k):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("killed in batch 2")
+        return real(*a, **k)
+
+    monkeypatch.setattr(eama.envs, "make_env", dying)
+    part = [str(root / "arch_ablation"), "--episodes", "2", "--envs-per-pairing", "2", "--bootstrap", "5",
+            "--max-worlds", "4", "--out", str(tmp_path / "xp2")]
+    with pytest.raises(RuntimeError, match="killed in batch 2"):
+        main(part)
+    saved = json.loads((tmp_path / "xp2" / "crossplay.json").read_text())
+    assert saved["complete"] is False and len(saved["pairings"]) == 2
+    monkeypatch.setattr(eama.envs, "make_env", real)
+    resumed = main(part)
+    assert (resumed["played"], resumed["kept"]) == (2, 2)
+    assert json.loads((tmp_path / "xp2" / "crossplay.json").read_text())["complete"] is True
+
+
 def test_weights_digest_tells_weights_apart_not_copies():
     import copy
 

@@ -1,0 +1,107 @@
+"""eama/signals.py: SIGTERM / SIGUSR1 ask a run to stop once; handlers others installed are left alone."""
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from eama import signals
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture
+def default_handlers():
+    saved = {s: signal.getsignal(s) for s in signals.STOP_SIGNALS}
+    for s in signals.STOP_SIGNALS:
+        signal.signal(s, signal.SIG_DFL)
+    yield
+    for s, h in saved.items():
+        signal.signal(s, h)
+
+
+def _wait_for(cond, timeout=5.0):
+    end = time.time() + timeout
+    while not cond() and time.time() < end:
+        time.sleep(0.01)
+    return cond()
+
+
+def test_first_signal_asks_once_then_the_old_handlers_are_back(default_handlers):
+    asked = []
+    with signals.stop_on_signals(lambda reason, signum: asked.append((reason, signum))):
+        assert all(signal.getsignal(s) not in (signal.SIG_DFL, None) for s in signals.STOP_SIGNALS)
+        os.kill(os.getpid(), signal.SIGUSR1)
+        assert _wait_for(lambda: asked)
+        # a second signal would act as without eama: both handlers are the defaults again
+        assert all(signal.getsignal(s) == signal.SIG_DFL for s in signals.STOP_SIGNALS)
+    assert asked == [("SIGUSR1 received", signal.SIGUSR1)] and signals.received() == signal.SIGUSR1
+    assert all(signal.getsignal(s) == signal.SIG_DFL for s in signals.STOP_SIGNALS)
+    with signals.stop_on_signals(lambda *a: None):  # a new run starts with nothing received
+        assert signals.received() is None
+    assert signals.received() is None
+
+
+def test_a_handler_someone_else_installed_is_left_to_it(default_handlers):
+    theirs = []
+    mine = lambda signum, frame: theirs.append(signum)  # noqa: E731
+    signal.signal(signal.SIGUSR1, mine)
+    asked = []
+    with signals.stop_on_signals(lambda *a: asked.append(a)):
+        assert signal.getsignal(signal.SIGUSR1) is mine
+        assert signal.getsignal(signal.SIGTERM) not in (signal.SIG_DFL, None)  # still ours
+        os.kill(os.getpid(), signal.SIGUSR1)
+        assert _wait_for(lambda: theirs)
+    assert theirs == [signal.SIGUSR1] and asked == [] and signals.received() is None
+    assert signal.getsignal(signal.SIGUSR1) is mine and signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+
+
+def test_outside_the_main_thread_nothing_changes(default_handlers):
+    seen = []
+
+    def body():
+        with signals.stop_on_signals(lambda *a: None):
+            seen.append([signal.getsignal(s) for s in signals.STOP_SIGNALS])
+
+    t = threading.Thread(target=body)
+    t.start()
+    t.join()
+    assert seen == [[signal.SIG_DFL, signal.SIG_DFL]]
+
+
+def test_sigterm_to_the_whole_job_stops_a_run_with_collector_workers_cleanly(tmp_path):
+    """A scheduler signals every process of a job: the collector workers ignore it, the run ends its
+    epoch with last.pt written and exits 143 (without that, the workers die and the epoch is lost)."""
+    import torch
+
+    from eama.metrics_log import read_metrics
+
+    run = tmp_path / "run"
+    p = subprocess.Popen([sys.executable, "-m", "eama.train", "experiment=smoke", "scenario=2a1b", "arch=mlp",
+                          "collector.num_workers=2", "train.epochs=40", "eval.episodes=0", f"run_dir={run}",
+                          "teams.ants.mlp.hidden=[16]", "teams.bugs.mlp.hidden=[16]"],
+                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+    def logged():
+        try:
+            return max((e for e, _ in read_metrics(run).get("time/collect_s", [])), default=0)
+        except (OSError, ValueError, KeyError):
+            return 0
+
+    try:
+        assert _wait_for(lambda: logged() >= 1 or p.poll() is not None, timeout=240), "no epoch logged"
+        os.killpg(p.pid, signal.SIGTERM)  # the run and its two workers
+        _, err = p.communicate(timeout=240)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert p.returncode == 128 + signal.SIGTERM, err[-3000:]
+    assert not (run / "summary.json").exists()
+    epoch = logged()
+    assert 1 <= epoch < 40
+    ck = torch.load(run / "checkpoints" / "last.pt", weights_only=False)
+    assert ck["counters"]["epoch"] == epoch

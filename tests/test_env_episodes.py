@@ -31,3 +31,29 @@ def test_play_stops_when_a_hook_asks_and_counts_quotas_with_resets():
     assert play(env, ChasePolicy(env), on_step=lambda td, k: k == 3).steps == 3
     played = play(env, ChasePolicy(env), episodes=5)
     assert [(r["env"], r["episode"]) for r in played.results] == [(0, 0), (1, 0), (0, 1), (1, 1), (0, 2)]
+
+
+def test_the_progress_bar_counts_the_episodes_counted(monkeypatch):
+    import tqdm
+
+    bars = []
+
+    class Bar:
+        def __init__(self, total, **kw):
+            self.total, self.n, self.closed = total, 0, False
+            bars.append(self)
+
+        def update(self, n):
+            self.n += n
+
+        def set_postfix(self, **kw):
+            pass
+
+        def close(self):
+            self.closed = True
+
+    monkeypatch.setattr(tqdm, "tqdm", Bar)
+    env = make_env("2a1b", num_envs=2, seed=0, arena__episode_steps=10)
+    played = play(env, ChasePolicy(env), episodes=5, progress="eval")
+    (bar,) = bars
+    assert bar.total == 5 and bar.n == len(played.results) == 5 and bar.closed

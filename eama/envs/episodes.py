@@ -54,7 +54,7 @@ def play(env, policy: Policy, episodes: int | None = None, *, max_steps: int | N
     """Play until `episodes` episodes are counted (default: one per world), or `max_steps` env steps
     (default: enough for every quota), or `on_step` asks to stop. `exploration`: the TorchRL
     exploration type to act under (e.g. DETERMINISTIC; None: as set outside). `progress`: the label
-    of a progress bar over env steps (none when None)."""
+    of a progress bar over the episodes counted, with the env step beside it (none when None)."""
     teams = list(env.team_sizes)
     B = env.batch_size[0]
     if episodes is None:
@@ -75,12 +75,12 @@ def play(env, policy: Policy, episodes: int | None = None, *, max_steps: int | N
         td = env.reset()
         if on_reset is not None:
             on_reset(td)
-        steps = range(1, max_steps + 1)
-        if progress is not None:
+        bar = None
+        if progress is not None:  # over the episodes counted: the step bound is far above what most batches need
             from tqdm import tqdm
 
-            steps = tqdm(steps, desc=progress, leave=False, file=sys.stderr)
-        for k in steps:
+            bar = tqdm(total=episodes, desc=progress, unit="episode", leave=False, file=sys.stderr)
+        for k in range(1, max_steps + 1):
             td = policy(td)
             if reset:
                 td, td_next = env.step_and_maybe_reset(td)
@@ -103,6 +103,8 @@ def play(env, policy: Policy, episodes: int | None = None, *, max_steps: int | N
                         if bool(physics_reset[i]) or int(outcome[i]) == 0:
                             skipped += 1
                         else:
+                            if bar is not None:
+                                bar.update(1)
                             counted[i].append({
                                 "outcome": int(outcome[i]), "length": int(length[i]),
                                 **{f"{t}_return": float(ret[t][i].mean()) for t in teams},
@@ -112,10 +114,14 @@ def play(env, policy: Policy, episodes: int | None = None, *, max_steps: int | N
                         ret[t][i] = 0
                     length[i] = 0
                 finished |= done
+            if bar is not None and k % 50 == 0:
+                bar.set_postfix(step=k, refresh=False)
             stop = on_step(td, k) if on_step is not None else False
             td = td_next
             if stop or (finished.all() if not reset else all(len(c) >= n for c, n in zip(counted, need))):
                 break
+        if bar is not None:
+            bar.close()
     results = [counted[i][k] for k in range(per_env) for i in range(B) if k < len(counted[i])]
     return Played(results, skipped, steps_done)
 

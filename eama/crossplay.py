@@ -313,7 +313,7 @@ def plot_matrix(records, ants, bugs, path: Path, title: str) -> Path:
     ax.set_title(title + "\nants win rate (bold: co-trained pair)", fontsize=8)
     fig.colorbar(im, ax=ax, fraction=0.04)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    fig.savefig(path, dpi=130, bbox_inches="tight")  # long run labels must not be cut off
     plt.close(fig)
     return path
 
@@ -363,7 +363,7 @@ def plot_ratings(r, ants, bugs, path: Path) -> Path:
     ax.set_xlabel(f"rating (logit; each team centred at 0); side term h = {r.side:+.2f}", fontsize=8)
     ax.set_title("Bradley-Terry ratings, 95% bootstrap intervals (red: ants, blue: bugs)", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    fig.savefig(path, dpi=130, bbox_inches="tight")  # long run labels must not be cut off
     plt.close(fig)
     return path
 

@@ -438,21 +438,11 @@ def play_settings(scenario: str, arena: dict, episodes: int, envs_per_pairing: i
     """What decides a pairing's episodes: the game as this code resolves it (the whole EnvConfig, not
     only the overrides, so a changed default is another game; physics.nthread only changes speed)
     and how it is played (not max_worlds: it only packs pairings into batches)."""
-    import dataclasses
-
     from eama.cli import json_safe
-    from eama.envs import EnvConfig
-    from eama.evaluate import ARENA_IGNORED
+    from eama.evaluate import resolved_game
 
-    game = dataclasses.asdict(EnvConfig.from_overrides(scenario, **arena))
-    for key in ARENA_IGNORED:
-        *path, last = key.split(".")
-        node = game
-        for part in path:
-            node = node.get(part, {})
-        node.pop(last, None)
     return json.loads(json.dumps(json_safe({
-        "version": CROSSPLAY_VERSION, "scenario": scenario, "game": game, "episodes": episodes,
+        "version": CROSSPLAY_VERSION, "scenario": scenario, "game": resolved_game(scenario, arena), "episodes": episodes,
         "envs_per_pairing": envs_per_pairing_for(episodes, envs_per_pairing), "seed": seed,
         "actions": "deterministic" if deterministic else "sampled", "formation": formation})))
 

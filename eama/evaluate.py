@@ -80,21 +80,34 @@ def arena_differences(scenario: str, a: dict, b: dict) -> dict[str, tuple]:
     """{override key: (a's value, b's value)} of two `make_env` override sets that make different
     arenas; {} when they resolve to the same EnvConfig (e.g. one spells out a default). Generic over
     the keys, so any EnvConfig field (a profile included) is compared."""
-    import dataclasses
 
-    from eama.envs import EnvConfig
 
     raw = {k: (a.get(k), b.get(k)) for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)
            and k.replace("__", ".") not in ARENA_IGNORED}
     if not raw:
         return {}
     try:
-        ra, rb = (dataclasses.asdict(EnvConfig.from_overrides(scenario, **o)) for o in (a, b))
+        ra, rb = (resolved_game(scenario, o) for o in (a, b))
     except (ValueError, TypeError, AttributeError, KeyError):  # a key this version does not know: compare as given
         return raw
-    for d in (ra, rb):
-        d["physics"].pop("nthread", None)
     return raw if ra != rb else {}
+
+
+def resolved_game(scenario: str, overrides: dict) -> dict[str, Any]:
+    """The whole EnvConfig that `make_env` overrides give, as a dict, without the ARENA_IGNORED
+    settings: two override sets make one game exactly when these are equal."""
+    import dataclasses
+
+    from eama.envs import EnvConfig
+
+    game = dataclasses.asdict(EnvConfig.from_overrides(scenario, **overrides))
+    for key in ARENA_IGNORED:
+        *path, last = key.split(".")
+        node = game
+        for part in path:
+            node = node.get(part, {})
+        node.pop(last, None)
+    return game
 
 
 def resolve_arena(ck: dict[str, dict], arena: str | None = None) -> tuple[dict, str]:

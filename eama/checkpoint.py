@@ -16,7 +16,6 @@ from __future__ import annotations
 import os
 import pickle
 import random
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -25,6 +24,7 @@ import numpy as np
 import torch
 
 from eama import faults
+from eama.atomic import atomic_file
 
 FORMAT = "eama-checkpoint-v1"
 REQUIRED = ("format", "scenario", "num_ants", "num_bugs", "config", "teams")
@@ -54,18 +54,9 @@ def save_checkpoint(payload: dict, path: str | os.PathLike) -> Path:
         raise CheckpointError(f"not writing {str(path)!r}: model weights hold NaN/inf ({', '.join(bad[:4])}"
                               f"{', ...' if len(bad) > 4 else ''}); the previous checkpoint is left as it was")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save(payload, f)
-            f.flush()
-            os.fsync(f.fileno())
+    with atomic_file(path, "wb") as f:
+        torch.save(payload, f)
         faults.point("ckpt_write", (payload.get("counters") or {}).get("epoch", -1))  # test hook (eama.faults)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return path
 
 

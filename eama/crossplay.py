@@ -399,17 +399,29 @@ def robustness(records) -> str:
     return "\n".join(lines) + "\n"
 
 
+def action_mode(deterministic: bool) -> str:
+    return "deterministic (means)" if deterministic else "sampled actions"
+
+
+def write_document(out: Path, scenario: str, deterministic: bool, settings: dict[str, Any] | None,
+                   records: list[dict[str, Any]], complete: bool) -> Path:
+    """<out>/crossplay.json, the one record of what was played (atomically: a kill keeps the last batch's)."""
+    from eama.atomic import write_atomic
+
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "crossplay.json"
+    write_atomic(path, json.dumps({"scenario": scenario, "actions": action_mode(deterministic), "settings": settings,
+                                   "complete": complete, "pairings": records}, indent=1))
+    return path
+
+
 def write_outputs(records, ants, bugs, scenario: str, out: Path, deterministic: bool, n_boot: int = 200,
                   seed: int = 0, settings: dict[str, Any] | None = None) -> dict[str, Path]:
     import csv
 
-    from eama.atomic import write_atomic
-
-    out.mkdir(parents=True, exist_ok=True)
-    mode = "deterministic (means)" if deterministic else "sampled actions"
-    paths = {"json": out / "crossplay.json", "csv": out / "crossplay.csv"}
-    write_atomic(paths["json"], json.dumps({"scenario": scenario, "actions": mode, "settings": settings, "complete": True,
-                                            "pairings": records}, indent=1))
+    mode = action_mode(deterministic)
+    paths = {"json": write_document(out, scenario, deterministic, settings, records, complete=True),
+             "csv": out / "crossplay.csv"}
     with open(paths["csv"], "w", newline="") as f:
         keys = [k for k in records[0] if k != "ants_win_ci95"] + ["ci_lo", "ci_hi"]
         wr = csv.DictWriter(f, fieldnames=keys)
@@ -485,8 +497,6 @@ def crossplay(paths: list[str | Path], out: str | Path = "reports/crossplay", ep
     yet (unless `fresh`); crossplay.json is rewritten after every batch, so a killed call loses only
     the batch it was in. `out` then describes exactly the runs given: pairings of other runs it held
     are dropped."""
-    from eama.atomic import write_atomic
-
     log = log or (lambda msg: print(msg, file=sys.stderr))
     runs = collect_runs(paths, log)
     ants, bugs, scen, arena = load_policies(runs, scenario)
@@ -503,14 +513,11 @@ def crossplay(paths: list[str | Path], out: str | Path = "reports/crossplay", ep
     if done:
         log(f"eama.crossplay: {len(done)} of {len(everything)} pairings kept from {Path(out) / 'crossplay.json'} "
             "(same policies and settings; --fresh plays them again)")
-    mode = "deterministic (means)" if not sampled else "sampled actions"
 
     def save(chunk: list[tuple[int, int]], records: list[dict[str, Any]]) -> None:
         done.update(zip(chunk, records))
-        Path(out).mkdir(parents=True, exist_ok=True)
-        write_atomic(Path(out) / "crossplay.json", json.dumps(
-            {"scenario": scen, "actions": mode, "settings": settings, "complete": False,
-             "pairings": [done[ij] for ij in everything if ij in done]}, indent=1))
+        write_document(Path(out), scen, not sampled, settings, [done[ij] for ij in everything if ij in done],
+                       complete=False)
 
     play_pairings(ants, bugs, scen, arena, episodes, envs_per_pairing, max_worlds, seed, deterministic=not sampled,
                   formation=formation, progress=progress, pairings=todo, on_batch=save)

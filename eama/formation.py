@@ -40,6 +40,9 @@ DESCRIPTIONS = {
     "multi_contact": "fraction of steps in which some bug touches >= 2 ants",
     "joint_push": "fraction of steps in which a bug touched by >= 2 ants moves outward",
 }
+# What each per-episode metric can take: intervals over seeds are cut to it (eama/report.py).
+RANGES = {"spacing": (0.0, math.inf), "collinearity": (0.0, 1.0), "coverage": (0.0, 1.0), "contact": (0.0, 1.0),
+          "multi_contact": (0.0, 1.0), "joint_push": (0.0, 1.0), "joint_pushes": (0.0, math.inf)}
 
 
 # ------------------------------------------------------------------ metric functions
@@ -311,4 +314,4 @@ class FormationRecorder:
 
 
 __all__ = ["pairwise_spacing", "principal_variances", "collinearity", "encirclement", "contact_counts",
-           "joint_pushes", "step_metrics", "ContactDetector", "FormationRecorder", "METRICS", "DESCRIPTIONS", "NEAR"]
+           "joint_pushes", "step_metrics", "ContactDetector", "FormationRecorder", "METRICS", "DESCRIPTIONS", "NEAR", "RANGES"]

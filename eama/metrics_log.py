@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from eama.atomic import write_atomic
+from eama.atomic import atomic_file, write_atomic
 
 if TYPE_CHECKING:  # a type only: the readers below stay importable without torch (eama.status)
     from eama.config import Config
@@ -100,12 +100,8 @@ def truncate_metrics(csv_path: Path, epoch: int, pending_eval: str | None = None
     keep = rows[:1] + [r for r in rows[1:] if keep_row(r)]
     if len(keep) == len(rows):
         return
-    tmp = csv_path.with_suffix(".csv.tmp")
-    with open(tmp, "w", newline="") as f:
+    with atomic_file(csv_path, "w", newline="") as f:
         csv.writer(f).writerows(keep)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, csv_path)
     print(f"eama: metrics.csv: dropped {len(rows) - len(keep)} rows logged after the last checkpoint "
           f"(epoch {epoch}); they are logged again", file=sys.stderr)
 

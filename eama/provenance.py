@@ -19,6 +19,8 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
+from eama.atomic import write_atomic
+
 PACKAGE_DIR = Path(__file__).resolve().parent
 ENV_VAR = "EAMA_CODE_VERSION"
 
@@ -70,9 +72,7 @@ def record_session(run_dir: str | os.PathLike, counters: dict | None = None) -> 
         except json.JSONDecodeError:
             doc = {"sessions": [], "note": "an unreadable provenance.json was replaced"}
     doc.setdefault("sessions", []).append(entry)
-    tmp = path.with_name(f".provenance.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(doc, indent=1))
-    os.replace(tmp, path)
+    write_atomic(path, json.dumps(doc, indent=1))
     return entry
 
 

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from eama.claims import CLAIMS, FIGURES, PAPER_EPOCHS, PAPER_FRAMES_PER_EPOCH, Claim
-from eama.report_data import NoRunsYet, ReportError, RunData, Study, aggregate, diff_ci, load_study, mean_ci
+from eama.report_data import RATE_DIFF_RANGE, RATE_RANGE, NoRunsYet, ReportError, RunData, Study, aggregate, diff_ci, load_study, mean_ci
 
 STUDY_ORDER = ("curriculum_ablation", "curriculum_robustness", "arch_ablation", "arch_robustness")
 
@@ -52,12 +52,10 @@ def plot_panels(studies: list[Study], which: str, path: Path, smooth_window: int
                 continue
             n_points = max(len(getattr(r, which)[0]) for r in c.runs)
             w = smooth_window if smooth_window is not None else max(1, n_points // 50)
-            x, mean, lo, hi = aggregate(c.runs, which, w)
+            x, mean, lo, hi = aggregate(c.runs, which, w, RATE_RANGE if which == "stage2" else None)
             color = f"C{k}"
             ax.plot(x, mean, color=color, lw=1.3, label=f"{c.label} ({c.matchup}, n={len(c.runs)})")
             if not np.isnan(lo).all():
-                if which == "stage2":  # a rate's interval is drawn within [0, 1]
-                    lo, hi = np.clip(lo, 0, 1), np.clip(hi, 0, 1)
                 ax.fill_between(x, lo, hi, color=color, alpha=0.2, lw=0)
         ax.set_title(f"{st.title}\nvs {st.opponent}" if st.opponent else st.title, fontsize=8)
         ax.set_xlabel("stage-1 epoch" if which == "stage1" else "stage-2 epoch", fontsize=8)
@@ -220,11 +218,12 @@ def evaluate_claims(studies: list[Study], judge_any_budget: bool = False) -> lis
             rows.append(row)
             continue
         a = [_run_value(r, c.metric) for r in subj.runs]
+        rate = c.metric == "stage2_win_rate"
         if c.other:
             b = [_run_value(r, c.metric) for r in oth.runs]
-            m, lo, hi, n = diff_ci(a, b)
+            m, lo, hi, n = diff_ci(a, b, RATE_DIFF_RANGE if rate else None)
         else:
-            m, lo, hi, n = mean_ci(a)
+            m, lo, hi, n = mean_ci(a, RATE_RANGE if rate else None)
         by_numbers = judge(c, m)
         row["by_numbers"] = by_numbers
         row["ci_verdict"] = judge_interval(c, lo, hi)
@@ -273,9 +272,11 @@ def _cpu(h) -> str:
 
 
 def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False,
-                 smooth_window: int | None = None, empty: list[str] = ()) -> dict[str, Any]:
-    """report.md/report.json and the figures into `out`; `empty`: study folders left out for having no runs yet."""
-    from eama.formation import DESCRIPTIONS, METRICS
+                 smooth_window: int | None = None, empty: list[str] = (),
+                 in_flight: list[dict[str, Any]] = ()) -> dict[str, Any]:
+    """report.md/report.json and the figures into `out`; `empty`: study folders left out for having no finished
+    run yet; `in_flight`: their started runs (entries of `unfinished_runs`), listed with the other unfinished ones."""
+    from eama.formation import DESCRIPTIONS, METRICS, RANGES
 
     out.mkdir(parents=True, exist_ok=True)
     scenarios = sorted({s.scenario for s in studies})
@@ -344,7 +345,7 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
     for s in studies:
         for c in s.conditions:
             s1 = mean_ci([r.final("stage1") for r in c.runs])
-            s2 = mean_ci([r.final("stage2") for r in c.runs])
+            s2 = mean_ci([r.final("stage2") for r in c.runs], RATE_RANGE)
             ev = [r for r in c.runs if r.eval_episodes]
             k, n = sum(r.eval_wins for r in ev), sum(r.eval_episodes for r in ev)
             ev_s = _eval_text(c.runs)
@@ -355,7 +356,7 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
             table.append({"scenario": s.scenario, "study": s.name, "condition": c.label, "matchup": c.matchup,
                           "seeds": [r.seed for r in c.runs], "stage1_reward": s1, "train_win_rate": s2,
                           "eval_wins": k, "eval_episodes": n,
-                          "formation": {m: mean_ci([r.formation.get(m, float("nan")) for r in c.runs])
+                          "formation": {m: mean_ci([r.formation.get(m, float("nan")) for r in c.runs], RANGES[m])
                                         for m in (*METRICS, "joint_pushes")}})
     L += ["", "## Formation metrics (deterministic evaluation episodes; docs/formation.md)", "",
           "Per-episode means of the runs' last evaluation, then mean [95% t-interval] over seeds (3 decimals: "
@@ -368,12 +369,12 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
         L.append(f"| {row['scenario']} | {row['study']} | {row['condition']} | "
                  + " | ".join(_fmt(*f[m][:3], digits=3) for m in (*METRICS, "joint_pushes")) + " |")
     if empty:
-        L += ["", "## Studies with no runs yet (left out)", ""] + [f"- {Path(f).parent.name}/{Path(f).name}" for f in empty]
-    unfinished = unfinished_runs(studies)
+        L += ["", "## Studies with no finished run yet (left out)", ""] + [
+            f"- {Path(f).parent.name}/{Path(f).name}" for f in empty]
+    unfinished = unfinished_runs(studies) + list(in_flight)
     if unfinished:
         L += ["", "## Unfinished runs (left out)", ""]
-        L += [f"- {u['study']}/{u['scenario']}, {u['condition']}: {u['run']}, trained to epoch {u['epoch']} of "
-              f"{u['epochs'] or '?'} ({u['state']})" for u in unfinished]
+        L += [f"- {u['study']}/{u['scenario']}, {u['condition']}: {u['run']}, " + _progress(u) for u in unfinished]
     (out / "report.md").write_text("\n".join(L) + "\n")
     files["report"] = str(out / "report.md")
     doc = {"studies": [{"name": s.name, "scenario": s.scenario, "folder": _shown(s.folder)} for s in studies],
@@ -391,19 +392,26 @@ def _shown(p: Path) -> str:
         return str(p)
 
 
-def unfinished_runs(studies: list[Study]) -> list[dict[str, Any]]:
-    """The runs left out of the report, each with how far it trained (eama.status reads it)."""
+def _progress(u: dict[str, Any]) -> str:
+    """How far an unfinished run got, as its metrics say (epochs logged; its checkpoint may be a little behind)."""
+    if u["state"] == "finished":  # it finished while the report was being made
+        return "finished while this report was made (report again to include it)"
+    return f"logged to epoch {u['epoch']} of {u['epochs'] or '?'} ({u['state']})"
+
+
+def _unfinished_entry(study: str, scenario: str, condition: str, run: Path) -> dict[str, Any]:
     from eama.status import run_state
 
-    out = []
-    for s in studies:
-        for c in s.conditions:
-            for p in c.unfinished:
-                st = run_state(p)
-                out.append({"study": s.name, "scenario": s.scenario, "condition": c.label, "run": p.name,
-                            "folder": _shown(p), "state": st["state"], "epoch": st.get("epoch", 0),
-                            "epochs": st.get("epochs")})
-    return out
+    st = run_state(run)
+    return {"study": study, "scenario": scenario, "condition": condition, "run": run.name, "folder": _shown(run),
+            "state": st["state"], "epoch": st.get("epoch", 0), "epochs": st.get("epochs")}
+
+
+def unfinished_runs(studies: list[Study]) -> list[dict[str, Any]]:
+    """The runs left out of the report, each with how far it trained (eama.status reads it)."""
+    return [_unfinished_entry(s.name, s.scenario, c.label, p) for s in studies for c in s.conditions for p in c.unfinished]
+
+
 
 
 def report(paths: list[str | Path], out: str | Path | None = None, judge_any_budget: bool = False,
@@ -421,10 +429,12 @@ def report(paths: list[str | Path], out: str | Path | None = None, judge_any_bud
             empty.append((f, err))
     if not studies:  # every folder is empty: say so for the first
         raise empty[0][1]
-    for f, _ in empty:  # a campaign in progress: its later studies have no runs yet
-        print(f"eama.report: {f} has no finished or started runs yet; left out", file=sys.stderr)
+    for f, err in empty:  # a campaign in progress: its later studies have no finished run yet
+        print(f"eama.report: {f} has no finished run yet ({len(err.in_flight)} started); left out", file=sys.stderr)
+    in_flight = [_unfinished_entry(*entry) for _, err in empty for entry in err.in_flight]
     out = Path(out) if out else Path("reports") / Path(paths[0]).resolve().name
-    return write_report(studies, out, judge_any_budget, smooth_window, empty=[str(f) for f, _ in empty])
+    return write_report(studies, out, judge_any_budget, smooth_window, empty=[str(f) for f, _ in empty],
+                        in_flight=in_flight)
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:

@@ -20,6 +20,8 @@ STAGE1 = "collection/ants/probe/stage1_episode_reward"
 STAGE1_FALLBACK = "collection/ants/episode_reward"  # equal to the probe while the ants are paid the stage-1 reward
 WIN = "collection/ants_win_rate"
 WINDOW = 0.1  # share of a window's epochs averaged for "first" / "final" values
+RATE_RANGE = (0.0, 1.0)  # what a rate can take: its interval is cut to it (a t-interval over 2 seeds can pass 1)
+RATE_DIFF_RANGE = (-1.0, 1.0)  # what a difference of two rates can take
 
 
 class ReportError(ValueError):
@@ -27,7 +29,12 @@ class ReportError(ValueError):
 
 
 class NoRunsYet(ReportError):
-    """A study folder none of whose runs has started (a campaign in progress)."""
+    """A study folder none of whose runs has finished (a campaign in progress). `in_flight`: its started runs as
+    (study, scenario, condition label, run folder)."""
+
+    def __init__(self, message: str, in_flight: list[tuple[str, str, str, Path]] | None = None):
+        super().__init__(message)
+        self.in_flight = list(in_flight or [])
 
 
 # ------------------------------------------------------------------ statistics
@@ -59,8 +66,16 @@ def _finite(values) -> np.ndarray:
     return np.asarray([x for x in values if x is not None and not math.isnan(x)], dtype=np.float64)
 
 
-def mean_ci(values) -> tuple[float, float, float, int]:
-    """(mean, lo, hi, n): 95% Student-t interval over seeds; NaN bounds for a single seed."""
+def within(lo: float, hi: float, bounds: tuple[float, float] | None) -> tuple[float, float]:
+    """An interval cut to the values its quantity can take (`bounds`, None: unbounded); NaN stays NaN."""
+    if bounds is None:
+        return lo, hi
+    b0, b1 = bounds
+    return (lo if math.isnan(lo) else min(max(lo, b0), b1)), (hi if math.isnan(hi) else min(max(hi, b0), b1))
+
+
+def mean_ci(values, bounds: tuple[float, float] | None = None) -> tuple[float, float, float, int]:
+    """(mean, lo, hi, n): 95% Student-t interval over seeds, cut to `bounds`; NaN bounds for a single seed."""
     v = _finite(values)
     n = len(v)
     if n == 0:
@@ -69,7 +84,7 @@ def mean_ci(values) -> tuple[float, float, float, int]:
     if n == 1:
         return m, float("nan"), float("nan"), 1
     half = t975(n - 1) * float(v.std(ddof=1)) / math.sqrt(n)
-    return m, m - half, m + half, n
+    return (m, *within(m - half, m + half, bounds), n)
 
 
 def welch_df(va: float, na: int, vb: float, nb: int) -> float:
@@ -80,8 +95,9 @@ def welch_df(va: float, na: int, vb: float, nb: int) -> float:
     return (qa + qb) ** 2 / (qa * qa / (na - 1) + qb * qb / (nb - 1))
 
 
-def diff_ci(a, b) -> tuple[float, float, float, int]:
-    """Difference of two independent means, 95% Welch interval (Welch-Satterthwaite df); n = min(n_a, n_b)."""
+def diff_ci(a, b, bounds: tuple[float, float] | None = None) -> tuple[float, float, float, int]:
+    """Difference of two independent means, 95% Welch interval (Welch-Satterthwaite df) cut to `bounds`;
+    n = min(n_a, n_b)."""
     a, b = _finite(a), _finite(b)
     na, nb = len(a), len(b)
     if na == 0 or nb == 0:
@@ -92,7 +108,7 @@ def diff_ci(a, b) -> tuple[float, float, float, int]:
     va, vb = float(a.var(ddof=1)), float(b.var(ddof=1))
     se = math.sqrt(va / na + vb / nb)
     half = 0.0 if se == 0 else t975(welch_df(va, na, vb, nb)) * se
-    return m, m - half, m + half, min(na, nb)
+    return (m, *within(m - half, m + half, bounds), min(na, nb))
 
 
 def smooth(ys: np.ndarray, window: int) -> np.ndarray:
@@ -288,19 +304,23 @@ def load_study(folder: Path) -> Study:
     if not any(runs.values()):
         raise NoRunsYet(f"study folder {str(folder)!r} has no runs yet (none of {sorted(doc['conditions'])} in its "
                           f"pool {doc['pool']})")
+    if not any(is_finished(r) for rs in runs.values() for r in rs):  # all started, none done: in flight
+        raise NoRunsYet(f"study folder {str(folder)!r} has no finished run (summary.json) yet",
+                        in_flight=[(doc["study"], doc["scenario"], label, r)
+                                   for matchup, label in doc["conditions"].items() for r in runs[matchup]])
     conds = []
     for matchup, label in doc["conditions"].items():
         done = [r for r in runs[matchup] if is_finished(r)]
         conds.append(Condition(matchup, label, [load_run(r) for r in done],
                                [r for r in runs[matchup] if not is_finished(r)]))
-    if not any(c.runs for c in conds):
-        raise ReportError(f"study folder {str(folder)!r} has no finished run (summary.json) yet")
     return Study(doc["study"], doc.get("title") or doc["study"], doc.get("opponent", ""), doc["scenario"],
                  doc.get("experiment", "?"), Path(folder), conds)
 
 
-def aggregate(runs: list[RunData], which: str, window: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(x, mean, lo, hi) over seeds on the epochs every seed logged (each seed smoothed first)."""
+def aggregate(runs: list[RunData], which: str, window: int,
+              bounds: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(x, mean, lo, hi) over seeds on the epochs every seed logged (each seed smoothed first); the band is
+    cut to `bounds`."""
     if not runs:
         return (np.array([]),) * 4
     common = set(getattr(runs[0], which)[0].tolist())
@@ -317,5 +337,8 @@ def aggregate(runs: list[RunData], which: str, window: int) -> tuple[np.ndarray,
     mean = Y.mean(0) if len(x) else np.array([])
     if len(runs) > 1 and len(x):
         half = t975(len(runs) - 1) * Y.std(0, ddof=1) / math.sqrt(len(runs))
-        return x, mean, mean - half, mean + half
+        lo, hi = mean - half, mean + half
+        if bounds is not None:
+            lo, hi = np.clip(lo, *bounds), np.clip(hi, *bounds)
+        return x, mean, lo, hi
     return x, mean, np.full_like(mean, np.nan), np.full_like(mean, np.nan)

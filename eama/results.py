@@ -26,6 +26,8 @@ from pathlib import Path
 
 import torch
 
+from eama.atomic import atomic_file
+
 RUN_FILES = ("config.json", "metrics.csv", "summary.json", "provenance.json", "curves.png", "episode_strip.png")
 DROPPED = ("optimizer_state",)  # resume state, not results; the rest of a team entry is kept
 
@@ -45,9 +47,8 @@ def export_weights(src: Path, dest: Path) -> None:
         for key in DROPPED:
             entry.pop(key, None)
     dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = dest.with_suffix(".tmp")
-    torch.save(ck, tmp)
-    tmp.replace(dest)
+    with atomic_file(dest, "wb") as f:
+        torch.save(ck, f)
 
 
 def copy_run_files(run: Path, target: Path) -> None:

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
 
+from eama.atomic import write_atomic
 from eama.config import TEAMS, Config, ConfigError, from_dict
 from eama.run_folder import relocate_summary
 from eama.study_folders import STUDY_FILE, StudyError, find_study_folders, is_finished, read_study, study_runs
@@ -145,9 +146,7 @@ def write_study_json(folder: Path, definition: dict[str, Any], cfg: Config, root
     path = folder / STUDY_FILE
     text = json.dumps(doc, indent=1)  # conditions in their definition order (the figures keep it)
     if not path.is_file() or path.read_text() != text:
-        tmp = folder / f".{STUDY_FILE}.{os.getpid()}.tmp"
-        tmp.write_text(text)
-        os.replace(tmp, path)
+        write_atomic(path, text)
     return path
 
 

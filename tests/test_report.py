@@ -3,6 +3,7 @@ import csv
 import json
 import math
 
+import numpy as np
 import pytest
 
 from eama.config import Config
@@ -195,3 +196,32 @@ def test_claims_figure_draws_a_scenarios_measured_claims_only(tmp_path):
     assert plot_claims(measured, "2a1b", tmp_path / "other.png") is None  # no 2v1 claim among them
     out = plot_claims(measured, "3a2b", tmp_path / "claims.png")
     assert out == tmp_path / "claims.png" and out.stat().st_size > 10_000
+
+
+def test_intervals_are_cut_to_what_their_quantity_can_take():
+    from eama.formation import METRICS, RANGES
+    from eama.report_data import RATE_DIFF_RANGE, RATE_RANGE, aggregate, diff_ci, mean_ci
+
+    # two seeds, 0.9 and 1.0: mean 0.95, sd 0.1 / sqrt 2, half = 12.706 * 0.05 = 0.635 -> [0.315, 1.585]
+    m, lo, hi, n = mean_ci([0.9, 1.0])
+    assert (m, n) == (pytest.approx(0.95), 2) and lo == pytest.approx(0.3147, abs=1e-3) and hi == pytest.approx(1.5853, abs=1e-3)
+    m, lo, hi, n = mean_ci([0.9, 1.0], RATE_RANGE)  # a win rate cannot pass 1: the upper end is cut, the rest kept
+    assert (m, n) == (pytest.approx(0.95), 2) and lo == pytest.approx(0.3147, abs=1e-3) and hi == 1.0
+    # a difference of rates: [0.9, 1.0] - [0.0, 0.1] = 0.9, se = sqrt(0.005), Welch df 2, t 4.303 -> [0.596, 1.204]
+    m, lo, hi, _ = diff_ci([0.9, 1.0], [0.0, 0.1], RATE_DIFF_RANGE)
+    assert m == pytest.approx(0.9) and lo == pytest.approx(0.9 - 4.3027 * math.sqrt(0.005), abs=1e-3) and hi == 1.0
+    # one seed keeps its NaN bounds; an interval inside the range is untouched
+    assert math.isnan(mean_ci([0.5], RATE_RANGE)[1]) and mean_ci([0.48, 0.5, 0.52], RATE_RANGE) == mean_ci([0.48, 0.5, 0.52])
+    # every formation metric (and the push count) has a range; fractions are cut at 0 below
+    assert set(RANGES) == {*METRICS, "joint_pushes"}
+    assert mean_ci([0.0, 0.02], RANGES["joint_push"])[1] == 0.0 and mean_ci([0.0, 0.02])[1] < 0
+    # the figure's band: the same cut, pointwise
+    class R:
+        stage2 = (np.array([1, 2]), np.array([0.9, 0.0]))
+
+    class S:
+        stage2 = (np.array([1, 2]), np.array([1.0, 0.1]))
+
+    _, mean, lo, hi = aggregate([R(), S()], "stage2", 1, RATE_RANGE)
+    assert mean == pytest.approx([0.95, 0.05]) and hi[0] == 1.0 and lo[1] == 0.0
+    assert lo[0] == pytest.approx(0.3147, abs=1e-3) and hi[1] == pytest.approx(0.6853, abs=1e-3)

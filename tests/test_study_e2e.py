@@ -329,7 +329,7 @@ def test_a_campaign_in_progress_reports_what_has_run(campaign, tmp_path):
     later = root / "curriculum_ablation" / "2a1b"
     later.mkdir(parents=True)
     doc = json.loads((root / "arch_ablation" / "2a1b" / "study.json").read_text())
-    doc.update(name="curriculum_ablation", conditions={"mlp-cur_vs_mlp-composite": "curriculum ants",
+    doc.update(study="curriculum_ablation", conditions={"mlp-cur_vs_mlp-composite": "curriculum ants",
                                                        "mlp-composite_vs_mlp-composite": "non-curriculum ants"})
     (later / "study.json").write_text(json.dumps(doc))
     partial = root / "curriculum_robustness" / "2a1b"  # one condition has run, the other not yet
@@ -346,11 +346,28 @@ def test_a_campaign_in_progress_reports_what_has_run(campaign, tmp_path):
     md = (tmp_path / "rep" / "report.md").read_text()
     # the condition without runs: nothing measured, no compute (not "0 CPU-s")
     assert "| 2a1b | curriculum_robustness | non-curriculum ants | mlp-composite_vs_mlp-cur | 0 | - | - | - | - | - |" in md
-    assert "## Studies with no runs yet (left out)\n\n- curriculum_ablation/2a1b" in md
+    assert "## Studies with no finished run yet (left out)\n\n- curriculum_ablation/2a1b" in md
     assert "4 finished runs" in md and ("CPU-hours (training wall time x cores available to the job; measured process "
                                         "CPU time for 3 of the runs; 1 run(s) of unknown cores not counted).") in md
     with pytest.raises(NoRunsYet, match="curriculum_ablation/2a1b' has no runs yet"):
         report([later], tmp_path / "rep2")
+    # Its first run starts (logged to epoch 1, no summary.json): the study is still left out, not a failure
+    # of the whole report, and its run is listed with how far it got.
+    started = root / "runs" / "2a1b" / "mlp-composite_vs_mlp-composite-s0"
+    started.mkdir()
+    shutil.copy(old_run / "config.json", started / "config.json")
+    rows = (old_run / "metrics.csv").read_text().splitlines()
+    (started / "metrics.csv").write_text("\n".join([rows[0]] + [x for x in rows[1:] if x.split(",")[0] == "1"]) + "\n")
+    again = report([root], tmp_path / "rep3")
+    assert {s["name"] for s in again["studies"]} == {"arch_ablation", "arch_robustness", "curriculum_robustness"}
+    md = (tmp_path / "rep3" / "report.md").read_text()
+    assert "## Studies with no finished run yet (left out)\n\n- curriculum_ablation/2a1b" in md
+    epochs = json.loads((old_run / "config.json").read_text())["train"]["epochs"]
+    assert (f"- curriculum_ablation/2a1b, non-curriculum ants: mlp-composite_vs_mlp-composite-s0, logged to epoch 1 "
+            f"of {epochs} (stopped)") in md
+    assert [u["run"] for u in again["unfinished"]] == ["mlp-composite_vs_mlp-composite-s0"]
+    with pytest.raises(NoRunsYet, match="curriculum_ablation/2a1b' has no finished run"):
+        report([later], tmp_path / "rep4")
 
 
 def test_a_moved_study_names_where_its_runs_are_now(campaign, tmp_path):
@@ -471,7 +488,7 @@ def test_status_shows_each_run_finished_running_stopped_or_not_started(campaign,
     assert Path(u.pop("folder")).resolve() == run.resolve()
     assert u == {"study": "arch_ablation", "scenario": "2a1b", "condition": "MAT ants", "run": run.name,
                  "state": "stopped", "epoch": 2, "epochs": epochs}
-    assert f"MAT ants: {run.name}, trained to epoch 2 of {epochs} (stopped)" in (tmp_path / "rep" / "report.md").read_text()
+    assert f"MAT ants: {run.name}, logged to epoch 2 of {epochs} (stopped)" in (tmp_path / "rep" / "report.md").read_text()
     assert len(main([str(root / "arch_ablation" / "2a1b")])) == 1
     # it answers at once: reading the folders imports no torch (eama.study_folders, eama.metrics_log)
     probe = subprocess.run([sys.executable, "-c", "import sys\nfrom eama.status import main\n"

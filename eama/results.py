@@ -26,8 +26,6 @@ from pathlib import Path
 
 import torch
 
-from eama.atomic import atomic_file
-
 RUN_FILES = ("config.json", "metrics.csv", "summary.json", "provenance.json", "curves.png", "episode_strip.png")
 DROPPED = ("optimizer_state",)  # resume state, not results; the rest of a team entry is kept
 
@@ -47,8 +45,14 @@ def export_weights(src: Path, dest: Path) -> None:
         for key in DROPPED:
             entry.pop(key, None)
     dest.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_file(dest, "wb") as f:
-        torch.save(ck, f)
+    # through a path, not atomic_file's handle: torch names the archive inside after the file ("last/"), so an
+    # export of unchanged weights stays byte-identical to the committed one
+    tmp = dest.with_suffix(".tmp")
+    try:
+        torch.save(ck, tmp)
+        tmp.replace(dest)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def copy_run_files(run: Path, target: Path) -> None:

@@ -296,6 +296,15 @@ def test_exported_results_report_and_crossplay_like_the_pool(campaign, tmp_path)
     assert len(out["exported"]) == 4 and out["unfinished"] == []
     ck = torch.load(tmp_path / "results" / out["exported"][0] / "checkpoints" / "last.pt", weights_only=False)
     assert all("optimizer_state" not in e and "model_state" in e for e in ck["teams"].values())
+    # Exported again, the weights are byte-identical (git sees no change in committed results); torch names the
+    # archive inside after the file it is saved to, which the committed exports have as "last/".
+    import zipfile
+
+    first = tmp_path / "results" / out["exported"][0] / "checkpoints" / "last.pt"
+    before = first.read_bytes()
+    export(campaign["root"], tmp_path / "results")
+    assert first.read_bytes() == before and zipfile.ZipFile(first).namelist()[0].startswith("last/")
+    assert not list((tmp_path / "results").rglob("*.tmp"))
     a = report_main([str(campaign["root"]), "--out", str(tmp_path / "rep_pool")])
     b = report_main([str(tmp_path / "results"), "--out", str(tmp_path / "rep_export")])
     assert [(c["id"], c["value"]) for c in a["claims"]] == [(c["id"], c["value"]) for c in b["claims"]]

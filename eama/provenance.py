@@ -23,6 +23,7 @@ from eama.atomic import write_atomic
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 ENV_VAR = "EAMA_CODE_VERSION"
+MAX_CHANGES = 20
 
 
 def _git(args: list[str], cwd: Path) -> str:
@@ -31,14 +32,19 @@ def _git(args: list[str], cwd: Path) -> str:
 
 
 def code_version(where: str | os.PathLike | None = None) -> dict[str, Any]:
-    """{"commit", "dirty", "source": "git" | "env" | "unknown", "reason"?} of the code at `where`
-    (default: this package's folder)."""
+    """{"commit", "dirty", "changes"?, "source": "git" | "env" | "unknown", "reason"?} of the code at `where`
+    (default: this package's folder). `changes`: what makes a dirty tree differ from the commit, as `git status
+    --porcelain` lines (the first MAX_CHANGES), so a reader can tell an edited module from a stray log file."""
     cwd = Path(where) if where is not None else PACKAGE_DIR
     try:
         commit = _git(["rev-parse", "HEAD"], cwd)
         # Tracked changes and untracked (not ignored) files both mean the tree is not the commit.
-        dirty = bool(_git(["status", "--porcelain"], cwd))
-        return {"commit": commit, "dirty": dirty, "source": "git"}
+        changes = [line for line in _git(["status", "--porcelain"], cwd).splitlines() if line.strip()]
+        out = {"commit": commit, "dirty": bool(changes), "source": "git"}
+        if changes:
+            out["changes"] = changes[:MAX_CHANGES] + ([f"... {len(changes) - MAX_CHANGES} more"]
+                                                      if len(changes) > MAX_CHANGES else [])
+        return out
     except FileNotFoundError:
         reason = "git is not installed"
     except subprocess.CalledProcessError as err:

@@ -135,6 +135,17 @@ def test_code_version_in_and_outside_a_checkout(tmp_path, monkeypatch):
     assert code_version(tmp_path)["commit"] == "v1.2-cluster-copy"
     monkeypatch.setenv("PATH", str(tmp_path))  # no git binary at all
     assert code_version()["reason"] == "git is not installed"
+    monkeypatch.undo()
+    # A dirty tree says what makes it so: an untracked log file is not an edited module.
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    git = ["git", "-c", "user.email=t@t", "-c", "user.name=t"]
+    for args in (["init", "-q"], ["add", "."], ["commit", "-q", "--allow-empty", "-m", "x"]):
+        subprocess.run([*git, *args], cwd=repo, check=True, capture_output=True)
+    assert code_version(repo)["dirty"] is False and "changes" not in code_version(repo)
+    (repo / "chain.log").write_text("training output")
+    v = code_version(repo)
+    assert v["dirty"] is True and v["changes"] == ["?? chain.log"]
     record_session(tmp_path, {"epoch": 0})
     record_session(tmp_path, {"epoch": 25, "frames": 100})  # a resume appends
     s = read_provenance(tmp_path)["sessions"]

@@ -295,8 +295,8 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
             files[f"claims_{scen}"] = str(made)
     claims += claim_rows(sorted({s.folder.parent.parent for s in studies}, key=str), judge_any_budget)
     all_runs = {r.path.resolve(): r for s in studies for c in s.conditions for r in c.runs}
-    commits = sorted({(r.code.get("commit") or "unknown", r.code.get("dirty")) for r in all_runs.values()},
-                     key=str)
+    commits = sorted({(r.code.get("commit") or "unknown", r.code.get("dirty"), tuple(r.code.get("changes") or ()))
+                      for r in all_runs.values()}, key=str)
     unknown = sum(r.cpu_hours is None for r in all_runs.values())  # no cores recorded (provenance.json)
     measured = sum(r.cpu_measured for r in all_runs.values())
     how = ("process CPU time logged per epoch" if measured == len(all_runs) else
@@ -309,7 +309,7 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
          f"{_frames(sum(r.frames for r in all_runs.values()))} frames, "
          f"{_cpu(sum(r.cpu_hours or 0 for r in all_runs.values()))} CPU-hours "
          f"({how}{uncounted}).",
-         "Code: " + ", ".join(f"{c[:10] if c != 'unknown' else c}{' (dirty)' if d else ''}" for c, d in commits) + ".",
+         "Code: " + ", ".join(f"{c[:10] if c != 'unknown' else c}{_dirty(d, ch)}" for c, d, ch in commits) + ".",
          ""]
     for scen in scenarios:
         L += [f"![stage-1 reward {scen}]({Path(files[f'stage1_{scen}']).name})", "",
@@ -382,6 +382,13 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
     (out / "report.json").write_text(json.dumps(doc, indent=1, default=str))
     files["json"] = str(out / "report.json")
     return doc
+
+
+def _dirty(dirty: bool | None, changes: tuple[str, ...]) -> str:
+    """' (dirty: <what git status said>)' for a run started from a tree that was not its commit."""
+    if not dirty:
+        return ""
+    return f" (dirty: {'; '.join(changes[:3])}{'; ...' if len(changes) > 3 else ''})" if changes else " (dirty)"
 
 
 def _shown(p: Path) -> str:

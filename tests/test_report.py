@@ -225,3 +225,13 @@ def test_intervals_are_cut_to_what_their_quantity_can_take():
     _, mean, lo, hi = aggregate([R(), S()], "stage2", 1, RATE_RANGE)
     assert mean == pytest.approx([0.95, 0.05]) and hi[0] == 1.0 and lo[1] == 0.0
     assert lo[0] == pytest.approx(0.3147, abs=1e-3) and hi[1] == pytest.approx(0.6853, abs=1e-3)
+
+
+def test_the_report_says_what_made_a_runs_tree_dirty():
+    from eama.report import _dirty
+
+    assert _dirty(False, ()) == "" and _dirty(None, ()) == ""
+    assert _dirty(True, ()) == " (dirty)"  # a run from before provenance recorded the changes
+    assert _dirty(True, ("?? chainA.log", "?? chainB.log")) == " (dirty: ?? chainA.log; ?? chainB.log)"
+    many = tuple(f" M eama/m{i}.py" for i in range(5))
+    assert _dirty(True, many) == " (dirty:  M eama/m0.py;  M eama/m1.py;  M eama/m2.py; ...)"

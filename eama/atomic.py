@@ -24,6 +24,7 @@ def atomic_file(path: str | os.PathLike, mode: str = "w", **open_kwargs: Any) ->
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; the file gets the mode open() would give it
         with os.fdopen(fd, mode, **open_kwargs) as f:
             yield f
             f.flush()
@@ -33,6 +34,13 @@ def atomic_file(path: str | os.PathLike, mode: str = "w", **open_kwargs: Any) ->
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def _umask() -> int:
+    """The process umask (reading it means setting it: put back at once; the writes are few and small)."""
+    mask = os.umask(0o077)  # the strictest mask while it is out, so a file made meanwhile is not world-writable
+    os.umask(mask)
+    return mask
 
 
 def write_atomic(path: str | os.PathLike, text: str) -> None:

@@ -15,6 +15,15 @@ from pathlib import Path
 from typing import IO, Any
 
 
+def _read_umask() -> int:
+    mask = os.umask(0o077)  # reading the umask means setting it: put back at once (once, at import)
+    os.umask(mask)
+    return mask
+
+
+UMASK = _read_umask()
+
+
 @contextlib.contextmanager
 def atomic_file(path: str | os.PathLike, mode: str = "w", **open_kwargs: Any) -> Iterator[IO]:
     """Open a fresh temporary file beside `path` for writing; on a clean exit it is flushed, fsynced and
@@ -24,8 +33,14 @@ def atomic_file(path: str | os.PathLike, mode: str = "w", **open_kwargs: Any) ->
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; the file gets the mode open() would give it
-        with os.fdopen(fd, mode, **open_kwargs) as f:
+        f = os.fdopen(fd, mode, **open_kwargs)
+    except BaseException:
+        os.close(fd)
+        os.unlink(tmp)
+        raise
+    try:
+        with f:
+            os.fchmod(f.fileno(), 0o666 & ~UMASK)  # mkstemp makes 0600; the file gets the mode open() would give it
             yield f
             f.flush()
             os.fsync(f.fileno())
@@ -36,11 +51,6 @@ def atomic_file(path: str | os.PathLike, mode: str = "w", **open_kwargs: Any) ->
         raise
 
 
-def _umask() -> int:
-    """The process umask (reading it means setting it: put back at once; the writes are few and small)."""
-    mask = os.umask(0o077)  # the strictest mask while it is out, so a file made meanwhile is not world-writable
-    os.umask(mask)
-    return mask
 
 
 def write_atomic(path: str | os.PathLike, text: str) -> None:

@@ -56,6 +56,7 @@ def save_checkpoint(payload: dict, path: str | os.PathLike) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_file(path, "wb") as f:
         torch.save(payload, f)
+        f.flush()  # the whole checkpoint is in its temp file when a test kills the writer here
         faults.point("ckpt_write", (payload.get("counters") or {}).get("epoch", -1))  # test hook (eama.faults)
     return path
 

@@ -39,7 +39,10 @@ def code_version(where: str | os.PathLike | None = None) -> dict[str, Any]:
     try:
         commit = _git(["rev-parse", "HEAD"], cwd)
         # Tracked changes and untracked (not ignored) files both mean the tree is not the commit.
-        changes = [line for line in _git(["status", "--porcelain"], cwd).splitlines() if line.strip()]
+        # not _git(): its strip() would take the leading space of ' M file' (unstaged) and make it 'M ' (staged)
+        status = subprocess.run(["git", "status", "--porcelain"], cwd=cwd, capture_output=True, text=True,
+                                timeout=2.0, check=True).stdout
+        changes = [line for line in status.splitlines() if line.strip()]
         out = {"commit": commit, "dirty": bool(changes), "source": "git"}
         if changes:
             out["changes"] = changes[:MAX_CHANGES] + ([f"... {len(changes) - MAX_CHANGES} more"]

@@ -295,8 +295,12 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
             files[f"claims_{scen}"] = str(made)
     claims += claim_rows(sorted({s.folder.parent.parent for s in studies}, key=str), judge_any_budget)
     all_runs = {r.path.resolve(): r for s in studies for c in s.conditions for r in c.runs}
-    commits = sorted({(r.code.get("commit") or "unknown", r.code.get("dirty"), tuple(r.code.get("changes") or ()))
-                      for r in all_runs.values()}, key=str)
+    commits: dict[str, tuple[bool, list[str]]] = {}  # commit -> (any run dirty, what made them so)
+    for r in sorted(all_runs.values(), key=lambda r: str(r.path)):
+        c = r.code.get("commit") or "unknown"
+        dirty, changes = commits.get(c, (False, []))
+        commits[c] = (dirty or bool(r.code.get("dirty")),
+                      changes + [x for x in r.code.get("changes") or () if x not in changes])
     unknown = sum(r.cpu_hours is None for r in all_runs.values())  # no cores recorded (provenance.json)
     measured = sum(r.cpu_measured for r in all_runs.values())
     how = ("process CPU time logged per epoch" if measured == len(all_runs) else
@@ -309,7 +313,8 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
          f"{_frames(sum(r.frames for r in all_runs.values()))} frames, "
          f"{_cpu(sum(r.cpu_hours or 0 for r in all_runs.values()))} CPU-hours "
          f"({how}{uncounted}).",
-         "Code: " + ", ".join(f"{c[:10] if c != 'unknown' else c}{_dirty(d, ch)}" for c, d, ch in commits) + ".",
+         "Code: " + ", ".join(f"{c[:10] if c != 'unknown' else c}{_dirty(d, tuple(ch))}"
+                              for c, (d, ch) in sorted(commits.items())) + ".",
          ""]
     for scen in scenarios:
         L += [f"![stage-1 reward {scen}]({Path(files[f'stage1_{scen}']).name})", "",
@@ -371,10 +376,10 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
     if empty:
         L += ["", "## Studies with no finished run yet (left out)", ""] + [
             f"- {Path(f).parent.name}/{Path(f).name}" for f in empty]
-    unfinished = unfinished_runs(studies) + list(in_flight)
+    unfinished = merge_shared(unfinished_runs(studies) + list(in_flight))
     if unfinished:
         L += ["", "## Unfinished runs (left out)", ""]
-        L += [f"- {u['study']}/{u['scenario']}, {u['condition']}: {u['run']}, " + _progress(u) for u in unfinished]
+        L += [f"- {'; '.join(u['roles'])}: {u['run']}, " + _progress(u) for u in unfinished]
     (out / "report.md").write_text("\n".join(L) + "\n")
     files["report"] = str(out / "report.md")
     doc = {"studies": [{"name": s.name, "scenario": s.scenario, "folder": _shown(s.folder)} for s in studies],
@@ -412,6 +417,18 @@ def _unfinished_entry(study: str, scenario: str, condition: str, run: Path) -> d
     st = run_state(run)
     return {"study": study, "scenario": scenario, "condition": condition, "run": run.name, "folder": _shown(run),
             "state": st["state"], "epoch": st.get("epoch", 0), "epochs": st.get("epochs")}
+
+
+def merge_shared(entries: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One entry per run folder: a pool run shared by several studies is listed once, its `roles` naming
+    each "<study>/<scenario>, <condition>" it serves (study and condition: the first one met)."""
+    out: dict[str, dict[str, Any]] = {}
+    for u in entries:
+        role = f"{u['study']}/{u['scenario']}, {u['condition']}"
+        seen = out.setdefault(u["folder"], {**u, "roles": []})
+        if role not in seen["roles"]:
+            seen["roles"].append(role)
+    return list(out.values())
 
 
 def unfinished_runs(studies: list[Study]) -> list[dict[str, Any]]:

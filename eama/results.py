@@ -22,6 +22,7 @@ import argparse
 import json
 import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 import torch
@@ -45,14 +46,15 @@ def export_weights(src: Path, dest: Path) -> None:
         for key in DROPPED:
             entry.pop(key, None)
     dest.parent.mkdir(parents=True, exist_ok=True)
-    # through a path, not atomic_file's handle: torch names the archive inside after the file ("last/"), so an
-    # export of unchanged weights stays byte-identical to the committed one
-    tmp = dest.with_suffix(".tmp")
+    # Through a path named as the target, not atomic_file's handle: torch names the archive inside after the
+    # file ("last/"), so an export of unchanged weights stays byte-identical to the committed one. A temp
+    # folder of its own per export, so two exports never share (or remove) each other's temp file.
+    tmp_dir = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent))
     try:
-        torch.save(ck, tmp)
-        tmp.replace(dest)
+        torch.save(ck, tmp_dir / dest.name)
+        (tmp_dir / dest.name).replace(dest)
     finally:
-        tmp.unlink(missing_ok=True)
+        shutil.rmtree(tmp_dir, ignore_errors=True)
 
 
 def copy_run_files(run: Path, target: Path) -> None:

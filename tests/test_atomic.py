@@ -49,12 +49,11 @@ def test_only_write_modes_are_taken(tmp_path):
 
 def test_a_written_file_gets_the_mode_open_would_give_it(tmp_path):
     """mkstemp's temp files are 0600; a summary or study.json on a shared cluster disk must stay readable."""
-    old = os.umask(0o022)
-    try:
-        write_atomic(tmp_path / "summary.json", "{}")
-        with open(tmp_path / "plain.json", "w") as f:
-            f.write("{}")
-    finally:
-        os.umask(old)
-    assert (tmp_path / "summary.json").stat().st_mode & 0o777 == 0o644
-    assert (tmp_path / "plain.json").stat().st_mode & 0o777 == 0o644
+    import eama.atomic
+
+    write_atomic(tmp_path / "summary.json", "{}")
+    with open(tmp_path / "plain.json", "w") as f:
+        f.write("{}")
+    mode = (tmp_path / "plain.json").stat().st_mode & 0o777
+    assert mode == 0o666 & ~eama.atomic.UMASK and mode & 0o044  # readable by others under a usual umask
+    assert (tmp_path / "summary.json").stat().st_mode & 0o777 == mode

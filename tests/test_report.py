@@ -235,3 +235,19 @@ def test_the_report_says_what_made_a_runs_tree_dirty():
     assert _dirty(True, ("?? chainA.log", "?? chainB.log")) == " (dirty: ?? chainA.log; ?? chainB.log)"
     many = tuple(f" M eama/m{i}.py" for i in range(5))
     assert _dirty(True, many) == " (dirty:  M eama/m0.py;  M eama/m1.py;  M eama/m2.py; ...)"
+
+
+def test_a_run_shared_by_two_studies_is_listed_once_with_both_roles():
+    from eama.report import merge_shared
+
+    def entry(study, condition, folder):
+        return {"study": study, "scenario": "3a2b", "condition": condition, "run": folder.rsplit("/", 1)[-1],
+                "folder": folder, "state": "stopped", "epoch": 5, "epochs": 800}
+
+    shared = "runs/3a2b/mlp-cur_vs_mlp-cur-s2"
+    out = merge_shared([entry("arch_ablation", "MLP ants", shared), entry("arch_ablation", "MAT ants", "runs/3a2b/x-s2"),
+                        entry("curriculum_robustness", "curriculum ants", shared),
+                        entry("arch_ablation", "MLP ants", shared)])  # the same role twice: once
+    assert [u["folder"] for u in out] == [shared, "runs/3a2b/x-s2"]
+    assert out[0]["roles"] == ["arch_ablation/3a2b, MLP ants", "curriculum_robustness/3a2b, curriculum ants"]
+    assert out[0]["study"] == "arch_ablation" and out[1]["roles"] == ["arch_ablation/3a2b, MAT ants"]

@@ -146,6 +146,11 @@ def test_code_version_in_and_outside_a_checkout(tmp_path, monkeypatch):
     (repo / "chain.log").write_text("training output")
     v = code_version(repo)
     assert v["dirty"] is True and v["changes"] == ["?? chain.log"]
+    (repo / "model.py").write_text("w = 1\n")
+    for args in (["add", "model.py"], ["commit", "-q", "-m", "y"]):
+        subprocess.run([*git, *args], cwd=repo, check=True, capture_output=True)
+    (repo / "model.py").write_text("w = 2\n")  # an unstaged edit of a tracked module: ' M', first in the list
+    assert code_version(repo)["changes"] == [" M model.py", "?? chain.log"]
     record_session(tmp_path, {"epoch": 0})
     record_session(tmp_path, {"epoch": 25, "frames": 100})  # a resume appends
     s = read_provenance(tmp_path)["sessions"]

@@ -496,7 +496,7 @@ def test_status_shows_each_run_finished_running_stopped_or_not_started(campaign,
     (u,) = doc["unfinished"]
     assert Path(u.pop("folder")).resolve() == run.resolve()
     assert u == {"study": "arch_ablation", "scenario": "2a1b", "condition": "MAT ants", "run": run.name,
-                 "state": "stopped", "epoch": 2, "epochs": epochs}
+                 "state": "stopped", "epoch": 2, "epochs": epochs, "roles": ["arch_ablation/2a1b, MAT ants"]}
     assert f"MAT ants: {run.name}, logged to epoch 2 of {epochs} (stopped)" in (tmp_path / "rep" / "report.md").read_text()
     assert len(main([str(root / "arch_ablation" / "2a1b")])) == 1
     # it answers at once: reading the folders imports no torch (eama.study_folders, eama.metrics_log)

@@ -188,3 +188,24 @@ def test_hydra_output_folder_of_a_resume_is_the_run_folder_it_continues(tmp_path
         assert cfg.hydra.run.dir == str(run.resolve()) == str(resume_run_dir(run / "checkpoints" / "last.pt"))
     cfg = hydra_compose("config", overrides=[f"resume={tmp_path / 'missing'}"], return_hydra_config=True)
     assert cfg.hydra.run.dir == "."  # main() then stops with the checkpoint error
+
+
+def test_the_campaign_script_runs_each_study_with_the_overrides_given(tmp_path):
+    """scripts/campaign.sh SEED [overrides]: one sweep per study, architecture studies first, every override
+    passed on (a stand-in interpreter records its arguments instead of training)."""
+    log = tmp_path / "calls.txt"
+    fake = tmp_path / "python"
+    fake.write_text(f"#!/bin/sh\necho \"$@\" >> {log}\n")
+    fake.chmod(0o755)
+    env = {"PATH": "/usr/bin:/bin", "PYTHON": str(fake), "SCENARIO": "2a1b"}
+    r = subprocess.run(["bash", str(ROOT / "scripts" / "campaign.sh"), "3", "env=gear_bound", "study.root=/tmp/gb"],
+                       env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    calls = log.read_text().splitlines()
+    assert [c.split()[3] for c in calls] == ["+study=arch_robustness", "+study=arch_ablation", "+study=paper"]
+    for c in calls:
+        args = c.split()
+        assert args[:3] == ["-m", "eama.train", "-m"] and "scenario=2a1b" in args and "seed=3" in args
+        assert args[-2:] == ["env=gear_bound", "study.root=/tmp/gb"]  # last: they override the chain's own
+    r = subprocess.run(["bash", str(ROOT / "scripts" / "campaign.sh")], env=env, capture_output=True, text=True)
+    assert r.returncode != 0 and "usage: scripts/campaign.sh SEED [HYDRA_OVERRIDE ...]" in r.stderr

@@ -94,13 +94,18 @@ def collect_runs(paths: list[str | Path], log=None) -> list[Path]:
             log(f"eama.crossplay: {r} is not finished (no summary.json); left out")
     if not finished:
         raise CrossplayError(f"none of the runs under {[str(p) for p in paths]} is finished (summary.json)")
+    return sorted(finished, key=lambda r: (r.name, str(r)))
+
+
+def check_unique_names(runs: list[Path]) -> None:
+    """Policies are keyed by run name in the matrix, the ratings and the tables: two different runs of the
+    runs that play (one scenario: each scenario's pool names its runs alike) may not share one."""
     by_name: dict[str, Path] = {}
-    for r in finished:  # policies are keyed by run name in the matrix, the ratings and the tables
+    for r in runs:
         if r.name in by_name:
             raise CrossplayError(f"two different runs are named {r.name!r}: {str(by_name[r.name])!r} and {str(r)!r}; "
                                  "give the runs of one pool (or the pool and its export, not both)")
         by_name[r.name] = r
-    return sorted(finished, key=lambda r: r.name)
 
 
 def load_policies(runs: list[Path], scenario: str | None = None) -> tuple[list[Policy], list[Policy], str, dict]:
@@ -128,6 +133,7 @@ def load_policies(runs: list[Path], scenario: str | None = None) -> tuple[list[P
         raise CrossplayError(f"runs of different scenarios cannot meet: {shown}; give the runs of one scenario, or "
                              "pick one with --scenario")
     scen = next(iter(scenarios))
+    check_unique_names(list(cks))
     first = next(iter(cks))
     arena = env_overrides(cks[first])
     for r, ck in cks.items():  # one game: settings that only change speed (physics.nthread) may differ

@@ -73,16 +73,18 @@ def test_measured_cpu_time_replaces_wall_time_times_cores_only_when_every_epoch_
 def test_crossplay_refuses_two_different_runs_of_one_name(tmp_path):
     # The matrix, the ratings and the tables key policies by run name: two runs named alike (a pool and
     # another root, say) would overwrite each other's pairings silently.
-    from eama.crossplay import CrossplayError, collect_runs
+    from eama.crossplay import CrossplayError, check_unique_names, collect_runs
 
     for root in ("laptop", "smoke"):
         run = tmp_path / root / "mat-cur_vs_mat-cur-s0"
         (run / "checkpoints").mkdir(parents=True)
         (run / "config.json").write_text("{}")
         (run / "summary.json").write_text("{}")
-    with pytest.raises(CrossplayError, match="mat-cur_vs_mat-cur-s0"):
-        collect_runs([tmp_path / "laptop" / "mat-cur_vs_mat-cur-s0", tmp_path / "smoke" / "mat-cur_vs_mat-cur-s0"],
-                     log=lambda msg: None)
+    runs = collect_runs([tmp_path / "laptop" / "mat-cur_vs_mat-cur-s0", tmp_path / "smoke" / "mat-cur_vs_mat-cur-s0"],
+                        log=lambda msg: None)
+    assert len(runs) == 2  # found; refused once they are to play together (load_policies, after --scenario)
+    with pytest.raises(CrossplayError, match="two different runs are named 'mat-cur_vs_mat-cur-s0'"):
+        check_unique_names(runs)
     # the same run named twice (and a link to it) is one policy
     (tmp_path / "link").symlink_to(tmp_path / "laptop" / "mat-cur_vs_mat-cur-s0")
     assert len(collect_runs([tmp_path / "laptop" / "mat-cur_vs_mat-cur-s0", tmp_path / "link"], log=lambda m: None)) == 1

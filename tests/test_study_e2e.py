@@ -278,6 +278,16 @@ def test_bad_inputs_name_what_is_wrong(campaign, tmp_path):
     runs = collect_runs([campaign["root"] / "arch_ablation" / "2a1b", tmp_path / "x3a1b"])
     with pytest.raises(CrossplayError, match=r"different scenarios cannot meet: (2a1b|3a1b) .*(3a1b|2a1b)"):
         load_policies(runs)
+    # Each scenario's pool names its runs alike (results/laptop/runs/2a1b/X-s0 and runs/3a2b/X-s0): a root
+    # holding both plays one scenario with --scenario, however the names coincide.
+    twin = tmp_path / "pool3a1b" / "mat-cur_vs_mlp-cur-s0"
+    shutil.copytree(tmp_path / "x3a1b", twin)
+    both = collect_runs([campaign["root"] / "arch_ablation" / "2a1b", twin.parent])
+    assert sorted(r.name for r in both).count("mat-cur_vs_mlp-cur-s0") == 2
+    ants, _, scen, _ = load_policies(both, scenario="2a1b")
+    assert scen == "2a1b" and sorted(p.run_name for p in ants) == ["mat-cur_vs_mlp-cur-s0", "mlp-cur_vs_mlp-cur-s0"]
+    ants, _, scen, _ = load_policies(both, scenario="3a1b")
+    assert scen == "3a1b" and [p.run for p in ants] == [twin]
     # A study job whose folder holds a run with other settings.
     r = _train(*campaign["robust"][:-len(SMALL)], "train.epochs=6", *SMALL)
     assert r.returncode != 0 and "holds a run made with other settings (train.epochs: 4 there, 6 now)" in r.stderr

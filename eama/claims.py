@@ -81,6 +81,10 @@ CLAIMS: tuple[Claim, ...] = (
     _c("12f", "Fig. 12", "2a1b", AA, "stage1_reward", "approx", MLP, value=15.0, text="versus roughly 15 for MLPs"),
     _c("12g", "Fig. 12", "2a1b", AR, "stage1_reward", "approx", MAT, value=40.0, text="toward 40 in robustness trials"),
     _c("12h", "Fig. 12", "2a1b", AR, "stage1_reward", "range", MLP, lo=30.0, hi=34.0, text="MLP counterparts stalled in the low-30s"),
+    # 12g and 12h accept overlapping values (a 35 agrees with both); "outpacing" is the comparison itself:
+    # toward 40 against the low 30s (30-34) is a difference of 6-10
+    _c("12i", "Fig. 12", "2a1b", AR, "stage1_reward", "diff_range", MAT, other=MLP, lo=6.0, hi=10.0,
+       text="Transformer ants outpace their MLP counterparts in robustness trials (toward 40 vs the low-30s)"),
     _c("13a", "Fig. 13", "2a1b", CA, "stage2_win_rate", "diff_range", CUR, other=NON, lo=0.2, hi=0.3, tol=0.05,
        text="curriculum ants keep a steady 0.2-0.3 edge"),
     _c("13b", "Fig. 13", "2a1b", CR, "stage2_win_rate", "diff_range", CUR, other=NON, lo=0.2, hi=0.3, tol=0.05,

@@ -253,3 +253,16 @@ def test_a_run_shared_by_two_studies_is_listed_once_with_both_roles():
     assert [u["folder"] for u in out] == [shared, "runs/3a2b/x-s2"]
     assert out[0]["roles"] == ["arch_ablation/3a2b, MLP ants", "curriculum_robustness/3a2b, curriculum ants"]
     assert out[0]["study"] == "arch_ablation" and out[1]["roles"] == ["arch_ablation/3a2b, MAT ants"]
+
+
+def test_the_2a1b_robustness_comparison_separates_what_12g_and_12h_both_accept():
+    """12g (MAT ants toward 40, +-8) and 12h (MLP ants 30-34, +-6.8) both accept 35; the paper's "outpacing"
+    is 12i, MAT minus MLP 6-10 (+-2): equal ants disagree, a lead of 8 agrees."""
+    from eama.claims import CLAIMS
+    from eama.report import judge, paper_text
+
+    c = {x.id: x for x in CLAIMS}
+    assert judge(c["12g"], 35.0) == judge(c["12h"], 35.0) == "agree"
+    assert judge(c["12i"], 35.0 - 35.0) == "disagree" and judge(c["12i"], 40.0 - 32.0) == "agree"
+    assert judge(c["12i"], 3.9) == "disagree" and judge(c["12i"], 12.0) == "agree"  # accepted: [4, 12]
+    assert (c["12i"].subject, c["12i"].other, paper_text(c["12i"])) == ("MAT ants", "MLP ants", "diff 6-10")

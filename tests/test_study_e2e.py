@@ -145,7 +145,7 @@ def test_report_figures_claims_and_formation(campaign, tmp_path):
     for key in ("stage1_2a1b", "stage2_2a1b", "report", "json"):
         assert Path(doc["files"][key]).is_file()
     claims = {c["id"]: c for c in doc["claims"]}
-    assert set(claims) == {"12e", "12f", "12g", "12h", "13d", "13e", "13f", "13g"}  # the 2a1b architecture claims
+    assert set(claims) == {"12e", "12f", "12g", "12h", "12i", "13d", "13e", "13f", "13g"}  # the 2a1b architecture claims
     for c in claims.values():  # smoke budget: never judged against the paper, but measured
         assert c["verdict"] == "not comparable" and "budget" in c["note"] and c["seeds"] == 1
         assert c["frames"] > 0 and c["value"] == c["value"]

@@ -51,8 +51,6 @@ def atomic_file(path: str | os.PathLike, mode: str = "w", **open_kwargs: Any) ->
         raise
 
 
-
-
 def write_atomic(path: str | os.PathLike, text: str) -> None:
     """Write a small text file atomically (see atomic_file)."""
     with atomic_file(path, "w") as f:

@@ -436,8 +436,6 @@ def unfinished_runs(studies: list[Study]) -> list[dict[str, Any]]:
     return [_unfinished_entry(s.name, s.scenario, c.label, p) for s in studies for c in s.conditions for p in c.unfinished]
 
 
-
-
 def report(paths: list[str | Path], out: str | Path | None = None, judge_any_budget: bool = False,
            smooth_window: int | None = None) -> dict[str, Any]:
     from eama.study import find_study_folders

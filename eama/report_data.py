@@ -66,12 +66,12 @@ def _finite(values) -> np.ndarray:
     return np.asarray([x for x in values if x is not None and not math.isnan(x)], dtype=np.float64)
 
 
-def within(lo: float, hi: float, bounds: tuple[float, float] | None) -> tuple[float, float]:
-    """An interval cut to the values its quantity can take (`bounds`, None: unbounded); NaN stays NaN."""
+def within(lo, hi, bounds: tuple[float, float] | None):
+    """An interval (floats, or arrays of them pointwise) cut to the values its quantity can take (`bounds`,
+    None: unbounded); NaN stays NaN."""
     if bounds is None:
         return lo, hi
-    b0, b1 = bounds
-    return (lo if math.isnan(lo) else min(max(lo, b0), b1)), (hi if math.isnan(hi) else min(max(hi, b0), b1))
+    return np.clip(lo, *bounds), np.clip(hi, *bounds)
 
 
 def mean_ci(values, bounds: tuple[float, float] | None = None) -> tuple[float, float, float, int]:
@@ -337,8 +337,5 @@ def aggregate(runs: list[RunData], which: str, window: int,
     mean = Y.mean(0) if len(x) else np.array([])
     if len(runs) > 1 and len(x):
         half = t975(len(runs) - 1) * Y.std(0, ddof=1) / math.sqrt(len(runs))
-        lo, hi = mean - half, mean + half
-        if bounds is not None:
-            lo, hi = np.clip(lo, *bounds), np.clip(hi, *bounds)
-        return x, mean, lo, hi
+        return (x, mean, *within(mean - half, mean + half, bounds))
     return x, mean, np.full_like(mean, np.nan), np.full_like(mean, np.nan)

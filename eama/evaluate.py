@@ -20,7 +20,7 @@ from tensordict.nn import TensorDictSequential
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from eama.cli import json_safe
-from eama.envs.config import TEAMS
+from eama.envs.config import ARENA_IGNORED, TEAMS
 from eama.envs.episodes import play
 
 OUTCOMES = {1: "ants_win", 2: "bugs_win", 3: "draw"}
@@ -71,9 +71,6 @@ def summarize(results: list[dict]) -> dict[str, Any]:
                 out[f"mean_{key}"] = sum(r[key] for r in results) / n
     out["results"] = results
     return out
-
-
-ARENA_IGNORED = frozenset({"physics.nthread"})  # speed only: never a different game
 
 
 def arena_differences(scenario: str, a: dict, b: dict) -> dict[str, tuple]:

@@ -81,38 +81,70 @@ class MetricsLog:
         self.is_open = False
 
 
+def parse_row(r: list[str]) -> tuple[int, int, str, str, float] | None:
+    """One metrics.csv row as (epoch, frames, phase, name, value), or None where it is not one."""
+    if len(r) != 5:
+        return None
+    try:
+        return int(r[0]), int(r[1]), r[2], r[3], float(r[4])
+    except ValueError:
+        return None
+
+
+def _rows(csv_path: Path) -> tuple[list[list[str]], bool]:
+    """metrics.csv's rows and whether its last line is torn (no newline: a write cut by a kill,
+    whose fields may still parse, e.g. a value cut from 0.123 to 0.12)."""
+    with open(csv_path, newline="") as f:
+        text = f.read()
+    return list(csv.reader(text.splitlines())), bool(text) and not text.endswith(("\n", "\r"))
+
+
 def truncate_metrics(csv_path: Path, epoch: int, pending_eval: str | None = None) -> None:
     """Drop the rows a killed run logged after its last checkpoint (epochs > `epoch`), the rows of
     a phase-end evaluation it had not finished (`pending_eval`: that phase's eval/* rows at
-    `epoch`) and a torn last line: the resumed run logs them again. Rewritten atomically."""
-    with open(csv_path, newline="") as f:
-        rows = list(csv.reader(f))
+    `epoch`) and a torn last line: the resumed run logs them again. Rewritten atomically. Says so
+    when the file ends before the checkpoint's epoch (rows lost with a copy made before it)."""
+    rows, torn = _rows(csv_path)
+    if torn:
+        rows = rows[:-1]
 
     def keep_row(r: list[str]) -> bool:
-        try:
-            e, _ = int(r[0]), float(r[4])
-        except (ValueError, IndexError):
-            return False  # a line cut short by the kill
-        if len(r) != 5 or e > epoch:
-            return False
-        return not (pending_eval and e == epoch and r[2] == pending_eval and r[3].startswith("eval/"))
+        row = parse_row(r)
+        if row is None or row[0] > epoch:
+            return False  # a line cut short by the kill, or logged after the checkpoint
+        return not (pending_eval and row[0] == epoch and r[2] == pending_eval and r[3].startswith("eval/"))
 
     keep = rows[:1] + [r for r in rows[1:] if keep_row(r)]
-    if len(keep) == len(rows):
+    last = max((int(r[0]) for r in keep[1:]), default=0)
+    if last < epoch:
+        print(f"eama: {csv_path}: its last row is at epoch {last}, the checkpoint at {epoch}: epochs "
+              f"{last + 1}-{epoch} have no metrics (was the file copied before the checkpoint?)", file=sys.stderr)
+    if len(keep) == len(rows) and not torn:
         return
     with atomic_file(csv_path, "w", newline="") as f:
         csv.writer(f).writerows(keep)
-    print(f"eama: metrics.csv: dropped {len(rows) - len(keep)} rows logged after the last checkpoint "
-          f"(epoch {epoch}); they are logged again", file=sys.stderr)
+    dropped = len(rows) + torn - len(keep)
+    print(f"eama: metrics.csv: dropped {dropped} rows logged after the last checkpoint "
+          f"(epoch {epoch}) or torn by a kill; they are logged again", file=sys.stderr)
 
 
 def read_metrics(run_dir: str | os.PathLike, phase: str | None = None) -> dict[str, list[tuple[int, float]]]:
-    """metrics.csv (long format) -> {name: [(epoch, value), ...]}, optionally of one curriculum phase."""
+    """metrics.csv (long format) -> {name: [(epoch, value), ...]}, optionally of one curriculum phase.
+    A torn last line (a run killed mid-write, or one being written) is left out; any other row that
+    is not one is an error naming the file and line."""
+    path = Path(run_dir) / "metrics.csv"
+    rows, torn = _rows(path)
+    if torn:
+        rows = rows[:-1]
+    if rows[:1] != [HEADER]:
+        raise ValueError(f"{path}: not a metrics.csv (its first line should be {','.join(HEADER)})")
     out: dict[str, list[tuple[int, float]]] = collections.defaultdict(list)
-    with open(Path(run_dir) / "metrics.csv") as f:
-        for row in csv.DictReader(f):
-            if phase is None or row["phase"] == phase:
-                out[row["name"]].append((int(row["epoch"]), float(row["value"])))
+    for i, r in enumerate(rows[1:], start=2):
+        row = parse_row(r)
+        if row is None:
+            raise ValueError(f"{path}, line {i}: {','.join(r)!r} is not a row of {','.join(HEADER)}")
+        if phase is None or row[2] == phase:
+            out[row[3]].append((row[0], row[4]))
     return out
 
 
@@ -122,4 +154,4 @@ def metric_phases(run_dir: str | os.PathLike) -> list[str]:
         return list(dict.fromkeys(row["phase"] for row in csv.DictReader(f)))
 
 
-__all__ = ["HEADER", "MetricsLog", "metric_phases", "read_metrics", "truncate_metrics"]
+__all__ = ["HEADER", "MetricsLog", "metric_phases", "parse_row", "read_metrics", "truncate_metrics"]

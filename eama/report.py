@@ -271,6 +271,10 @@ def _cpu(h) -> str:
     return "?" if h is None else (f"{h:.2f}" if h >= 0.01 else f"{h * 3600:.0f} CPU-s")
 
 
+def _cpu_total(h: float) -> str:
+    return f"{h:.2f} CPU-hours" if h >= 0.01 else f"{h * 3600:.0f} CPU-s"
+
+
 def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False,
                  smooth_window: int | None = None, empty: list[str] = (),
                  in_flight: list[dict[str, Any]] = ()) -> dict[str, Any]:
@@ -302,17 +306,24 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
         commits[c] = (dirty or bool(r.code.get("dirty")),
                       changes + [x for x in r.code.get("changes") or () if x not in changes])
     unknown = sum(r.cpu_hours is None for r in all_runs.values())  # no cores recorded (provenance.json)
-    measured = sum(r.cpu_measured for r in all_runs.values())
-    how = ("process CPU time logged per epoch" if measured == len(all_runs) else
-           "training wall time x cores available to the job"
-           + (f"; measured process CPU time for {measured} of the runs" if measured else ""))
+    measured = [r for r in all_runs.values() if r.cpu_measured]
+    estimated = [r for r in all_runs.values() if not r.cpu_measured and r.cpu_hours is not None]
+    parts = []
+    if measured:
+        parts.append(f"{_cpu_total(sum(r.cpu_hours for r in measured))} measured (process CPU time logged per epoch, "
+                     f"{len(measured)} runs)")
+    if estimated:  # two measures, kept apart: the estimate is an upper bound
+        parts.append(f"{_cpu_total(sum(r.cpu_hours for r in estimated))} estimated (training wall time x cores available "
+                     f"to the job, {len(estimated)} runs from before the measurement: an upper bound, a job may use "
+                     "fewer cores than it has)")
+    how = " + ".join(parts) or "none counted"
     uncounted = f"; {unknown} run(s) of unknown cores not counted" if unknown else ""
     L = ["# eama study report", "",
          f"Studies: {', '.join(f'{s.name}/{s.scenario}' for s in studies)}; experiment size(s): "
          f"{', '.join(sorted({s.experiment for s in studies}))}; {len(all_runs)} finished runs, "
          f"{_frames(sum(r.frames for r in all_runs.values()))} frames, "
-         f"{_cpu(sum(r.cpu_hours or 0 for r in all_runs.values()))} CPU-hours "
-         f"({how}{uncounted}).",
+         f"{_cpu_total(sum(r.cpu_hours or 0 for r in all_runs.values()))}: "
+         f"{how}{uncounted}.",
          "Code: " + ", ".join(f"{c[:10] if c != 'unknown' else c}{_dirty(d, tuple(ch))}"
                               for c, (d, ch) in sorted(commits.items())) + ".",
          ""]

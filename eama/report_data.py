@@ -226,20 +226,27 @@ def load_run(run: Path) -> RunData:
     for f in ("config.json", "metrics.csv", "summary.json"):
         if not (run / f).is_file():
             raise ReportError(f"run {str(run)!r} has no {f}")
-    cfg_d = json.loads((run / "config.json").read_text())
-    cfg = from_dict(cfg_d)
+    try:  # a hand-edited or conflicted file, a config key this code does not know
+        cfg_d = json.loads((run / "config.json").read_text())
+        cfg = from_dict(cfg_d)
+        m = read_metrics(run)
+    except ValueError as err:
+        raise ReportError(f"run {str(run)!r}: {err}") from None
     E = cfg.train.epochs
     n1 = max(1, int(round(E * cfg.curriculum.stage1_fraction)))
-    m = read_metrics(run)
     s1 = _series(m, STAGE1, 1, n1)
     if not len(s1[0]):
         ants_on_stage1 = cfg.teams.ants.curriculum and cfg.curriculum.name == "two_stage"
         if ants_on_stage1:
             s1 = _series(read_metrics(run, "stage1"), STAGE1_FALLBACK, 1, n1)
         if not len(s1[0]):
+            finished = [v for e, v in m.get("collection/episodes_finished", []) if e <= n1]
+            why = ("no episode finished in any of them (collection/episodes_finished is 0 throughout): "
+                   "give stage 1 more epochs or shorter episodes" if finished and not any(finished)
+                   else "runs from before eama/probes.py lack it: rerun them")
             raise ReportError(f"run {str(run)!r} has no {STAGE1} in epochs 1-{n1} of its metrics.csv"
                               + ("" if ants_on_stage1 else f" (nor, off the curriculum, a stage-1 {STAGE1_FALLBACK})")
-                              + "; runs from before eama/probes.py lack it: rerun them")
+                              + f"; {why}")
     e2, w2 = _series(m, WIN, n1 + 1, E) if E > n1 else _series(m, WIN, 1, E)
     if not len(e2):
         raise ReportError(f"run {str(run)!r} has no {WIN} in epochs {n1 + 1}-{E} of its metrics.csv")

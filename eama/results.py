@@ -9,7 +9,8 @@ trained again) is listed as replaced (git keeps the old one).
 optimiser states: it is resume state), so that a campaign on a machine that does not last (a session,
 a preemptible node) goes on elsewhere: copy the exported runs back into a pool and re-run the sweep
 command, which resumes them. Exported again once finished, the run's copy is replaced by its results
-(weights only). An unfinished run never overwrites a finished export.
+(weights only). An unfinished run never overwrites a finished export, nor an unfinished one at a
+later epoch (resumed elsewhere and exported from there).
 
     python -m eama.results studies/laptop results/laptop
     python -m eama.results studies/laptop results/laptop --unfinished   # also the runs in flight
@@ -57,6 +58,10 @@ def export_weights(src: Path, dest: Path) -> None:
         shutil.rmtree(tmp_dir, ignore_errors=True)
 
 
+def checkpoint_epoch(path: Path) -> int:
+    return int(torch.load(path, map_location="cpu", weights_only=False)["counters"]["epoch"])
+
+
 def copy_run_files(run: Path, target: Path) -> None:
     target.mkdir(parents=True, exist_ok=True)
     for name in RUN_FILES:
@@ -68,12 +73,13 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False) -> dict
     """Copy the finished runs of every scenario pool under `root` (root/runs/<scenario>/<run>) and every
     study's study.json to `dest`, keeping the layout; with `unfinished`, also each unfinished run that has
     a checkpoint, whole. Returns {"exported", "unfinished", "replaced", "in_flight"}: lists of run paths
-    relative to `root` ("in_flight": the unfinished runs copied)."""
+    relative to `root` ("in_flight": the unfinished runs copied; "behind": unfinished runs not copied
+    because `dest` holds a later checkpoint of them, e.g. exported from the machine that resumed them)."""
     root, dest = Path(root), Path(dest)
     pools = sorted(p for p in (root / "runs").glob("*") if p.is_dir()) if (root / "runs").is_dir() else []
     if not pools:
         raise SystemExit(f"eama.results: {str(root)!r} holds no run pool (expected {root}/runs/<scenario>/<run>/)")
-    out: dict[str, list[str]] = {"exported": [], "unfinished": [], "replaced": [], "in_flight": []}
+    out: dict[str, list[str]] = {"exported": [], "unfinished": [], "replaced": [], "in_flight": [], "behind": []}
     for pool in pools:
         for run in sorted(p for p in pool.iterdir() if p.is_dir() and not p.name.startswith(".")):
             rel = run.relative_to(root)
@@ -82,11 +88,17 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False) -> dict
                 out["unfinished"].append(str(rel))
                 ckpt = run / "checkpoints" / "last.pt"
                 if unfinished and ckpt.is_file() and not (target / "summary.json").is_file():
-                    copy_run_files(run, target)
-                    (target / "checkpoints").mkdir(exist_ok=True)
+                    there = target / "checkpoints" / "last.pt"
+                    if there.is_file() and checkpoint_epoch(there) > checkpoint_epoch(ckpt):
+                        out["behind"].append(str(rel))  # resumed elsewhere and exported from there: keep that
+                        continue
+                    (target / "checkpoints").mkdir(parents=True, exist_ok=True)
                     tmp = target / "checkpoints" / ".last.pt.tmp"
                     shutil.copy2(ckpt, tmp)  # whole: the optimiser states are what resuming needs
-                    tmp.replace(target / "checkpoints" / "last.pt")
+                    # The metrics after the checkpoint: copied before it, they could end short of its epoch
+                    # (the resume drops rows past the checkpoint, it cannot restore missing ones).
+                    copy_run_files(run, target)
+                    tmp.replace(there)
                     out["in_flight"].append(str(rel))
                 continue
             if (target / "summary.json").is_file() and (target / "summary.json").read_bytes() != (run / "summary.json").read_bytes():
@@ -115,6 +127,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"exported {len(out['exported'])} finished run(s) to {args.dest}"
           + (f", and {len(out['in_flight'])} unfinished one(s) whole, to resume: {out['in_flight']}" if out["in_flight"] else "")
           + f"; {len(left)} unfinished left out: {left or 'none'}", file=sys.stderr)
+    if out["behind"]:
+        print(f"left as they are: {out['behind']} ({args.dest} holds a later checkpoint of each)", file=sys.stderr)
     if out["replaced"]:
         print(f"replaced earlier exports of runs trained again: {out['replaced']}", file=sys.stderr)
     print(json.dumps(out))

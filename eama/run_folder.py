@@ -50,6 +50,10 @@ def load_resumable(path: str) -> dict:
     so that resuming cannot write outside that run or discard results it holds (CheckpointError)."""
     ck = load_checkpoint(path)
     p = Path(ck["_path"]).resolve()
+    missing = [k for k in ("counters", "rng") if k not in ck]
+    if missing:
+        raise CheckpointError(f"resume={path!r}: {str(p)!r} has no {' or '.join(missing)}: it holds weights, not a "
+                              "training run to continue; start a new run from it with teams.<team>.init_from=")
     if p.parent.name != "checkpoints":
         raise CheckpointError(f"resume={path!r}: {str(p)!r} is not in a run folder's checkpoints/; resume takes "
                               "a run folder or <run>/checkpoints/<name>.pt (use init_from= to start a new run from "

@@ -36,6 +36,7 @@ from typing import Any, Iterator
 
 from eama.atomic import write_atomic
 from eama.config import TEAMS, Config, ConfigError, from_dict
+from eama.envs.config import ARENA_IGNORED
 from eama.run_folder import relocate_summary
 from eama.study_folders import STUDY_FILE, StudyError, find_study_folders, is_finished, read_study, study_runs
 
@@ -44,7 +45,7 @@ ARCH_TRAINING = re.compile(r"^(?P<arch>[a-z]+)-(?P<train>cur|stage1|stage2|compo
 # Settings that say where and how verbosely a run is kept, not what it computes: two configs that
 # differ only here are the same run (a moved study root, a different logger or thread count).
 BOOKKEEPING = ("run_dir", "runs_root", "resume", "logger", "study", "train.torch_threads", "train.update_threads",
-               "eval.video")
+               "eval.video", *(f"env.{k}" for k in sorted(ARENA_IGNORED)))
 
 
 # ------------------------------------------------------------------ names
@@ -169,7 +170,7 @@ def _flatten(d: dict, prefix: str = "") -> dict[str, Any]:
     out = {}
     for k, v in d.items():
         key = f"{prefix}{k}"
-        if isinstance(v, dict) and v:
+        if isinstance(v, dict):  # an empty one holds no setting (env: {} is every default)
             out.update(_flatten(v, key + "."))
         else:
             out[key] = v

@@ -32,8 +32,19 @@ def find_study_folders(paths: list[str | os.PathLike]) -> list[Path]:
     return out
 
 
+STUDY_KEYS = ("study", "scenario", "conditions", "pool")
+
+
 def read_study(folder: Path) -> dict[str, Any]:
-    doc = json.loads((Path(folder) / STUDY_FILE).read_text())
+    """A study folder's study.json; one that does not read (a hand edit, a merge conflict) is a StudyError naming it."""
+    path = Path(folder) / STUDY_FILE
+    try:
+        doc = json.loads(path.read_text())
+    except ValueError as err:
+        raise StudyError(f"{path}: not valid JSON ({err}); expected an object with keys {', '.join(STUDY_KEYS)}") from None
+    missing = [k for k in STUDY_KEYS if k not in doc] if isinstance(doc, dict) else list(STUDY_KEYS)
+    if missing:
+        raise StudyError(f"{path}: lacks {', '.join(missing)}; expected an object with keys {', '.join(STUDY_KEYS)}")
     doc["folder"] = str(folder)
     return doc
 
@@ -50,12 +61,12 @@ def study_runs(folder: Path) -> dict[str, list[Path]]:
 
 
 def is_finished(run_dir: Path) -> bool:
-    """summary.json exists and reads (a run killed while writing it resumes at its end and writes it again)."""
+    """summary.json exists and reads as a run's summary (a run killed while writing it resumes at its
+    end and writes it again)."""
     try:
-        json.loads((Path(run_dir) / "summary.json").read_text())
-        return True
+        return isinstance(json.loads((Path(run_dir) / "summary.json").read_text()), dict)
     except (OSError, ValueError):
         return False
 
 
-__all__ = ["STUDY_FILE", "StudyError", "find_study_folders", "is_finished", "read_study", "study_runs"]
+__all__ = ["STUDY_FILE", "STUDY_KEYS", "StudyError", "find_study_folders", "is_finished", "read_study", "study_runs"]

@@ -87,15 +87,20 @@ def test_prepare_run_places_checks_and_refuses(tmp_path):
     with pytest.raises(StudyError, match=r"other settings \(algo.lr: 0.0001 there, 0.0003 now\)"):
         prepare_run(_cfg(tmp_path, "+matchup=mat-cur_vs_mlp-cur", "seed=3"))
     # ... while bookkeeping (logger, threads, the study's name or root) does not make another run.
-    same = _cfg(tmp_path, "+matchup=mat-cur_vs_mlp-cur", "seed=3", "logger=csv", "train.torch_threads=2").to_dict()
+    same = _cfg(tmp_path, "+matchup=mat-cur_vs_mlp-cur", "seed=3", "logger=csv", "train.torch_threads=2",
+                "+env.physics.nthread=8").to_dict()  # the C threads stepping the worlds: speed only
     (plan.run_dir / "config.json").write_text(json.dumps(same))
     again = prepare_run(_cfg(tmp_path, "+matchup=mat-cur_vs_mlp-cur", "seed=3"))
     assert again.action == "restart"  # a folder without a checkpoint: moved aside by run_prepared, then started
     (plan.run_dir / "summary.json").write_text('{"run_dir": "x", "pha')  # killed while writing it: not finished
     assert prepare_run(_cfg(tmp_path, "+matchup=mat-cur_vs_mlp-cur", "seed=3")).action == "restart"
+    (plan.run_dir / "summary.json").write_text("null")  # reads, but is no summary
+    assert prepare_run(_cfg(tmp_path, "+matchup=mat-cur_vs_mlp-cur", "seed=3")).action == "restart"
     (plan.run_dir / "summary.json").write_text("{}")
     assert prepare_run(_cfg(tmp_path, "+matchup=mat-cur_vs_mlp-cur", "seed=3")).action == "skip"
     assert config_differences(same, other) == {"algo.lr": (0.0003, 0.0001)}
+    physics = _cfg(tmp_path, "+matchup=mat-cur_vs_mlp-cur", "seed=3", "+env.physics.substeps=2").to_dict()
+    assert config_differences(same, physics) == {"env.physics.substeps": (None, 2)}  # the game's settings count
 
 
 def test_combined_study_fills_every_part_that_uses_the_run(tmp_path):

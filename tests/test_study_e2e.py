@@ -271,6 +271,29 @@ def test_bad_inputs_name_what_is_wrong(campaign, tmp_path):
     (run / "metrics.csv").write_text("\n".join(x for x in lines if ",collection/ants_win_rate," not in x) + "\n")
     with pytest.raises(ReportError, match=r"broken.*has no collection/ants_win_rate in epochs 2-2"):
         load_run(run)
+    # A run whose stage 1 finished no episode has no stage-1 reward: said so, not blamed on old code.
+    shutil.rmtree(run)
+    shutil.copytree(campaign["root"] / "runs" / "2a1b" / "mat-cur_vs_mlp-cur-s0", run)
+    kept = [x for x in (run / "metrics.csv").read_text().splitlines() if "episode_reward," not in x]  # none logged
+    kept = [(x.rsplit(",", 1)[0] + ",0" if ",collection/episodes_finished," in x else x) for x in kept]
+    (run / "metrics.csv").write_text("\n".join(kept) + "\n")
+    with pytest.raises(ReportError, match=r"broken.*no episode finished in any of them"):
+        load_run(run)
+    # A config.json this code cannot read, a study.json cut short: errors naming the file.
+    cfg = json.loads((run / "config.json").read_text())
+    cfg["train"]["new_knob"] = 1
+    (run / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(ReportError, match=r"run '.*broken': .*new_knob"):
+        load_run(run)
+    study = tmp_path / "study"
+    shutil.copytree(campaign["root"] / "arch_ablation" / "2a1b", study, ignore=shutil.ignore_patterns("report*"))
+    text = (study / "study.json").read_text()
+    (study / "study.json").write_text(text[: len(text) // 2])
+    with pytest.raises(SystemExit, match=r"study.json: not valid JSON"):
+        report_main([str(study)])
+    (study / "study.json").write_text(json.dumps({k: v for k, v in json.loads(text).items() if k != "pool"}))
+    with pytest.raises(SystemExit, match=r"study.json: lacks pool"):
+        report_main([str(study)])
     # Runs of two scenarios in one cross-play.
     other = Experiment.from_overrides(["experiment=smoke", "scenario=3a1b", "arch=mlp", f"run_dir={tmp_path / 'x3a1b'}",
                                        "eval.episodes=0", *SMALL])
@@ -366,8 +389,10 @@ def test_a_campaign_in_progress_reports_what_has_run(campaign, tmp_path):
     # the condition without runs: nothing measured, no compute (not "0 CPU-s")
     assert "| 2a1b | curriculum_robustness | non-curriculum ants | mlp-composite_vs_mlp-cur | 0 | - | - | - | - | - |" in md
     assert "## Studies with no finished run yet (left out)\n\n- curriculum_ablation/2a1b" in md
-    assert "4 finished runs" in md and ("CPU-hours (training wall time x cores available to the job; measured process "
-                                        "CPU time for 3 of the runs; 1 run(s) of unknown cores not counted).") in md
+    cpu_h = sum(sum(v for _, v in read_metrics(r)["time/cpu_s"]) for r in root.glob("runs/2a1b/*-s0")
+                if r != old_run and (r / "summary.json").is_file())
+    assert "4 finished runs" in md and (f"{cpu_h:.0f} CPU-s: {cpu_h:.0f} CPU-s measured (process CPU time logged per epoch, "
+                                        "3 runs); 1 run(s) of unknown cores not counted.") in md
     with pytest.raises(NoRunsYet, match="curriculum_ablation/2a1b' has no runs yet"):
         report([later], tmp_path / "rep2")
     # Its first run starts (logged to epoch 1, no summary.json): the study is still left out, not a failure
@@ -545,6 +570,20 @@ def test_runs_in_flight_are_exported_whole_and_resume_from_the_export(campaign, 
     ck = torch.load(results / rel / "checkpoints" / "last.pt", weights_only=False)
     assert all("optimizer_state" in e for e in ck["teams"].values())
     assert not (results / rel / "summary.json").exists()
+    # an export of the run further along (resumed elsewhere) is not overwritten from this stale pool
+    ahead = torch.load(results / rel / "checkpoints" / "last.pt", weights_only=False)
+    stale_epoch = ahead["counters"]["epoch"]
+    ahead["counters"]["epoch"] = stale_epoch + 10
+    torch.save(ahead, results / rel / "checkpoints" / "last.pt")
+    (results / rel / "metrics.csv").write_text("held\n")
+    again = export(root, results, unfinished=True)
+    assert again["behind"] == [rel] and again["in_flight"] == []
+    assert torch.load(results / rel / "checkpoints" / "last.pt", weights_only=False)["counters"]["epoch"] == stale_epoch + 10
+    assert (results / rel / "metrics.csv").read_text() == "held\n"
+    ahead["counters"]["epoch"] = stale_epoch  # as it was: the same epoch is exported over
+    torch.save(ahead, results / rel / "checkpoints" / "last.pt")
+    assert export(root, results, unfinished=True)["in_flight"] == [rel]
+    assert (results / rel / "metrics.csv").read_bytes() == (run / "metrics.csv").read_bytes()
     # another machine: the export copied into a fresh pool; the same study command resumes the run
     elsewhere = tmp_path / "elsewhere"
     shutil.copytree(results / "runs", elsewhere / "runs")

@@ -180,6 +180,10 @@ def test_resume_refuses_what_would_write_elsewhere_or_discard_results(tmp_path):
     torch.save(ck, ckdir / "last.pt")
     with pytest.raises(CheckpointError, match="in phase 3 of a curriculum this version runs in 2"):
         Experiment.from_overrides([f"resume={ckdir.parent}"])
+    del ck["counters"], ck["rng"]  # weights only (as eama.checkpoint.mat_checkpoint writes them)
+    torch.save(ck, ckdir / "last.pt")
+    with pytest.raises(CheckpointError, match="has no counters or rng: it holds weights, not a training run"):
+        Experiment.from_overrides([f"resume={ckdir.parent}"])
     # "no resume" spelled out is not a resume: other overrides are fine with it.
     for spelled in ("resume=null", "resume=", "~resume"):
         check_resume_overrides([spelled, "train.epochs=3"])

@@ -18,6 +18,7 @@ from eama.envs.agents import AgentConfig
 TEAMS = ("ants", "bugs")
 REWARD_PRESETS = ("stage1", "stage2", "composite")  # the preset names every profile defines
 TIMEOUTS = ("terminated", "truncated")
+ARENA_IGNORED = frozenset({"physics.nthread"})  # speed only (each world steps alone): never a different game
 
 
 @dataclass

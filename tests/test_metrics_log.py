@@ -1,0 +1,58 @@
+"""metrics.csv as a killed run leaves it: a torn last line (cut inside a field, or cut whole but
+without its newline) is left out by the readers and dropped on resume, so a resumed run's rows
+never glue onto it; a malformed row elsewhere is an error naming the file and line."""
+import csv
+
+import pytest
+
+from eama.metrics_log import HEADER, read_metrics, truncate_metrics
+from eama.status import run_state
+
+ROWS = [[1, 64, "stage1", "a", "1.5"], [1, 64, "stage1", "b", "0.25"], [2, 128, "stage1", "a", "2.5"],
+        [2, 128, "stage1", "b", "0.123"]]
+
+
+def _write(path, rows, tail=""):
+    with open(path, "w", newline="") as f:
+        csv.writer(f).writerows([HEADER, *rows])
+        f.write(tail)
+
+
+@pytest.mark.parametrize("tail", ["3,192,stage1,a", "3,192,stage1,a,", "3,192,stage1,a,3.", "3,19"])
+def test_a_torn_last_line_is_left_out(tmp_path, tail):
+    _write(tmp_path / "metrics.csv", ROWS, tail)
+    assert read_metrics(tmp_path) == {"a": [(1, 1.5), (2, 2.5)], "b": [(1, 0.25), (2, 0.123)]}
+    state = run_state(tmp_path)
+    assert (state["state"], state["epoch"]) == ("stopped", 0)  # no time/* rows: nothing timed yet
+
+
+def test_a_whole_row_without_its_newline_is_torn(tmp_path):
+    """The kill cut '0.123\\r\\n' to '0.12': the fields parse, the row is still torn."""
+    p = tmp_path / "metrics.csv"
+    _write(p, ROWS[:3], "2,128,stage1,b,0.12")
+    assert read_metrics(tmp_path)["b"] == [(1, 0.25)]
+    truncate_metrics(p, 2)
+    with open(p, "a", newline="") as f:  # the resumed run logs epoch 2's b again, then epoch 3
+        csv.writer(f).writerows([[2, 128, "stage1", "b", "0.123"], [3, 192, "stage1", "a", "3.5"]])
+    assert read_metrics(tmp_path) == {"a": [(1, 1.5), (2, 2.5), (3, 3.5)], "b": [(1, 0.25), (2, 0.123)]}
+
+
+def test_truncation_drops_rows_after_the_checkpoint_and_says_when_rows_are_missing(tmp_path, capsys):
+    p = tmp_path / "metrics.csv"
+    _write(p, ROWS)
+    before = p.read_bytes()
+    truncate_metrics(p, 2)
+    assert p.read_bytes() == before and capsys.readouterr().err == ""  # nothing to drop: untouched
+    truncate_metrics(p, 1)
+    assert read_metrics(tmp_path) == {"a": [(1, 1.5)], "b": [(1, 0.25)]} and "dropped 2 rows" in capsys.readouterr().err
+    truncate_metrics(p, 5)  # a checkpoint past the last row: the metrics of epochs 2-5 are gone, said so
+    assert "epochs 2-5 have no metrics" in capsys.readouterr().err
+
+
+def test_a_malformed_row_before_the_last_is_an_error_naming_it(tmp_path):
+    _write(tmp_path / "metrics.csv", [ROWS[0], [1, 64, "stage1", "b"], ROWS[2]])
+    with pytest.raises(ValueError, match=r"metrics.csv, line 3: '1,64,stage1,b' is not a row of epoch,frames"):
+        read_metrics(tmp_path)
+    (tmp_path / "metrics.csv").write_text("name,value\r\na,1\r\n")
+    with pytest.raises(ValueError, match="not a metrics.csv"):
+        read_metrics(tmp_path)

@@ -413,11 +413,13 @@ def write_document(out: Path, scenario: str, deterministic: bool, settings: dict
                    records: list[dict[str, Any]], complete: bool) -> Path:
     """<out>/crossplay.json, the one record of what was played (atomically: a kill keeps the last batch's)."""
     from eama.atomic import write_atomic
+    from eama.cli import json_safe
 
     out.mkdir(parents=True, exist_ok=True)
     path = out / "crossplay.json"
-    write_atomic(path, json.dumps({"scenario": scenario, "actions": action_mode(deterministic), "settings": settings,
-                                   "complete": complete, "pairings": records}, indent=1))
+    write_atomic(path, json.dumps(json_safe({"scenario": scenario, "actions": action_mode(deterministic),
+                                             "settings": settings, "complete": complete, "pairings": records}),
+                                  indent=1, allow_nan=False))  # strict JSON: an undefined mean is null
     return path
 
 
@@ -516,6 +518,9 @@ def crossplay(paths: list[str | Path], out: str | Path = "reports/crossplay", ep
             done[i, j] = {**r, "ants_config": ants[i].config, "bugs_config": bugs[j].config,
                           "co_trained": ants[i].run == bugs[j].run}
     todo = [ij for ij in everything if ij not in done]
+    if len(kept) > len(done):
+        log(f"eama.crossplay: {len(kept) - len(done)} pairing(s) in {Path(out) / 'crossplay.json'} are of policies not "
+            "given now (other runs, or runs trained again): dropped, as --out describes exactly the runs given")
     if done:
         log(f"eama.crossplay: {len(done)} of {len(everything)} pairings kept from {Path(out) / 'crossplay.json'} "
             "(same policies and settings; --fresh plays them again)")

@@ -16,6 +16,7 @@ import json
 import os
 import platform
 import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -77,17 +78,30 @@ def record_session(run_dir: str | os.PathLike, counters: dict | None = None) -> 
     doc = {"sessions": []}
     if path.is_file():
         try:
-            doc = json.loads(path.read_text())
-        except json.JSONDecodeError:
-            doc = {"sessions": [], "note": "an unreadable provenance.json was replaced"}
+            doc = read_provenance(run_dir)
+        except ValueError as err:  # kept beside the new record, never dropped
+            kept = path.with_name(f"provenance.unreadable-{_dt.datetime.now():%Y%m%dT%H%M%S}.json")
+            path.replace(kept)
+            print(f"eama: {err}; kept as {kept.name}, a new record started", file=sys.stderr)
+            doc = {"sessions": [], "note": f"an unreadable provenance.json was kept as {kept.name}"}
     doc.setdefault("sessions", []).append(entry)
     write_atomic(path, json.dumps(doc, indent=1))
     return entry
 
 
 def read_provenance(run_dir: str | os.PathLike) -> dict[str, Any]:
+    """<run_dir>/provenance.json ({"sessions": [...]}, empty when there is none); ValueError naming the
+    file when it does not read as one."""
     path = Path(run_dir) / "provenance.json"
-    return json.loads(path.read_text()) if path.is_file() else {"sessions": []}
+    if not path.is_file():
+        return {"sessions": []}
+    try:
+        doc = json.loads(path.read_text())
+    except ValueError as err:
+        raise ValueError(f"{path}: not valid JSON ({err})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("sessions", []), list):
+        raise ValueError(f"{path}: not a provenance record (expected an object with a list of sessions)")
+    return doc
 
 
 __all__ = ["code_version", "available_cores", "record_session", "read_provenance"]

@@ -54,6 +54,8 @@ def fit_bradley_terry(scores, games, ridge: float = 1e-2, tol: float = 1e-10, ma
     n = np.asarray(games, dtype=np.float64)
     if s.shape != n.shape or s.ndim != 2:
         raise ValueError(f"scores and games must be matrices of one shape [ants, bugs], got {s.shape} and {n.shape}")
+    if not (np.isfinite(s).all() and np.isfinite(n).all()):
+        raise ValueError("scores and games must be finite in every pairing (a NaN or inf in a count)")
     if (n < 0).any() or (s < 0).any() or (s > n + 1e-9).any():
         raise ValueError("need 0 <= scores <= games in every pairing")
     if not n.sum():

@@ -256,7 +256,10 @@ def load_run(run: Path) -> RunData:
     data = RunData(path=run, name=run.name, seed=cfg.seed, config=cfg_d, stage1_epochs=n1, epochs=E, stage1=s1,
                    stage2=s2, frames=int(counters.get("frames", 0)), wall_s=float(counters.get("wall_time_s", 0.0)),
                    code=summary.get("code") or {})
-    sessions = read_provenance(run).get("sessions") or []
+    try:
+        sessions = read_provenance(run).get("sessions") or []
+    except ValueError as err:
+        raise ReportError(f"run {str(run)!r}: {err}") from None
     if sessions:
         data.cores = int(sessions[-1].get("cores") or 0) or None
     cpu = dict(m.get("time/cpu_s", []))  # measured in every trained epoch (one collector process): used as is

@@ -160,6 +160,16 @@ def test_code_version_in_and_outside_a_checkout(tmp_path, monkeypatch):
     record_session(tmp_path, {"epoch": 25, "frames": 100})  # a resume appends
     s = read_provenance(tmp_path)["sessions"]
     assert [e["start_epoch"] for e in s] == [0, 25] and s[1]["start_frames"] == 100 and s[0]["cores"] >= 1
+    # A record that does not read (cut short, or JSON of another shape) is kept aside, never dropped.
+    for bad in ('{"sessions": [{"host": "a"', "[1, 2]"):
+        (tmp_path / "provenance.json").write_text(bad)
+        with pytest.raises(ValueError, match="provenance.json: not (valid JSON|a provenance record)"):
+            read_provenance(tmp_path)
+        record_session(tmp_path, {"epoch": 50})
+        (kept,) = tmp_path.glob("provenance.unreadable-*.json")
+        assert kept.read_text() == bad and read_provenance(tmp_path)["note"].endswith(kept.name)
+        assert [e["start_epoch"] for e in read_provenance(tmp_path)["sessions"]] == [50]
+        kept.unlink()
 
 
 def test_launcher_plugins_compose_with_a_study(hydra_compose):

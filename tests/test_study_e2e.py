@@ -175,7 +175,7 @@ def test_crossplay_every_ants_policy_against_every_bugs_policy(campaign, tmp_pat
     assert "never met" in Path(res["files"]["robustness"]).read_text()
 
 
-def test_crossplay_plays_only_the_pairings_it_has_not_played(campaign, tmp_path):
+def test_crossplay_plays_only_the_pairings_it_has_not_played(campaign, tmp_path, capsys):
     """A pairing already in --out with the same policies and settings is kept; new policies, other
     settings or --fresh play again."""
     from eama.crossplay import main
@@ -189,6 +189,9 @@ def test_crossplay_plays_only_the_pairings_it_has_not_played(campaign, tmp_path)
     assert [r for r in whole["records"] if (r["ants_run"], r["bugs_run"]) in first] == list(first.values())
     again = main([str(campaign["root"]), *args])
     assert (again["played"], again["kept"]) == (0, 16) and again["records"] == whole["records"]
+    capsys.readouterr()
+    narrower = main([str(campaign["root"] / "arch_ablation"), *args])  # --out then holds these 4 only: said so
+    assert (narrower["played"], narrower["kept"]) == (0, 4) and "12 pairing(s) in" in capsys.readouterr().err
     assert main([str(campaign["root"]), *args, "--seed", "1"])["played"] == 16
     assert main([str(campaign["root"] / "arch_ablation"), *args, "--seed", "1", "--fresh"])["played"] == 4
 

@@ -43,6 +43,8 @@ def test_recovers_a_consistent_matrix_and_refuses_bad_counts():
         fit_bradley_terry([[5]], [[4]])
     with pytest.raises(ValueError, match="no games"):
         fit_bradley_terry([[0]], [[0]])
+    with pytest.raises(ValueError, match="must be finite"):
+        fit_bradley_terry([[float("nan")]], [[4]])
 
 
 def test_perfect_records_stay_finite_and_bootstrap_covers_the_fit():
@@ -64,3 +66,15 @@ def test_a_side_that_wins_every_game_gets_a_finite_side_term_at_the_ridge_optimu
     z = r.side
     assert r.iterations < 100 and 3 < z < 15
     assert 10 * (1 - 1 / (1 + math.exp(-z))) == pytest.approx(lam * z / 3, rel=1e-6)
+
+
+def test_crossplay_json_is_strict_json(tmp_path):
+    """An undefined mean (e.g. a formation metric no episode defined) is null, not the NaN strict JSON lacks."""
+    import json
+
+    from eama.crossplay import write_document
+
+    rec = {"ants_run": "a", "bugs_run": "b", "episodes": 2, "wins": 1, "formation/encirclement": float("nan")}
+    path = write_document(tmp_path, "2a1b", True, {"seed": 0}, [rec], complete=True)
+    doc = json.loads(path.read_text(), parse_constant=lambda c: pytest.fail(f"{c} in crossplay.json"))
+    assert doc["pairings"] == [{**rec, "formation/encirclement": None}] and doc["complete"]

@@ -115,9 +115,14 @@ def make_run_dir(cfg: Config, resume_ckpt: dict | None) -> Path:
     p = planned_run_dir(cfg, resume_ckpt)  # checked again: it may have filled up while the models were built
     if p is None:
         base = Path(cfg.runs_root) / run_name(cfg)
+        base.parent.mkdir(parents=True, exist_ok=True)
         p, i = base, 1
-        while p.exists():  # same second, same settings (multirun): never reuse a folder
-            p, i = Path(f"{base}-{i}"), i + 1
+        while True:  # same second, same settings (parallel jobs): the mkdir that succeeds owns the folder
+            try:
+                p.mkdir()
+                break
+            except FileExistsError:
+                p, i = Path(f"{base}-{i}"), i + 1
     (p / "checkpoints").mkdir(parents=True, exist_ok=True)
     if resume_ckpt is not None:
         remove_temp_files(p)

@@ -401,3 +401,28 @@ def test_checkpoints_record_their_profile_and_refuse_another(tmp_path):
     from eama.checkpoint import checkpoint_profile
 
     assert checkpoint_profile(legacy) == "paper"
+
+
+def test_parallel_runs_of_one_name_never_share_a_folder(tmp_path, monkeypatch):
+    """Jobs of the same settings started in the same second (a parallel launcher) each get a folder of
+    their own: the folder is claimed by the mkdir that succeeds, not chosen after an exists() check."""
+    import threading
+
+    import eama.run_folder as rf
+    from eama.config import Config
+
+    cfg = Config()
+    cfg.runs_root = str(tmp_path / "runs")
+    monkeypatch.setattr(rf, "run_name", lambda cfg, stamp=None: "same-second")
+    barrier, made = threading.Barrier(8), []
+
+    def job():
+        barrier.wait()
+        made.append(rf.make_run_dir(cfg, None))
+
+    threads = [threading.Thread(target=job) for _ in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert sorted(p.name for p in made) == ["same-second"] + [f"same-second-{i}" for i in range(1, 8)]

@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> None:
     options = parse_overrides(list(sys.argv[1:] if argv is None else argv), DEFAULTS, TYPES, prog="eama.attribute")
     try:
         arrays, meta, out = run(options)
-    except CheckpointError as err:
+    except (CheckpointError, ValueError) as err:  # ValueError: a team that is not a MAT
         raise SystemExit(f"eama.attribute: {err}") from None
     print((out / "summary.txt").read_text())
     print(f"wrote {out}")

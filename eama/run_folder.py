@@ -51,8 +51,9 @@ def load_resumable(path: str) -> dict:
     ck = load_checkpoint(path)
     p = Path(ck["_path"]).resolve()
     missing = [k for k in ("counters", "rng") if k not in ck]
-    if missing:
-        raise CheckpointError(f"resume={path!r}: {str(p)!r} has no {' or '.join(missing)}: it holds weights, not a "
+    missing += [f"{t} optimizer_state" for t, e in ck.get("teams", {}).items() if "optimizer_state" not in e]
+    if missing:  # e.g. eama.results' exports of finished runs: weights only
+        raise CheckpointError(f"resume={path!r}: {str(p)!r} has no {', '.join(missing)}: it holds weights, not a "
                               "training run to continue; start a new run from it with teams.<team>.init_from=")
     if p.parent.name != "checkpoints":
         raise CheckpointError(f"resume={path!r}: {str(p)!r} is not in a run folder's checkpoints/; resume takes "

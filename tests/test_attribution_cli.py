@@ -38,6 +38,26 @@ def test_cli_aggregate(ckpt_path, tmp_path, capsys):
     assert np.isnan(dele["2"]["random_k_change"][0]) and np.isfinite(dele["2"]["random_k_change"][1])
     assert np.isfinite(dele["2"]["top_k_change"]).all() and np.isnan(dele["3"]["random_k_change"]).all()
     assert "eligible logits [2, 4]" in text
+    # meta.json is strict JSON: the NaN the npz keeps is null there
+    import json
+    strict = json.loads((out / "meta.json").read_text(), parse_constant=lambda c: pytest.fail(f"{c} in meta.json"))
+    assert strict["diagnostics"]["deletion"]["2"]["random_k_change"][0] is None
+    # Run again into the same folder without stage 3: the earlier result goes (said so), files not its own stay.
+    (out / "mine.png").write_bytes(b"x")
+    main([f"checkpoint={ckpt_path}", "mode=aggregate", "episodes=2", "max_steps=6", "keep_every=3", "steps=2",
+          f"out={out}", "progress=false", "deletion_random=2", "stage3=false"])
+    assert "replacing the earlier result in" in capsys.readouterr().err
+    names = {p.name for p in out.iterdir()}
+    assert not [n for n in names if n.startswith("stage3_")] and {"stage1.png", "mine.png", "meta.json"} <= names
+
+
+def test_default_output_folder_is_named_after_the_run():
+    from eama.attribution.pipeline import AttributionConfig
+
+    assert AttributionConfig(checkpoint="runs/3a2b/x-s0/checkpoints/last.pt").out_dir() == \
+        Path("attribution_out/x-s0-last_ants_aggregate")
+    assert AttributionConfig(checkpoint="runs/3a2b/x-s0", mode="case", team="bugs").out_dir() == \
+        Path("attribution_out/x-s0_bugs_case")
 
 
 def test_cli_rejects_bad_input(ckpt_path):
@@ -202,6 +222,25 @@ def test_bad_option_types_from_python(ckpt_path):
         StageSettings(batch_size=0)
     with pytest.raises(ValueError, match="deletion_k must be a list of integers >= 1"):
         StageSettings(deletion_k=(1, 0))
+
+
+def test_cli_refuses_what_would_do_nothing_or_write_nowhere(ckpt_path, tmp_path):
+    with pytest.raises(SystemExit, match="keep_every=7, max_samples=1 do nothing in mode=single"):
+        main([f"checkpoint={ckpt_path}", "mode=single", "max_samples=1", "keep_every=7"])
+    with pytest.raises(SystemExit, match="step=5 does nothing in mode=aggregate"):
+        main([f"checkpoint={ckpt_path}", "mode=aggregate", "step=5"])
+    ck = torch.load(ckpt_path, weights_only=False)
+    ck["teams"]["ants"]["arch"] = "mlp"
+    torch.save(ck, tmp_path / "mlp.pt")
+    with pytest.raises(SystemExit, match="eama.attribute: team 'ants' has arch 'mlp'; attribution needs arch 'mat'"):
+        main([f"checkpoint={tmp_path / 'mlp.pt'}", "mode=single"])
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(SystemExit, match="out=.*file' is a file; expected a folder"):
+        main([f"checkpoint={ckpt_path}", "mode=single", f"out={tmp_path / 'file'}", "progress=false"])
+    with pytest.raises(SystemExit, match="step 5000 was not reached"):  # found out after the rollout: no folder made
+        main([f"checkpoint={ckpt_path}", "mode=single", "step=5000", "episodes=2", f"out={tmp_path / 'none'}",
+              "progress=false"])
+    assert not (tmp_path / "none").exists()
 
 
 def test_cli_checkpoint_errors_are_the_loaders(tmp_path):

@@ -111,6 +111,7 @@ def test_overrides_mean_what_they_say():
     (["eval.every=-5"], ConfigError, "train.checkpoint_every and eval.every must be >= 0"),
     (["teams.ants.mlp.activation=foo"], ConfigError, r"teams.ants.mlp.activation='foo' unknown; expected one of \['elu'"),
     (["teams.bugs.mat.n_heads=0"], ConfigError, "teams.bugs.mat: d_model, n_heads, n_blocks and d_ff must be >= 1"),
+    (["teams.ants.mat.std_init=nan"], ConfigError, "teams.ants.mat.std_init must be finite"),
     (["teams.bugs.mlp.hidden=[]"], ConfigError, "teams.bugs.mlp.hidden must be a non-empty list"),
     (["device=cuda"], ConfigError, "device='cuda': models, learner and arena run on the CPU"),
 ])

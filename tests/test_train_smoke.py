@@ -180,9 +180,14 @@ def test_resume_refuses_what_would_write_elsewhere_or_discard_results(tmp_path):
     torch.save(ck, ckdir / "last.pt")
     with pytest.raises(CheckpointError, match="in phase 3 of a curriculum this version runs in 2"):
         Experiment.from_overrides([f"resume={ckdir.parent}"])
+    for entry in ck["teams"].values():  # a finished run's export (eama.results): no optimiser states
+        entry.pop("optimizer_state")
+    torch.save(ck, ckdir / "last.pt")
+    with pytest.raises(CheckpointError, match="has no ants optimizer_state, bugs optimizer_state: it holds weights"):
+        Experiment.from_overrides([f"resume={ckdir.parent}"])
     del ck["counters"], ck["rng"]  # weights only (as eama.checkpoint.mat_checkpoint writes them)
     torch.save(ck, ckdir / "last.pt")
-    with pytest.raises(CheckpointError, match="has no counters or rng: it holds weights, not a training run"):
+    with pytest.raises(CheckpointError, match="has no counters, rng, ants optimizer_state, bugs optimizer_state: it holds weights, not a"):
         Experiment.from_overrides([f"resume={ckdir.parent}"])
     # "no resume" spelled out is not a resume: other overrides are fine with it.
     for spelled in ("resume=null", "resume=", "~resume"):

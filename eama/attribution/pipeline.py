@@ -18,6 +18,7 @@ Writes OUT/attribution_<mode>.npz (arrays + JSON meta), figures (PNG), summary.t
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import numbers
@@ -50,6 +51,10 @@ INT_OPTIONS = {
     "deletion_random": (1, "random draws per deletion check"),
 }
 BOOL_OPTIONS = ("stage3", "deterministic", "figures", "render", "progress")
+# The options a mode does not read: set to anything but their default they would do nothing, so they are refused.
+UNUSED = {"single": ("keep_every", "max_samples", "max_steps", "case_env"),
+          "case": ("episodes", "keep_every", "max_samples", "step"),
+          "aggregate": ("step", "case_env")}
 
 
 class AttributionError(ValueError):
@@ -86,7 +91,7 @@ class AttributionConfig:
     deterministic: bool = True  # mean actions in the rollout
     figures: bool = True
     render: bool = False  # case mode: offscreen MuJoCo frames
-    out: str | Path = ""  # "": attribution_out/<checkpoint>_<team>_<mode>
+    out: str | Path = ""  # "": attribution_out/<run>[-<checkpoint>]_<team>_<mode> (out_dir)
     dtype: str = "float32"  # or float64
     threads: int = 0  # 0: torch's default
     progress: bool = True
@@ -128,6 +133,13 @@ class AttributionConfig:
         for key in ("checkpoint", "team", "out"):
             if not isinstance(getattr(self, key), (str, Path)):
                 raise AttributionError(f"{key} must be a string, got {getattr(self, key)!r}")
+        fields = {f.name: f.default for f in dataclasses.fields(self)}
+        unused = [f"{k}={getattr(self, k)}" for k in UNUSED[self.mode]
+                  if getattr(self, k) != MODE_DEFAULTS[self.mode].get(k, fields[k])]
+        if unused:
+            raise AttributionError(f"{', '.join(unused)} {'does' if len(unused) == 1 else 'do'} nothing in "
+                                   f"mode={self.mode}, which does not read "
+                                   f"{', '.join(UNUSED[self.mode])}: drop them (or pick the mode that reads them)")
 
     def require_checkpoint(self) -> None:
         if not self.checkpoint:
@@ -166,7 +178,13 @@ class AttributionConfig:
                              deletion_random=self.deletion_random, deletion_k=tuple(self.deletion_k))
 
     def out_dir(self) -> Path:
-        return Path(self.out or f"attribution_out/{Path(self.checkpoint).stem}_{self.team}_{self.mode}")
+        """`out`, or attribution_out/<run>[-<checkpoint>]_<team>_<mode>: named after the run folder, since
+        every run's checkpoint is checkpoints/last.pt."""
+        if self.out:
+            return Path(self.out)
+        p = Path(self.checkpoint)
+        name = f"{p.parent.parent.name}-{p.stem}" if p.parent.name == "checkpoints" else p.stem
+        return Path(f"attribution_out/{name}_{self.team}_{self.mode}")
 
 
 @dataclass
@@ -300,7 +318,7 @@ def run(config: AttributionConfig, samples: Samples | tuple | None = None) -> At
     Raises AttributionError for a missing checkpoint or an unreachable step, CheckpointError
     (eama.checkpoint) for a missing/corrupt checkpoint or team, ValueError for a non-MAT team."""
     from eama.attribution.layout import agent_names, quat_groups
-    from eama.attribution.runner import STAGES, Aggregate, run_batches, save_npz
+    from eama.attribution.runner import STAGES, Aggregate, run_batches, save_npz, strict_json
     from eama.checkpoint import env_overrides, load_checkpoint, mat_from_checkpoint
 
     if not isinstance(config, AttributionConfig):
@@ -312,10 +330,12 @@ def run(config: AttributionConfig, samples: Samples | tuple | None = None) -> At
     ckpt = load_checkpoint(cfg.checkpoint, teams=[cfg.team])  # CheckpointError if missing/corrupt
     trained, init = mat_from_checkpoint(ckpt, cfg.team)
     out = cfg.out_dir()
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise AttributionError(f"out={str(out)!r} is a file; expected a folder (made if missing)")
     t0 = time.perf_counter()
     smp = Samples.of(samples) if samples is not None else collect_samples(cfg, ckpt)
     t_roll = time.perf_counter() - t0
+    replace_result(out)
     groups = quat_groups(ckpt["num_ants"], ckpt["num_bugs"], cfg.team, trained.obs_dim)
     st = cfg.settings()
     stage_names = list(STAGES)
@@ -355,7 +375,7 @@ def run(config: AttributionConfig, samples: Samples | tuple | None = None) -> At
             "stage3_terms": "stage3_via_q[h,i,j,d,f]: to obs feature f of agent i (query, through q_i); "
                             "stage3_via_k: to obs feature f of agent j (key, through k_j)"}
     save_npz(out / f"attribution_{cfg.mode}.npz", arrays, meta)
-    (out / "meta.json").write_text(json.dumps(meta, indent=1, default=str))
+    (out / "meta.json").write_text(strict_json(meta, indent=1))
     labels = obs_label_sets(ckpt, cfg.team, trained)
     from eama.attribution.outputs import summary_text, write_figures
     text = summary_text(arrays, meta, labels)
@@ -363,6 +383,25 @@ def run(config: AttributionConfig, samples: Samples | tuple | None = None) -> At
     if cfg.figures:
         write_figures(arrays, meta, out, labels, obs=obs, frames=smp.frames)
     return AttributionResult(arrays, meta, out, text, labels, cfg)
+
+
+# What a run writes into its folder (eama.attribution.outputs names the figures).
+RESULT_FILES = ("attribution_*.npz", "meta.json", "summary.txt", "stage1.png", "stage2.png", "stage2_abs.png",
+                "stage3_*.png", "case_stage[123]_*.png")
+
+
+def replace_result(out: Path) -> None:
+    """Make `out`, or clear the result an earlier run left there (said so; other files are left), so
+    that no figure of it stays beside the new one's (a run with stage3=false writes no stage-3 figures)."""
+    old = [f for pattern in RESULT_FILES for f in sorted(out.glob(pattern))] if (out / "meta.json").is_file() else []
+    if old:
+        was = "?"
+        with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
+            was = json.loads((out / "meta.json").read_text())["checkpoint_path"]
+        print(f"eama.attribute: replacing the earlier result in {out} (of {was}): {len(old)} files", file=sys.stderr)
+        for f in old:
+            f.unlink()
+    out.mkdir(parents=True, exist_ok=True)
 
 
 def _run_mode(mode: str, config: AttributionConfig | None, options: dict[str, Any]) -> AttributionResult:

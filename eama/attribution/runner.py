@@ -341,6 +341,13 @@ def save_npz(path, arrays: dict, meta: dict) -> None:
     np.savez_compressed(path, **arrays, meta=np.array(json.dumps(meta, default=_jsonable)))
 
 
+def strict_json(meta: dict, **kw) -> str:
+    """meta as strict JSON (meta.json): numpy and torch values as Python ones, NaN / inf as null (the
+    npz keeps NaN: load_npz gives it back as float('nan'))."""
+    from eama.cli import json_safe
+    return json.dumps(json_safe(json.loads(json.dumps(meta, default=_jsonable))), allow_nan=False, **kw)
+
+
 def load_npz(path) -> tuple[dict, dict]:
     with np.load(path, allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files if k != "meta"}

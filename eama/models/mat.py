@@ -48,6 +48,8 @@ class MatOptions:
             errs.append(f"{prefix}.d_model={self.d_model} not divisible by n_heads={self.n_heads}")
         if min(self.n_heads, self.n_blocks, self.d_model, self.d_ff) < 1:
             errs.append(f"{prefix}: d_model, n_heads, n_blocks and d_ff must be >= 1, got {self}")
+        if not math.isfinite(self.std_init):
+            errs.append(f"{prefix}.std_init must be finite (the raw log-std), got {self.std_init}")
         return errs
 
 

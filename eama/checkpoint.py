@@ -35,6 +35,13 @@ class CheckpointError(ValueError):
     """A checkpoint is missing, unreadable, of another format, or built for another scenario."""
 
 
+def run_label(path: str | Path) -> str:
+    """A checkpoint's name for output folders: its run folder's, with the file's stem (every run's
+    checkpoint is checkpoints/last.pt); a run folder or a loose file: its own name."""
+    p = Path(path)
+    return f"{p.parent.parent.name}-{p.stem}" if p.parent.name == "checkpoints" else p.stem
+
+
 def nonfinite_weights(payload: dict) -> list[str]:
     """'team/name' of every model weight or buffer holding NaN/inf in a checkpoint payload."""
     bad = []

@@ -140,11 +140,12 @@ def load_team_actor(ckpt: dict, team: str):
 def evaluate_checkpoints(ants: str, bugs: str, episodes: int = 32, num_envs: int = 16, seed: int = 0,
                          reward: str = "composite", video: bool = True, out: str | None = None,
                          env_overrides: dict | None = None, arena: str | None = None,
-                         profile: str | None = None) -> dict[str, Any]:
+                         profile: str | None = None, progress: bool = False) -> dict[str, Any]:
     """Deterministic episodes between two team checkpoints. The arena: `env_overrides` if given, else
     the one both were trained in (`arena="ants"|"bugs"` picks one when they differ; see resolve_arena).
     The summary says which ("arena": {"from": "both"|"ants"|"bugs"|"given", "env_overrides": ...}).
-    `profile`, if given, must be the arena profile both checkpoints were trained in."""
+    `profile`, if given, must be the arena profile both checkpoints were trained in. The video goes to
+    `out`, else outputs/evaluate/<ants run>_vs_<bugs run>-s<seed> (never into a run's checkpoints/)."""
     from eama.checkpoint import CheckpointError, check_profile, load_checkpoint
     from eama.envs import make_env
 
@@ -170,16 +171,20 @@ def evaluate_checkpoints(ants: str, bugs: str, episodes: int = 32, num_envs: int
     policy = TensorDictSequential(actors["ants"], actors["bugs"])
     env = make_env(scenario, num_envs=num_envs, seed=seed, ants_reward=reward, bugs_reward=reward, **env_overrides)
     try:
-        summary = play_episodes(env, policy, episodes)
+        summary = play_episodes(env, policy, episodes, progress="evaluate" if progress else None)
     finally:
         env.close()
     summary.update({"scenario": scenario, "ants_checkpoint": ck["ants"]["_path"], "bugs_checkpoint": ck["bugs"]["_path"],
                     "ants_arch": archs["ants"], "bugs_arch": archs["bugs"],
                     "arena": {"from": source, "env_overrides": dict(env_overrides)}})
     if video:
-        summary["video"] = render_episode(scenario, policy, out or str(Path(ck["ants"]["_path"]).parent), seed,
-                                          env_overrides)
+        if not out:
+            from eama.checkpoint import run_label
+
+            out = f"outputs/evaluate/{run_label(ck['ants']['_path'])}_vs_{run_label(ck['bugs']['_path'])}-s{seed}"
+        summary["video"] = render_episode(scenario, policy, out, seed, env_overrides)
     return summary
+
 
 
 def render_episode(scenario: str, policy, out_dir: str, seed: int = 0, env_overrides: dict | None = None,
@@ -250,17 +255,25 @@ def main(argv: list[str] | None = None) -> None:
                          "a PATH may be a run folder (its checkpoints/last.pt)")
     from eama.checkpoint import CheckpointError
 
+    if args["json"]:  # before the episodes, not after them
+        target = Path(args["json"])
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise SystemExit(f"eama.evaluate: json={args['json']!r}: cannot make its folder ({err})") from None
+        if target.is_dir():
+            raise SystemExit(f"eama.evaluate: json={args['json']!r} is a folder; expected a file path")
     try:
         s = evaluate_checkpoints(ants, bugs, args["episodes"], args["num_envs"], args["seed"], args["reward"],
                                  args["video"], args["out"] or None, arena=args["arena"] or None,
-                                 profile=args["profile"] or None)
+                                 profile=args["profile"] or None, progress=True)
     except (CheckpointError, ValueError) as err:
         raise SystemExit(f"eama.evaluate: {err}") from None
     print(_format(s))
     s = json_safe(s)  # strict JSON: a rate over 0 counted episodes is null, not NaN
+    print(json.dumps({k: v for k, v in s.items() if k != "results"}, allow_nan=False))
     if args["json"]:
         Path(args["json"]).write_text(json.dumps(s, indent=1, allow_nan=False))
-    print(json.dumps({k: v for k, v in s.items() if k != "results"}, allow_nan=False))
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """`python -m eama.render`: render one episode of the arena to a video and a snapshot strip (Figure 7 style).
 
     MUJOCO_GL=egl python -m eama.render scenario=3a2b [policy=scripted|random|zero] [steps=1000]
-        [seed=0] [profile=authors|paper] [out=outputs/render/...] [fps=15] [every=4] [width=480]
+        [seed=0] [profile=authors|paper] [out=outputs/render/<scenario>_<policy>_<profile>_s<seed>] [fps=15] [every=4] [width=480]
         [height=360] [frames=6] [format=mp4|gif] [elevation=-60]
 
 The command line over eama.envs.render (the renderer, the episode recording and the writers), kept
@@ -27,8 +27,15 @@ def parse_args(argv: list[str]) -> dict:
     args = parse_overrides(argv, _DEFAULTS, types=_ARGS, prog="render")
     if args["policy"] not in POLICIES:
         raise SystemExit(f"render: unknown policy {args['policy']!r}; expected one of {', '.join(POLICIES)}")
-    if args["out"] is None:
-        args["out"] = f"outputs/render/{args['scenario']}_{args['policy']}"
+    for key, lo in (("fps", 1), ("every", 1), ("frames", 1), ("width", 16), ("height", 16)):
+        if args[key] < lo:
+            raise SystemExit(f"render: {key}={args[key]} must be >= {lo}")
+    if args["steps"] is not None and args["steps"] < 1:
+        raise SystemExit(f"render: steps={args['steps']} must be >= 1 (or left out: the whole episode)")
+    if args["format"] not in ("mp4", "gif"):
+        raise SystemExit(f"render: format={args['format']!r} unknown; expected mp4 or gif")
+    if args["out"] is None:  # one folder per episode: another seed or profile never overwrites it
+        args["out"] = f"outputs/render/{args['scenario']}_{args['policy']}_{args['profile']}_s{args['seed']}"
     return args
 
 
@@ -41,10 +48,17 @@ def main(argv: list[str] | None = None) -> dict[str, Path]:
     except ValueError as err:
         raise SystemExit(f"render: {err}") from None
     torch.manual_seed(args["seed"])
-    policy = make_policy(args["policy"], env, seed=args["seed"])
-    ep = render_episode(env, policy, steps=args["steps"], every=args["every"], width=args["width"],
-                        height=args["height"], elevation=args["elevation"])
-    paths = write_outputs(ep, args["out"], fps=args["fps"], strip_frames=args["frames"], video_format=args["format"])
+    try:
+        policy = make_policy(args["policy"], env, seed=args["seed"])
+        ep = render_episode(env, policy, steps=args["steps"], every=args["every"], width=args["width"],
+                            height=args["height"], elevation=args["elevation"])
+        panels = min(args["frames"], len(ep.frames))  # a short episode: as many panels as it has frames
+        if panels < args["frames"]:
+            print(f"render: the episode has {len(ep.frames)} rendered frames: a strip of {panels}, not "
+                  f"{args['frames']}", file=sys.stderr)
+        paths = write_outputs(ep, args["out"], fps=args["fps"], strip_frames=panels, video_format=args["format"])
+    except ValueError as err:
+        raise SystemExit(f"render: {err}") from None
     names = {1: "ants win", 2: "bugs win", 3: "draw"}
     print(f"{args['scenario']} policy={args['policy']} seed={args['seed']}: {len(ep.frames)} frames, "
           f"last step {ep.timesteps[-1]}, outcome: {names.get(ep.outcome, 'running')}")

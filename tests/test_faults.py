@@ -299,12 +299,27 @@ def test_evaluate_refuses_mixed_arenas_unless_asked(tmp_path, capsys):
     with pytest.raises(SystemExit, match="eama.evaluate: arena='both' unknown; expected 'ants' or 'bugs'"):
         main([f"ants={ants}", f"bugs={wide}", "arena=both", "video=false"])
     # No counted episode (every one cut short by a physics reset): null in strict JSON, never NaN.
-    out = tmp_path / "eval.json"
+    out = tmp_path / "made" / "eval.json"  # its folder is made, before the episodes are played
+    with pytest.raises(SystemExit, match="json=.* is a folder; expected a file path"):
+        main([f"checkpoint={ants}", f"json={tmp_path}"])
     main([f"checkpoint={other_arena('unstable.pt', physics__max_qvel=1e-3)}", "episodes=2", "num_envs=2",
           "video=false", f"json={out}"])
     assert "no episode counted" in capsys.readouterr().out
     strict = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"non-strict JSON constant {c}"))
     assert strict["episodes"] == 0 and strict["ants_win_rate"] is None and strict["physics_resets_skipped"] > 0
+
+
+def test_evaluate_writes_its_video_per_pairing_and_seed_not_into_a_run(tmp_path, monkeypatch):
+    import eama.evaluate
+    from eama.checkpoint import run_label
+
+    assert run_label("results/runs/3a2b/x-s0/checkpoints/last.pt") == "x-s0-last"
+    assert run_label("results/runs/3a2b/x-s0") == run_label("loose/x-s0.pt") == "x-s0"
+    ants = Experiment.from_overrides(["experiment=smoke", f"run_dir={tmp_path / 'a'}", *SMALL]).run()["checkpoint"]
+    seen = []
+    monkeypatch.setattr(eama.evaluate, "render_episode", lambda scenario, policy, out, *a: seen.append(out))
+    eama.evaluate.evaluate_checkpoints(ants, ants, episodes=1, num_envs=1, seed=3)
+    assert seen == ["outputs/evaluate/a-last_vs_a-last-s3"]
 
 
 def test_resume_of_a_run_without_phase_records_rebuilds_its_summary(tmp_path):

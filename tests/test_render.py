@@ -138,6 +138,15 @@ def test_bad_arguments():
         render_cli.parse_args(["steps=ten"])
     with pytest.raises(SystemExit, match="unknown policy 'smart'"):
         render_cli.parse_args(["policy=smart"])
+    # Checked before anything is rendered (an episode renders for tens of seconds).
+    for arg, message in (("every=0", "every=0 must be >= 1"), ("steps=0", "steps=0 must be >= 1"),
+                         ("width=0", "width=0 must be >= 16"), ("frames=0", "frames=0 must be >= 1"),
+                         ("fps=0", "fps=0 must be >= 1"), ("format=avi", "format='avi' unknown; expected mp4 or gif")):
+        with pytest.raises(SystemExit, match=f"render: {arg.split('=')[0]}.*{message.split(' ', 1)[1]}"):
+            render_cli.parse_args([arg])
+    # another seed or profile is another episode: never the same default folder
+    assert render_cli.parse_args(["seed=4", "profile=paper"])["out"] == "outputs/render/3a2b_scripted_paper_s4"
+    assert render_cli.parse_args([])["out"] == "outputs/render/3a2b_scripted_authors_s0"
     with pytest.raises(SystemExit, match="unknown scenario '3x2'"):
         render_cli.main(["scenario=3x2"])
     with pytest.raises(SystemExit, match=r"render: unknown arena profile 'isaac'; expected one of \['authors', 'paper'\]"):
@@ -154,9 +163,14 @@ def test_bad_arguments():
                              "/tmp/x", video_format="avi")
 
 
-def test_cli_end_to_end(tmp_path):
+def test_cli_end_to_end(tmp_path, capsys):
     out = tmp_path / "cli"
     paths = render_cli.main(["scenario=1a1b", "steps=4", "every=2", "width=64", "height=48", "frames=3",
                          "policy=random", f"out={out}", "format=gif"])
     assert paths["strip"].exists() and paths["video"].suffix == ".gif"
     assert len(imageio.mimread(paths["video"])) == 3
+    # a strip asked longer than the episode's frames: as many panels as there are, said so
+    few = render_cli.main(["scenario=1a1b", "steps=4", "every=2", "width=64", "height=48", "frames=6",
+                           "policy=zero", f"out={tmp_path / 'few'}", "format=gif"])
+    assert "the episode has 3 rendered frames: a strip of 3, not 6" in capsys.readouterr().err
+    assert imageio.imread(few["strip"]).shape == imageio.imread(paths["strip"]).shape  # 3 panels, as asked above

@@ -180,11 +180,8 @@ class AttributionConfig:
     def out_dir(self) -> Path:
         """`out`, or attribution_out/<run>[-<checkpoint>]_<team>_<mode>: named after the run folder, since
         every run's checkpoint is checkpoints/last.pt."""
-        if self.out:
-            return Path(self.out)
-        p = Path(self.checkpoint)
-        name = f"{p.parent.parent.name}-{p.stem}" if p.parent.name == "checkpoints" else p.stem
-        return Path(f"attribution_out/{name}_{self.team}_{self.mode}")
+        from eama.checkpoint import run_label
+        return Path(self.out or f"attribution_out/{run_label(self.checkpoint)}_{self.team}_{self.mode}")
 
 
 @dataclass

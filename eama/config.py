@@ -303,6 +303,13 @@ class Config:
             errs.append(f"algo.reward_scale must be a finite number > 0, got {a.reward_scale}")
         if a.lr_min > a.lr_max:
             errs.append(f"algo.lr_min={a.lr_min} must not exceed algo.lr_max={a.lr_max}")
+        elif a.lr_schedule == "adaptive":  # the adaptive rule keeps lr in [lr_min, lr_max]: it must start there
+            for name, lr in [("algo.lr", a.lr)] + [(f"teams.{t}.lr", self.team(t).lr) for t in TEAMS]:
+                if lr is not None and 0 < lr <= MAX_LR and not a.lr_min <= lr <= a.lr_max:
+                    errs.append(f"{name}={lr} lies outside [algo.lr_min, algo.lr_max] = [{a.lr_min}, {a.lr_max}], "
+                                "where the adaptive schedule keeps it; widen them or use algo.lr_schedule=fixed")
+        if self.logger.print_every < 0:
+            errs.append(f"logger.print_every must be >= 0 (0: off), got {self.logger.print_every}")
         if self.train.checkpoint_every < 0 or self.eval.every < 0:
             errs.append(f"train.checkpoint_every and eval.every must be >= 0 (0: off), got "
                         f"{self.train.checkpoint_every}, {self.eval.every}")

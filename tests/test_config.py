@@ -112,6 +112,9 @@ def test_overrides_mean_what_they_say():
     (["teams.ants.mlp.activation=foo"], ConfigError, r"teams.ants.mlp.activation='foo' unknown; expected one of \['elu'"),
     (["teams.bugs.mat.n_heads=0"], ConfigError, "teams.bugs.mat: d_model, n_heads, n_blocks and d_ff must be >= 1"),
     (["teams.ants.mat.std_init=nan"], ConfigError, "teams.ants.mat.std_init must be finite"),
+    (["algo.lr=0.05"], ConfigError, r"algo.lr=0.05 lies outside \[algo.lr_min, algo.lr_max\] = \[1e-06, 0.01\]"),
+    (["teams.bugs.lr=1e-7"], ConfigError, r"teams.bugs.lr=1e-07 lies outside \[algo.lr_min, algo.lr_max\]"),
+    (["logger.print_every=-1"], ConfigError, "logger.print_every must be >= 0"),
     (["teams.bugs.mlp.hidden=[]"], ConfigError, "teams.bugs.mlp.hidden must be a non-empty list"),
     (["device=cuda"], ConfigError, "device='cuda': models, learner and arena run on the CPU"),
 ])

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from eama.claims import CLAIMS, FIGURES, PAPER_EPOCHS, PAPER_FRAMES_PER_EPOCH, Claim
+from eama.cli import json_safe
 from eama.report_data import RATE_DIFF_RANGE, RATE_RANGE, NoRunsYet, ReportError, RunData, Study, aggregate, diff_ci, load_study, mean_ci
 
 STUDY_ORDER = ("curriculum_ablation", "curriculum_robustness", "arch_ablation", "arch_robustness")
@@ -395,7 +396,8 @@ def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False
     files["report"] = str(out / "report.md")
     doc = {"studies": [{"name": s.name, "scenario": s.scenario, "folder": _shown(s.folder)} for s in studies],
            "claims": claims, "conditions": table, "unfinished": unfinished, "files": files}
-    (out / "report.json").write_text(json.dumps(doc, indent=1, default=str))
+    # strict JSON: an undefined number (an interval over one seed, a claim with no runs) is null
+    (out / "report.json").write_text(json.dumps(json_safe(doc), indent=1, default=str, allow_nan=False))
     files["json"] = str(out / "report.json")
     return doc
 

@@ -389,6 +389,8 @@ def test_a_campaign_in_progress_reports_what_has_run(campaign, tmp_path):
     out = report([root], tmp_path / "rep")
     assert {s["name"] for s in out["studies"]} == {"arch_ablation", "arch_robustness", "curriculum_robustness"}
     md = (tmp_path / "rep" / "report.md").read_text()
+    doc = json.loads((tmp_path / "rep" / "report.json").read_text(), parse_constant=lambda c: pytest.fail(f"{c} in JSON"))
+    assert any(c["lo"] is None for c in doc["claims"])  # one seed or none: no interval, null (not NaN)
     # the condition without runs: nothing measured, no compute (not "0 CPU-s")
     assert "| 2a1b | curriculum_robustness | non-curriculum ants | mlp-composite_vs_mlp-cur | 0 | - | - | - | - | - |" in md
     assert "## Studies with no finished run yet (left out)\n\n- curriculum_ablation/2a1b" in md

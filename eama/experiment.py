@@ -241,7 +241,8 @@ class Experiment:
 
             recorder = FormationRecorder(env)
         try:
-            s = play_episodes(recorder or env, self.policy, episodes)
+            label = f"evaluation ({', '.join(sorted(set(stages.values())))})" if self.cfg.logger.progress_bar else None
+            s = play_episodes(recorder or env, self.policy, episodes, progress=label)
         finally:
             env.close()
         out = {"eval/episodes": s["episodes"]}

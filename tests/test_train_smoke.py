@@ -432,3 +432,13 @@ def test_parallel_runs_of_one_name_never_share_a_folder(tmp_path, monkeypatch):
     for t in threads:
         t.join()
     assert sorted(p.name for p in made) == ["same-second"] + [f"same-second-{i}" for i in range(1, 8)]
+
+
+def test_stage_end_evaluations_show_progress_with_the_bar(tmp_path, capsys):
+    """The evaluation after each phase plays its episodes under a bar of its own (a laptop run's takes
+    minutes); with the bar off (smoke), nothing is drawn."""
+    smoke(tmp_path, "logger.progress_bar=true", "arch=mlp", name="bar")
+    err = capsys.readouterr().err
+    assert "evaluation (stage1)" in err and "evaluation (" in err.split("evaluation (stage1)", 1)[1]
+    smoke(tmp_path, "arch=mlp", name="quiet")
+    assert "evaluation (" not in capsys.readouterr().err

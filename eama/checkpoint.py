@@ -69,13 +69,15 @@ def save_checkpoint(payload: dict, path: str | os.PathLike) -> Path:
 
 
 def resolve_checkpoint_path(path: str | os.PathLike) -> Path:
-    """A checkpoint file, or a run folder (-> its checkpoints/last.pt)."""
+    """A checkpoint file, a run folder (-> its checkpoints/last.pt) or that checkpoints/ folder itself."""
     p = Path(path)
     if p.name.startswith(".") and p.name.endswith(".tmp"):
         raise CheckpointError(f"{str(p)!r} is the temp file of an interrupted checkpoint write, never a checkpoint; "
                               "use the checkpoints/<name>.pt next to it (resume= removes such files)")
     if p.is_dir():
         cand = p / "checkpoints" / "last.pt"
+        if p.name == "checkpoints" and (p / "last.pt").is_file():  # the run's checkpoints/ folder itself
+            cand = p / "last.pt"
         if not cand.is_file():
             raise CheckpointError(f"run folder {str(p)!r} has no checkpoints/last.pt")
         return cand

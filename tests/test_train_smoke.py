@@ -168,6 +168,10 @@ def test_resume_refuses_what_would_write_elsewhere_or_discard_results(tmp_path):
     shutil.copy(ckdir / "last.pt", loose)
     with pytest.raises(CheckpointError, match="not in a run folder's checkpoints/"):
         Experiment.from_overrides([f"resume={loose}"])
+    # the run's checkpoints/ folder stands for its last.pt, as the run folder does
+    assert load_checkpoint(ckdir)["_path"] == load_checkpoint(ckdir.parent)["_path"] == str(ckdir / "last.pt")
+    with pytest.raises(CheckpointError, match="has no checkpoints/last.pt"):
+        load_checkpoint(loose.parent)
     assert sorted(p.name for p in loose.parent.iterdir()) == ["ck.pt"]  # nothing written next to it
     # A checkpoint whose saved phases disagree with the ones derived now (e.g. an older version's).
     ck = torch.load(ckdir / "last.pt", weights_only=False)

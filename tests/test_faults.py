@@ -271,6 +271,14 @@ def test_bad_options_fail_in_one_line_naming_them_and_write_nothing(tmp_path, mo
             bench(argv)
         msg = str(err.value.code)
         assert "\n" not in msg and re.search(match, msg), (argv, msg)
+    # a scaling case that fails in its child process: one line naming the case and the child's last words
+    import subprocess
+
+    import eama.bench.env
+    monkeypatch.setattr(eama.bench.env.subprocess, "run", lambda cmd, **k: subprocess.CompletedProcess(
+        cmd, 1, "", "Traceback (most recent call last):\nMemoryError: out of memory"))
+    with pytest.raises(SystemExit, match=r"^eama.bench env: the scaling case 2a1b x 64 failed \(exit 1\): MemoryError"):
+        bench(["env", "scenario=2a1b", "num_envs=2", "steps=5", "scaling=true"])
 
 
 def test_evaluate_refuses_mixed_arenas_unless_asked(tmp_path, capsys):

@@ -123,7 +123,11 @@ def main(overrides: list[str]) -> None:
         for scenario, n in cases:
             cmd = [sys.executable, "-m", "eama.bench", "env", "single=true", f"scenario={scenario}", f"num_envs={n}",
                    f"steps={args['steps']}", f"nthread={args['nthread']}", f"profile={args['profile']}"]
-            row = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1])
+            child = subprocess.run(cmd, capture_output=True, text=True)  # a process each: its own peak RSS
+            if child.returncode != 0:
+                last = (child.stderr.strip().splitlines() or ["no output"])[-1]
+                raise SystemExit(f"eama.bench env: the scaling case {scenario} x {n} failed (exit {child.returncode}): {last}")
+            row = json.loads(child.stdout.strip().splitlines()[-1])
             print(f"  {scenario:>5} x {n:>5}: env {row['env_steps_per_s']:>8.0f}/s raw {row['raw_steps_per_s']:>8.0f}/s "
                   f"ratio {row['ratio']:.2f} peak RSS {row['peak_rss_mb']:.0f} MB")
             table.append(row)

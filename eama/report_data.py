@@ -260,8 +260,8 @@ def load_run(run: Path) -> RunData:
         sessions = read_provenance(run).get("sessions") or []
     except ValueError as err:
         raise ReportError(f"run {str(run)!r}: {err}") from None
-    if sessions:
-        data.cores = int(sessions[-1].get("cores") or 0) or None
+    if sessions and all(s.get("cores") for s in sessions):  # one of unknown cores: CPU-hours unknown, not
+        data.cores = int(sessions[-1]["cores"])               # its epochs priced at another session's cores
     cpu = dict(m.get("time/cpu_s", []))  # measured in every trained epoch (one collector process): used as is
     if cpu and set(cpu) == {e for e, _ in m.get("time/collect_s", [])}:
         data.cpu_s, data.cpu_measured = float(sum(cpu.values())), True

@@ -53,6 +53,10 @@ def test_cpu_hours_of_a_resumed_run_count_each_session_at_its_own_cores(tmp_path
     sessions = ({"cores": 2, "start_epoch": 0}, {"cores": 16, "start_epoch": 10})
     r = load_run(make_run(tmp_path / "run-s1", epochs=10, sessions=sessions, epoch_time=lambda e: 360.0))
     assert r.cpu_hours == pytest.approx(2.0)
+    # A session that did not record its cores: unknown (the report says so), not priced at the other's 16.
+    sessions = ({"start_epoch": 0}, {"cores": 16, "start_epoch": 4})
+    r = load_run(make_run(tmp_path / "run-s2", epochs=10, sessions=sessions, epoch_time=lambda e: 360.0))
+    assert r.cpu_hours is None
 
 
 def test_measured_cpu_time_replaces_wall_time_times_cores_only_when_every_epoch_has_it(tmp_path):

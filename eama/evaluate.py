@@ -186,7 +186,6 @@ def evaluate_checkpoints(ants: str, bugs: str, episodes: int = 32, num_envs: int
     return summary
 
 
-
 def render_episode(scenario: str, policy, out_dir: str, seed: int = 0, env_overrides: dict | None = None,
                    every: int = 4, fps: int = 15) -> dict | None:
     """Video + snapshot strip of one deterministic episode (eama.envs.render); None if unavailable.

@@ -92,11 +92,13 @@ def parse_row(r: list[str]) -> tuple[int, int, str, str, float] | None:
 
 
 def _rows(csv_path: Path) -> tuple[list[list[str]], bool]:
-    """metrics.csv's rows and whether its last line is torn (no newline: a write cut by a kill,
-    whose fields may still parse, e.g. a value cut from 0.123 to 0.12)."""
+    """metrics.csv's rows without a torn last line, and whether there was one (no newline: a write
+    cut by a kill, whose fields may still parse, e.g. a value cut from 0.123 to 0.12)."""
     with open(csv_path, newline="") as f:
         text = f.read()
-    return list(csv.reader(text.splitlines())), bool(text) and not text.endswith(("\n", "\r"))
+    rows = list(csv.reader(text.splitlines()))
+    torn = bool(text) and not text.endswith(("\n", "\r"))
+    return (rows[:-1] if torn else rows), torn
 
 
 def truncate_metrics(csv_path: Path, epoch: int, pending_eval: str | None = None) -> None:
@@ -105,8 +107,6 @@ def truncate_metrics(csv_path: Path, epoch: int, pending_eval: str | None = None
     `epoch`) and a torn last line: the resumed run logs them again. Rewritten atomically. Says so
     when the file ends before the checkpoint's epoch (rows lost with a copy made before it)."""
     rows, torn = _rows(csv_path)
-    if torn:
-        rows = rows[:-1]
 
     def keep_row(r: list[str]) -> bool:
         row = parse_row(r)
@@ -133,9 +133,7 @@ def read_metrics(run_dir: str | os.PathLike, phase: str | None = None) -> dict[s
     A torn last line (a run killed mid-write, or one being written) is left out; any other row that
     is not one is an error naming the file and line."""
     path = Path(run_dir) / "metrics.csv"
-    rows, torn = _rows(path)
-    if torn:
-        rows = rows[:-1]
+    rows, _ = _rows(path)
     if rows[:1] != [HEADER]:
         raise ValueError(f"{path}: not a metrics.csv (its first line should be {','.join(HEADER)})")
     out: dict[str, list[tuple[int, float]]] = collections.defaultdict(list)

@@ -230,6 +230,7 @@ def load_run(run: Path) -> RunData:
         cfg_d = json.loads((run / "config.json").read_text())
         cfg = from_dict(cfg_d)
         m = read_metrics(run)
+        sessions = read_provenance(run).get("sessions") or []
     except ValueError as err:
         raise ReportError(f"run {str(run)!r}: {err}") from None
     E = cfg.train.epochs
@@ -256,10 +257,6 @@ def load_run(run: Path) -> RunData:
     data = RunData(path=run, name=run.name, seed=cfg.seed, config=cfg_d, stage1_epochs=n1, epochs=E, stage1=s1,
                    stage2=s2, frames=int(counters.get("frames", 0)), wall_s=float(counters.get("wall_time_s", 0.0)),
                    code=summary.get("code") or {})
-    try:
-        sessions = read_provenance(run).get("sessions") or []
-    except ValueError as err:
-        raise ReportError(f"run {str(run)!r}: {err}") from None
     if sessions and all(s.get("cores") for s in sessions):  # one of unknown cores: CPU-hours unknown, not
         data.cores = int(sessions[-1]["cores"])               # its epochs priced at another session's cores
     cpu = dict(m.get("time/cpu_s", []))  # measured in every trained epoch (one collector process): used as is

@@ -28,16 +28,14 @@ from pathlib import Path
 
 import torch
 
+from eama.study_folders import is_finished
+
 RUN_FILES = ("config.json", "metrics.csv", "summary.json", "provenance.json", "curves.png", "episode_strip.png")
 DROPPED = ("optimizer_state",)  # resume state, not results; the rest of a team entry is kept
 
 
 def finished(run: Path) -> bool:
-    try:
-        json.loads((run / "summary.json").read_text())
-    except (OSError, ValueError):
-        return False
-    return (run / "checkpoints" / "last.pt").is_file()
+    return is_finished(run) and (run / "checkpoints" / "last.pt").is_file()
 
 
 def export_weights(src: Path, dest: Path) -> None:

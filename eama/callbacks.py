@@ -28,6 +28,8 @@ import json
 import sys
 from typing import Any
 
+from eama.cli import json_safe
+
 
 class Callback:
     """Base class: every hook does nothing."""
@@ -104,7 +106,8 @@ class PrintMetrics(Callback):
     def on_batch_end(self, exp, data, metrics) -> None:
         epoch = exp.counters["epoch"]
         if self.every and epoch % self.every == 0:
-            print(json.dumps({"epoch": epoch, **{k: round(v, 4) for k, v in metrics.items() if isinstance(v, float)}}))
+            row = {"epoch": epoch, **{k: round(v, 4) for k, v in metrics.items() if isinstance(v, float)}}
+            print(json.dumps(json_safe(row), allow_nan=False))  # a rate over no episode is null, not NaN
 
 
 __all__ = ["Callback", "Callbacks", "PrintMetrics", "ProgressBar"]

@@ -273,7 +273,8 @@ def _cpu(h) -> str:
 
 
 def _cpu_total(h: float) -> str:
-    return f"{h:.2f} CPU-hours" if h >= 0.01 else f"{h * 3600:.0f} CPU-s"
+    s = _cpu(h)
+    return s if s.endswith("CPU-s") else f"{s} CPU-hours"
 
 
 def write_report(studies: list[Study], out: Path, judge_any_budget: bool = False,

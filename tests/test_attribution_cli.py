@@ -29,6 +29,8 @@ def test_cli_aggregate(ckpt_path, tmp_path, capsys):
     assert "bounded aggregate defaults: max_samples=2048" in meta["subsampling"]
     np.testing.assert_allclose(arrays["stage2"].sum(-1), arrays["logits"], rtol=1e-5, atol=1e-7)
     assert {"stage1.png", "stage2.png", "stage3_Ant0.png", "summary.txt"} <= {p.name for p in out.iterdir()}
+    from eama.attribution.outputs import result_files
+    assert sorted(p.name for p in out.iterdir()) == sorted(result_files(meta))  # the list a rerun clears
     text = capsys.readouterr().out
     assert "Stage 1 top w_" in text and "deletion check k=1" in text and "-> obs^" in text
     # deletion check: Ant0 can only be moved by w_11, w_12 (causal decoding), Ant1 by all 4 logits;
@@ -104,6 +106,13 @@ def test_cli_single_and_case(ckpt_path, tmp_path):
     assert meta["rendered"] or "OpenGL" in meta["render_error"]
     assert np.abs(arrays["stage3_via_q"][0]).max() == 0  # t = 0 is the baseline itself
     assert (out / "case_stage3_Ant1.png").exists()
+    from eama.attribution.outputs import result_files
+    assert sorted(p.name for p in out.iterdir()) == sorted(result_files(meta))
+    # again without stage 3: its stage-3 figures go with the earlier result
+    run({"checkpoint": str(ckpt_path), "mode": "case", "max_steps": 12, "steps": 3, "out": str(out),
+         "progress": False, "stage3": False})
+    names = {p.name for p in out.iterdir()}
+    assert "case_stage1_Ant1.png" in names and not [n for n in names if n.startswith("case_stage3_")]
 
 
 @pytest.mark.parametrize("name", ["attribution.ipynb", "case_study.ipynb"])

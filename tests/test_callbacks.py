@@ -82,3 +82,19 @@ def test_requested_stop_is_resumable(tmp_path):
 def test_a_callback_must_be_a_callback():
     with pytest.raises(TypeError, match="not an eama.callbacks.Callback"):
         Callbacks([object()])
+
+
+def test_print_metrics_lines_are_strict_json(capsys):
+    """A rate over no finished episode is NaN in the metrics; the console line says null (strict JSON)."""
+    import json
+    from types import SimpleNamespace
+
+    from eama.callbacks import PrintMetrics
+
+    exp = SimpleNamespace(counters={"epoch": 4})
+    PrintMetrics(2).on_batch_end(exp, None, {"a": 0.123456, "rate": float("nan"), "n": 3, "note": "x"})
+    PrintMetrics(3).on_batch_end(exp, None, {"a": 1.0})  # epoch 4 is not a multiple of 3: nothing
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 1
+    row = json.loads(lines[0], parse_constant=lambda c: pytest.fail(f"{c} in a console line"))
+    assert row == {"epoch": 4, "a": 0.1235, "rate": None}

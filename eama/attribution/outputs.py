@@ -47,22 +47,42 @@ def summary_text(arrays, meta, labels) -> str:
     return f"{meta['subsampling']}\n\n{text}\n"
 
 
+def figure_files(meta) -> dict[str, str]:
+    """The figures of a result, by role ("stage1", "stage3/Ant0", "case_stage2/Ant1", ...) -> file name: the one
+    list of them, read by write_figures to name its files and by a rerun to clear an earlier result's."""
+    agents, cfg = meta["agents"], meta["config"]
+    if cfg["mode"] != "case":
+        files = {"stage1": "stage1.png", "stage2": "stage2.png", "stage2_abs": "stage2_abs.png"}
+        stages = ("stage3",) if cfg["stage3"] else ()
+    else:
+        files = {}
+        stages = ("case_stage1", "case_stage2") + (("case_stage3",) if cfg["stage3"] else ())
+    files.update({f"{s}/{a}": f"{s}_{a}.png" for a in agents for s in stages})
+    return files
+
+
+def result_files(meta) -> list[str]:
+    """Every file a result writes into its folder (its figures whether or not it drew them)."""
+    return [f"attribution_{meta['config']['mode']}.npz", "meta.json", "summary.txt", *figure_files(meta).values()]
+
+
 def write_figures(arrays, meta, out: Path, labels, obs=None, frames=None):
     import matplotlib.pyplot as plt
 
     from eama.attribution import figures as F
     from eama.attribution.summary import stage3_map, top_logits
     agents, n = meta["agents"], len(meta["agents"])
+    name = figure_files(meta)
     if meta["config"]["mode"] != "case":
-        F.stage1_figure(arrays["stage1"], agents).savefig(out / "stage1.png", dpi=120)
-        F.stage2_figure(arrays["stage2"]).savefig(out / "stage2.png", dpi=120)
-        F.stage2_figure(arrays["stage2_abs"], absolute=True).savefig(out / "stage2_abs.png", dpi=120)
+        F.stage1_figure(arrays["stage1"], agents).savefig(out / name["stage1"], dpi=120)
+        F.stage2_figure(arrays["stage2"]).savefig(out / name["stage2"], dpi=120)
+        F.stage2_figure(arrays["stage2_abs"], absolute=True).savefig(out / name["stage2_abs"], dpi=120)
         if meta["config"]["stage3"]:
             for a in range(n):
                 _, i, j, _ = top_logits(arrays["stage1"], a, 1)[0]
                 pairs = [(a, a)] + ([(i, j)] if (i, j) != (a, a) else [])
                 F.stage3_figure(arrays["stage3_via_q"], arrays["stage3_via_k"], pairs, labels, agents).savefig(
-                    out / f"stage3_{agents[a]}.png", dpi=160)
+                    out / name[f"stage3/{agents[a]}"], dpi=160)
     else:
         steps = meta["steps"]
         try:
@@ -75,13 +95,13 @@ def write_figures(arrays, meta, out: Path, labels, obs=None, frames=None):
         for a in range(n):
             m1 = [arrays["stage1"][s, a].reshape(A, -1) for s in range(len(steps))]
             F.case_figure(snaps, m1, f"Stage 1, {agents[a]}: action dims x w_ij", xlabels=F.w_labels(n, h),
-                          ylabels=[f"a{d}" for d in range(A)], images=frames).savefig(out / f"case_stage1_{agents[a]}.png", dpi=110)
+                          ylabels=[f"a{d}" for d in range(A)], images=frames).savefig(out / name[f"case_stage1/{agents[a]}"], dpi=110)
             m2 = [arrays["stage2"][s, :, a].reshape(-1, arrays["stage2"].shape[-1]) for s in range(len(steps))]
             F.case_figure(snaps, m2, f"Stage 2, {agents[a]}: w_{a + 1}j rows x feature dims",
                           ylabels=[f"w{a + 1}{j + 1}" for j in range(n)] * h, images=frames).savefig(
-                out / f"case_stage2_{agents[a]}.png", dpi=110)
+                out / name[f"case_stage2/{agents[a]}"], dpi=110)
             if meta["config"]["stage3"]:
                 m3 = [stage3_map(arrays["stage3_via_q"][s], arrays["stage3_via_k"][s], 0, a, a) for s in range(len(steps))]
                 F.case_figure(snaps, m3, f"Stage 3, {agents[a]}: c_{a + 1}{a + 1} dims x obs^{a + 1} (q- and k-terms)",
-                              images=frames).savefig(out / f"case_stage3_{agents[a]}.png", dpi=110)
+                              images=frames).savefig(out / name[f"case_stage3/{agents[a]}"], dpi=110)
     plt.close("all")

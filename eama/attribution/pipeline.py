@@ -371,10 +371,10 @@ def run(config: AttributionConfig, samples: Samples | tuple | None = None) -> At
             "index_convention": "arrays 0-based [.., h, i(query), j(key), ..]; labels w_ij 1-based as in the paper",
             "stage3_terms": "stage3_via_q[h,i,j,d,f]: to obs feature f of agent i (query, through q_i); "
                             "stage3_via_k: to obs feature f of agent j (key, through k_j)"}
-    save_npz(out / f"attribution_{cfg.mode}.npz", arrays, meta)
+    from eama.attribution.outputs import result_files, summary_text, write_figures
+    save_npz(out / result_files(meta)[0], arrays, meta)
     (out / "meta.json").write_text(strict_json(meta, indent=1))
     labels = obs_label_sets(ckpt, cfg.team, trained)
-    from eama.attribution.outputs import summary_text, write_figures
     text = summary_text(arrays, meta, labels)
     (out / "summary.txt").write_text(text)
     if cfg.figures:
@@ -382,19 +382,17 @@ def run(config: AttributionConfig, samples: Samples | tuple | None = None) -> At
     return AttributionResult(arrays, meta, out, text, labels, cfg)
 
 
-# What a run writes into its folder (eama.attribution.outputs names the figures).
-RESULT_FILES = ("attribution_*.npz", "meta.json", "summary.txt", "stage1.png", "stage2.png", "stage2_abs.png",
-                "stage3_*.png", "case_stage[123]_*.png")
-
-
 def replace_result(out: Path) -> None:
     """Make `out`, or clear the result an earlier run left there (said so; other files are left), so
     that no figure of it stays beside the new one's (a run with stage3=false writes no stage-3 figures)."""
-    old = [f for pattern in RESULT_FILES for f in sorted(out.glob(pattern))] if (out / "meta.json").is_file() else []
+    from eama.attribution.outputs import result_files
+    old: list[Path] = []
+    was = "?"
+    with contextlib.suppress(OSError, ValueError, KeyError, TypeError, AttributeError):  # no (readable) meta.json: no earlier result
+        meta = json.loads((out / "meta.json").read_text())
+        was = meta.get("checkpoint_path", "?")
+        old = [out / f for f in result_files(meta) if (out / f).is_file()]
     if old:
-        was = "?"
-        with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
-            was = json.loads((out / "meta.json").read_text())["checkpoint_path"]
         print(f"eama.attribute: replacing the earlier result in {out} (of {was}): {len(old)} files", file=sys.stderr)
         for f in old:
             f.unlink()

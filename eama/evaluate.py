@@ -2,7 +2,7 @@
 
 Any pair of team checkpoints (same scenario) can meet: `ants=runs/a/checkpoints/last.pt bugs=runs/b/...`;
 `checkpoint=X` takes both teams from one file. The match is played in the arena both were trained in
-(their `config.scenario.env` overrides); checkpoints from different arenas are refused unless
+(their `config.env` overrides); checkpoints from different arenas are refused unless
 `arena=ants` or `arena=bugs` picks one. Actions are the policies' means
 (set_exploration_type(DETERMINISTIC)); resets stay random (seeded), so episodes differ.
 Writes the episode video / snapshot strip with `eama.envs.render` when that module exists.

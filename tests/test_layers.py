@@ -89,3 +89,15 @@ def test_the_checker_sees_a_violation(tmp_path):
     assert [t for _, t in _eama_imports(f)] == ["eama.config", "eama.experiment"]
     assert _layer("eama.envs.arena") == 0 and _layer("eama.experiment") == 3 and _layer("eama.bench.env") == 5
     assert _layer("eama") == 0 and _layer("eama.not_placed_yet") is None  # a new module must be placed
+
+
+def test_the_layers_table_of_extending_md_is_this_one():
+    """docs/extending.md's table places every module where LAYERS does (a new module goes in both)."""
+    import re
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "extending.md").read_text()
+    table = {}
+    for layer, modules in re.findall(r"^\| (\d) \| (.+?) \|", doc, re.M):
+        for m in re.findall(r"`(eama(?:\.\w+)+)`", modules):
+            table[m] = int(layer)
+    assert table == {m: n for m, n in LAYERS if m != "eama"}

@@ -10,7 +10,7 @@ length (`render=True` draws them offscreen, else a schematic); `aggregate` all t
 `episodes` episodes, or every `keep_every`-th, optionally capped at `max_samples` rows drawn at
 random (bounded defaults: 64 episodes, every 10th step, at most 2048 rows). `single`,
 `case_study`, `aggregate` are `run` with the mode set. Rollouts run in the arena the checkpoint
-was trained in (its config.scenario.env overrides). `run(config, samples=Samples(...))` skips the
+was trained in (its config.env overrides). `run(config, samples=Samples(...))` skips the
 environment. The stages that run are the registered ones (eama.attribution.runner.STAGES).
 
 Writes OUT/attribution_<mode>.npz (arrays + JSON meta), figures (PNG), summary.txt, meta.json.

@@ -100,7 +100,8 @@ def test_cli_single_and_case(ckpt_path, tmp_path):
     assert d["stage3_completeness_max_abs_err_of_mean"] < 1e-4 * d["stage3_max_abs_gap_of_mean"]
     arrays, meta, out = run({"checkpoint": str(ckpt_path), "mode": "case", "max_steps": 12, "steps": 3,
                              "out": str(tmp_path / "c"), "progress": False, "render": True})
-    assert meta["steps"] == [0, 2, 4, 7, 9, 11] and arrays["stage1"].shape[0] == 6
+    # six snapshots uniformly over the episode's steps 0..11 (max_steps=12): round(linspace(0, 11, 6))
+    assert meta["steps"] == [round(x) for x in np.linspace(0, 11, 6)] and arrays["stage1"].shape[0] == 6
     # rendering needs MUJOCO_GL=egl before mujoco's first import (the notebook test checks the frames in a
     # fresh process); in-process it may fall back to schematics, and must then say why
     assert meta["rendered"] or "OpenGL" in meta["render_error"]
@@ -289,6 +290,7 @@ def test_stage3_figure_panels_are_stage3_map():
         F.stage3_figure(vq, vk, [(0, 0), (0, 1)], labels, ["Ant0", "Ant1"])
     finally:
         F.stage3_panel = orig
-    expect = [stage3_map(vq, vk, 0, 0, 0), stage3_map(vq, vk, 0, 0, 1, "query"), stage3_map(vq, vk, 0, 0, 1, "key")]
+    # by indexing: c_11 from Ant0's obs through both q and k; c_12 from Ant0's obs (q-term), Ant1's (k-term)
+    expect = [vq[0, 0, 0] + vk[0, 0, 0], vq[0, 0, 1], vk[0, 0, 1]]
     assert len(seen) == 3 and all(np.array_equal(a, b) for a, b in zip(seen, expect))
-    np.testing.assert_array_equal(expect[0], vq[0, 0, 0] + vk[0, 0, 0])
+    assert np.array_equal(stage3_map(vq, vk, 0, 0, 1, "key"), vk[0, 0, 1])

@@ -29,8 +29,21 @@ DOCUMENTED = [
 
 @pytest.mark.parametrize("overrides", DOCUMENTED, ids=lambda o: " ".join(o) or "default")
 def test_documented_overrides_compose(overrides):
+    """Each composes and validates, and each value override lands on its key (a group choice sets several)."""
+    import yaml
+
     cfg = compose_config(overrides)
     assert cfg.validate() is cfg
+    for o in overrides:
+        key, value = o.split("=", 1)
+        key = key.lstrip("+")
+        if "." not in key or key.startswith("scenario.env."):  # the old env spelling: test_env_section_...
+            continue
+        node = cfg
+        for part in key.split("."):
+            node = node[part] if isinstance(node, dict) else getattr(node, part)
+        expected = float(value) if isinstance(node, float) else yaml.safe_load(value)  # YAML reads 1e-4 as text
+        assert node == expected, o
 
 
 def test_defaults_are_the_laptop_two_stage_curriculum_and_table1():

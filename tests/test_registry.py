@@ -196,7 +196,12 @@ def test_a_registered_toy_reward_term_is_reported_and_summed():
         terms = reward_terms(nxt, "ants")
         total = sum(terms.values())
         torch.testing.assert_close(total, nxt["ants", "reward"])
-        assert (terms["toy_distance"] > 0).all()
+        # by hand: scale 0.5 x height 2.0 x each ant's planar distance from the centre, read from its own
+        # observation (indices 0, 1: its torso x, y; the paper's layout), for every ant alive
+        alive = nxt["ants", "info", "alive"][..., 0]
+        assert alive.all()  # one step after the spawn, inside the ring
+        expected = 0.5 * 2.0 * nxt["ants", "observation"][..., 0:2].norm(dim=-1)
+        torch.testing.assert_close(terms["toy_distance"][..., 0][alive], expected[alive])
         env.close()
     finally:
         unregister_term("toy_distance")

@@ -270,3 +270,49 @@ def test_the_2a1b_robustness_comparison_separates_what_12g_and_12h_both_accept()
     assert judge(c["12i"], 35.0 - 35.0) == "disagree" and judge(c["12i"], 40.0 - 32.0) == "agree"
     assert judge(c["12i"], 3.9) == "disagree" and judge(c["12i"], 12.0) == "agree"  # accepted: [4, 12]
     assert (c["12i"].subject, c["12i"].other, paper_text(c["12i"])) == ("MAT ants", "MLP ants", "diff 6-10")
+
+
+@pytest.mark.parametrize("kind, fields, inside, outside", [
+    # win rates: tolerance 0.1 -> approx 0.55 accepts [0.45, 0.65] (boundaries included: 0.5 +- 0.25 are exact)
+    ("approx", {"value": 0.55}, [0.46, 0.55, 0.64], [0.44, 0.66]),
+    ("approx", {"value": 0.5, "tol": 0.25}, [0.25, 0.75], [0.2499, 0.7501]),
+    ("diff_approx", {"value": 0.2}, [0.11, 0.29], [0.09, 0.31]),
+    # a range widened by the tolerance: 0.2-0.3 accepts [0.1, 0.4]
+    ("diff_range", {"lo": 0.2, "hi": 0.3}, [0.11, 0.25, 0.39], [0.09, 0.41]),
+    # one-sided claims are strict: "> 0.6" does not accept 0.6 itself
+    ("above", {"value": 0.6}, [0.61, 1.0], [0.6, 0.5]),
+    ("below", {"value": 0.0}, [-0.01], [0.0, 0.2]),
+])
+def test_judge_every_claim_kind_at_its_boundaries(kind, fields, inside, outside):
+    from eama.claims import Claim
+    from eama.report import judge, judge_interval
+
+    c = Claim("x", "Fig. 0", "3a2b", "arch_ablation", "stage2_win_rate", kind, "MAT ants", **fields)
+    assert [judge(c, v) for v in inside] == ["agree"] * len(inside)
+    assert [judge(c, v) for v in outside] == ["disagree"] * len(outside)
+    assert judge(c, float("nan")) == "not comparable"
+    assert judge_interval(c, min(inside), max(inside)) == "agree"  # every value between accepted ends is accepted
+    o, i = outside[0], inside[0]
+    assert judge_interval(c, min(o, i), max(o, i)) == "straddles"
+    assert judge_interval(c, float("nan"), 0.5) == "-"
+
+
+def test_judge_interval_disagrees_only_when_no_value_is_accepted():
+    from eama.claims import Claim
+    from eama.report import judge_interval
+
+    c = Claim("x", "Fig. 0", "3a2b", "arch_ablation", "stage2_win_rate", "approx", "MAT ants", value=0.9)
+    assert judge_interval(c, 0.5, 0.79) == "disagree" and judge_interval(c, 0.5, 0.8) == "straddles"
+    above = Claim("y", "Fig. 0", "3a2b", "arch_ablation", "stage2_win_rate", "above", "MAT ants", value=0.6)
+    assert judge_interval(above, 0.3, 0.6) == "disagree"  # open: 0.6 itself is not above 0.6
+    assert judge_interval(above, 0.3, 0.61) == "straddles"
+
+
+def test_smooth_is_a_trailing_mean_of_what_exists_so_far():
+    from eama.report_data import smooth
+
+    ys = np.array([1.0, 2.0, 3.0, 4.0, 10.0])
+    np.testing.assert_allclose(smooth(ys, 2), [1.0, 1.5, 2.5, 3.5, 7.0])
+    np.testing.assert_allclose(smooth(ys, 3), [1.0, 1.5, 2.0, 3.0, 17 / 3])
+    np.testing.assert_allclose(smooth(ys, 99), np.cumsum(ys) / np.arange(1, 6))  # a window past the data
+    assert smooth(ys, 1) is ys and len(smooth(np.array([]), 5)) == 0

@@ -156,8 +156,17 @@ def test_report_figures_claims_and_formation(campaign, tmp_path):
     cond = {(c["study"], c["condition"]): c for c in doc["conditions"]}
     mat = cond[("arch_ablation", "MAT ants")]
     assert mat["eval_episodes"] == 2 and mat["formation"]["spacing"][0] > 0
+    # 13d / 13f by hand: the training win rate over the last 10% of stage 2 (smoke: 2 epochs, stage 2 is epoch 2),
+    # of the one seed's MAT / MLP ants against MLP bugs; judged, the paper's ~0.9 / ~0.35 +- 0.1.
+    runs = campaign["root"] / "runs" / "2a1b"
+    for cid, run in (("13d", "mat-cur_vs_mlp-cur-s0"), ("13f", "mlp-cur_vs_mlp-cur-s0")):
+        [rate] = [v for e, v in read_metrics(runs / run)["collection/ants_win_rate"] if e == 2]
+        assert claims[cid]["value"] == pytest.approx(rate), cid
     judged = main([str(campaign["root"] / "arch_ablation"), "--out", str(tmp_path / "rep2"), "--judge-any-budget"])
-    assert {c["verdict"] for c in judged["claims"]} <= {"agree", "disagree"}
+    verdicts = {c["id"]: c["verdict"] for c in judged["claims"]}
+    for cid, paper in (("13d", 0.9), ("13f", 0.35)):
+        assert verdicts[cid] == ("agree" if abs(claims[cid]["value"] - paper) <= 0.1 else "disagree"), cid
+    assert set(verdicts.values()) <= {"agree", "disagree"}
 
 
 def test_crossplay_every_ants_policy_against_every_bugs_policy(campaign, tmp_path):
@@ -168,6 +177,7 @@ def test_crossplay_every_ants_policy_against_every_bugs_policy(campaign, tmp_pat
     assert len(res["ants"]) == len(res["bugs"]) == 4 and len(res["records"]) == 16  # the shared run counted once
     assert all(r["episodes"] == 2 and r["wins"] + r["draws"] + r["losses"] == 2 for r in res["records"])
     assert sum(r["co_trained"] for r in res["records"]) == 4
+    assert all(r["ants_win_rate"] == r["wins"] / r["episodes"] for r in res["records"])
     for key in ("matrix", "ratings_md", "ratings_png", "robustness", "csv", "json"):
         assert Path(res["files"][key]).is_file()
     ratings = Path(res["files"]["ratings_md"]).read_text()

@@ -135,10 +135,18 @@ def test_recorder_measures_the_episodes_play_episodes_counts():
     assert series["spacing"][1][0] == pytest.approx((1.4 + 2 * math.hypot(0.7, 3.0)) / 3, rel=1e-6)
     assert series["collinearity"][1][0] == pytest.approx(1 - (2 * 0.49 / 3) / 2, rel=1e-5)
     assert series["multi_contact"][1][0] == 1.0 and series["contact"][1][0] == 1.0
+    # Two accumulators agree: env 0's first episode record (running sums) is the mean of its per-step series,
+    # and the summary is the mean over the counted episodes' records.
+    recs = rec.counted(s["results"])
+    first = next(r for res, r in zip(s["results"], recs) if res["env"] == 0 and res["episode"] == 0)
+    for k, (_, values) in series.items():
+        v = np.asarray(values)
+        assert first[k] == pytest.approx(np.nanmean(v) if (~np.isnan(v)).any() else float("nan"), nan_ok=True), k
     summary = rec.summary(s["results"])
     assert summary["eval/formation/episodes"] == 2.0
-    assert 1 / 3 <= summary["eval/formation/multi_contact"] <= 1.0
-    assert 0.0 <= summary["eval/formation/coverage"] <= 1.0
+    for k in series:
+        vals = [r[k] for r in recs if not math.isnan(r[k])]
+        assert summary[f"eval/formation/{k}"] == pytest.approx(sum(vals) / len(vals)), k
 
 
 def test_render_strip_draws_metric_series_below(tmp_path):

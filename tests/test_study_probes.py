@@ -14,6 +14,8 @@ def test_probe_is_the_stage1_reward_for_curriculum_teams_and_measured_for_the_ot
     exp.run()
     m = read_metrics(tmp_path / "r", "stage1")
     assert len(m["collection/ants/reward"]) == 2  # epochs 1, 2 of stage 1 (3 epochs, stage1_fraction 0.5 -> 2)
+    assert len(m["collection/ants/probe/stage1_reward"]) == 2  # zip below compares them all
+    assert len(m["collection/ants/episode_reward"]) == len(m["collection/ants/probe/stage1_episode_reward"]) >= 1
     for (e, paid), (e2, probe) in zip(m["collection/ants/reward"], m["collection/ants/probe/stage1_reward"]):
         assert e == e2 and probe == pytest.approx(paid, rel=1e-4, abs=1e-6)
     for (e, paid), (e2, probe) in zip(m["collection/ants/episode_reward"],

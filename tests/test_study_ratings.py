@@ -52,8 +52,8 @@ def test_perfect_records_stay_finite_and_bootstrap_covers_the_fit():
     n = np.full((2, 2), 10)
     r = bootstrap_ratings(w, np.zeros_like(w), n, n_boot=100, seed=1)
     assert np.isfinite(r.ants).all() and r.ants[0] > r.ants[1]
-    assert (r.ants_ci[:, 0] <= r.ants + 1e-9).all() and (r.ants + 1e-9 >= r.ants_ci[:, 0]).all()
-    assert (r.ants <= r.ants_ci[:, 1] + 1e-9).all() and r.side_ci[0] <= r.side <= r.side_ci[1]
+    assert (r.ants_ci[:, 0] <= r.ants + 1e-9).all() and (r.ants <= r.ants_ci[:, 1] + 1e-9).all()
+    assert r.side_ci[0] <= r.side <= r.side_ci[1]
     assert float(elo(1.0)) == pytest.approx(1500 + 400 / math.log(10)) and ELO_PER_LOGIT == pytest.approx(173.7, abs=0.1)
 
 
@@ -78,3 +78,26 @@ def test_crossplay_json_is_strict_json(tmp_path):
     path = write_document(tmp_path, "2a1b", True, {"seed": 0}, [rec], complete=True)
     doc = json.loads(path.read_text(), parse_constant=lambda c: pytest.fail(f"{c} in crossplay.json"))
     assert doc["pairings"] == [{**rec, "formation/encirclement": None}] and doc["complete"]
+
+
+def test_bootstrap_interval_is_the_fit_at_the_binomial_quantiles():
+    """One pairing, k wins of n: a resample's wins are Binomial(n, k/n) and its side term is monotone in
+    them, so the 95% interval is the fit at that binomial's 2.5% and 97.5% quantiles (from its CDF here)."""
+    k, n = 20, 32
+    r = bootstrap_ratings([[k]], [[0]], [[n]], n_boot=4000, seed=3)
+
+    def side(wins):
+        return fit_bradley_terry([[wins]], [[n]]).side
+
+    def quantile(q):  # smallest j with P(K <= j) >= q, K ~ Binomial(n, k / n)
+        p, cdf = k / n, 0.0
+        for j in range(n + 1):
+            cdf += math.comb(n, j) * p ** j * (1 - p) ** (n - j)
+            if cdf >= q:
+                return j
+        return n
+
+    lo, hi = quantile(0.025), quantile(0.975)
+    assert (lo, hi) == (15, 25)  # by the CDF: P(K <= 14) = 0.024, P(K <= 15) = 0.052; P(K <= 24) = 0.954, P(K <= 25) = 0.981
+    assert side(lo - 1) <= r.side_ci[0] <= side(lo + 1) and side(hi - 1) <= r.side_ci[1] <= side(hi + 1)
+    assert side(lo - 1) < side(lo) < side(lo + 1)  # monotone, so the brackets are tight

@@ -12,9 +12,11 @@ SIZES = {"ants": 2, "bugs": 1}
 B, T = 3, 5
 
 
-def _batch(eliminations, dones, start_alive=None):
+def _batch(eliminations, dones, start_alive=None, rewards=None):
     """eliminations {(env, s): [(team, agent), ...]} out at step s; dones {(env, s): outcome} (0: a
-    physics reset); auto-reset after a done. Returns the batch and the alive state at its end."""
+    physics reset); auto-reset after a done; rewards {team: [B, T]} paid to each of its agents (default 0).
+    Returns the batch and the alive state at its end."""
+    rewards = rewards or {}
     alive = start_alive or {t: torch.ones(B, n, dtype=torch.bool) for t, n in SIZES.items()}
     pre = {t: torch.zeros(B, T, n, 1, dtype=torch.bool) for t, n in SIZES.items()}
     post = {t: torch.zeros(B, T, n, 1, dtype=torch.bool) for t, n in SIZES.items()}
@@ -38,7 +40,8 @@ def _batch(eliminations, dones, start_alive=None):
                      for t, n in SIZES.items()}, [B, T])
     td["next"] = TensorDict(
         {**{t: TensorDict({"info": TensorDict({"alive": post[t], "rank": torch.ones(B, T, n, 1)}, [B, T, n]),
-                           "reward": torch.zeros(B, T, n, 1)}, [B, T, n]) for t, n in SIZES.items()},
+                           "reward": torch.as_tensor(rewards.get(t, torch.zeros(B, T)), dtype=torch.float32)[
+                               :, :, None, None].expand(B, T, n, 1).clone()}, [B, T, n]) for t, n in SIZES.items()},
          "done": done, "outcome": outcome}, [B, T])
     return td, alive
 
@@ -80,3 +83,31 @@ def test_elimination_order_metrics_by_hand():
     # the reset episode is no finished episode: counted as a reset, not in the length, rank or outcomes
     assert m["collection/episodes_finished"] == 2.0 and m["collection/physics_resets"] == 1.0
     assert list(stats.recent) == [1, 1, 2, 3, 1, 1]
+    # over the last RECENT episodes: 4 ants wins, 1 bugs win, 1 draw of 6
+    assert (m["collection/ants_win_rate"], m["collection/bugs_win_rate"], m["collection/draw_rate"]) == \
+        pytest.approx((4 / 6, 1 / 6, 1 / 6))
+
+
+def test_returns_lengths_and_step_rewards_by_hand():
+    stats = _stats()
+    # Batch 1: env 0 pays the ants 1, 2, 3, 4, 5 and ends at s=4 (ants win): return 15 for each ant.
+    # env 1 pays 1 a step and goes on; env 2 loses ant 1 at s=0 and goes on (its reward 0).
+    r1 = torch.tensor([[1.0, 2, 3, 4, 5], [1, 1, 1, 1, 1], [0, 0, 0, 0, 0]])
+    d1, alive = _batch({(2, 0): [("ants", 1)]}, {(0, 4): OUTCOME_ANTS}, rewards={"ants": r1})
+    m = stats(d1)
+    assert m["collection/ants/episode_reward"] == pytest.approx(15.0) and m["collection/episode_length"] == 5
+    # step reward over live agent-steps: env 0 and 1 10 each (2 ants x 15, 2 x 5), env 2 ant 0's 5 and ant 1's
+    # s=0 (alive before the step that put it out), all 0: (30 + 10) / 26
+    assert m["collection/ants/reward"] == pytest.approx(40 / 26)
+    # Batch 2: env 0 pays 0 and draws at s=4 (length 5); env 1 pays 1 and ends at s=1 (bugs win): its
+    # episode spans both batches, 5 + 2 = 7 steps and return 7; env 2 pays 2, a physics reset at s=2.
+    r2 = torch.tensor([[0.0] * 5, [1.0] * 5, [2.0] * 5])
+    d2, _ = _batch({}, {(0, 4): OUTCOME_DRAW, (1, 1): OUTCOME_BUGS, (2, 2): 0}, start_alive=alive,
+                   rewards={"ants": r2})
+    m = stats(d2)
+    assert m["collection/ants/episode_reward"] == pytest.approx((0 + 7) / 2)  # the reset episode is left out
+    assert m["collection/episode_length"] == pytest.approx((5 + 7) / 2) and m["collection/episodes_finished"] == 2
+    # live, not reset: env 0 10 steps x 0, env 1 10 x 1, env 2: ant 0 at s=0, 1, 3, 4 and ant 1 (back after
+    # the reset) at s=3, 4, x 2: (10 + 12) / 26
+    assert m["collection/ants/reward"] == pytest.approx(22 / 26)
+    assert list(stats.recent) == [1, 2, 3] and m["collection/draw_rate"] == pytest.approx(1 / 3)

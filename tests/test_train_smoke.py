@@ -377,13 +377,15 @@ def test_bench_train_prints_final_json(capsys):
     assert "autoregressive_over_teacher_forced" in res["decode"]["ants"]
     assert res["decode"]["bugs"]["arch"] == "mlp"
     # The per-epoch breakdown agrees with the rates it came from (4 envs x 8 steps = 32 frames per epoch),
-    # and removing the rollout and overheads can only raise the ratio.
+    # and the bound is the simulation's share of simulation + learning (no timing relation is asserted:
+    # whether it exceeds the ratio depends on the host's load).
     parts = res["epoch_s"]  # the rates are rounded to 0.1 frames/s: a slow epoch (a loaded host) is off by 0.05 / rate
     train, env = res["train_frames_per_s"], res["env_frames_per_s"]
     assert parts["total"] == pytest.approx(32 / train, rel=1e-2 + 0.05 / train)
     assert parts["simulate"] == pytest.approx(32 / env, rel=1e-2 + 0.05 / env)
     assert parts["update_ants"] > 0 and parts["update_bugs"] > 0 and parts["advantages"] > 0
-    assert res["ratio_bound_free_rollout"] >= res["ratio"] - 1e-3
+    learn = parts["simulate"] + parts["update_ants"] + parts["update_bugs"] + parts["advantages"]
+    assert res["ratio_bound_free_rollout"] == pytest.approx(parts["simulate"] / learn, rel=1e-2, abs=1e-3)
 
 
 def test_checkpoints_record_their_profile_and_refuse_another(tmp_path):

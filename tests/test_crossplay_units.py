@@ -1,0 +1,71 @@
+"""Cross-play's parts on hand-built inputs: how worlds split a pairing's episodes, which policy drives
+which world, and the robustness table pooled by hand."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+
+from eama.crossplay import Policy, Router, envs_per_pairing_for, robustness
+from eama.evaluate import wilson_interval
+
+
+@pytest.mark.parametrize("episodes, wanted, expected", [
+    (32, 8, 8), (7, 8, 7), (12, 5, 4), (7, 4, 1), (1, 8, 1), (32, 1, 1), (30, 100, 30)])
+def test_envs_per_pairing_is_the_largest_divisor_not_above_the_wish(episodes, wanted, expected):
+    assert envs_per_pairing_for(episodes, wanted) == expected
+    assert episodes % expected == 0
+
+
+class IndexModel(torch.nn.Module):
+    """Acts its own index on every action dimension, and records the observations it was given."""
+
+    def __init__(self, index: int) -> None:
+        super().__init__()
+        self.index, self.seen = index, []
+
+    def act(self, obs, deterministic=True):
+        self.seen.append(obs.clone())
+        return (torch.full((*obs.shape[:-1], 2), float(self.index)),)
+
+
+def _policy(team, i):
+    return Policy(team, Path(f"r{i}"), f"m{i}-s0", f"c{i}", f"m{i}", 0, IndexModel(i))
+
+
+def test_router_gives_each_world_the_actions_of_its_pairing():
+    ants = [_policy("ants", i) for i in range(3)]
+    bugs = [_policy("bugs", j) for j in range(2)]
+    ants_of = np.array([0, 0, 2, 2, 1, 1])  # three pairings of two worlds each
+    bugs_of = np.array([1, 1, 0, 0, 1, 1])
+    W = len(ants_of)
+    td = TensorDict({"ants": {"observation": torch.arange(W * 2 * 3.0).reshape(W, 2, 3)},
+                     "bugs": {"observation": torch.arange(W * 1 * 3.0).reshape(W, 1, 3) + 100}}, batch_size=[W])
+    Router(ants, bugs, ants_of, bugs_of)(td)
+    assert td["ants", "action"][:, 0, 0].tolist() == ants_of.tolist()
+    assert td["bugs", "action"][:, 0, 0].tolist() == bugs_of.tolist()
+    assert td["ants", "action"].shape == (W, 2, 2) and td["bugs", "action"].shape == (W, 1, 2)
+    # each model acted once, on its own worlds' observations only
+    for i, p in enumerate(ants):
+        (obs,) = p.model.seen
+        torch.testing.assert_close(obs, td["ants", "observation"][torch.as_tensor(np.flatnonzero(ants_of == i))])
+    assert [len(p.model.seen) for p in bugs] == [1, 1]
+
+
+def _record(ants_config, bugs_config, co_trained, wins, episodes):
+    return {"ants_config": ants_config, "bugs_config": bugs_config, "co_trained": co_trained,
+            "wins": wins, "episodes": episodes}
+
+
+def test_robustness_pools_wins_and_episodes_by_kind():
+    records = [_record("mat-cur", "mat-cur", True, 20, 32), _record("mat-cur", "mat-cur", True, 10, 32),
+               _record("mat-cur", "mat-cur", False, 30, 32), _record("mat-cur", "mlp-cur", False, 2, 32),
+               _record("mlp-cur", "mat-cur", False, 8, 32)]
+    text = robustness(records)
+    lo, hi = wilson_interval(30, 64)  # the two co-trained pairings: 30 of 64
+    assert f"| mat-cur | mat-cur | co-trained | {30 / 64:.2f} | {lo:.2f}-{hi:.2f} | 64 |" in text
+    assert "| mat-cur | mat-cur | never met | 0.94 |" in text and "| mat-cur | mlp-cur | never met | 0.06 |" in text
+    lo, hi = wilson_interval(32, 64)  # every bug the MAT ants never met: 30 + 2 of 64
+    assert f"- mat-cur ants: 0.50 ({lo:.2f}-{hi:.2f}, 64 episodes)" in text
+    assert "- mlp-cur ants: 0.25" in text and "co-trained" not in text.split("Against every bug")[1]

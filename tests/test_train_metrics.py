@@ -111,3 +111,16 @@ def test_returns_lengths_and_step_rewards_by_hand():
     # the reset) at s=3, 4, x 2: (10 + 12) / 26
     assert m["collection/ants/reward"] == pytest.approx(22 / 26)
     assert list(stats.recent) == [1, 2, 3] and m["collection/draw_rate"] == pytest.approx(1 / 3)
+
+
+def test_rates_are_over_the_last_recent_episodes():
+    from eama.episode_stats import RECENT
+
+    assert RECENT == 200
+    stats = _stats()
+    every_step = [(i, s) for i in range(B) for s in range(T)]  # 15 one-step episodes a batch
+    stats(_batch({}, {k: OUTCOME_BUGS for k in every_step})[0])
+    for _ in range(13):  # 13 x 15 = 195 ants wins: 210 episodes, the first 10 fall out of the window
+        m = stats(_batch({}, {k: OUTCOME_ANTS for k in every_step})[0])
+    assert len(stats.recent) == 200
+    assert m["collection/ants_win_rate"] == pytest.approx(195 / 200) and m["collection/bugs_win_rate"] == pytest.approx(5 / 200)

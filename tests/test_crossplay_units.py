@@ -69,3 +69,24 @@ def test_robustness_pools_wins_and_episodes_by_kind():
     lo, hi = wilson_interval(32, 64)  # every bug the MAT ants never met: 30 + 2 of 64
     assert f"- mat-cur ants: 0.50 ({lo:.2f}-{hi:.2f}, 64 episodes)" in text
     assert "- mlp-cur ants: 0.25" in text and "co-trained" not in text.split("Against every bug")[1]
+
+
+def test_kept_pairings_keeps_only_records_played_with_the_same_settings(tmp_path):
+    import json
+
+    from eama.crossplay import kept_pairings
+
+    said = []
+    settings = {"episodes": 32, "seed": 0}
+    assert kept_pairings(tmp_path, settings, said.append) == {} and said == []  # no file: nothing to say
+    path = tmp_path / "crossplay.json"
+    path.write_text('{"settings": ')  # torn
+    assert kept_pairings(tmp_path, settings, said.append) == {} and "unreadable" in said[-1]
+    path.write_text("[1, 2]")
+    assert kept_pairings(tmp_path, settings, said.append) == {} and "none recorded" in said[-1]
+    rec = {"ants_run": "a-s0", "ants_digest": "x", "bugs_run": "b-s0", "bugs_digest": "y", "wins": 3}
+    path.write_text(json.dumps({"settings": {"episodes": 16, "seed": 0}, "pairings": [rec]}))
+    assert kept_pairings(tmp_path, settings, said.append) == {} and "episodes" in said[-1]
+    path.write_text(json.dumps({"settings": settings, "pairings": [rec, {**rec, "ants_digest": ""}, "junk"]}))
+    n = len(said)
+    assert kept_pairings(tmp_path, settings, said.append) == {("a-s0", "x", "b-s0", "y"): rec} and len(said) == n

@@ -185,7 +185,7 @@ def test_the_interval_verdict_judges_every_value_of_the_interval():
     assert judge_interval(below, -1.0, 1.0) == "straddles"
 
 
-def test_claims_figure_draws_a_scenarios_measured_claims_only(tmp_path):
+def test_claims_figure_draws_a_scenarios_measured_claims_only(tmp_path, monkeypatch):
     from eama.claims import CLAIMS
     from eama.report import plot_claims
 
@@ -200,8 +200,32 @@ def test_claims_figure_draws_a_scenarios_measured_claims_only(tmp_path):
     assert plot_claims(unmeasured, "3a2b", tmp_path / "none.png") is None and not (tmp_path / "none.png").exists()
     measured = unmeasured + [row("6d", 0.57, [0.55, 0.59]), row("5g", -38.0, [-39.0, -37.0])]
     assert plot_claims(measured, "2a1b", tmp_path / "other.png") is None  # no 2v1 claim among them
+    measured[-1]["by_numbers"] = "disagree"
+    import matplotlib.figure
+
+    drawn, save = [], matplotlib.figure.Figure.savefig
+
+    def keep(fig, *a, **k):  # the figure as drawn, before plot_claims closes it
+        drawn.append(fig)
+        return save(fig, *a, **k)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", keep)
     out = plot_claims(measured, "3a2b", tmp_path / "claims.png")
     assert out == tmp_path / "claims.png" and out.stat().st_size > 10_000
+    wins, rewards = drawn[0].axes  # win-rate claims left, stage-1 reward claims right
+    # Rows bottom-up in reverse order of the table: 6d at y=0, 6c (no runs) at y=1.
+    assert [t.get_text().split()[0] for t in wins.get_yticklabels()] == ["6d", "6c"]
+    assert [t.get_text().split()[0] for t in rewards.get_yticklabels()] == ["5g", "5e"]
+    assert [t.get_text() for t in wins.texts] == ["no runs yet"] and wins.texts[0].get_position()[1] == 1
+
+    def marks(ax, marker):
+        return [(list(ln.get_xdata()), list(ln.get_ydata()), ln.get_color()) for ln in ax.lines if ln.get_marker() == marker]
+
+    assert marks(wins, "D") == [([0.57], [0], "tab:green")]  # the mean, coloured by the verdict
+    assert marks(rewards, "D") == [([-38.0], [0], "tab:red")]
+    assert marks(wins, "o")[0][:2] == ([0.55, 0.59], [0, 0])  # each seed
+    interval = [ln for ln in wins.lines if ln.get_marker() in ("None", "", None)]
+    assert [list(ln.get_xdata()) for ln in interval] == [[pytest.approx(0.47), pytest.approx(0.67)]]
 
 
 def test_intervals_are_cut_to_what_their_quantity_can_take():

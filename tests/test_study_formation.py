@@ -149,6 +149,36 @@ def test_recorder_measures_the_episodes_play_episodes_counts():
         assert summary[f"eval/formation/{k}"] == pytest.approx(sum(vals) / len(vals)), k
 
 
+def test_recorder_leaves_out_an_episode_cut_short_by_a_physics_reset():
+    """Env 0's first episode diverges on its second step (a NaN velocity): the recorder keeps its record
+    (2 steps) but marks it not counted, play_episodes skips and replays it, and counted() pairs each
+    counted result with the record of the episode that was really played (not the skipped one)."""
+    from eama.evaluate import play_episodes
+
+    env, scripted = scripted_episode_env()
+    poisoned = []
+
+    def policy(td):
+        td = scripted(td)
+        if not poisoned and int(td["episode_step"].reshape(-1)[0]) == 1:
+            env.sim.state_t[0, env.world.qvel_offset + 2] = float("nan")
+            poisoned.append(True)
+        return td
+
+    try:
+        rec = FormationRecorder(env)
+        s = play_episodes(rec, policy, 2)
+    finally:
+        env.close()
+    assert s["physics_resets_skipped"] == 1 and s["episodes"] == 2
+    eps = rec.episodes[0]
+    assert [e["counted"] for e in eps] == [False, True, True]
+    assert [e["steps"] for e in eps] == [2, 3, 3]  # the cut-short episode ended on the step that diverged
+    assert [r["episode"] for r in s["results"]] == [0, 1]  # indices among env 0's counted episodes
+    assert rec.counted(s["results"]) == eps[1:]
+    assert rec.summary(s["results"])["eval/formation/episodes"] == 2.0
+
+
 def test_render_strip_draws_metric_series_below(tmp_path):
     from PIL import Image
 

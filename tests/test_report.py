@@ -59,6 +59,21 @@ def test_cpu_hours_of_a_resumed_run_count_each_session_at_its_own_cores(tmp_path
     assert r.cpu_hours is None
 
 
+def test_epochs_trained_twice_are_priced_once_at_the_session_that_kept_them():
+    from eama.report_data import session_cpu_seconds
+
+    # Session 1 (2 cores) trained epochs 1-7 but its last checkpoint was epoch 5; session 2 (4 cores)
+    # resumed there and trained 6-10 again, slower. metrics.csv then holds epochs 6 and 7 twice: the later
+    # rows count. By hand: 5 x (1 + 1) s x 2 cores + 5 x (3 + 1) s x 4 cores = 20 + 80 = 100 CPU-s.
+    first = [(e, 1.0) for e in range(1, 8)]
+    metrics = {"time/collect_s": first + [(e, 3.0) for e in range(6, 11)],
+               "time/train_s": first + [(e, 1.0) for e in range(6, 11)]}
+    sessions = [{"cores": 2, "start_epoch": 0}, {"cores": 4, "start_epoch": 5}]
+    assert session_cpu_seconds(sessions, metrics) == pytest.approx(100.0)
+    assert session_cpu_seconds(sessions, {}) is None  # no epoch times
+    assert session_cpu_seconds([{"cores": 2, "start_epoch": 0}, {"start_epoch": 5}], metrics) is None
+
+
 def test_measured_cpu_time_replaces_wall_time_times_cores_only_when_every_epoch_has_it(tmp_path):
     # Two trainings sharing 2 cores: 10 epochs of 360 s wall, 300 CPU-s each -> 3000 CPU-s (not 7200).
     def with_cpu(run, epochs):

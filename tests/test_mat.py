@@ -135,6 +135,8 @@ def test_init_logits_are_tiny():
         for lin in (att.q_proj, att.k_proj):
             torch.nn.init.orthogonal_(lin.weight, gain=1.0)  # what a gain-1 init would give
         big = m.encode(obs).logits.abs()
+    # A logit is q.k / sqrt(d) with q and k both from gain-0.01 projections, so it is 0.01^2 = 1e-4
+    # times what gain-1 projections of the same input give; the bounds leave a factor 10 of margin.
     assert init.max() < 2e-3 and 1e-6 < init.mean() < 1e-3  # ~1e-4 scale
     assert big.mean() > 0.1 and init.mean() < 1e-3 * big.mean()
 

@@ -355,3 +355,43 @@ def test_smooth_is_a_trailing_mean_of_what_exists_so_far():
     np.testing.assert_allclose(smooth(ys, 3), [1.0, 1.5, 2.0, 3.0, 17 / 3])
     np.testing.assert_allclose(smooth(ys, 99), np.cumsum(ys) / np.arange(1, 6))  # a window past the data
     assert smooth(ys, 1) is ys and len(smooth(np.array([]), 5)) == 0
+
+
+def _append_rows(run, rows):
+    with open(run / "metrics.csv", "a", newline="") as f:
+        csv.writer(f).writerows(rows)
+
+
+def test_peak_of_a_curve_shorter_than_its_window_is_its_mean(tmp_path):
+    # 100 epochs, stage 1 = 1-50, window 5 epochs; the reward r = epoch is logged in epochs 1-4 only, so no
+    # window of 5 consecutive epochs ends on a logged point: the peak falls back to mean(1..4) = 2.5
+    r = load_run(make_run(tmp_path / "a-s0", epochs=100, logged=lambda e: e <= 4))
+    assert r.peak("stage1") == pytest.approx(2.5)
+
+
+def test_stage1_reward_falls_back_to_the_episode_reward_of_curriculum_ants(tmp_path):
+    # runs from before the stage-1 probe: curriculum ants are paid the stage-1 reward in stage 1, so their
+    # episode reward is it. r = 2 * epoch there, and stage 2's episode reward (epochs 6-10) is left out.
+    run = make_run(tmp_path / "a-s0", epochs=10, logged=lambda e: False)
+    _append_rows(run, [[e, 0, "stage1" if e <= 5 else "stage2", "collection/ants/episode_reward", 2.0 * e]
+                       for e in range(1, 11)])
+    r = load_run(run)
+    assert r.stage1[0].tolist() == [1, 2, 3, 4, 5] and r.stage1[1].tolist() == [2.0, 4.0, 6.0, 8.0, 10.0]
+
+
+def test_non_curriculum_ants_without_the_probe_are_an_error_not_their_episode_reward(tmp_path):
+    # off the curriculum the ants' episode reward is the composite one, not the stage-1 reward
+    from eama.report_data import ReportError
+
+    run = make_run(tmp_path / "a-s0", epochs=10, logged=lambda e: False)
+    cfg = json.loads((run / "config.json").read_text())
+    cfg["teams"]["ants"]["curriculum"] = False
+    (run / "config.json").write_text(json.dumps(cfg))
+    _append_rows(run, [[e, 0, "stage1", "collection/ants/episode_reward", 1.0] for e in range(1, 6)])
+    with pytest.raises(ReportError, match="nor, off the curriculum"):
+        load_run(run)
+    # and one whose episodes never finished says so
+    run = make_run(tmp_path / "b-s0", epochs=10, logged=lambda e: False)
+    _append_rows(run, [[e, 0, "stage1", "collection/episodes_finished", 0] for e in range(1, 6)])
+    with pytest.raises(ReportError, match="no episode finished"):
+        load_run(run)

@@ -37,6 +37,11 @@ def make_run(folder, epochs=10, sessions=({"cores": 2, "start_epoch": 0},), epoc
     return folder
 
 
+def _append_rows(run, rows):
+    with open(run / "metrics.csv", "a", newline="") as f:
+        csv.writer(f).writerows(rows)
+
+
 def test_cpu_hours_of_one_session_are_wall_time_times_cores(tmp_path):
     r = load_run(make_run(tmp_path / "run-s0", epochs=10, epoch_time=lambda e: 360.0))
     assert r.cpu_hours == pytest.approx(10 * 360.0 * 2 / 3600)  # 2 CPU-hours
@@ -77,9 +82,7 @@ def test_epochs_trained_twice_are_priced_once_at_the_session_that_kept_them():
 def test_measured_cpu_time_replaces_wall_time_times_cores_only_when_every_epoch_has_it(tmp_path):
     # Two trainings sharing 2 cores: 10 epochs of 360 s wall, 300 CPU-s each -> 3000 CPU-s (not 7200).
     def with_cpu(run, epochs):
-        with open(run / "metrics.csv", "a", newline="") as f:
-            for e in epochs:
-                csv.writer(f).writerow([e, 0, "stage1" if e <= 5 else "stage2", "time/cpu_s", 300.0])
+        _append_rows(run, [[e, 0, "stage1" if e <= 5 else "stage2", "time/cpu_s", 300.0] for e in epochs])
         return run
 
     r = load_run(with_cpu(make_run(tmp_path / "a-s0", epochs=10, epoch_time=lambda e: 360.0), range(1, 11)))
@@ -355,11 +358,6 @@ def test_smooth_is_a_trailing_mean_of_what_exists_so_far():
     np.testing.assert_allclose(smooth(ys, 3), [1.0, 1.5, 2.0, 3.0, 17 / 3])
     np.testing.assert_allclose(smooth(ys, 99), np.cumsum(ys) / np.arange(1, 6))  # a window past the data
     assert smooth(ys, 1) is ys and len(smooth(np.array([]), 5)) == 0
-
-
-def _append_rows(run, rows):
-    with open(run / "metrics.csv", "a", newline="") as f:
-        csv.writer(f).writerows(rows)
 
 
 def test_peak_of_a_curve_shorter_than_its_window_is_its_mean(tmp_path):

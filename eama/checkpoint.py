@@ -132,6 +132,29 @@ def checkpoint_profile(ckpt: dict) -> str | None:
     return str(config.get("profile", LEGACY_PROFILE))
 
 
+def checkpoint_revision(ckpt: dict) -> int | None:
+    """The revision of its arena profile the checkpoint was trained in (config.arena_revision; 1 for
+    checkpoints from before revisions existed); None where no arena is recorded."""
+    config = ckpt.get("config") or {}
+    if "scenario" not in config:
+        return None
+    from eama.config_compat import LEGACY_REVISION
+
+    revision = config.get("arena_revision", LEGACY_REVISION)
+    return LEGACY_REVISION if revision is None else int(revision)
+
+
+def check_arena(ckpt: dict, profile: str, revision: int | None, what: str) -> None:
+    """CheckpointError when the checkpoint was trained in another arena than (profile, revision),
+    naming both; `what` names the setting that loads it (e.g. "teams.ants.init_from")."""
+    check_profile(ckpt, profile)
+    have = checkpoint_revision(ckpt)
+    if revision is not None and have is not None and have != revision:
+        raise CheckpointError(f"{what}={ckpt.get('_path', '<in memory>')!r} was trained in revision {have} of the "
+                              f"{profile!r} arena, this run is revision {revision}; pass arena_revision={have} to "
+                              f"train in its arena, or a checkpoint trained in revision {revision}")
+
+
 def check_profile(ckpt: dict, profile: str | None, what: str = "profile") -> None:
     """CheckpointError when `profile` (if given) is not the checkpoint's arena profile."""
     have = checkpoint_profile(ckpt)
@@ -142,13 +165,13 @@ def check_profile(ckpt: dict, profile: str | None, what: str = "profile") -> Non
 
 
 def env_overrides(ckpt: dict) -> dict[str, Any]:
-    """The `make_env` arguments of the arena the checkpoint was trained in: its profile and its
+    """The `make_env` arguments of the arena the checkpoint was trained in: its profile, revision and its
     config's env section (config.scenario.env in checkpoints written before it; eama.config_compat.upgrade_config_dict)."""
     from eama.config_compat import flat_env_overrides, upgrade_config_dict
 
     over = flat_env_overrides(upgrade_config_dict(ckpt.get("config") or {}).get("env") or {})
     profile = checkpoint_profile(ckpt)
-    return over if profile is None else {"profile": profile, **over}
+    return over if profile is None else {"profile": profile, "revision": checkpoint_revision(ckpt), **over}
 
 
 def rng_state() -> dict[str, Any]:

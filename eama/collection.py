@@ -21,9 +21,9 @@ def make_env_fn(cfg: Config, stages: dict[str, str], num_envs: int, seed: int):
 
 
 def arena_overrides(cfg: Config) -> dict:
-    """The run's arena as `make_env` keywords: its profile and its env section (what
+    """The run's arena as `make_env` keywords: its profile, revision and env section (what
     eama.checkpoint.env_overrides reads back from a checkpoint)."""
-    return {"profile": cfg.profile, **cfg.env_overrides()}
+    return {"profile": cfg.profile, "revision": cfg.arena_revision, **cfg.env_overrides()}
 
 
 def _worker_env(seed: int, parent_pid: int, env_fn):

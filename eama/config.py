@@ -163,6 +163,7 @@ class Config:
     experiment: str = "laptop"
     seed: int = 0
     profile: str = "authors"  # arena profile (eama.envs.profiles): authors | paper
+    arena_revision: Optional[int] = None  # the profile's revision (None: its latest, recorded as a number when the run starts)
     device: str = "cpu"
     run_dir: Optional[str] = None
     runs_root: str = "runs"
@@ -184,6 +185,8 @@ class Config:
     def __post_init__(self) -> None:
         if self.study.root is None:  # the YAML's studies/${experiment}, for a Config built in Python
             self.study.root = f"studies/{self.experiment}"
+        if self.arena_revision is None and self.profile in PROFILES:  # a run records the arena it ran in
+            self.arena_revision = PROFILES[self.profile].revision
 
     # -- derived --------------------------------------------------------------------------
     @property
@@ -229,9 +232,12 @@ class Config:
                 return [f"env.{section} must be a mapping of its fields, got {fields!r}"]
         if self.profile not in PROFILES or self.scenario.num_ants < 1 or self.scenario.num_bugs < 1:
             return []  # reported on their own
+        revision = self.arena_revision
+        if revision is not None and revision not in [r.number for r in PROFILES[self.profile].revisions]:
+            return []  # reported on its own
         flat = {k.replace("__", "."): v for k, v in self.env_overrides().items()}
         try:
-            EnvConfig.from_overrides(self.scenario.label, profile=self.profile, **flat)
+            EnvConfig.from_overrides(self.scenario.label, profile=self.profile, revision=revision, **flat)
         except (ValueError, TypeError) as err:
             return [f"env: {err}".replace("unknown env override '", "unknown key 'env.")]
         return []
@@ -251,6 +257,11 @@ class Config:
                     errs.append(f"scenario.name={s.name!r} disagrees with num_ants={s.num_ants}, num_bugs={s.num_bugs}")
         if self.profile not in PROFILES:
             errs.append(f"profile={self.profile!r} unknown; expected one of {list(PROFILES)}")
+        elif self.arena_revision is not None:
+            try:
+                PROFILES[self.profile].check_revision(self.arena_revision)
+            except ValueError as err:
+                errs.append(f"arena_revision={self.arena_revision!r}: {err}")
         for t in TEAMS:
             tc = self.team(t)
             if tc.arch not in registered_models():
@@ -346,7 +357,8 @@ def _model_options(arch: str, block: Any, where: str) -> Any:
         raise ConfigError(f"invalid configuration: {where}: {err}".strip()) from None
 
 
-ENV_SECTIONS = tuple(f.name for f in dataclasses.fields(EnvConfig) if f.name not in ("num_ants", "num_bugs", "profile"))
+ENV_SECTIONS = tuple(f.name for f in dataclasses.fields(EnvConfig)
+                     if f.name not in ("num_ants", "num_bugs", "profile", "revision"))
 
 
 
@@ -358,6 +370,7 @@ def to_config(cfg: DictConfig | dict) -> Config:
     if isinstance(cfg, DictConfig):
         cfg = OmegaConf.to_container(cfg, resolve=True)
     cfg = upgrade_config_dict({k: v for k, v in dict(cfg).items() if k != "hydra"})
+    cfg.setdefault("arena_revision", None)  # not given: the profile's latest (Config.__post_init__), not the schema's
     archs = registered_models()
     blocks: dict[str, dict] = {}
     teams = cfg.get("teams")

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import Any
 
+LEGACY_REVISION = 1  # configs stored before profiles had revisions ran in each profile's first
+
 
 def flat_env_overrides(env: dict) -> dict:
     """{section: {field: value}} -> make_env keywords {"section__field": value} (nested dicts, such as a
@@ -45,12 +47,15 @@ def upgrade_config_dict(d: dict, stored: bool = False) -> dict:
     - teams.<team>.stage -> teams.<team>.reward (the team's reward preset)
     - scenario.env {"arena__episode_steps": 16} -> env {"arena": {"episode_steps": 16}}
     - stored only: no `profile` (before arena profiles existed) -> eama.checkpoint.LEGACY_PROFILE
+    - stored only: no `arena_revision` (before profiles had revisions) -> 1, the profile's first
     """
     d = dict(d)
     if stored and "profile" not in d:
         from eama.checkpoint import LEGACY_PROFILE
 
         d["profile"] = LEGACY_PROFILE
+    if stored and "arena_revision" not in d and "scenario" in d:
+        d["arena_revision"] = LEGACY_REVISION
     scenario = d.get("scenario")
     if isinstance(scenario, dict) and "env" in scenario:
         scenario = dict(scenario)

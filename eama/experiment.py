@@ -38,7 +38,7 @@ from eama.callbacks import Callback, Callbacks, PrintMetrics, ProgressBar
 from eama.checkpoint import (
     FORMAT,
     CheckpointError,
-    check_profile,
+    check_arena,
     load_checkpoint,
     load_team_weights,
     rng_state,
@@ -129,7 +129,7 @@ class Experiment:
             src = cfg.team(team).init_from
             if src and self.resume_ckpt is None:
                 ck = load_checkpoint(src, scenario=self.scenario, teams=[team])
-                check_profile(ck, cfg.profile)
+                check_arena(ck, cfg.profile, cfg.arena_revision, f"teams.{team}.init_from")
                 if ck["teams"][team]["arch"] != cfg.team(team).arch:
                     raise CheckpointError(f"teams.{team}.init_from={src!r} holds a {ck['teams'][team]['arch']!r} "
                                           f"model but teams.{team}.arch={cfg.team(team).arch!r}")

@@ -96,13 +96,18 @@ def test_authors_bodies_mass_and_unbounded_servo_torque(kind):
     cfg = get_profile("authors").make(kind)
     m = measurements.single_agent_model(cfg)
     assert m.body_subtreemass[1] == pytest.approx(_hand_mass(cfg.xml, cfg.density), rel=1e-6)
-    # Unbounded kp-85 servos: per joint, 85 x the largest |target - angle| with targets in [-1, 1] rad.
+    # Unbounded kp-85 servos: per joint, 85 x the largest |target - angle|; the targets are saturated
+    # at the joint's range (revision 2), so that is 85 x the range's width.
     expect = 0.0
     for j in range(m.nu):
         lo, hi = m.jnt_range[m.actuator_trnid[j, 0]]
-        expect += 85.0 * max(abs(1.0 - lo), abs(hi + 1.0))
+        expect += 85.0 * (hi - lo)
     assert measurements.total_torque(m) == pytest.approx(expect)
-    assert expect > 100 * m.nu  # far above the paper bodies' 6 and 15 N m caps
+    assert expect > 50 * m.nu  # far above the paper bodies' 6 and 15 N m caps
+    # Revision 1 drove targets in [-1, 1] rad as they are, past the ranges: 85 x the largest error they allow.
+    old = measurements.single_agent_model(get_profile("authors").make(kind, revision=1))
+    expect_old = sum(85.0 * max(abs(1.0 - lo), abs(hi + 1.0)) for lo, hi in old.jnt_range[old.actuator_trnid[:, 0]])
+    assert measurements.total_torque(old) == pytest.approx(expect_old) and expect_old > expect
 
 
 def test_joint_speed_grows_with_torque():
@@ -116,14 +121,14 @@ def test_gait_targets_stay_in_joint_range_and_actions_invert_env_mapping(profile
     env = make_env("1a1b", num_envs=1, profile=profile)
     for agent in env.world.agents:
         prefix = agent.name[:3].lower() + f"{agent.index}/"
-        lay = gaits.leg_layout(env.world.model, prefix, agent.joint_range, agent.ctrl_range)
+        lay = gaits.leg_layout(env.world.model, prefix, agent.joint_range, agent.action_range)
         assert len(lay.angle) == len(agent.ctrl) // 2
         t = np.linspace(0, 2, 50)
         q = gaits.gait_targets(lay, t, np.full(50, 0.3), **gaits.GAIT_PARAMS[agent.team])
         assert (q >= lay.lo - 1e-12).all() and (q <= lay.hi + 1e-12).all()
         assert (q >= agent.joint_range[:, 0] - 1e-12).all() and (q <= agent.joint_range[:, 1] + 1e-12).all()
         a = gaits.to_action(q, lay)
-        lo, hi = agent.ctrl_range[:, 0], agent.ctrl_range[:, 1]  # the env's own mapping
+        lo, hi = agent.action_range[:, 0], agent.action_range[:, 1]  # the env's own mapping
         np.testing.assert_allclose(lo + (a + 1) / 2 * (hi - lo), q, atol=1e-12)
         # Stance lowers every foot: the stance ankle angle sits at the foot-down end of its range.
         stand = gaits.standing_pose(lay)[lay.ankle]
@@ -132,7 +137,7 @@ def test_gait_targets_stay_in_joint_range_and_actions_invert_env_mapping(profile
         assert (np.abs(stand - down_end) < np.abs(stand - up_end)).all()
     # Ant leg angles are the XML diagonals (45, 135, -135, -45 degrees).
     ant = env.world.agents[0]
-    lay = gaits.leg_layout(env.world.model, "ant0/", ant.joint_range, ant.ctrl_range)
+    lay = gaits.leg_layout(env.world.model, "ant0/", ant.joint_range, ant.action_range)
     np.testing.assert_allclose(np.degrees(lay.angle), [45, 135, -135, -45], atol=1e-6)
     # Which way an ankle bends the foot down: the paper's ants mirror by axis (all +1), the authors'
     # by range (ankles 2 and 3 at -100..-30 degrees).

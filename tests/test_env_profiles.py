@@ -77,7 +77,9 @@ def test_authors_bodies_match_the_public_assets():
 
 
 def test_authors_servo_is_the_public_pd_drive_unbounded():
-    env = make_env("2a1b", num_envs=1, seed=0)
+    # Revision 1 drives the public targets as they are, past the joints' ranges; revision 2 saturates
+    # them there (tests/test_env_limits.py).
+    env = make_env("2a1b", num_envs=1, seed=0, revision=1)
     m = env.world.model
     assert not m.actuator_forcelimited.any()  # no force cap (docs/environment.md: effort unset)
     assert np.allclose(m.actuator_gainprm[:, 0], 85.0) and np.allclose(m.actuator_biasprm[:, 2], -2.0)

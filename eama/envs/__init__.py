@@ -13,12 +13,13 @@ __all__ = ["make_env", "SumoEnv", "INFO", "reward_terms", "EnvConfig", "parse_sc
 
 
 def make_env(scenario: str = "2a1b", num_envs: int = 1, seed: int | None = 0, device: str = "cpu",
-             profile: str = DEFAULT_PROFILE, **overrides) -> SumoEnv:
+             profile: str = DEFAULT_PROFILE, revision: int | None = None, **overrides) -> SumoEnv:
     """Build the arena for `scenario` ("2a1b", "3a1b", "3a2b" or any "{m}a{n}b") in a profile
-    ("authors": the task the paper's authors ran, the default; "paper": the paper's text).
+    ("authors": the task the paper's authors ran, the default; "paper": the paper's text), as it
+    was in `revision` (None: the profile's latest; eama.envs.profiles).
 
     Overrides reach every `EnvConfig` field: `ants_reward="stage2"`, `bugs_reward="composite"`,
     `arena__radius=3.0`, `physics__substeps=2`, `ant__max_torque=8.0`, ...
     """
-    cfg = EnvConfig.from_overrides(scenario, profile=profile, **overrides)
+    cfg = EnvConfig.from_overrides(scenario, profile=profile, revision=revision, **overrides)
     return SumoEnv(cfg, num_envs=num_envs, seed=seed, device=device)

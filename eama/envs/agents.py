@@ -13,7 +13,7 @@ from pathlib import Path
 
 ASSETS = Path(__file__).parent / "assets"
 
-TARGETS = ("joint_range", "radians")  # how an action in [-1, 1] becomes a joint position target
+TARGETS = ("joint_range", "radians", "radians_saturated")  # how an action in [-1, 1] becomes a joint position target
 NEUTRAL_POSES = ("mid", "zero")  # the reset pose before noise
 
 
@@ -30,7 +30,9 @@ class AgentConfig:
     termination_height: float  # torso z below which the observation flag is 1 [m]
     joint_noise: float = 0.1  # U(-x, x) [rad] added to the neutral pose at reset
     # "joint_range": target = lo + (a + 1) / 2 (hi - lo), every action reaches a joint angle;
-    # "radians": target = a itself in radians (the joints' limits then stop the motion).
+    # "radians": target = a itself in radians (the joints' limits then stop the motion);
+    # "radians_saturated": a in radians saturated at the joint's range (what a hard limit does to
+    # a target past it, statically: the joint rests on its limit; docs/environment.md, the limits row).
     target: str = "joint_range"
     neutral: str = "mid"  # reset pose: "mid" of each joint range, or "zero" clamped to the range
     joint_vel_noise: float = 0.0  # U(-x, x) [rad/s] joint velocities at reset

@@ -94,9 +94,10 @@ class SumoEnv(EnvBase):
         ranges = np.concatenate([a.joint_range for a in world.agents])
         self._joint_lo = torch.as_tensor(ranges[:, 0])
         self._joint_hi = torch.as_tensor(ranges[:, 1])
-        ctrl_ranges = np.concatenate([a.ctrl_range for a in world.agents])  # action -1..1 -> these targets
-        self._ctrl_lo = torch.as_tensor(ctrl_ranges[:, 0])
-        self._ctrl_span = torch.as_tensor(ctrl_ranges[:, 1] - ctrl_ranges[:, 0])
+        # Action -1..1 -> these targets, affine; MuJoCo then saturates them at the actuators' ctrlrange.
+        action_ranges = np.concatenate([a.action_range for a in world.agents])
+        self._ctrl_lo = torch.as_tensor(action_ranges[:, 0])
+        self._ctrl_span = torch.as_tensor(action_ranges[:, 1] - action_ranges[:, 0])
         joints_of = [len(a.ctrl) for a in world.agents]
         self._joint_owner = torch.as_tensor(np.repeat(np.arange(A), joints_of))
         # Team slices in global agent order and in the global joint vector.

@@ -57,7 +57,7 @@ def group_push_resistance(num_ants: int, spacing: float = 1.0, cfg: EnvConfig | 
     m = world.model
     d = mujoco.MjData(m)
     prefix = {"ants": "ant", "bugs": "bug"}
-    layouts = [gaits.leg_layout(m, f"{prefix[a.team]}{a.index}/", a.joint_range, a.ctrl_range) for a in world.agents]
+    layouts = [gaits.leg_layout(m, f"{prefix[a.team]}{a.index}/", a.joint_range, a.action_range) for a in world.agents]
     for a, lay in zip(world.agents, layouts):
         if a.team == "ants":
             pos = [-a.index * spacing, 0.0, cfg.ant.spawn_height]
@@ -93,7 +93,7 @@ def push_contest(num_ants: int, seconds: float = 6.0, cfg: EnvConfig | None = No
     m = world.model
     d = mujoco.MjData(m)
     prefix = {"ants": "ant", "bugs": "bug"}
-    layouts = [gaits.leg_layout(m, f"{prefix[a.team]}{a.index}/", a.joint_range, a.ctrl_range) for a in world.agents]
+    layouts = [gaits.leg_layout(m, f"{prefix[a.team]}{a.index}/", a.joint_range, a.action_range) for a in world.agents]
     bug = world.agents[-1]
     gap = 1.1  # torso to torso [m]: legs nearly touching
     spacing = 1.35  # ant to ant along the column: legs (footprint radius 0.65) just clear

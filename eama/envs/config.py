@@ -18,6 +18,10 @@ from eama.envs.agents import AgentConfig
 TEAMS = ("ants", "bugs")
 REWARD_PRESETS = ("stage1", "stage2", "composite")  # the preset names every profile defines
 TIMEOUTS = ("terminated", "truncated")
+# How stiff the joints' limits are (the solref of every hinge limit): "mujoco", as the MJCF compiles
+# (MuJoCo's default time constant 0.02 s, damping ratio 1); "stiff", 2 x physics.timestep, the
+# stiffest MuJoCo integrates stably (its own floor). docs/environment.md measures both.
+JOINT_LIMITS = ("mujoco", "stiff")
 ARENA_IGNORED = frozenset({"physics.nthread"})  # speed only (each world steps alone): never a different game
 
 
@@ -28,6 +32,7 @@ class PhysicsConfig:
     integrator: str = "implicitfast"  # stable with stiff position servos, as cheap as Euler
     nthread: int = 2  # C threads stepping the batch (mujoco.rollout)
     max_qvel: float = 200.0  # any |qvel| above this counts as a physics divergence
+    joint_limits: str = "mujoco"  # one of JOINT_LIMITS: how stiff the joints' limits are
 
 
 @dataclass
@@ -84,11 +89,12 @@ class RewardConfig:
 
 @dataclass
 class EnvConfig:
-    """The arena: `profile` supplies every field left None; explicit fields win."""
+    """The arena: `profile` (as it was in `revision`) supplies every field left None; explicit fields win."""
 
     num_ants: int = 2
     num_bugs: int = 1
     profile: str = "authors"  # one of eama.envs.profiles.PROFILES
+    revision: Optional[int] = None  # the profile's revision (None: its latest; set to the number on construction)
     ant: Optional[AgentConfig] = None
     bug: Optional[AgentConfig] = None
     physics: Optional[PhysicsConfig] = None
@@ -100,9 +106,10 @@ class EnvConfig:
         from eama.envs.profiles import get_profile
 
         prof = get_profile(self.profile)
+        self.revision = prof.check_revision(self.revision)
         for name in ("ant", "bug", "physics", "arena"):
             if getattr(self, name) is None:
-                setattr(self, name, prof.make(name))
+                setattr(self, name, prof.make(name, self.revision))
         for team in TEAMS:
             if getattr(self, f"{team}_reward") is None:
                 setattr(self, f"{team}_reward", RewardConfig(preset="composite"))
@@ -124,6 +131,8 @@ class EnvConfig:
                             ("arena.radius", a.radius), ("arena.dof_velocity_scale", a.dof_velocity_scale)):
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        if p.joint_limits not in JOINT_LIMITS:
+            raise ValueError(f"physics.joint_limits must be one of {JOINT_LIMITS}, got {p.joint_limits!r}")
         if not 0 <= a.joint_limit_tolerance < 1:
             raise ValueError(f"arena.joint_limit_tolerance must be in [0, 1), got {a.joint_limit_tolerance!r}")
         if isinstance(a.end_early, bool) or not isinstance(a.end_early, int) or not 0 <= a.end_early < a.episode_steps:
@@ -158,8 +167,9 @@ class EnvConfig:
         return rc.resolve(get_profile(self.profile).reward(rc.preset))
 
     @classmethod
-    def from_overrides(cls, scenario: str, profile: str = "authors", **overrides) -> "EnvConfig":
-        """Build from a scenario name, a profile and overrides.
+    def from_overrides(cls, scenario: str, profile: str = "authors", revision: Optional[int] = None,
+                       **overrides) -> "EnvConfig":
+        """Build from a scenario name, a profile (in `revision`, None: its latest) and overrides.
 
         Overrides are either whole fields (`arena=ArenaConfig(...)`), dotted paths written with
         double underscores or dots (`arena__radius=3.0`, `**{"physics.substeps": 2}`), or the
@@ -167,16 +177,16 @@ class EnvConfig:
         """
         from eama.envs.profiles import get_profile
 
-        get_profile(profile)  # an unknown profile fails before anything else
+        get_profile(profile).check_revision(revision)  # an unknown profile or revision fails before anything else
         num_ants, num_bugs = parse_scenario(scenario)
-        cfg = cls(num_ants=num_ants, num_bugs=num_bugs, profile=profile)
+        cfg = cls(num_ants=num_ants, num_bugs=num_bugs, profile=profile, revision=revision)
         paths = [(key.replace("__", ".").split("."), value, key) for key, value in overrides.items()]
         # A preset shortcut replaces the whole RewardConfig, so it goes first: per-term overrides of
         # the same team then apply on top of it whatever order they were written in.
         paths.sort(key=lambda item: not _is_preset_shortcut(item[0], item[1]))
         for path, value, key in paths:
-            if path == ["profile"]:
-                raise ValueError(f"the profile is make_env's own argument (profile={value!r}), not an override")
+            if path in (["profile"], ["revision"]):
+                raise ValueError(f"the {path[0]} is make_env's own argument ({path[0]}={value!r}), not an override")
             if _is_preset_shortcut(path, value):
                 value = RewardConfig(preset=value)
             _set_path(cfg, path, value, key)

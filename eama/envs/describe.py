@@ -1,7 +1,8 @@
 """Measure the Ant and the Bug in simulation (Figure 1 of the paper) and the team balance.
 
-    python -m eama.envs.describe [--profile authors|paper] [--out outputs/agents.png] [--episodes 8]
-                                 [--no-balance] [--json PATH]
+    python -m eama.envs.describe [--profile authors|paper] [--revision N] [--set ant.max_torque=15 ...]
+                                 [--out outputs/agents.png] [--episodes 8] [--no-balance] [--no-limits]
+                                 [--json PATH]
 
 Five metrics per agent type, each measured on a one-agent world built from the same config
 the arena uses (`world.agent_spec`, so overrides of `AgentConfig` carry over):
@@ -15,7 +16,8 @@ the arena uses (`world.agent_spec`, so overrides of `AgentConfig` carry over):
 - push resistance [N]: a horizontal force on the torso ramped slowly from 0; the force at which
   the standing agent has been displaced 0.15 m.
 Also printed, not charted: top speed [m/s] of the scripted gait (eama.envs.gaits, best of a few
-cycle frequencies, heading held by yaw feedback).
+cycle frequencies, heading held by yaw feedback), and how far joints pass their limits in 3a2b
+under uniform random actions (eama.envs.limits: degrees past the limit p50 / p99 / max per team).
 
 Balance:
 - static team push test: the force that moves a column of 1, 2, 3 standing ants 0.15 m, against
@@ -100,16 +102,21 @@ def machine_info() -> str:
 
 
 def describe(out: str | Path = "outputs/agents.png", episodes: int = 16, balance: bool = True,
-             cfg: EnvConfig | None = None, seed: int = 0) -> dict:
+             cfg: EnvConfig | None = None, seed: int = 0, limits: bool = True, overrides: dict | None = None) -> dict:
+    """`overrides`: the make_env overrides `cfg` was built with (the arena episodes and the limit
+    measurement build their own worlds from them)."""
     from tqdm import tqdm
 
     cfg = cfg or EnvConfig()
+    arena = {"profile": cfg.profile, "revision": cfg.revision, **(overrides or {})}
     metrics = {}
     for team in tqdm(("ants", "bugs"), desc="agent metrics", leave=False, file=sys.stderr):
         metrics[team] = agent_metrics(cfg.agent_config(team), cfg.physics)
-    result = {"machine": machine_info(), "profile": cfg.profile, "metrics": metrics,
+    result = {"machine": machine_info(), "profile": cfg.profile, "revision": cfg.revision,
+              "overrides": dict(overrides or {}), "metrics": metrics,
               "config": {t: dataclasses.asdict(cfg.agent_config(t)) for t in ("ants", "bugs")}}
-    print(f"machine: {result['machine']}; arena profile: {cfg.profile}")
+    print(f"machine: {result['machine']}; arena profile: {cfg.profile}, revision {cfg.revision}"
+          f"{', overrides ' + str(overrides) if overrides else ''}")
     print(f"{'metric':<22}{'Ant':>10}{'Bug':>10}{'Bug/Ant':>9}")
     rows = [(k, f"{label} [{unit}]") for k, label, unit in METRICS]
     rows += [("dof", "actuated DOF"), ("height", "standing height [m]"), ("gait_speed", "gait top speed [m/s]")]
@@ -120,10 +127,19 @@ def describe(out: str | Path = "outputs/agents.png", episodes: int = 16, balance
     path = plot_figure1(metrics, out, profile=cfg.profile)
     result["chart"] = str(path)
     print(f"chart: {path}")
+    if limits:
+        from eama.envs import make_env
+        from eama.envs.limits import format_excess, limit_excess
+
+        env = make_env("3a2b", num_envs=16, seed=seed, **arena)
+        result["limit_excess"] = limit_excess(env, steps=300, seed=seed)
+        env.close()
+        print("joints past their limits, 3a2b, 16 worlds x 300 steps of uniform random actions:")
+        print("\n".join(format_excess(result["limit_excess"])))
     if balance:
         groups = {n: group_push_resistance(n, cfg=cfg) for n in (1, 2, 3)}
         pushes = [push_contest(n, cfg=cfg) for n in tqdm((1, 2, 3), desc="push contests", leave=False, file=sys.stderr)]
-        arenas = [arena_contest(s, episodes=episodes, seed=seed, ants=strategy, profile=cfg.profile)
+        arenas = [arena_contest(s, episodes=episodes, seed=seed, ants=strategy, **arena)
                   for s, strategy in ARENA_CONTESTS]
         result["group_push"], result["push_contests"], result["arena_contests"] = groups, pushes, arenas
         bug_push = metrics["bugs"]["push"]
@@ -149,13 +165,30 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", default="outputs/agents.png", help="where to save the Figure-1 chart (PNG)")
     parser.add_argument("--episodes", type=int, default=16, help="arena episodes per balance scenario")
     parser.add_argument("--seed", type=int, default=0, help="seed of the arena episodes")
+    parser.add_argument("--revision", type=int, default=None, help="the profile's revision (default: its latest)")
+    parser.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                        help="an arena setting, e.g. ant.max_torque=15 (repeatable)")
     parser.add_argument("--no-balance", action="store_true", help="skip the balance contests")
+    parser.add_argument("--no-limits", action="store_true", help="skip the joint-limit measurement")
     parser.add_argument("--json", default=None, help="also write all numbers to this JSON file")
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
-    result = describe(args.out, episodes=args.episodes, balance=not args.no_balance, seed=args.seed,
-                      cfg=EnvConfig(profile=args.profile))
+    overrides = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or "." not in key:
+            parser.error(f"--set {item!r}: expected SECTION.FIELD=VALUE, e.g. ant.max_torque=15")
+        try:
+            overrides[key.replace(".", "__")] = json.loads(value)
+        except json.JSONDecodeError:
+            overrides[key.replace(".", "__")] = value  # a word: a string setting
+    try:
+        cfg = EnvConfig.from_overrides("2a1b", profile=args.profile, revision=args.revision, **overrides)
+    except ValueError as err:
+        parser.error(str(err))
+    result = describe(args.out, episodes=args.episodes, balance=not args.no_balance, seed=args.seed, cfg=cfg,
+                      limits=not args.no_limits, overrides=overrides)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(result, indent=2, default=str))

@@ -157,7 +157,7 @@ class ChasePolicy:
                                if sizes[a.team] > 1 else [0.0, 0.0] for a in world.agents])
         self.params = {t: dict(GAIT_PARAMS[t], **((params or {}).get(t, {}))) for t in GAIT_PARAMS}
         prefix = {"ants": "ant", "bugs": "bug"}
-        self.layouts = [leg_layout(world.model, f"{prefix[a.team]}{a.index}/", a.joint_range, a.ctrl_range)
+        self.layouts = [leg_layout(world.model, f"{prefix[a.team]}{a.index}/", a.joint_range, a.action_range)
                         for a in world.agents]
         qo = world.qpos_offset
         self.pos_idx = np.stack([qo + a.qpos[:3] for a in world.agents])

@@ -30,7 +30,7 @@ METRICS = (  # key, label, unit
 
 def single_agent_model(agent: AgentConfig, physics: PhysicsConfig | None = None) -> mujoco.MjModel:
     """A floor plus one agent, built exactly like an arena agent (prefix "a/")."""
-    from eama.envs.world import agent_spec  # the arena's own per-agent construction
+    from eama.envs.world import agent_spec, apply_joint_limits  # the arena's own per-agent construction
 
     physics = physics or PhysicsConfig()
     spec = mujoco.MjSpec()
@@ -42,7 +42,9 @@ def single_agent_model(agent: AgentConfig, physics: PhysicsConfig | None = None)
     spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[50, 50, 0.1], contype=1,
                             conaffinity=1, condim=3, friction=[1, 0.5, 0.5])
     spec.attach(agent_spec(agent), prefix="a/", frame=spec.worldbody.add_frame())
-    return spec.compile()
+    model = spec.compile()
+    apply_joint_limits(model, physics)
+    return model
 
 
 class _Rig:

@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 
 from eama.envs.agents import ASSETS, AgentConfig
-from eama.envs.config import TEAMS, EnvConfig
+from eama.envs.config import TEAMS, EnvConfig, PhysicsConfig
 
 _PREFIX = {"ants": "ant", "bugs": "bug"}
 
@@ -28,7 +28,8 @@ class AgentIndex:
     qvel: np.ndarray  # [6 + nj] root lin vel (world), ang vel (body frame), then joints
     ctrl: np.ndarray  # [nj] actuator ids, same order as the joints
     joint_range: np.ndarray  # [nj, 2] radians
-    ctrl_range: np.ndarray  # [nj, 2] the servo targets an action in [-1, 1] maps onto (radians)
+    action_range: np.ndarray  # [nj, 2] the servo targets that actions -1 and +1 give (radians), affine between
+    ctrl_range: np.ndarray  # [nj, 2] the targets MuJoCo saturates them to (the actuators' ctrlrange)
     torso: int  # body id of the torso
 
 
@@ -62,11 +63,25 @@ def agent_spec(cfg: AgentConfig) -> mujoco.MjSpec:
         else:
             act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
             act.forcerange = [-cfg.max_torque, cfg.max_torque]
-        # The servo's target range: the joint's range, or [-1, 1] rad taken as is (the joint's
-        # limits then stop the motion; a target past them presses the joint on its limit).
+        # The servo's target range, where MuJoCo saturates the target: the joint's range, or [-1, 1]
+        # rad taken as is ("radians": the joint's limits then stop the motion; a target past them
+        # presses the joint on its limit).
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-        act.ctrlrange = hinge_range[act.target] if cfg.target == "joint_range" else [-1.0, 1.0]
+        act.ctrlrange = [-1.0, 1.0] if cfg.target == "radians" else hinge_range[act.target]
     return spec
+
+
+def action_range(target: str, joint_range: np.ndarray) -> np.ndarray:
+    """[nj, 2] the targets actions -1 and +1 give: the joint's range, or -1 and +1 rad."""
+    if target == "joint_range":
+        return joint_range.copy()
+    return np.tile([-1.0, 1.0], (len(joint_range), 1))
+
+
+def apply_joint_limits(model: mujoco.MjModel, physics: PhysicsConfig) -> None:
+    """Every hinge limit's solref as `physics.joint_limits` asks ("mujoco": as compiled, the free joints have none)."""
+    if physics.joint_limits == "stiff":
+        model.jnt_solref[model.jnt_type == mujoco.mjtJoint.mjJNT_HINGE] = (2.0 * physics.timestep, 1.0)
 
 
 def build_world(cfg: EnvConfig) -> World:
@@ -98,7 +113,9 @@ def build_world(cfg: EnvConfig) -> World:
             spec.attach(child, prefix=f"{_PREFIX[team]}{i}/", frame=frame)
 
     model = spec.compile()
-    agents = [_index_agent(model, team, i) for team in TEAMS for i in range(cfg.team_sizes[team])]
+    apply_joint_limits(model, cfg.physics)
+    agents = [_index_agent(model, team, i, cfg.agent_config(team).target)
+              for team in TEAMS for i in range(cfg.team_sizes[team])]
     size_of = lambda bit: mujoco.mj_stateSize(model, bit)  # noqa: E731
     qpos_offset = size_of(mujoco.mjtState.mjSTATE_TIME)
     qvel_offset = qpos_offset + size_of(mujoco.mjtState.mjSTATE_QPOS)
@@ -106,7 +123,7 @@ def build_world(cfg: EnvConfig) -> World:
     return World(model=model, agents=agents, qpos_offset=qpos_offset, qvel_offset=qvel_offset, nstate=nstate)
 
 
-def _index_agent(model: mujoco.MjModel, team: str, i: int) -> AgentIndex:
+def _index_agent(model: mujoco.MjModel, team: str, i: int, target: str) -> AgentIndex:
     prefix = f"{_PREFIX[team]}{i}/"
     root = model.joint(prefix + "root")
     joints = [j for j in range(model.njnt) if model.joint(j).name.startswith(prefix) and j != root.id]
@@ -114,6 +131,7 @@ def _index_agent(model: mujoco.MjModel, team: str, i: int) -> AgentIndex:
     qvel = np.concatenate([np.arange(root.dofadr[0], root.dofadr[0] + 6), model.jnt_dofadr[joints]])
     joint_names = [model.joint(j).name for j in joints]
     ctrl = np.array([model.actuator(name).id for name in joint_names])  # actuators are named like joints
+    joint_range = model.jnt_range[joints].copy()
     return AgentIndex(team=team, index=i, name=f"{_PREFIX[team].capitalize()}{i}", qpos=qpos, qvel=qvel, ctrl=ctrl,
-                      joint_range=model.jnt_range[joints].copy(), ctrl_range=model.actuator_ctrlrange[ctrl].copy(),
-                      torso=model.body(prefix + "torso").id)
+                      joint_range=joint_range, action_range=action_range(target, joint_range),
+                      ctrl_range=model.actuator_ctrlrange[ctrl].copy(), torso=model.body(prefix + "torso").id)

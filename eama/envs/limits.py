@@ -1,0 +1,130 @@
+"""How far joints pass their limits: a rollout measurement any arena and any policy can take.
+
+A PhysX articulation (the authors' simulator) holds a joint limit as a hard constraint; MuJoCo's
+limits are soft, so an arena can bend its bodies without saying so. `limit_excess` plays an env
+(random actions, or any `act(tensordict) -> tensordict`) and measures, per team, over the live
+agent-steps (the agent in play before and after the step):
+
+- excess: how far the agent's worst joint is past its limit after the control step, in degrees
+  and as a share of that joint's half-range (0 inside the range); p50 / p99 / max, and the share
+  of agent-steps past 5% and past 10% of the half-range;
+- hit speed: |joint velocity| at the physics step in which a joint crosses its limit from inside
+  (how hard joints arrive at their limits), p50 / p99;
+- deepest contact penetration [mm] on a sample of states, and physics resets.
+
+`python -m eama.envs.describe` prints it for random actions; scripts/limit_study.py compares
+settings and trained policies (docs/environment.md, the limits row).
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable, Optional
+
+import mujoco
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+
+from eama.envs.config import TEAMS
+
+Act = Callable[[TensorDictBase], TensorDictBase]
+
+
+def random_actions(env, seed: int = 0) -> Act:
+    """Uniform actions in [-1, 1] for every agent, from their own generator."""
+    g = torch.Generator().manual_seed(seed)
+
+    def act(td: TensorDictBase) -> TensorDictBase:
+        for team in TEAMS:
+            td[team, "action"] = torch.rand(env.action_spec[team, "action"].shape, generator=g) * 2 - 1
+        return td
+
+    return act
+
+
+def _quantile(x: torch.Tensor, q: float) -> float:
+    return float(torch.quantile(x, q)) if x.numel() else 0.0
+
+
+def limit_excess(env, steps: int = 300, act: Optional[Act] = None, seed: int = 0, penetration_every: int = 50) -> dict:
+    """Play `steps` control steps of `env` (finished worlds respawn, as in training) and measure how
+    far joints pass their limits (module docstring). Returns {"ants": {...}, "bugs": {...},
+    "physics_resets", "env_steps_per_s"}."""
+    if not isinstance(steps, int) or steps < 1:
+        raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
+    act = act or random_actions(env, seed)
+    lo, hi = env._joint_lo, env._joint_hi
+    half = (hi - lo) / 2
+    jq, jv = env.obs_builder.joint_qpos, env.obs_builder.joint_qvel
+    owner = env._joint_owner
+    B, A = env.num_envs, env.num_agents
+    agent_team = torch.cat([torch.full((env.team_sizes[t],), i) for i, t in enumerate(TEAMS)])
+    joint_team = agent_team[owner]
+    excess_share, excess_rad, hits = [], [], {t: [] for t in TEAMS}
+    deepest = 0.0
+    data = mujoco.MjData(env.world.model)
+    resets0 = env.physics_resets_total
+    td = env.reset()
+    start = time.perf_counter()
+    for t in range(steps):
+        td = act(td)
+        before = env.alive.clone()
+        q_before = env.sim.state_t[:, jq].clone()
+        td, _ = env.step_and_maybe_reset(td)
+        td = env.step_mdp(td)
+        sub = torch.from_numpy(env.sim._out_state)  # [B, substeps, nstate]: every physics step of this control step
+        qs, vs = sub[..., jq], sub[..., jv]
+        inside = (qs >= lo) & (qs <= hi)
+        was_inside = torch.cat([((q_before >= lo) & (q_before <= hi))[:, None], inside[:, :-1]], 1)
+        crossing = was_inside & ~inside
+        crossing &= before.gather(1, owner.expand(B, -1))[:, None]  # only agents in play
+        speed, team_of = vs.abs()[crossing], joint_team.expand_as(crossing)[crossing]
+        for i, team in enumerate(TEAMS):
+            hits[team].append(speed[team_of == i])
+        # The control step's end state; an agent eliminated in it is parked, so only agents in play after it count.
+        q = env.sim.state_t[:, jq]
+        rad = torch.clamp(torch.maximum(q - hi, lo - q), min=0)
+        worst = torch.zeros(B, A, dtype=rad.dtype).scatter_reduce(1, owner.expand(B, -1), rad / half, "amax")
+        worst_rad = torch.zeros(B, A, dtype=rad.dtype).scatter_reduce(1, owner.expand(B, -1), rad, "amax")
+        live = before & env.alive & ~td.get("physics_reset", torch.zeros(B, 1, dtype=torch.bool)).reshape(B, 1)
+        excess_share.append(torch.where(live, worst, math.nan))
+        excess_rad.append(torch.where(live, worst_rad, math.nan))
+        if penetration_every and t % penetration_every == 0:
+            for b in range(0, B, max(1, B // 8)):
+                mujoco.mj_setState(env.world.model, data, env.sim.state[b], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+                mujoco.mj_forward(env.world.model, data)
+                if data.ncon:
+                    deepest = max(deepest, float(-np.min(data.contact.dist[: data.ncon])))
+    rate = steps * B / (time.perf_counter() - start)
+    share, rad = torch.stack(excess_share), torch.stack(excess_rad)  # [T, B, A]
+    out: dict = {"physics_resets": env.physics_resets_total - resets0, "env_steps_per_s": rate,
+                 "deepest_penetration_mm": 1000.0 * deepest}
+    for i, team in enumerate(TEAMS):
+        s, r = share[..., agent_team == i].flatten(), rad[..., agent_team == i].flatten()
+        keep = ~torch.isnan(s)
+        s, deg = s[keep], torch.rad2deg(r[keep])
+        h = torch.cat(hits[team]) if hits[team] else torch.zeros(0, dtype=torch.float64)
+        out[team] = {"agent_steps": int(s.numel()),
+                     "excess_deg_p50": _quantile(deg, 0.5), "excess_deg_p99": _quantile(deg, 0.99),
+                     "excess_deg_max": float(deg.max()) if deg.numel() else 0.0,
+                     "excess_share_p99": _quantile(s, 0.99), "excess_share_max": float(s.max()) if s.numel() else 0.0,
+                     "past_5pct": float((s > 0.05).double().mean()) if s.numel() else 0.0,
+                     "past_10pct": float((s > 0.10).double().mean()) if s.numel() else 0.0,
+                     "hit_speed_p50": _quantile(h, 0.5), "hit_speed_p99": _quantile(h, 0.99)}
+    return out
+
+
+def format_excess(result: dict) -> list[str]:
+    """One line per team of `limit_excess`'s result."""
+    lines = []
+    for team in TEAMS:
+        r = result[team]
+        lines.append(f"  {team}: past the limit p50 {r['excess_deg_p50']:.2f} / p99 {r['excess_deg_p99']:.2f} / "
+                     f"max {r['excess_deg_max']:.2f} deg (max {100 * r['excess_share_max']:.1f}% of the half-range); "
+                     f"agent-steps past 5%: {100 * r['past_5pct']:.2f}%, past 10%: {100 * r['past_10pct']:.2f}%; "
+                     f"hit speed p50 {r['hit_speed_p50']:.1f} / p99 {r['hit_speed_p99']:.1f} rad/s")
+    return lines
+
+
+__all__ = ["limit_excess", "random_actions", "format_excess"]

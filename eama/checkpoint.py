@@ -10,6 +10,12 @@
 
 A checkpoint is written to a temporary file in the same folder, fsync'ed, then `os.replace`d
 over the target: a reader never sees a half-written file, even if the writer is killed.
+
+A checkpoint holds tensors and plain data only, and every read goes through `read_file`:
+`torch.load(weights_only=True)`, so a file whose pickle would call anything (a planted `exec`)
+is refused before any of it runs. The RNG states are stored as a tensor and plain lists; files
+written before that hold numpy's state as an array, which loads through an allowlist of numpy's
+array reconstruction only (`LEGACY_GLOBALS`).
 """
 from __future__ import annotations
 
@@ -33,6 +39,29 @@ TEAM_REQUIRED = ("arch", "model_kwargs", "model_state", "init_model_state")
 
 class CheckpointError(ValueError):
     """A checkpoint is missing, unreadable, of another format, or built for another scenario."""
+
+
+# What a checkpoint written before plain RNG states needs beyond tensors and plain data: numpy's
+# uint32 key array of its RNG state (an array of numbers; no object dtype is rebuilt by these).
+LEGACY_GLOBALS = [np._core.multiarray._reconstruct, np.ndarray, np.dtype, type(np.dtype(np.uint32))]
+
+
+def read_file(path: str | os.PathLike) -> Any:
+    """A .pt file's content, read without running any code it carries (module docstring);
+    CheckpointError naming the file when it cannot be read or holds anything but data."""
+    try:
+        with torch.serialization.safe_globals(LEGACY_GLOBALS):
+            return torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as err:
+        detail = str(err)
+        what = detail.split("Unsupported global: ")[1].split(" was not")[0] if "Unsupported global: " in detail else ""
+        if what:
+            raise CheckpointError(f"checkpoint {str(path)!r} holds code, not only data ({what}); refused without "
+                                  "running it (eama checkpoints hold tensors and plain data only)") from None
+        raise CheckpointError(f"checkpoint {str(path)!r} is corrupt or not a torch file: "
+                              f"{detail.splitlines()[0] if detail else type(err).__name__}") from None
+    except (RuntimeError, EOFError, zipfile.BadZipFile, OSError, ValueError) as err:
+        raise CheckpointError(f"checkpoint {str(path)!r} is corrupt or not a torch file: {err}") from None
 
 
 def run_label(path: str | Path) -> str:
@@ -89,10 +118,7 @@ def resolve_checkpoint_path(path: str | os.PathLike) -> Path:
 def load_checkpoint(path: str | os.PathLike, scenario: str | None = None, teams: list[str] | None = None) -> dict:
     """Load and check a checkpoint; `scenario` / `teams` (if given) must match. Raises CheckpointError."""
     p = resolve_checkpoint_path(path)
-    try:
-        ckpt = torch.load(p, map_location="cpu", weights_only=False)
-    except (RuntimeError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, OSError, ValueError) as err:
-        raise CheckpointError(f"checkpoint {str(p)!r} is corrupt or not a torch file: {err}") from None
+    ckpt = read_file(p)
     check_checkpoint(ckpt, scenario, teams, where=str(p))
     ckpt["_path"] = str(p)
     return ckpt
@@ -175,13 +201,27 @@ def env_overrides(ckpt: dict) -> dict[str, Any]:
 
 
 def rng_state() -> dict[str, Any]:
-    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+    """torch's, numpy's and python's global RNG states as a tensor and plain lists (loadable with
+    weights_only)."""
+    name, keys, pos, has_gauss, cached = np.random.get_state()
+    version, internal, gauss = random.getstate()
+    return {"torch": torch.get_rng_state(),
+            "numpy": {"bit_generator": str(name), "keys": torch.from_numpy(keys.astype(np.int64)), "pos": int(pos),
+                      "has_gauss": int(has_gauss), "cached_gaussian": float(cached)},
+            "python": [int(version), list(internal), gauss]}
 
 
 def set_rng_state(state: dict[str, Any]) -> None:
+    """Restore `rng_state()`'s states, or those of checkpoints written before it (numpy's and
+    python's own tuples)."""
     torch.set_rng_state(state["torch"])
-    np.random.set_state(state["numpy"])
-    random.setstate(state["python"])
+    npy = state["numpy"]
+    if isinstance(npy, dict):
+        npy = (npy["bit_generator"], np.asarray(npy["keys"], dtype=np.int64).astype(np.uint32), npy["pos"],
+               npy["has_gauss"], npy["cached_gaussian"])
+    np.random.set_state(npy)
+    version, internal, gauss = state["python"]
+    random.setstate((version, tuple(internal), gauss))
 
 
 def team_model(ckpt: dict, team: str, which: str = "model_state") -> tuple[torch.nn.Module, str]:

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import torch
 
+from eama.checkpoint import read_file
 from eama.study_folders import is_finished
 
 RUN_FILES = ("config.json", "metrics.csv", "summary.json", "provenance.json", "curves.png", "episode_strip.png")
@@ -40,7 +41,7 @@ def finished(run: Path) -> bool:
 
 def export_weights(src: Path, dest: Path) -> None:
     """The checkpoint without optimiser states (it still loads for evaluate / cross-play / attribution)."""
-    ck = torch.load(src, map_location="cpu", weights_only=False)
+    ck = read_file(src)
     for entry in ck.get("teams", {}).values():
         for key in DROPPED:
             entry.pop(key, None)
@@ -57,7 +58,7 @@ def export_weights(src: Path, dest: Path) -> None:
 
 
 def checkpoint_epoch(path: Path) -> int:
-    return int(torch.load(path, map_location="cpu", weights_only=False)["counters"]["epoch"])
+    return int(read_file(path)["counters"]["epoch"])
 
 
 def copy_run_files(run: Path, target: Path) -> None:

@@ -1,0 +1,91 @@
+"""Checkpoints cannot run code: every .pt eama reads goes through weights_only loading; a planted
+payload is refused before it runs; old checkpoints (numpy RNG state arrays) still load."""
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from eama.checkpoint import FORMAT, CheckpointError, load_checkpoint, read_file, rng_state, set_rng_state
+from eama.results import checkpoint_epoch
+
+ROOT = Path(__file__).resolve().parents[1]
+COMMITTED = ROOT / "results/laptop-2a1b/mat-authors-s0/checkpoints/last.pt"
+
+
+class _Planted:
+    """Pickles as a call of exec: unpickling it would write the marker file."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return exec, (f"open({str(self.marker)!r}, 'w').write('ran')",)
+
+
+def _minimal(**extra) -> dict:
+    return {"format": FORMAT, "scenario": "2a1b", "num_ants": 2, "num_bugs": 1, "config": {}, "teams": {}, **extra}
+
+
+def test_a_planted_payload_is_refused_before_it_runs(tmp_path):
+    marker = tmp_path / "ran.txt"
+    path = tmp_path / "evil.pt"
+    torch.save(_minimal(counters={"epoch": 3}, extra=_Planted(marker)), path)
+    # The payload is real: an unrestricted load runs it.
+    torch.load(path, weights_only=False)
+    assert marker.read_text() == "ran"
+    marker.unlink()
+    for load in (load_checkpoint, read_file, checkpoint_epoch):  # evaluate/attribute/cross-play/resume, and export
+        with pytest.raises(CheckpointError, match=r"holds code, not only data \(GLOBAL (builtins\.)?exec\); refused") as err:
+            load(path)
+        assert "\n" not in str(err.value) and str(path) in str(err.value)
+        assert not marker.exists()
+
+
+def test_a_file_that_is_not_a_checkpoint_is_named(tmp_path):
+    path = tmp_path / "notes.pt"
+    path.write_text("not a torch file")
+    with pytest.raises(CheckpointError, match=r"notes.pt' is corrupt or not a torch file") as err:
+        load_checkpoint(path)
+    assert "\n" not in str(err.value)
+
+
+def test_new_rng_states_are_plain_data_and_restore_every_stream(tmp_path):
+    np.random.seed(7)
+    random.seed(7)
+    torch.manual_seed(7)
+    np.random.rand(5)  # move every stream off its seed
+    random.random()
+    state = rng_state()
+    expect = (np.random.rand(4), [random.random() for _ in range(3)], torch.rand(2), np.random.randn())
+    path = tmp_path / "last.pt"
+    torch.save(_minimal(rng=state), path)
+    loaded = torch.load(path, weights_only=True)  # no allowlist needed
+    np.random.seed(0)
+    random.seed(0)
+    torch.manual_seed(0)
+    set_rng_state(loaded["rng"])
+    got = (np.random.rand(4), [random.random() for _ in range(3)], torch.rand(2), np.random.randn())
+    assert np.array_equal(got[0], expect[0]) and got[1] == expect[1] and torch.equal(got[2], expect[2])
+    assert got[3] == expect[3]
+
+
+def test_old_rng_states_still_load_and_restore(tmp_path):
+    """Checkpoints written before plain RNG states stored numpy's and python's own tuples."""
+    np.random.seed(3)
+    random.seed(3)
+    old = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+    expect = (np.random.rand(3), random.random())
+    path = tmp_path / "old.pt"
+    torch.save(_minimal(rng=old), path)
+    ck = load_checkpoint(path)
+    set_rng_state(ck["rng"])
+    assert np.array_equal(np.random.rand(3), expect[0]) and random.random() == expect[1]
+
+
+@pytest.mark.skipif(not COMMITTED.is_file(), reason="the committed checkpoint is not in this tree")
+def test_committed_checkpoints_load_safely():
+    ck = load_checkpoint(COMMITTED)
+    assert ck["scenario"] == "2a1b" and set(ck["teams"]) == {"ants", "bugs"}
+    assert isinstance(ck["rng"]["numpy"], tuple)  # the old format, through the numpy allowlist

@@ -176,7 +176,8 @@ class Experiment:
             self._restore(self.resume_ckpt)
 
     def _setup_run_folder(self) -> None:
-        self.run_dir = make_run_dir(self.cfg, self.resume_ckpt)  # only now, with everything built and checked
+        # only now, with everything built and checked; the writer lock is held until `close`
+        self.run_dir, self._writer_lock = make_run_dir(self.cfg, self.resume_ckpt)
         self.metrics_log = MetricsLog(self.run_dir, self.cfg, self.counters)
 
     def _restore(self, ck: dict) -> None:
@@ -259,7 +260,20 @@ class Experiment:
     def run(self) -> dict[str, Any]:
         """Train every phase not yet done, evaluating at each phase end; write curves, video and
         summary.json. A resumed run first redoes a phase-end evaluation a kill interrupted, and a
-        resumed finished run leaves a complete summary.json as it is."""
+        resumed finished run leaves a complete summary.json as it is. The run folder's writer lock
+        is released at the end, however the run ends."""
+        try:
+            return self._run()
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        """Release the run folder's writer lock (another process may then resume the run)."""
+        lock = getattr(self, "_writer_lock", None)
+        if lock is not None:
+            lock.release()
+
+    def _run(self) -> dict[str, Any]:
         c = self.counters
         if self.phase_results is None:
             self.phase_results = phase_results_from_metrics(self.run_dir, self.phases, c, self.cfg.eval.episodes)

@@ -5,6 +5,7 @@ writes, summary.json and the phase records of older checkpoints.
     <run>/metrics.csv                long-format metrics (eama.metrics_log)
     <run>/checkpoints/<name>.pt      last.pt every train.checkpoint_every epochs, one per phase end
     <run>/summary.json               written last: its presence means the run finished
+    <run>/.writer.lock               held (fcntl) by the one process training the run (`WriterLock`)
 
 Policy (docs/training.md "Run folders"): a run folder is never overwritten; `resume=` continues the
 folder that holds the checkpoint, wherever it was moved, and only from its newest checkpoint.
@@ -30,6 +31,47 @@ SUMMARY = "summary.json"
 
 class RunDirError(FileExistsError):
     """The run folder exists and is not empty (runs are never overwritten)."""
+
+
+class RunLockedError(RunDirError):
+    """Another process is training this run folder (one writer per run)."""
+
+
+WRITER_LOCK = ".writer.lock"
+
+
+class WriterLock:
+    """One writer per run folder: an exclusive fcntl lock on <run>/.writer.lock, taken before the
+    process writes anything there and held until `release` (or the process ends: the kernel frees the
+    lock of a dead process, so a stale lock file is simply taken over). The file names the holder."""
+
+    def __init__(self, run_dir: Path) -> None:
+        import fcntl
+
+        self.path = Path(run_dir) / WRITER_LOCK
+        f = open(self.path, "a+")
+        try:
+            fcntl.lockf(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.seek(0)
+            holder = f.read().strip() or "a process that has not named itself yet"
+            f.close()
+            raise RunLockedError(f"run folder {str(run_dir)!r} is being trained by another process ({holder}); one "
+                                 "writer per run: wait for it to end, or stop it (SIGTERM stops it after its epoch, "
+                                 "last.pt written) and resume then") from None
+        f.seek(0)
+        f.truncate()
+        f.write(f"host {os.uname().nodename} pid {os.getpid()} since {_dt.datetime.now().isoformat(timespec='seconds')}\n")
+        f.flush()
+        self._file = f
+
+    def release(self) -> None:
+        import fcntl
+
+        if self._file is not None:
+            fcntl.lockf(self._file, fcntl.LOCK_UN)
+            self._file.close()
+            self._file = None
 
 
 def check_resume_overrides(overrides: list[str]) -> None:
@@ -111,8 +153,9 @@ def planned_run_dir(cfg: Config, resume_ckpt: dict | None) -> Path | None:
     return None
 
 
-def make_run_dir(cfg: Config, resume_ckpt: dict | None) -> Path:
-    """Create the run folder (and its checkpoints/); a resumed one loses its stale temp files."""
+def make_run_dir(cfg: Config, resume_ckpt: dict | None) -> tuple[Path, WriterLock]:
+    """Create the run folder (and its checkpoints/) and take its writer lock (RunLockedError when another
+    process holds it); a resumed one then loses its stale temp files."""
     p = planned_run_dir(cfg, resume_ckpt)  # checked again: it may have filled up while the models were built
     if p is None:
         base = Path(cfg.runs_root) / run_name(cfg)
@@ -124,10 +167,12 @@ def make_run_dir(cfg: Config, resume_ckpt: dict | None) -> Path:
                 break
             except FileExistsError:
                 p, i = Path(f"{base}-{i}"), i + 1
+    p.mkdir(parents=True, exist_ok=True)
+    lock = WriterLock(p)  # before anything is written or removed there
     (p / "checkpoints").mkdir(parents=True, exist_ok=True)
     if resume_ckpt is not None:
         remove_temp_files(p)
-    return p
+    return p, lock
 
 
 def remove_temp_files(run_dir: Path) -> None:
@@ -212,6 +257,6 @@ def phase_results_from_metrics(run_dir: Path, phases: list[dict], counters: dict
     return out
 
 
-__all__ = ["RunDirError", "SUMMARY", "check_resume_overrides", "load_resumable", "make_run_dir", "phase_results_from_metrics",
-           "planned_run_dir", "read_summary", "resume_run_dir",
+__all__ = ["RunDirError", "RunLockedError", "WriterLock", "SUMMARY", "check_resume_overrides", "load_resumable",
+           "make_run_dir", "phase_results_from_metrics", "planned_run_dir", "read_summary", "resume_run_dir",
            "relocate_summary", "remove_temp_files", "run_name", "write_atomic", "write_summary"]

@@ -1,9 +1,11 @@
-"""Stop a run cleanly on SIGTERM or SIGUSR1: what a scheduler sends before it kills a job (SLURM's
-time limit, `scancel --signal=USR1`, `#SBATCH --signal=USR1@120` for a job step; a shell's `kill`).
+"""Stop a run cleanly on SIGTERM, SIGUSR1 or SIGINT: what a scheduler sends before it kills a job (SLURM's
+time limit, `scancel --signal=USR1`, `#SBATCH --signal=USR1@120` for a job step; a shell's `kill`),
+and Ctrl-C.
 The run finishes the epoch it is in, writes last.pt (no summary.json; a signal during the last
 phase's evaluation lets the run finish instead) and the command exits with 128 + the signal's
 number, so a sequential sweep stops there and the same command resumes it with nothing lost. A
-second signal acts as it would have without eama (SIGTERM: the process ends at once)."""
+second signal acts as it would have without eama (SIGTERM: the process ends at once; Ctrl-C:
+KeyboardInterrupt)."""
 from __future__ import annotations
 
 import contextlib
@@ -12,7 +14,9 @@ import signal
 import threading
 from typing import Callable, Iterator
 
-STOP_SIGNALS = (signal.SIGTERM, signal.SIGUSR1)
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGUSR1, signal.SIGINT)
+# The handlers a signal has when nobody installed one: Python's own for SIGINT (KeyboardInterrupt).
+_UNTOUCHED = {signal.SIGINT: (signal.SIG_DFL, signal.default_int_handler)}
 _received: int | None = None  # a signal is sent to the process: the command line asks here after its run
 
 
@@ -24,7 +28,7 @@ def received() -> int | None:
 
 @contextlib.contextmanager
 def stop_on_signals(request_stop: Callable[[str, int], None]) -> Iterator[None]:
-    """Within the block, the first SIGTERM / SIGUSR1 calls `request_stop(reason, signum)`, and the
+    """Within the block, the first SIGTERM / SIGUSR1 / SIGINT calls `request_stop(reason, signum)`, and the
     handlers that were there before come back at once (a second signal acts as before). Signals
     whose handler someone else installed (a launcher, a test runner) are left to it; outside the
     main thread (where Python cannot install handlers) nothing changes."""
@@ -51,7 +55,7 @@ def stop_on_signals(request_stop: Callable[[str, int], None]) -> Iterator[None]:
                         "again to stop at once)\n".encode())
 
     for s in STOP_SIGNALS:
-        if signal.getsignal(s) == signal.SIG_DFL:
+        if signal.getsignal(s) in _UNTOUCHED.get(s, (signal.SIG_DFL,)):
             previous[s] = signal.signal(s, handler)
     try:
         yield

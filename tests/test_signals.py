@@ -46,6 +46,17 @@ def test_first_signal_asks_once_then_the_old_handlers_are_back(default_handlers)
     assert signals.received() is None
 
 
+def test_ctrl_c_asks_once_then_python_s_keyboard_interrupt_is_back(default_handlers):
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # as Python starts
+    asked = []
+    with signals.stop_on_signals(lambda reason, signum: asked.append((reason, signum))):
+        os.kill(os.getpid(), signal.SIGINT)  # no KeyboardInterrupt: the run is asked to stop
+        assert _wait_for(lambda: asked)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # a second Ctrl-C interrupts
+    assert asked == [("SIGINT received", signal.SIGINT)] and signals.received() == signal.SIGINT
+    assert signals.exit_code(signal.SIGINT) == 130
+
+
 def test_a_handler_someone_else_installed_is_left_to_it(default_handlers):
     theirs = []
     mine = lambda signum, frame: theirs.append(signum)  # noqa: E731
@@ -70,12 +81,14 @@ def test_outside_the_main_thread_nothing_changes(default_handlers):
     t = threading.Thread(target=body)
     t.start()
     t.join()
-    assert seen == [[signal.SIG_DFL, signal.SIG_DFL]]
+    assert seen == [[signal.SIG_DFL] * len(signals.STOP_SIGNALS)]
 
 
-def test_sigterm_to_the_whole_job_stops_a_run_with_collector_workers_cleanly(tmp_path):
-    """A scheduler signals every process of a job: the collector workers ignore it, the run ends its
-    epoch with last.pt written and exits 143 (without that, the workers die and the epoch is lost)."""
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_to_the_whole_job_stops_a_run_with_collector_workers_cleanly(tmp_path, sig):
+    """A scheduler signals every process of a job (SIGTERM), a terminal's Ctrl-C the whole foreground
+    group (SIGINT): the collector workers ignore it, the run ends its epoch with last.pt written and
+    exits 128 + the signal (without that, the workers die and the epoch is lost), with no traceback."""
     import torch
 
     from eama.metrics_log import read_metrics
@@ -94,12 +107,13 @@ def test_sigterm_to_the_whole_job_stops_a_run_with_collector_workers_cleanly(tmp
 
     try:
         assert _wait_for(lambda: logged() >= 1 or p.poll() is not None, timeout=240), "no epoch logged"
-        os.killpg(p.pid, signal.SIGTERM)  # the run and its two workers
+        os.killpg(p.pid, sig)  # the run and its two workers
         _, err = p.communicate(timeout=240)
     finally:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
-    assert p.returncode == 128 + signal.SIGTERM, err[-3000:]
+    assert p.returncode == 128 + sig, err[-3000:]
+    assert "Traceback" not in err and f"{signal.Signals(sig).name} received: stopping after this epoch" in err
     assert not (run / "summary.json").exists()
     epoch = logged()
     assert 1 <= epoch < 40

@@ -430,7 +430,7 @@ def test_parallel_runs_of_one_name_never_share_a_folder(tmp_path, monkeypatch):
 
     def job():
         barrier.wait()
-        made.append(rf.make_run_dir(cfg, None))
+        made.append(rf.make_run_dir(cfg, None)[0])
 
     threads = [threading.Thread(target=job) for _ in range(8)]
     for t in threads:

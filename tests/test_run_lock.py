@@ -1,0 +1,65 @@
+"""One writer per run folder: a second start or resume is refused in one line naming the holder, before
+it writes or removes anything; the lock of a dead holder is taken over."""
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from eama.config import Config
+from eama.run_folder import WRITER_LOCK, RunLockedError, WriterLock, make_run_dir
+
+ROOT = Path(__file__).resolve().parents[1]
+HOLD = ("import sys, time; from eama.run_folder import WriterLock; lock = WriterLock(sys.argv[1]); "
+        "print('held', flush=True); time.sleep(120)")
+
+
+@pytest.fixture
+def holder(tmp_path):
+    """A separate process holding the writer lock of tmp_path/run (fcntl locks are per process)."""
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True)
+    proc = subprocess.Popen([sys.executable, "-c", HOLD, str(run)], stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        assert proc.stdout.readline().strip() == "held"
+        yield run, proc
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def test_a_second_writer_is_refused_naming_the_holder(holder):
+    run, proc = holder
+    stale = run / "checkpoints" / ".last.pt.abc.tmp"  # the holder's checkpoint being written
+    stale.write_bytes(b"in flight")
+    cfg = Config()
+    with pytest.raises(RunLockedError, match=rf"run folder '{run}' is being trained by another process "
+                                             rf"\(host \S+ pid {proc.pid} since ") as err:
+        make_run_dir(cfg, {"_path": str(run / "checkpoints" / "last.pt")})  # as a resume= of that run would
+    assert "\n" not in str(err.value)
+    assert stale.read_bytes() == b"in flight"  # nothing of the holder's was removed
+
+
+def test_the_lock_of_a_dead_holder_is_taken_over(holder):
+    run, proc = holder
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    lock = WriterLock(run)  # the kernel freed the dead process's lock; the file names the new holder
+    assert f"pid {os.getpid()} " in (run / WRITER_LOCK).read_text()
+    lock.release()
+    WriterLock(run).release()  # released: taken again at once
+
+
+def test_make_run_dir_holds_the_lock_until_released(tmp_path):
+    cfg = Config()
+    cfg.run_dir = str(tmp_path / "fresh")
+    run, lock = make_run_dir(cfg, None)
+    probe = subprocess.run([sys.executable, "-c", HOLD.replace("time.sleep(120)", "pass"), str(run)], cwd=ROOT,
+                           capture_output=True, text=True)
+    assert probe.returncode != 0 and "is being trained by another process" in probe.stderr
+    lock.release()
+    probe = subprocess.run([sys.executable, "-c", HOLD.replace("time.sleep(120)", "pass"), str(run)], cwd=ROOT,
+                           capture_output=True, text=True)
+    assert probe.returncode == 0 and probe.stdout.strip() == "held"

@@ -255,6 +255,8 @@ class Config:
             else:
                 if counts != (s.num_ants, s.num_bugs):
                     errs.append(f"scenario.name={s.name!r} disagrees with num_ants={s.num_ants}, num_bugs={s.num_bugs}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2 ** 32:
+            errs.append(f"seed={self.seed!r}: expected an integer in [0, 2**32 - 1] (numpy's seed range)")
         if self.profile not in PROFILES:
             errs.append(f"profile={self.profile!r} unknown; expected one of {list(PROFILES)}")
         elif self.arena_revision is not None:

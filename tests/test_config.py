@@ -130,6 +130,10 @@ def test_overrides_mean_what_they_say():
     (["logger.print_every=-1"], ConfigError, "logger.print_every must be >= 0"),
     (["teams.bugs.mlp.hidden=[]"], ConfigError, "teams.bugs.mlp.hidden must be a non-empty list"),
     (["device=cuda"], ConfigError, "device='cuda': models, learner and arena run on the CPU"),
+    (["seed=-1"], ConfigError, r"seed=-1: expected an integer in \[0, 2\*\*32 - 1\]"),
+    (["seed=4294967296"], ConfigError, r"seed=4294967296: expected an integer in \[0, 2\*\*32 - 1\]"),
+    (["arena_revision=7"], ConfigError, r"arena_revision=7: unknown arena revision 7 of profile 'authors'; expected one of \[1, 2\]"),
+    (["profile=paper", "arena_revision=0"], ConfigError, r"unknown arena revision 0 of profile 'paper'"),
 ])
 def test_bad_inputs_fail_clearly(overrides, exc, match):
     with pytest.raises(exc, match=match):

@@ -1,4 +1,4 @@
-"""`python -m eama.bench env scenario=3a2b num_envs=1024 [profile=authors|paper] [baseline=true] [scaling=false]`
+"""`python -m eama.bench env scenario=3a2b num_envs=1024 [profile=authors|paper] [revision=N] [baseline=true] [scaling=false]`
 
 Measures
 - env_steps_per_s: `SumoEnv.step` with TensorDicts in and out (fixed random actions),
@@ -28,7 +28,7 @@ from eama.cli import parse_overrides, require
 
 DEFAULTS = {"scenario": "3a2b", "num_envs": 1024, "steps": 40, "warmup": 5, "seed": 0, "nthread": 2,
             "baseline": True, "baseline_workers": 2, "baseline_steps": 200, "scaling": False,
-            "single": False, "profile": "authors"}
+            "single": False, "profile": "authors", "revision": 0}  # revision 0: the profile's latest
 
 
 def _machine() -> str:
@@ -40,10 +40,10 @@ def _peak_rss_mb() -> float:
 
 
 def measure(scenario: str, num_envs: int, steps: int, warmup: int, seed: int, nthread: int, rounds: int = 5,
-            profile: str = "authors") -> dict:
+            profile: str = "authors", revision: int | None = None) -> dict:
     from eama.envs import make_env
 
-    env = make_env(scenario, num_envs=num_envs, seed=seed, profile=profile, physics__nthread=nthread)
+    env = make_env(scenario, num_envs=num_envs, seed=seed, profile=profile, revision=revision, physics__nthread=nthread)
     td = env.rand_action(env.reset())
     for _ in range(warmup):
         env.step(td)
@@ -60,24 +60,26 @@ def measure(scenario: str, num_envs: int, steps: int, warmup: int, seed: int, nt
             env.sim.step()  # the bare C stepping, nothing else
         raw_rates.append(per_round * num_envs / (time.perf_counter() - start))
     env_rate, raw_rate = statistics.median(env_rates), statistics.median(raw_rates)
-    return {"scenario": scenario, "profile": profile, "num_envs": num_envs, "env_steps_per_s": round(env_rate, 1),
+    return {"scenario": scenario, "profile": profile, "revision": env.cfg.revision,
+            "num_envs": num_envs, "env_steps_per_s": round(env_rate, 1),
             "raw_steps_per_s": round(raw_rate, 1), "ratio": round(env_rate / raw_rate, 3),
             "peak_rss_mb": round(_peak_rss_mb(), 1)}
 
 
-def _make_single(scenario: str, seed: int, profile: str = "authors"):
+def _make_single(scenario: str, seed: int, profile: str = "authors", revision: int | None = None):
     from eama.envs import make_env
 
-    return make_env(scenario, num_envs=1, seed=seed, profile=profile, physics__nthread=1)
+    return make_env(scenario, num_envs=1, seed=seed, profile=profile, revision=revision, physics__nthread=1)
 
 
-def measure_baseline(scenario: str, workers: int, steps: int, seed: int, profile: str = "authors") -> float:
+def measure_baseline(scenario: str, workers: int, steps: int, seed: int, profile: str = "authors",
+                     revision: int | None = None) -> float:
     """env-steps/s of ParallelEnv(workers x single-env instances)."""
     from functools import partial
 
     from torchrl.envs import ParallelEnv
 
-    env = ParallelEnv(workers, partial(_make_single, scenario, seed, profile))
+    env = ParallelEnv(workers, partial(_make_single, scenario, seed, profile, revision))
     try:
         td = env.rand_action(env.reset())
         for _ in range(5):
@@ -98,19 +100,26 @@ def main(overrides: list[str]) -> None:
     from eama.envs import parse_scenario
 
     parse_scenario(args["scenario"])  # ValueError naming the expected form
+    revision = args["revision"] or None
+    from eama.envs import PROFILES
+
+    if args["profile"] not in PROFILES:
+        raise ValueError(f"{prog}: profile={args['profile']!r} unknown; expected one of {list(PROFILES)}")
+    PROFILES[args["profile"]].check_revision(revision)
     torch.set_num_threads(1)  # the simulation threads own the cores
     if args["single"]:  # child mode for the scaling table
         print(json.dumps(measure(args["scenario"], args["num_envs"], args["steps"], args["warmup"], args["seed"],
-                                 args["nthread"], profile=args["profile"])))
+                                 args["nthread"], profile=args["profile"], revision=revision)))
         return
     print(f"machine: {_machine()}")
     result = measure(args["scenario"], args["num_envs"], args["steps"], args["warmup"], args["seed"], args["nthread"],
-                     profile=args["profile"])
-    print(f"{args['scenario']} ({args['profile']} profile) x {args['num_envs']} envs: env {result['env_steps_per_s']:.0f} steps/s, "
+                     profile=args["profile"], revision=revision)
+    print(f"{args['scenario']} ({args['profile']} profile, revision {result['revision']}) x {args['num_envs']} envs: "
+          f"env {result['env_steps_per_s']:.0f} steps/s, "
           f"raw {result['raw_steps_per_s']:.0f} steps/s, ratio {result['ratio']:.2f}")
     if args["baseline"]:
         base = measure_baseline(args["scenario"], args["baseline_workers"], args["baseline_steps"], args["seed"],
-                                args["profile"])
+                                args["profile"], revision)
         result["baseline_parallelenv_steps_per_s"] = round(base, 1)
         result["baseline_workers"] = args["baseline_workers"]
         result["speedup_vs_parallelenv"] = round(result["env_steps_per_s"] / base, 2)
@@ -122,7 +131,8 @@ def main(overrides: list[str]) -> None:
         cases += [(s, args["num_envs"]) for s in ("2a1b", "3a1b", "4a3b")]
         for scenario, n in cases:
             cmd = [sys.executable, "-m", "eama.bench", "env", "single=true", f"scenario={scenario}", f"num_envs={n}",
-                   f"steps={args['steps']}", f"nthread={args['nthread']}", f"profile={args['profile']}"]
+                   f"steps={args['steps']}", f"nthread={args['nthread']}", f"profile={args['profile']}",
+                   f"revision={args['revision']}"]
             child = subprocess.run(cmd, capture_output=True, text=True)  # a process each: its own peak RSS
             if child.returncode != 0:
                 last = (child.stderr.strip().splitlines() or ["no output"])[-1]

@@ -88,10 +88,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--envs", type=int, default=64)
     parser.add_argument("--steps", type=int, default=500)
     parser.add_argument("--quick", action="store_true", help="only the revisions and the stiff 1/240 row")
+    parser.add_argument("--rows", default=None, help="only these rows of SETTINGS, by index (e.g. 0,6,10)")
     parser.add_argument("--json", default=None)
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     rows = [SETTINGS[i] for i in QUICK] if args.quick else SETTINGS
+    if args.rows:
+        rows = [SETTINGS[int(i)] for i in args.rows.split(",")]
     print(f"3a2b, {args.envs} envs x {args.steps} steps per cell; {platform.machine()}, "
           f"{__import__('os').cpu_count()} cores, mujoco {mujoco.__version__}", flush=True)
     print("| setting | policy | ants past 5% / 10% | ants p99 / max [deg] | bugs past 5% / 10% | bugs p99 / max [deg] | "

@@ -145,7 +145,7 @@ def _authors_physics() -> PhysicsConfig:
     # The task steps 1/60 s with 2 substeps (1/120 s physics, 60 Hz control). In MuJoCo a joint
     # limit's stiffest time constant is 2 x timestep, and the joint overshoots it by about its speed
     # at impact x that: at 1/120 s (and 1/240 s) the bugs' hips still pass 5% of their half-range
-    # in 36% (2.6%) of random agent-steps. 1/600 s x 10 (the same 60 Hz control) holds every joint
+    # in 36% (2.5%) of random agent-steps. 1/600 s x 10 (the same 60 Hz control) holds every joint
     # within 5% in > 99.9% of agent-steps, random or trained (scripts/limit_study.py, docs/environment.md).
     return PhysicsConfig(timestep=1.0 / 600.0, substeps=10, joint_limits="stiff")
 

@@ -41,9 +41,34 @@ class CheckpointError(ValueError):
     """A checkpoint is missing, unreadable, of another format, or built for another scenario."""
 
 
-# What a checkpoint written before plain RNG states needs beyond tensors and plain data: numpy's
-# uint32 key array of its RNG state (an array of numbers; no object dtype is rebuilt by these).
-LEGACY_GLOBALS = [np._core.multiarray._reconstruct, np.ndarray, np.dtype, type(np.dtype(np.uint32))]
+# What checkpoints written before plain data need beyond tensors and plain data: numpy's uint32 key
+# array of their RNG state and numpy number scalars (formation metrics in phase results). Numbers
+# only: an object dtype, the one that could rebuild arbitrary objects, is not among them.
+_NUMBER_DTYPES = (np.uint32, np.float64, np.float32, np.int64, np.int32, np.bool_)
+LEGACY_GLOBALS = [np._core.multiarray._reconstruct, np._core.multiarray.scalar, np.ndarray, np.dtype,
+                  *(type(np.dtype(t)) for t in _NUMBER_DTYPES)]
+
+
+def plain_data(value: Any) -> Any:
+    """`value` with numpy scalars as Python numbers and numpy arrays as tensors (what a checkpoint
+    stores must load with weights_only and no allowlist), through dicts, lists and tuples."""
+    if isinstance(value, dict):
+        return {k: plain_data(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(plain_data(v) for v in value)
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return torch.from_numpy(value.copy())
+    return value
+
+
+def _unpickler_reason(detail: str) -> str:
+    """The restricted unpickler's own reason within torch's long message (its first line after
+    "WeightsUnpickler error:"), or the message's first line."""
+    tail = detail.split("WeightsUnpickler error:", 1)[-1]
+    lines = [line.strip() for line in tail.splitlines() if line.strip()]
+    return lines[0] if lines else type(detail).__name__
 
 
 def read_file(path: str | os.PathLike) -> Any:
@@ -53,13 +78,15 @@ def read_file(path: str | os.PathLike) -> Any:
         with torch.serialization.safe_globals(LEGACY_GLOBALS):
             return torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as err:
-        detail = str(err)
-        what = detail.split("Unsupported global: ")[1].split(" was not")[0] if "Unsupported global: " in detail else ""
-        if what:
-            raise CheckpointError(f"checkpoint {str(path)!r} holds code, not only data ({what}); refused without "
-                                  "running it (eama checkpoints hold tensors and plain data only)") from None
-        raise CheckpointError(f"checkpoint {str(path)!r} is corrupt or not a torch file: "
-                              f"{detail.splitlines()[0] if detail else type(err).__name__}") from None
+        reason = _unpickler_reason(str(err))
+        if reason.startswith("Unsupported global: "):  # a function or class to call: code
+            what = reason.removeprefix("Unsupported global: ").split(" was not")[0]
+        elif reason.startswith("Can only build") and "but got " in reason:  # an object of a class not allowed
+            what = reason.split("but got ")[1]
+        else:  # not a pickle the restricted reader understands: a broken or foreign file
+            raise CheckpointError(f"checkpoint {str(path)!r} is corrupt or not a torch file ({reason})") from None
+        raise CheckpointError(f"checkpoint {str(path)!r} holds code, not only data ({what}); refused without "
+                              "running it (eama checkpoints hold tensors and plain data only)") from None
     except (RuntimeError, EOFError, zipfile.BadZipFile, OSError, ValueError) as err:
         raise CheckpointError(f"checkpoint {str(path)!r} is corrupt or not a torch file: {err}") from None
 
@@ -90,6 +117,7 @@ def save_checkpoint(payload: dict, path: str | os.PathLike) -> Path:
         raise CheckpointError(f"not writing {str(path)!r}: model weights hold NaN/inf ({', '.join(bad[:4])}"
                               f"{', ...' if len(bad) > 4 else ''}); the previous checkpoint is left as it was")
     path.parent.mkdir(parents=True, exist_ok=True)
+    payload = plain_data(payload)
     with atomic_file(path, "wb") as f:
         torch.save(payload, f)
         f.flush()  # the whole checkpoint is in its temp file when a test kills the writer here

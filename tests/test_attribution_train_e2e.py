@@ -24,7 +24,8 @@ def test_single_mode_on_a_trained_checkpoint_uses_its_arena(run_dir, tmp_path, c
     main([f"checkpoint={run_dir}", "mode=single", "step=2", "episodes=8", "steps=4", f"out={out}",
           "progress=false", "deletion_random=2"])
     arrays, meta = load_npz(out / "attribution_single.npz")
-    assert meta["env_overrides"] == {"profile": "authors", "arena__episode_steps": 16} and meta["checkpoint_path"].endswith("last.pt")
+    assert meta["env_overrides"] == {"profile": "authors", "revision": 2, "arena__episode_steps": 16}
+    assert meta["checkpoint_path"].endswith("last.pt")
     assert arrays["stage1"].shape == (3, 8, 1, 3, 3) and arrays["stage3_via_q"].shape == (1, 3, 3, 16, 156)
     assert {"stage1.png", "stage2.png", "stage2_abs.png", "stage3_Ant0.png", "stage3_Ant2.png", "summary.txt",
             "meta.json"} <= {p.name for p in out.iterdir()}

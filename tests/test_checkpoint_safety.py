@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from eama.checkpoint import FORMAT, CheckpointError, load_checkpoint, read_file, rng_state, set_rng_state
+from eama.checkpoint import FORMAT, CheckpointError, load_checkpoint, read_file, rng_state, save_checkpoint, set_rng_state
 from eama.results import checkpoint_epoch
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -89,3 +89,23 @@ def test_committed_checkpoints_load_safely():
     ck = load_checkpoint(COMMITTED)
     assert ck["scenario"] == "2a1b" and set(ck["teams"]) == {"ants", "bugs"}
     assert isinstance(ck["rng"]["numpy"], tuple)  # the old format, through the numpy allowlist
+    every = sorted(ROOT.glob("results/**/*.pt"))
+    for path in every:  # numpy number scalars in older phase results load too
+        assert read_file(path)["format"] == FORMAT, path
+
+
+def test_saved_checkpoints_hold_plain_data_only(tmp_path):
+    """numpy numbers and arrays in a payload (formation metrics) are stored as Python numbers and
+    tensors: the file loads with weights_only and no allowlist; an object array is refused."""
+    path = tmp_path / "last.pt"
+    payload = _minimal(phase_results=[{"eval": {"eval/formation/spacing": np.float64(1.5), "n": np.int64(3)}}],
+                       grid=np.arange(4, dtype=np.float32), rng=rng_state())
+    save_checkpoint(payload, path)
+    ck = torch.load(path, weights_only=True)
+    ev = ck["phase_results"][0]["eval"]
+    assert type(ev["eval/formation/spacing"]) is float and ev["eval/formation/spacing"] == 1.5 and ev["n"] == 3
+    assert torch.equal(ck["grid"], torch.arange(4, dtype=torch.float32))
+    objects = tmp_path / "objects.pt"
+    torch.save(_minimal(extra=np.array([{"a": 1}], dtype=object)), objects)
+    with pytest.raises(CheckpointError, match="holds code, not only data"):
+        read_file(objects)

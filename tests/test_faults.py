@@ -302,8 +302,8 @@ def test_evaluate_refuses_mixed_arenas_unless_asked(tmp_path, capsys):
     same = other_arena("same.pt", arena__radius=4.5, physics__nthread=1)  # the default spelled out; speed only
     assert evaluate_checkpoints(ants, same, episodes=2, num_envs=2, video=False)["arena"]["from"] == "both"
     s = evaluate_checkpoints(ants, wide, episodes=2, num_envs=2, video=False, arena="bugs")
-    assert s["arena"] == {"from": "bugs", "env_overrides": {"profile": "authors", "arena__episode_steps": 16,
-                                                            "arena__radius": 5.0}}
+    assert s["arena"] == {"from": "bugs", "env_overrides": {"profile": "authors", "revision": 2,
+                                                            "arena__episode_steps": 16, "arena__radius": 5.0}}
     with pytest.raises(SystemExit, match="eama.evaluate: arena='both' unknown; expected 'ants' or 'bugs'"):
         main([f"ants={ants}", f"bugs={wide}", "arena=both", "video=false"])
     # No counted episode (every one cut short by a physics reset): null in strict JSON, never NaN.

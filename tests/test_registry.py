@@ -158,7 +158,10 @@ def test_a_stored_old_config_json_loads():
     assert cfg.env == {"arena": {"episode_steps": 16}, "physics": {"substeps": 2}} and cfg.teams.bugs.reward == "stage2"
     assert cfg.env_overrides() == {"arena__episode_steps": 16, "physics__substeps": 2}
     from eama.checkpoint import env_overrides
-    assert env_overrides({"config": old}) == {"profile": "authors", "arena__episode_steps": 16, "physics__substeps": 2}
+    # Written before revisions: revision 1 of its profile, in the config and in the arena it rebuilds.
+    assert cfg.arena_revision == 1
+    assert env_overrides({"config": old}) == {"profile": "authors", "revision": 1, "arena__episode_steps": 16,
+                                              "physics__substeps": 2}
     assert from_dict(cfg.to_dict()).to_dict() == cfg.to_dict()
 
 

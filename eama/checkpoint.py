@@ -116,12 +116,18 @@ def save_checkpoint(payload: dict, path: str | os.PathLike) -> Path:
     if bad:
         raise CheckpointError(f"not writing {str(path)!r}: model weights hold NaN/inf ({', '.join(bad[:4])}"
                               f"{', ...' if len(bad) > 4 else ''}); the previous checkpoint is left as it was")
-    path.parent.mkdir(parents=True, exist_ok=True)
     payload = plain_data(payload)
-    with atomic_file(path, "wb") as f:
-        torch.save(payload, f)
-        f.flush()  # the whole checkpoint is in its temp file when a test kills the writer here
-        faults.point("ckpt_write", (payload.get("counters") or {}).get("epoch", -1))  # test hook (eama.faults)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_file(path, "wb") as f:
+            torch.save(payload, f)
+            f.flush()  # the whole checkpoint is in its temp file when a test kills the writer here
+            faults.point("ckpt_write", (payload.get("counters") or {}).get("epoch", -1))  # test hook (eama.faults)
+    except (OSError, RuntimeError) as err:  # disk full, quota, a folder gone: torch wraps some as RuntimeError
+        reason = getattr(err, "strerror", None) or str(err).strip().splitlines()[-1]
+        kept = (f"the last good checkpoint {str(path)!r} is left as it was" if path.is_file()
+                else "no earlier checkpoint is there")
+        raise CheckpointError(f"could not write checkpoint {str(path)!r} ({reason}); {kept}") from None
     return path
 
 
@@ -257,8 +263,15 @@ def team_model(ckpt: dict, team: str, which: str = "model_state") -> tuple[torch
     from eama.models import build_model
 
     entry = ckpt["teams"][team]
-    model = build_model(entry["arch"], entry["model_kwargs"])
-    model.load_state_dict(entry[which])
+    where = ckpt.get("_path", "<in memory>")
+    try:
+        model = build_model(entry["arch"], entry["model_kwargs"])
+        model.load_state_dict(entry[which])
+    except (RuntimeError, TypeError, ValueError, KeyError) as err:  # e.g. hand-edited model_kwargs
+        first = str(err).strip().splitlines()
+        detail = "; ".join(line.strip() for line in first[:3]) if first else type(err).__name__
+        raise CheckpointError(f"checkpoint {where!r} team {team!r}: its {which} does not fit the {entry.get('arch')!r} "
+                              f"model its model_kwargs build ({detail})") from None
     return model, entry["arch"]
 
 

@@ -1,5 +1,6 @@
-"""Checkpoints cannot run code: every .pt eama reads goes through weights_only loading; a planted
-payload is refused before it runs; old checkpoints (numpy RNG state arrays) still load."""
+"""Checkpoint files: they cannot run code (every .pt eama reads goes through weights_only loading; a
+planted payload is refused before it runs; old checkpoints, numpy RNG state arrays and all, still load),
+and what goes wrong with one (a full disk, hand-edited model settings) is one line naming the file."""
 import random
 from pathlib import Path
 
@@ -109,3 +110,40 @@ def test_saved_checkpoints_hold_plain_data_only(tmp_path):
     torch.save(_minimal(extra=np.array([{"a": 1}], dtype=object)), objects)
     with pytest.raises(CheckpointError, match="holds code, not only data"):
         read_file(objects)
+
+
+def test_a_full_disk_is_one_line_naming_the_file_and_the_last_good_checkpoint(tmp_path, monkeypatch):
+    import eama.checkpoint as ckmod
+
+    path = tmp_path / "checkpoints" / "last.pt"
+    save_checkpoint(_minimal(counters={"epoch": 1}), path)
+    good = path.read_bytes()
+
+    def full(obj, f, *a, **k):
+        f.write(b"partial")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(ckmod.torch, "save", full)
+    with pytest.raises(CheckpointError) as err:
+        save_checkpoint(_minimal(counters={"epoch": 2}), path)
+    msg = str(err.value)
+    assert msg == (f"could not write checkpoint {str(path)!r} (No space left on device); the last good checkpoint "
+                   f"{str(path)!r} is left as it was")
+    assert err.value.__cause__ is None and err.value.__suppress_context__  # one error, not a chain of three
+    assert path.read_bytes() == good and sorted(p.name for p in path.parent.iterdir()) == ["last.pt"]
+
+
+@pytest.mark.skipif(not COMMITTED.is_file(), reason="the committed checkpoint is not in this tree")
+def test_model_kwargs_that_do_not_fit_the_weights_name_the_file_and_team():
+    from eama.checkpoint import team_model
+    from eama.evaluate import load_team_actor
+
+    ck = load_checkpoint(COMMITTED)
+    entry = dict(ck["teams"]["bugs"])
+    entry["model_kwargs"] = {**entry["model_kwargs"], "d_model": 32}  # hand-edited: the weights are d_model 64
+    ck["teams"] = {**ck["teams"], "bugs": entry}
+    for load in (team_model, load_team_actor):  # cross-play and attribution build teams through team_model too
+        with pytest.raises(CheckpointError, match=rf"checkpoint '{COMMITTED}' team 'bugs': its model_state does not fit "
+                                                  r"the 'mat' model its model_kwargs build \(") as err:
+            load(ck, "bugs")
+        assert "\n" not in str(err.value) and "size mismatch" in str(err.value)

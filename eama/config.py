@@ -386,8 +386,10 @@ def to_config(cfg: DictConfig | dict) -> Config:
     try:
         merged = OmegaConf.merge(schema, cfg)
         obj: Config = OmegaConf.to_object(merged)  # type: ignore[assignment]
-    except OmegaConfBaseException as err:
-        raise ConfigError(f"invalid configuration: {err}".strip()) from None
+    except OmegaConfBaseException as err:  # one line: OmegaConf's message, then the key it is about
+        msg = str(getattr(err, "msg", None) or err).strip().splitlines()[0]
+        key = getattr(err, "full_key", None)
+        raise ConfigError(f"invalid configuration: {msg}" + (f" (key {key})" if key else "")) from None
     for t in TEAMS:
         given = blocks.get(t, {})
         obj.team(t).options = {a: _model_options(a, given.get(a), f"teams.{t}.{a}") for a in archs}

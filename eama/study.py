@@ -188,15 +188,30 @@ def config_differences(saved: dict, now: dict) -> dict[str, tuple[Any, Any]]:
 
 
 def _saved_config(run_dir: Path) -> dict | None:
+    """The run's stored configuration (config.json, else its last checkpoint's), checked: StudyError
+    naming the file when it is not JSON or not a configuration this version can read."""
     p = run_dir / "config.json"
     if p.is_file():
-        return json.loads(p.read_text())
-    ck = run_dir / "checkpoints" / "last.pt"
-    if ck.is_file():
+        try:
+            saved = json.loads(p.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+            raise StudyError(f"{str(p)!r} is not JSON ({err}); fix it or move the run folder away") from None
+        if not isinstance(saved, dict):
+            raise StudyError(f"{str(p)!r} holds a {type(saved).__name__}, not a configuration; fix it or move the "
+                             "run folder away")
+    else:
+        ck = run_dir / "checkpoints" / "last.pt"
+        if not ck.is_file():
+            return None
         from eama.checkpoint import load_checkpoint
 
-        return load_checkpoint(ck)["config"]
-    return None
+        p, saved = ck, load_checkpoint(ck)["config"]
+    try:
+        from_dict(saved)
+    except ConfigError as err:
+        raise StudyError(f"{str(p)!r} is not a configuration this version can read ({err}); fix it or move the run "
+                         "folder away") from None
+    return saved
 
 
 # ------------------------------------------------------------------ one job

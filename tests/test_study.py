@@ -103,6 +103,29 @@ def test_prepare_run_places_checks_and_refuses(tmp_path):
     assert config_differences(same, physics) == {"env.physics.substeps": (None, 2)}  # the game's settings count
 
 
+def test_a_broken_config_json_in_the_pool_is_named_in_one_line(tmp_path):
+    """A config.json that is not JSON, or has a wrong-typed key, stops the sweep naming that file."""
+    cfg = _cfg(tmp_path, "+matchup=mat-cur_vs_mlp-cur", "seed=3")
+    run = tmp_path / "runs" / "2a1b" / "mat-cur_vs_mlp-cur-s3"
+    run.mkdir(parents=True)
+    path = run / "config.json"
+    path.write_text('{"seed": 3, "teams": ')  # torn
+    with pytest.raises(StudyError, match=rf"'{path}' is not JSON \(Expecting value: line 1") as err:
+        prepare_run(cfg)
+    assert "\n" not in str(err.value)
+    wrong = cfg.to_dict()
+    wrong["collector"]["num_envs"] = "many"
+    path.write_text(json.dumps(wrong))
+    with pytest.raises(StudyError, match=rf"'{path}' is not a configuration this version can read \(invalid "
+                                         r"configuration: Value 'many' of type 'str' could not be converted to "
+                                         r"Integer \(key collector.num_envs\)\)") as err:
+        prepare_run(cfg)
+    assert "\n" not in str(err.value)
+    path.write_text("[1, 2]")
+    with pytest.raises(StudyError, match=rf"'{path}' holds a list, not a configuration"):
+        prepare_run(cfg)
+
+
 def test_combined_study_fills_every_part_that_uses_the_run(tmp_path):
     cfg = compose_config(["+study=paper", "experiment=smoke", f"study.root={tmp_path}", "+matchup=mlp-cur_vs_mlp-cur"])
     plan = prepare_run(cfg)

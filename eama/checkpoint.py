@@ -22,7 +22,6 @@ from __future__ import annotations
 import os
 import pickle
 import random
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -87,8 +86,9 @@ def read_file(path: str | os.PathLike) -> Any:
             raise CheckpointError(f"checkpoint {str(path)!r} is corrupt or not a torch file ({reason})") from None
         raise CheckpointError(f"checkpoint {str(path)!r} holds code, not only data ({what}); refused without "
                               "running it (eama checkpoints hold tensors and plain data only)") from None
-    except (RuntimeError, EOFError, zipfile.BadZipFile, OSError, ValueError) as err:
-        raise CheckpointError(f"checkpoint {str(path)!r} is corrupt or not a torch file: {err}") from None
+    except Exception as err:  # noqa: BLE001 - anything a torn or foreign file makes the reader raise
+        raise CheckpointError(f"checkpoint {str(path)!r} is corrupt or not a torch file: "
+                              f"{str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__}") from None
 
 
 def run_label(path: str | Path) -> str:

@@ -103,7 +103,12 @@ def load_resumable(path: str) -> dict:
                               "a loose checkpoint)")
     last = p.parent / "last.pt"
     if last.exists() and last.resolve() != p:
-        ahead = load_checkpoint(last)["counters"]["epoch"]
+        try:
+            ahead = load_checkpoint(last)["counters"]["epoch"]
+        except (CheckpointError, KeyError, TypeError) as err:  # unreadable: it holds nothing to protect
+            ahead = -1
+            print(f"eama: {str(last)!r} is unreadable ({err}); resuming from {str(p)!r} as asked (the run's next "
+                  "checkpoint replaces it)", file=sys.stderr)
         if ahead > ck["counters"]["epoch"]:
             raise CheckpointError(f"resume={path!r} is at epoch {ck['counters']['epoch']} but this run's last.pt is "
                                   f"at epoch {ahead}: resuming would drop and overwrite the later results; resume "

@@ -63,3 +63,18 @@ def test_make_run_dir_holds_the_lock_until_released(tmp_path):
     probe = subprocess.run([sys.executable, "-c", HOLD.replace("time.sleep(120)", "pass"), str(run)], cwd=ROOT,
                            capture_output=True, text=True)
     assert probe.returncode == 0 and probe.stdout.strip() == "held"
+
+
+def test_a_corrupt_last_pt_does_not_block_resuming_an_intact_checkpoint_named_explicitly(smoke_run, tmp_path, capsys):
+    import shutil
+
+    from eama.run_folder import load_resumable
+
+    src = Path(smoke_run("scenario=2a1b", "arch=mlp")["run_dir"])
+    run = tmp_path / "copy"
+    shutil.copytree(src, run)
+    (run / "checkpoints" / "last.pt").write_bytes(b"torn by a full disk")
+    ck = load_resumable(str(run / "checkpoints" / "stage2.pt"))
+    assert ck["_path"].endswith("stage2.pt") and ck["counters"]["epoch"] > 0
+    err = capsys.readouterr().err
+    assert "last.pt' is unreadable (checkpoint " in err and "resuming from" in err and "stage2.pt' as asked" in err

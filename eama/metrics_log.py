@@ -107,14 +107,18 @@ def truncate_metrics(csv_path: Path, epoch: int, pending_eval: str | None = None
     `epoch`) and a torn last line: the resumed run logs them again. Rewritten atomically. Says so
     when the file ends before the checkpoint's epoch (rows lost with a copy made before it)."""
     rows, torn = _rows(csv_path)
+    parsed = [parse_row(r) for r in rows[1:]]
+    for i, (r, row) in enumerate(zip(rows[1:], parsed), start=2):  # a kill tears only the last line
+        if row is None:
+            raise ValueError(f"{csv_path}, line {i}: {','.join(r)!r} is not a row of {','.join(HEADER)}; resume "
+                             "drops nothing it cannot account for: fix or delete that line, then resume")
 
-    def keep_row(r: list[str]) -> bool:
-        row = parse_row(r)
-        if row is None or row[0] > epoch:
-            return False  # a line cut short by the kill, or logged after the checkpoint
+    def keep_row(r: list[str], row: tuple) -> bool:
+        if row[0] > epoch:
+            return False  # logged after the checkpoint
         return not (pending_eval and row[0] == epoch and r[2] == pending_eval and r[3].startswith("eval/"))
 
-    keep = rows[:1] + [r for r in rows[1:] if keep_row(r)]
+    keep = rows[:1] + [r for r, row in zip(rows[1:], parsed) if keep_row(r, row)]
     last = max((int(r[0]) for r in keep[1:]), default=0)
     if last < epoch:
         print(f"eama: {csv_path}: its last row is at epoch {last}, the checkpoint at {epoch}: epochs "

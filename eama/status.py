@@ -25,28 +25,34 @@ FLOCK = "hhqqi4x"  # Linux's struct flock: l_type, l_whence, l_start, l_len, l_p
 
 
 def lock_held(run_dir: Path) -> bool:
-    """True when another process holds the run's lock (eama.study.run_lock). Asked with F_GETLK, which
+    """True when another process holds the run's sweep lock (eama.study.run_lock) or its writer lock
+    (eama.run_folder.WriterLock). Asked with F_GETLK, which
     takes no lock: probing by taking it could make a job that starts at that moment skip its run. Call
     it from a process that holds no run lock (POSIX: closing the probe's descriptor would release it)."""
-    f = run_dir.parent / ".locks" / f"{run_dir.name}.lock"
-    if not f.is_file():
-        return False
-    probe = struct.pack(FLOCK, fcntl.F_WRLCK, 0, 0, 0, 0)  # the whole file, as lockf(LOCK_EX) locks it
-    with open(f, "rb") as fh:
-        try:
-            answer = fcntl.fcntl(fh, fcntl.F_GETLK, probe)
-        except OSError:
-            return False
-    return struct.unpack(FLOCK, answer)[0] != fcntl.F_UNLCK
+    from eama.run_folder import WRITER_LOCK
+
+    for f in (run_dir.parent / ".locks" / f"{run_dir.name}.lock", run_dir / WRITER_LOCK):  # a sweep's, a run's own
+        if not f.is_file():
+            continue
+        probe = struct.pack(FLOCK, fcntl.F_WRLCK, 0, 0, 0, 0)  # the whole file, as lockf(LOCK_EX) locks it
+        with open(f, "rb") as fh:
+            try:
+                answer = fcntl.fcntl(fh, fcntl.F_GETLK, probe)
+            except OSError:
+                continue
+        if struct.unpack(FLOCK, answer)[0] != fcntl.F_UNLCK:
+            return True
+    return False
 
 
 def epoch_times(run_dir: Path) -> dict[int, float]:
-    """{epoch: collect + train seconds} from metrics.csv (the epochs trained so far)."""
+    """{epoch: collect + train seconds} from metrics.csv (the epochs trained so far); ValueError naming
+    the file and line when metrics.csv holds a row that is not one."""
     from eama.metrics_log import read_metrics
 
     try:
         m = read_metrics(run_dir)
-    except (OSError, KeyError, ValueError):
+    except (OSError, KeyError):
         return {}
     out: dict[int, float] = {}
     for name in ("time/collect_s", "time/train_s"):
@@ -64,13 +70,20 @@ def run_state(run_dir: Path) -> dict[str, Any]:
         return {"state": "missing"}
     if is_finished(run_dir):
         return {"state": "finished"}
+    running = lock_held(run_dir)
     try:
         epochs = int(json.loads((run_dir / "config.json").read_text())["train"]["epochs"])
-    except (OSError, ValueError, KeyError, TypeError):
+    except FileNotFoundError:
         epochs = None
-    times = epoch_times(run_dir)
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        return {"state": "broken", "running": running,
+                "problem": f"{run_dir / 'config.json'}: not a readable config ({type(err).__name__}: {err})"}
+    try:
+        times = epoch_times(run_dir)
+    except ValueError as err:  # a row that is not one, in the middle of metrics.csv
+        return {"state": "broken", "running": running, "problem": str(err)}
     epoch = max(times, default=0)
-    state = {"state": "running" if lock_held(run_dir) else "stopped", "epoch": epoch, "epochs": epochs,
+    state = {"state": "running" if running else "stopped", "epoch": epoch, "epochs": epochs,
              "left_s": None}
     recent = [times[e] for e in sorted(times)[-RECENT:]]
     if state["state"] == "running" and epochs and recent:
@@ -83,6 +96,8 @@ def _cell(s: dict[str, Any]) -> str:
         return "done"
     if s["state"] == "missing":
         return "-"
+    if s["state"] == "broken":
+        return "BROKEN (below)"
     text = f"{s['epoch']}/{s['epochs'] or '?'} {s['state']}"
     return text + (f" ~{s['left_s'] / 60:.0f} min left" if s.get("left_s") is not None else "")
 
@@ -133,9 +148,12 @@ def format_status(entries: list[dict[str, Any]]) -> str:
                 seen[f"{e['pool']}/{r['matchup']}-s{s}"] = st
     for st in seen.values():
         states[st["state"]] = states.get(st["state"], 0) + 1
-    order = ("finished", "running", "stopped", "missing")
+    order = ("finished", "running", "stopped", "broken", "missing")
     L.append(f"runs: {len(seen)} distinct; " + ", ".join(f"{k} {states[k]}" for k in order if k in states)
              + f" ({time.strftime('%Y-%m-%d %H:%M')})")
+    for run, st in seen.items():
+        if st["state"] == "broken":
+            L.append(f"  broken: {run}: {st['problem']}")
     return "\n".join(L)
 
 

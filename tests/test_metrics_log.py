@@ -53,6 +53,30 @@ def test_a_malformed_row_before_the_last_is_an_error_naming_it(tmp_path):
     _write(tmp_path / "metrics.csv", [ROWS[0], [1, 64, "stage1", "b"], ROWS[2]])
     with pytest.raises(ValueError, match=r"metrics.csv, line 3: '1,64,stage1,b' is not a row of epoch,frames"):
         read_metrics(tmp_path)
+    # Resume drops nothing it cannot account for: the damaged file is named, and left as it is.
+    before = (tmp_path / "metrics.csv").read_bytes()
+    with pytest.raises(ValueError, match=r"metrics.csv, line 3: '1,64,stage1,b' is not a row of .*fix or delete that "
+                                         r"line, then resume"):
+        truncate_metrics(tmp_path / "metrics.csv", 1)
+    assert (tmp_path / "metrics.csv").read_bytes() == before
+    # status names it too, instead of counting the run as "0/N stopped".
+    (tmp_path / "config.json").write_text('{"train": {"epochs": 120}}')
+    state = run_state(tmp_path)
+    assert state["state"] == "broken" and "metrics.csv, line 3: '1,64,stage1,b' is not a row" in state["problem"]
+    (tmp_path / "config.json").write_text('{"train": ')
+    state = run_state(tmp_path)
+    assert state["state"] == "broken" and "config.json: not a readable config (JSONDecodeError" in state["problem"]
     (tmp_path / "metrics.csv").write_text("name,value\r\na,1\r\n")
     with pytest.raises(ValueError, match="not a metrics.csv"):
         read_metrics(tmp_path)
+
+
+def test_status_shows_a_broken_run_and_says_why():
+    from eama.status import format_status
+
+    entries = [{"study": "arch", "scenario": "3a2b", "folder": "f", "pool": "pool", "seeds": [0, 1],
+                "rows": [{"label": "MAT", "matchup": "m", "runs": {0: {"state": "broken", "problem": "why"},
+                                                                    1: {"state": "finished"}}}]}]
+    text = format_status(entries)
+    assert "BROKEN (below)" in text and "done" in text
+    assert "finished 1, broken 1" in text and text.splitlines()[-1] == "  broken: pool/m-s0: why"

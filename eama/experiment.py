@@ -50,7 +50,7 @@ from eama.collection import arena_overrides, make_collector, make_env_fn
 from eama.config import TEAMS, Config, from_dict
 from eama.curves import plot_curves
 from eama.episode_stats import EpisodeStats
-from eama.guards import TrainingError, check_finite_weights, check_physics
+from eama.guards import TrainingError, check_batch_memory, check_finite_weights, check_physics
 from eama.metrics_log import MetricsLog
 from eama.models import TeamPolicy, make_team_policy
 from eama.run_folder import (
@@ -121,6 +121,7 @@ class Experiment:
             cfg = from_dict(self.resume_ckpt["config"])
             cfg.resume = resume_path
         self.cfg = cfg.validate()
+        check_batch_memory(cfg)  # before anything big is built
         self.phases = cfg.phases()
         self.total_epochs = sum(p["epochs"] for p in self.phases)
         self.scenario = cfg.scenario.label

@@ -1,10 +1,44 @@
 """Checks that stop a training run before it produces garbage: physics diverging in most worlds of
 a batch, non-finite weights after an update. Each raises TrainingError with one line saying what
-happened and what to change; the run folder keeps its last good checkpoint and metrics."""
+happened and what to change; the run folder keeps its last good checkpoint and metrics. And one
+that stops it before it starts: a batch that cannot fit in this machine's memory (ConfigError)."""
 from __future__ import annotations
 
+import os
+
 from eama.checkpoint import nonfinite_weights
-from eama.config import Config
+from eama.config import Config, ConfigError
+
+# Bytes a collected batch holds per observation float (float32): the observation, the next one,
+# and about as much again in actions, log-probabilities, values, rewards, masks and the
+# advantages computed over it; a lower bound (the update's activations come on top).
+BATCH_BYTES_PER_OBS_FLOAT = 4 * 3
+
+
+def machine_memory_bytes() -> int | None:
+    """Physical memory of this machine (None where the OS does not say)."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_batch_memory(cfg: Config, memory: int | None = None) -> None:
+    """ConfigError before anything is built when one collected batch (collector.num_envs x
+    algo.horizon env-steps of every agent's observation) would need more than 80% of this machine's
+    memory: such a run would swap or be killed for memory before its first epoch ends."""
+    from eama.envs import observation_size
+
+    memory = machine_memory_bytes() if memory is None else memory
+    if not memory:
+        return
+    m, n = cfg.scenario.num_ants, cfg.scenario.num_bugs
+    need = cfg.collector.num_envs * cfg.algo.horizon * (m + n) * observation_size(m, n) * BATCH_BYTES_PER_OBS_FLOAT
+    if need > 0.8 * memory:
+        raise ConfigError(f"collector.num_envs={cfg.collector.num_envs} x algo.horizon={cfg.algo.horizon} at "
+                          f"{cfg.scenario.label}: one batch needs at least {need / 2**30:.1f} GiB, and this machine has "
+                          f"{memory / 2**30:.1f} GiB; lower collector.num_envs or algo.horizon (or train where the "
+                          "memory is)")
 
 
 class TrainingError(RuntimeError):

@@ -201,6 +201,24 @@ def test_divergence_in_most_worlds_stops_the_run_clearly(tmp_path, monkeypatch):
         assert list((tmp_path / run / "checkpoints").iterdir()) == [] and _rows(tmp_path / run) == []
 
 
+def test_a_batch_too_big_for_the_machine_is_refused_before_anything_is_built(tmp_path):
+    from eama.experiment import compose_config
+    from eama.guards import check_batch_memory
+
+    # By hand: 100000 worlds x 64 steps x 5 agents x 156 observation floats x 12 bytes = 55.8 GiB.
+    big = compose_config(["scenario=3a2b", "collector.num_envs=100000", f"run_dir={tmp_path / 'big'}"])
+    with pytest.raises(ConfigError, match=r"collector.num_envs=100000 x algo.horizon=64 at 3a2b: one batch needs at "
+                                          r"least 55.8 GiB, and this machine has 24.0 GiB; lower") as err:
+        check_batch_memory(big, memory=24 * 2**30)
+    assert "\n" not in str(err.value)
+    check_batch_memory(compose_config(["scenario=3a2b"]), memory=24 * 2**30)  # the laptop job: 38 MB
+    check_batch_memory(big, memory=80 * 2**30)  # where the memory is
+    huge = compose_config(["scenario=3a2b", "collector.num_envs=10000000", f"run_dir={tmp_path / 'huge'}"])
+    with pytest.raises(ConfigError, match="one batch needs at least 5579.0 GiB"):
+        Experiment(huge)  # this machine's own memory, before any env or model is built
+    assert not (tmp_path / "huge").exists()
+
+
 def test_nonfinite_weights_are_never_saved(tmp_path, monkeypatch):
     real = experiment.ppo_step
 

@@ -108,6 +108,7 @@ class AlgoConfig:
 class CollectorConfig:
     num_envs: int = 64
     num_workers: int = 1
+    check_memory: bool = True  # refuse a batch that cannot fit in this machine's memory (eama.guards)
 
 
 @dataclass

@@ -30,15 +30,15 @@ def check_batch_memory(cfg: Config, memory: int | None = None) -> None:
     from eama.envs import observation_size
 
     memory = machine_memory_bytes() if memory is None else memory
-    if not memory:
+    if not memory or not cfg.collector.check_memory:
         return
     m, n = cfg.scenario.num_ants, cfg.scenario.num_bugs
     need = cfg.collector.num_envs * cfg.algo.horizon * (m + n) * observation_size(m, n) * BATCH_BYTES_PER_OBS_FLOAT
     if need > 0.8 * memory:
         raise ConfigError(f"collector.num_envs={cfg.collector.num_envs} x algo.horizon={cfg.algo.horizon} at "
                           f"{cfg.scenario.label}: one batch needs at least {need / 2**30:.1f} GiB, and this machine has "
-                          f"{memory / 2**30:.1f} GiB; lower collector.num_envs or algo.horizon (or train where the "
-                          "memory is)")
+                          f"{memory / 2**30:.1f} GiB; lower collector.num_envs or algo.horizon (or collector.check_memory=false "
+                          "if you know better)")
 
 
 class TrainingError(RuntimeError):

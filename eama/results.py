@@ -75,6 +75,9 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False) -> dict
     relative to `root` ("in_flight": the unfinished runs copied; "behind": unfinished runs not copied
     because `dest` holds a later checkpoint of them, e.g. exported from the machine that resumed them)."""
     root, dest = Path(root), Path(dest)
+    if dest.resolve() == root.resolve() or root.resolve() in dest.resolve().parents:
+        raise ValueError(f"exporting {str(root)!r} into {str(dest)!r} would write into its own source; pick a "
+                         "destination outside it (e.g. results/<campaign>)")
     pools = sorted(p for p in (root / "runs").glob("*") if p.is_dir()) if (root / "runs").is_dir() else []
     if not pools:
         raise SystemExit(f"eama.results: {str(root)!r} holds no run pool (expected {root}/runs/<scenario>/<run>/)")
@@ -121,7 +124,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--unfinished", action="store_true",
                         help="also copy unfinished runs with a checkpoint, whole, to resume them elsewhere")
     args = parser.parse_args(argv)
-    out = export(args.root, args.dest, unfinished=args.unfinished)
+    try:
+        out = export(args.root, args.dest, unfinished=args.unfinished)
+    except ValueError as err:
+        parser.error(str(err))
     left = [r for r in out["unfinished"] if r not in out["in_flight"]]
     print(f"exported {len(out['exported'])} finished run(s) to {args.dest}"
           + (f", and {len(out['in_flight'])} unfinished one(s) whole, to resume: {out['in_flight']}" if out["in_flight"] else "")

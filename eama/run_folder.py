@@ -151,7 +151,10 @@ def planned_run_dir(cfg: Config, resume_ckpt: dict | None) -> Path | None:
         return resume_run_dir(resume_ckpt["_path"])
     if cfg.run_dir:
         p = Path(cfg.run_dir)
-        if p.exists() and (not p.is_dir() or any(p.iterdir())):
+        if p.exists() and not p.is_dir():
+            raise RunDirError(f"run_dir={str(p)!r} is an existing file, not a folder; pick a folder to write the run "
+                              "into (the file is left as it is)")
+        if p.exists() and any(p.iterdir()):
             raise RunDirError(f"run folder {str(p)!r} already exists and is not empty; runs are never "
                               "overwritten (pick another run_dir, or resume=<folder> to continue it)")
         return p

@@ -13,6 +13,7 @@ The one rule for outputs: a run's folder is Hydra's output directory (`hydra.run
 """
 from __future__ import annotations
 
+import signal
 import sys
 import time
 from pathlib import Path
@@ -99,12 +100,17 @@ def main(cfg: DictConfig) -> float:
         summary = run_prepared(plan) if plan is not None else exp.run()
     except errors + (TrainingError,) as err:  # stopped cleanly; the last good checkpoint stays
         sys.exit(f"eama.train: {err}")
+    except KeyboardInterrupt:  # a second Ctrl-C: at once, without the epoch; the last checkpoint stays
+        where = plan.run_dir if plan is not None else exp.run_dir
+        print(f"eama.train: interrupted at once; resume={where} continues from its last checkpoint", file=sys.stderr)
+        sys.exit(128 + 2)
     from eama import signals
 
     if summary.get("stopped"):
         print(f"\nrun folder : {summary['run_dir']} (stopped at epoch {summary['counters']['epoch']}: "
               f"{summary['stopped']}; last.pt written)")
-    if signals.received() is not None:  # SIGTERM / SIGUSR1: this command ends here, a sweep too
+    if signals.received() is not None:  # SIGTERM / SIGUSR1 / Ctrl-C: this command ends here, a sweep too
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # stopped already: a second Ctrl-C has nothing left to stop
         sys.exit(signals.exit_code(signals.received()))
     if summary.get("stopped"):
         return float("nan")
@@ -135,4 +141,8 @@ def main(cfg: DictConfig) -> float:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except KeyboardInterrupt:  # Ctrl-C before the run's own handler is in place (composing, building)
+        print("eama.train: interrupted", file=sys.stderr)
+        sys.exit(128 + 2)

@@ -213,6 +213,8 @@ def test_a_batch_too_big_for_the_machine_is_refused_before_anything_is_built(tmp
     assert "\n" not in str(err.value)
     check_batch_memory(compose_config(["scenario=3a2b"]), memory=24 * 2**30)  # the laptop job: 38 MB
     check_batch_memory(big, memory=80 * 2**30)  # where the memory is
+    big.collector.check_memory = False
+    check_batch_memory(big, memory=24 * 2**30)  # asked for: no check
     huge = compose_config(["scenario=3a2b", "collector.num_envs=10000000", f"run_dir={tmp_path / 'huge'}"])
     with pytest.raises(ConfigError, match="one batch needs at least 5579.0 GiB"):
         Experiment(huge)  # this machine's own memory, before any env or model is built

@@ -78,3 +78,20 @@ def test_a_corrupt_last_pt_does_not_block_resuming_an_intact_checkpoint_named_ex
     assert ck["_path"].endswith("stage2.pt") and ck["counters"]["epoch"] > 0
     err = capsys.readouterr().err
     assert "last.pt' is unreadable (checkpoint " in err and "resuming from" in err and "stage2.pt' as asked" in err
+
+
+def test_a_run_dir_that_is_a_file_and_an_export_onto_its_source_are_refused(tmp_path):
+    from eama.results import export
+    from eama.run_folder import RunDirError, planned_run_dir
+
+    f = tmp_path / "notes.txt"
+    f.write_text("mine")
+    cfg = Config()
+    cfg.run_dir = str(f)
+    with pytest.raises(RunDirError, match=rf"run_dir='{f}' is an existing file, not a folder"):
+        planned_run_dir(cfg, None)
+    assert f.read_text() == "mine"
+    (tmp_path / "studies" / "runs").mkdir(parents=True)
+    for dest in (tmp_path / "studies", tmp_path / "studies" / "export"):
+        with pytest.raises(ValueError, match="would write into its own source"):
+            export(tmp_path / "studies", dest)

@@ -119,3 +119,36 @@ def test_a_signal_to_the_whole_job_stops_a_run_with_collector_workers_cleanly(tm
     assert 1 <= epoch < 40
     ck = torch.load(run / "checkpoints" / "last.pt", weights_only=False)
     assert ck["counters"]["epoch"] == epoch
+
+
+def test_a_second_ctrl_c_stops_at_once_without_a_traceback(tmp_path):
+    """The first Ctrl-C asks for a stop after the epoch; a second one ends the run at once: one line saying how
+    to resume, exit 130, the last periodic checkpoint kept."""
+    from eama.metrics_log import read_metrics
+
+    run = tmp_path / "run"
+    p = subprocess.Popen([sys.executable, "-m", "eama.train", "experiment=smoke", "scenario=2a1b", "arch=mlp",
+                          "train.epochs=400", "train.checkpoint_every=1", "eval.episodes=0", f"run_dir={run}",
+                          "collector.num_envs=512",  # epochs of seconds: the second Ctrl-C lands inside one
+                          "teams.ants.mlp.hidden=[16]", "teams.bugs.mlp.hidden=[16]"],
+                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def logged():
+        try:
+            return max((e for e, _ in read_metrics(run).get("time/collect_s", [])), default=0)
+        except (OSError, ValueError, KeyError):
+            return 0
+
+    try:
+        assert _wait_for(lambda: logged() >= 2 or p.poll() is not None, timeout=240), "no epoch logged"
+        p.send_signal(signal.SIGINT)
+        time.sleep(0.3)  # the first is handled (a stop is asked, Python's handler is back) before the second
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=240)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130, err[-3000:]
+    assert "Traceback" not in err, err[-3000:]
+    assert "SIGINT received: stopping after this epoch" in err and f"interrupted at once; resume={run}" in err
+    assert (run / "checkpoints" / "last.pt").is_file() and not (run / "summary.json").exists()

@@ -47,6 +47,7 @@ env: {}                      # the arena's settings that differ from its profile
 collector:                   # data collection
   num_envs: 64               # parallel envs in one batched EnvBase (paper: 1024)
   num_workers: 1             # >1: TorchRL MultiSyncCollector, one process per worker with num_envs/num_workers envs each
+  check_memory: true         # refuse settings whose batch cannot fit in this machine's memory (false: you know better)
 
 train:                       # loop length and threads
   epochs: 800                # total PPO epochs (collect + update) over all curriculum stages (paper: 1000 + 1000)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import collections
 import csv
+import gzip
 import json
 import os
 import sys
@@ -91,11 +92,37 @@ def parse_row(r: list[str]) -> tuple[int, int, str, str, float] | None:
         return None
 
 
+COMPACT = "metrics.csv.gz"  # how exported runs store it: the same CSV, gzip'd (7-8x smaller, any tool reads it)
+
+
+def metrics_path(run_dir: str | os.PathLike) -> Path:
+    """A run's metrics file: metrics.csv (a run being trained, or resumable) or, in an exported run,
+    metrics.csv.gz; metrics.csv when neither exists (the error then names it)."""
+    raw = Path(run_dir) / "metrics.csv"
+    compact = Path(run_dir) / COMPACT
+    return compact if not raw.is_file() and compact.is_file() else raw
+
+
+def _read_text(path: Path) -> str:
+    if path.name.endswith(".gz"):
+        with gzip.open(path, "rt", newline="") as f:
+            return f.read()
+    with open(path, newline="") as f:
+        return f.read()
+
+
+def write_compact(src: Path, dest: Path) -> None:
+    """metrics.csv -> metrics.csv.gz, byte for byte the same CSV inside; reproducible (no time or name
+    in the gzip header), so exporting an unchanged run leaves its file unchanged."""
+    data = Path(src).read_bytes()
+    with open(dest, "wb") as raw, gzip.GzipFile(filename="", mode="wb", fileobj=raw, mtime=0, compresslevel=9) as f:
+        f.write(data)
+
+
 def _rows(csv_path: Path) -> tuple[list[list[str]], bool]:
     """metrics.csv's rows without a torn last line, and whether there was one (no newline: a write
     cut by a kill, whose fields may still parse, e.g. a value cut from 0.123 to 0.12)."""
-    with open(csv_path, newline="") as f:
-        text = f.read()
+    text = _read_text(csv_path)
     rows = list(csv.reader(text.splitlines()))
     torn = bool(text) and not text.endswith(("\n", "\r"))
     return (rows[:-1] if torn else rows), torn
@@ -136,7 +163,7 @@ def read_metrics(run_dir: str | os.PathLike, phase: str | None = None) -> dict[s
     """metrics.csv (long format) -> {name: [(epoch, value), ...]}, optionally of one curriculum phase.
     A torn last line (a run killed mid-write, or one being written) is left out; any other row that
     is not one is an error naming the file and line."""
-    path = Path(run_dir) / "metrics.csv"
+    path = metrics_path(run_dir)
     rows, _ = _rows(path)
     if rows[:1] != [HEADER]:
         raise ValueError(f"{path}: not a metrics.csv (its first line should be {','.join(HEADER)})")
@@ -152,8 +179,9 @@ def read_metrics(run_dir: str | os.PathLike, phase: str | None = None) -> dict[s
 
 def metric_phases(run_dir: str | os.PathLike) -> list[str]:
     """The curriculum phases logged in metrics.csv, in order of appearance."""
-    with open(Path(run_dir) / "metrics.csv") as f:
-        return list(dict.fromkeys(row["phase"] for row in csv.DictReader(f)))
+    text = _read_text(metrics_path(run_dir))
+    return list(dict.fromkeys(row["phase"] for row in csv.DictReader(text.splitlines())))
 
 
-__all__ = ["HEADER", "MetricsLog", "metric_phases", "parse_row", "read_metrics", "truncate_metrics"]
+__all__ = ["COMPACT", "HEADER", "MetricsLog", "metric_phases", "metrics_path", "parse_row", "read_metrics",
+           "truncate_metrics", "write_compact"]

@@ -223,7 +223,9 @@ def load_run(run: Path) -> RunData:
     from eama.provenance import read_provenance
 
     run = Path(run)
-    for f in ("config.json", "metrics.csv", "summary.json"):
+    from eama.metrics_log import metrics_path
+
+    for f in ("config.json", metrics_path(run).name, "summary.json"):
         if not (run / f).is_file():
             raise ReportError(f"run {str(run)!r} has no {f}")
     try:  # a hand-edited or conflicted file, a config key this code does not know

@@ -29,6 +29,7 @@ from pathlib import Path
 import torch
 
 from eama.checkpoint import read_file
+from eama.metrics_log import COMPACT, write_compact
 from eama.study_folders import is_finished
 
 RUN_FILES = ("config.json", "metrics.csv", "summary.json", "provenance.json", "curves.png", "episode_strip.png")
@@ -61,10 +62,17 @@ def checkpoint_epoch(path: Path) -> int:
     return int(read_file(path)["counters"]["epoch"])
 
 
-def copy_run_files(run: Path, target: Path) -> None:
+def copy_run_files(run: Path, target: Path, compact: bool = False) -> None:
+    """The run's files; with `compact` (a finished run) metrics.csv goes as metrics.csv.gz (an unfinished
+    one keeps its metrics.csv: resuming appends to it)."""
     target.mkdir(parents=True, exist_ok=True)
     for name in RUN_FILES:
-        if (run / name).is_file():
+        if not (run / name).is_file():
+            continue
+        if compact and name == "metrics.csv":
+            write_compact(run / name, target / COMPACT)
+            (target / name).unlink(missing_ok=True)  # an earlier export's raw file: one format per run
+        else:
             shutil.copy2(run / name, target / name)
 
 
@@ -105,7 +113,7 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False) -> dict
                 continue
             if (target / "summary.json").is_file() and (target / "summary.json").read_bytes() != (run / "summary.json").read_bytes():
                 out["replaced"].append(str(rel))
-            copy_run_files(run, target)
+            copy_run_files(run, target, compact=True)
             export_weights(run / "checkpoints" / "last.pt", target / "checkpoints" / "last.pt")
             out["exported"].append(str(rel))
     for study in sorted(root.glob("*/*/study.json")):

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from eama.metrics_log import read_metrics  # noqa: E402
+from eama.metrics_log import metrics_path, read_metrics  # noqa: E402
 
 DEFAULT_METRICS = ["collection/ants/episode_reward", "collection/bugs/episode_reward", "collection/ants_win_rate",
                    "collection/episode_length"]
@@ -44,7 +44,7 @@ def _series(metrics: dict, name: str, smooth: int) -> tuple[np.ndarray, np.ndarr
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("runs", nargs="+", type=Path, help="run folders holding metrics.csv")
+    ap.add_argument("runs", nargs="+", type=Path, help="run folders holding metrics.csv (or an export's metrics.csv.gz)")
     ap.add_argument("--metrics", nargs="+", default=DEFAULT_METRICS, help="metric names to plot")
     ap.add_argument("--group", nargs="+", default=None,
                     help="config key(s) to group runs by (e.g. teams.ants.arch teams.ants.curriculum)")
@@ -57,9 +57,9 @@ def main(argv: list[str] | None = None) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    runs = [r for r in args.runs if (r / "metrics.csv").is_file()]
+    runs = [r for r in args.runs if metrics_path(r).is_file()]
     if not runs:
-        raise SystemExit(f"plot_curves: none of {[str(r) for r in args.runs]} holds a metrics.csv")
+        raise SystemExit(f"plot_curves: none of {[str(r) for r in args.runs]} holds a metrics.csv(.gz)")
     groups: dict[str, list[Path]] = {}
     for r in runs:
         key = " ".join(f"{g.split('.')[-1]}={_config_value(r, g)}" for g in args.group) if args.group else r.name

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from eama.metrics_log import metric_phases, read_metrics  # noqa: E402
+from eama.metrics_log import metric_phases, metrics_path, read_metrics  # noqa: E402
 
 METRICS = ["collection/ants/reward", "collection/bugs/reward", "collection/ants/episode_reward",
            "collection/bugs/episode_reward", "collection/ants_win_rate", "collection/bugs_win_rate",
@@ -45,8 +45,8 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     everything = {}
     for run in args.runs:
-        if not (run / "metrics.csv").is_file():
-            print(f"skip {run}: no metrics.csv", file=sys.stderr)
+        if not metrics_path(run).is_file():
+            print(f"skip {run}: no metrics.csv(.gz)", file=sys.stderr)
             continue
         cfg = json.loads((run / "config.json").read_text())
         table = phase_table(run, args.window)

@@ -80,3 +80,23 @@ def test_status_shows_a_broken_run_and_says_why():
     text = format_status(entries)
     assert "BROKEN (below)" in text and "done" in text
     assert "finished 1, broken 1" in text and text.splitlines()[-1] == "  broken: pool/m-s0: why"
+
+
+def test_the_compact_format_reads_as_the_csv(tmp_path):
+    import gzip
+
+    from eama.metrics_log import COMPACT, metric_phases, metrics_path, write_compact
+
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    _write(raw / "metrics.csv", ROWS + [[3, 192, "stage2", "a", "3.5"]])
+    out = tmp_path / "export"
+    out.mkdir()
+    write_compact(raw / "metrics.csv", out / COMPACT)
+    assert gzip.decompress((out / COMPACT).read_bytes()) == (raw / "metrics.csv").read_bytes()
+    assert metrics_path(out) == out / COMPACT and metrics_path(raw) == raw / "metrics.csv"
+    assert read_metrics(out) == read_metrics(raw) and read_metrics(out, "stage2") == {"a": [(3, 3.5)]}
+    assert metric_phases(out) == ["stage1", "stage2"]
+    first = (out / COMPACT).read_bytes()
+    write_compact(raw / "metrics.csv", out / COMPACT)
+    assert (out / COMPACT).read_bytes() == first  # no timestamp: the same run exports to the same bytes

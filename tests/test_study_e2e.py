@@ -342,6 +342,19 @@ def test_exported_results_report_and_crossplay_like_the_pool(campaign, tmp_path)
     assert len(out["exported"]) == 4 and out["unfinished"] == []
     ck = torch.load(tmp_path / "results" / out["exported"][0] / "checkpoints" / "last.pt", weights_only=False)
     assert all("optimizer_state" not in e and "model_state" in e for e in ck["teams"].values())
+    # Metrics go compact: metrics.csv.gz, the same CSV inside, read alike; exported again, the same bytes.
+    import gzip
+
+    from eama.metrics_log import read_metrics
+
+    for rel in out["exported"]:
+        there, pool = tmp_path / "results" / rel, campaign["root"] / rel
+        assert not (there / "metrics.csv").exists()
+        assert gzip.decompress((there / "metrics.csv.gz").read_bytes()) == (pool / "metrics.csv").read_bytes()
+        assert read_metrics(there) == read_metrics(pool)
+    compact = (tmp_path / "results" / out["exported"][0] / "metrics.csv.gz").read_bytes()
+    export(campaign["root"], tmp_path / "results")
+    assert (tmp_path / "results" / out["exported"][0] / "metrics.csv.gz").read_bytes() == compact
     # Exported again, the weights are byte-identical (git sees no change in committed results); torch names the
     # archive inside after the file it is saved to, which the committed exports have as "last/".
     import zipfile

@@ -102,7 +102,7 @@ def test_overrides_mean_what_they_say():
     (["arch=gru"], MissingConfigException, "arch/gru"),
     (["reward=stage9"], MissingConfigException, "reward/stage9"),
     (["curriculum=three"], MissingConfigException, "curriculum/three"),
-    (["teams.ants.arch=gru"], ConfigError, r"teams.ants.arch='gru' unknown; expected one of \['mat', 'mlp'\]"),
+    (["teams.ants.arch=gru"], ConfigError, r"teams.ants.arch='gru' unknown; expected one of \[.*'mat', 'mlp'"),
     (["teams.bugs.reward=stage9"], ConfigError, "teams.bugs.reward='stage9' unknown"),
     (["scenario.name=3x2"], ConfigError, "unknown scenario '3x2'"),
     (["scenario.num_ants=0"], ConfigError, "needs >= 1 ant"),

@@ -39,6 +39,8 @@ def test_the_recipes_in_docs_extending_run_as_written(tmp_path, monkeypatch):
     the CLI's composition, the reward term is reported, the stage registers, the callback stops a run."""
     import dataclasses
     import re
+    import subprocess
+    import sys
     from pathlib import Path
 
     import eama.attribution.runner as runner
@@ -50,13 +52,19 @@ def test_the_recipes_in_docs_extending_run_as_written(tmp_path, monkeypatch):
     text = (Path(__file__).resolve().parents[1] / "docs" / "extending.md").read_text()
     model_src, term_src, stage_src, callback_src = re.findall(r"```python\n(.*?)```", text, re.S)
     monkeypatch.setattr(runner, "STAGES", dict(runner.STAGES))  # the stage registers into a copy
+    # The recipe's module passes the project's lint as written (`make test` lints eama/).
+    lint = subprocess.run([sys.executable, "-m", "ruff", "check", "--stdin-filename", "eama/models/gated.py", "-"],
+                          input=model_src, capture_output=True, text=True, cwd=Path(__file__).resolve().parents[1])
+    assert lint.returncode == 0, lint.stdout + lint.stderr
+    # Registered under a name of its own, so a user who followed the recipe (eama/models/gated.py) keeps theirs.
+    model_src = model_src.replace('register_model("gated"', 'register_model("doc_recipe_gated"')
     try:
         exec(model_src, {})
-        cfg = compose_config(["experiment=smoke", "teams.ants.arch=gated", "teams.bugs.arch=gated",
-                              "teams.ants.gated.hidden=32"])
+        cfg = compose_config(["experiment=smoke", "teams.ants.arch=doc_recipe_gated", "teams.bugs.arch=doc_recipe_gated",
+                              "teams.ants.doc_recipe_gated.hidden=32"])
         summary = Experiment(dataclasses.replace(cfg, run_dir=str(tmp_path / "gated"))).run()
         ck = load_checkpoint(summary["checkpoint"])
-        assert ck["teams"]["ants"]["arch"] == "gated" and ck["teams"]["ants"]["model_kwargs"]["hidden"] == 32
+        assert ck["teams"]["ants"]["arch"] == "doc_recipe_gated" and ck["teams"]["ants"]["model_kwargs"]["hidden"] == 32
         exec("from eama.envs.rewards import TeamFrame, reward_term\nimport torch\n" + term_src, {})
         env = make_env("2a1b", num_envs=2, seed=0, ants_reward__scales__near_opponent=0.1)
         term = reward_terms(env.rand_step(env.reset())["next"], "ants")["near_opponent"]
@@ -69,5 +77,5 @@ def test_the_recipes_in_docs_extending_run_as_written(tmp_path, monkeypatch):
         exec(src, {})
         assert not (tmp_path / "cb" / "summary.json").exists() and (tmp_path / "cb" / "checkpoints" / "last.pt").is_file()
     finally:
-        unregister_model("gated")
+        unregister_model("doc_recipe_gated")
         unregister_term("near_opponent")

@@ -5,6 +5,7 @@ import ast
 import dataclasses
 import json
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -78,9 +79,11 @@ def test_a_registered_toy_model_trains_and_evaluates(tmp_path, toy_model):
 
 
 def test_an_unknown_arch_names_the_registered_ones():
-    with pytest.raises(ConfigError, match=r"arch='gru' has no options block.*expected one of \['mat', 'mlp'"):
+    names = re.escape(str(list(registered_models())))  # whatever is registered (a user's arch too)
+    assert {"mat", "mlp"} <= set(registered_models())
+    with pytest.raises(ConfigError, match=rf"arch='gru' has no options block.*expected one of {names}"):
         TeamConfig(arch="gru").model_kwargs()
-    with pytest.raises(ConfigError, match=r"teams.ants.arch='gru' unknown; expected one of \['mat', 'mlp'\]"):
+    with pytest.raises(ConfigError, match=rf"teams.ants.arch='gru' unknown; expected one of {names}"):
         compose_config(["teams.ants.arch=gru"])
 
 

@@ -99,7 +99,8 @@ def _discover() -> None:
 
 
 def registered_models() -> tuple[str, ...]:
-    """The registered arch names, built-ins first (in registration order)."""
+    """The registered arch names in the order they registered: eama/models' own modules first, in the
+    alphabetical order the registry imports them, then any registered later (a user's script)."""
     _discover()
     return tuple(_REGISTRY)
 

@@ -25,6 +25,7 @@ from eama.atomic import write_atomic
 from eama.checkpoint import CheckpointError, load_checkpoint
 from eama.cli import json_safe
 from eama.config import Config, ConfigError, from_dict
+from eama.study_folders import WRITER_LOCK
 
 SUMMARY = "summary.json"
 
@@ -35,9 +36,6 @@ class RunDirError(FileExistsError):
 
 class RunLockedError(RunDirError):
     """Another process is training this run folder (one writer per run)."""
-
-
-WRITER_LOCK = ".writer.lock"
 
 
 class WriterLock:

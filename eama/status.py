@@ -29,7 +29,7 @@ def lock_held(run_dir: Path) -> bool:
     (eama.run_folder.WriterLock). Asked with F_GETLK, which
     takes no lock: probing by taking it could make a job that starts at that moment skip its run. Call
     it from a process that holds no run lock (POSIX: closing the probe's descriptor would release it)."""
-    from eama.run_folder import WRITER_LOCK
+    from eama.study_folders import WRITER_LOCK  # not eama.run_folder: status imports no torch
 
     for f in (run_dir.parent / ".locks" / f"{run_dir.name}.lock", run_dir / WRITER_LOCK):  # a sweep's, a run's own
         if not f.is_file():

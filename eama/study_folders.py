@@ -12,6 +12,9 @@ from typing import Any
 STUDY_FILE = "study.json"
 
 
+WRITER_LOCK = ".writer.lock"  # in a run folder: held by the one process training it (eama.run_folder.WriterLock)
+
+
 class StudyError(ValueError):
     """A study setting or a study folder is not what a study run needs."""
 

@@ -40,6 +40,9 @@ def test_a_second_writer_is_refused_naming_the_holder(holder):
         make_run_dir(cfg, {"_path": str(run / "checkpoints" / "last.pt")})  # as a resume= of that run would
     assert "\n" not in str(err.value)
     assert stale.read_bytes() == b"in flight"  # nothing of the holder's was removed
+    from eama.status import run_state
+
+    assert run_state(run)["state"] == "running"  # status sees the writer (not only a sweep's lock)
 
 
 def test_the_lock_of_a_dead_holder_is_taken_over(holder):

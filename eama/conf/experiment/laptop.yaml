@@ -6,7 +6,7 @@ collector:                   # data collection
 algo:                        # PPO settings (conf/algo/ppo.yaml)
   minibatch_size: 1024       # 4 minibatches per mini-epoch
 train:                       # loop length and threads
-  epochs: 800                # 400 stage-1 + 400 stage-2 epochs (3.3M frames; 31 min measured for 2a1b MAT, README)
+  epochs: 800                # 400 stage-1 + 400 stage-2 epochs (3.3M frames; 2a1b MAT on 2 cores: README)
   checkpoint_every: 25       # checkpoint cadence
 eval:                        # deterministic evaluation
   episodes: 16               # deterministic episodes after each stage

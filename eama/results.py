@@ -29,7 +29,7 @@ from pathlib import Path
 import torch
 
 from eama.checkpoint import read_file
-from eama.metrics_log import COMPACT, write_compact
+from eama.metrics_log import COMPACT, read_metrics, write_compact
 from eama.study_folders import is_finished
 
 RUN_FILES = ("config.json", "metrics.csv", "summary.json", "provenance.json", "curves.png", "episode_strip.png")
@@ -81,7 +81,8 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False) -> dict
     study's study.json to `dest`, keeping the layout; with `unfinished`, also each unfinished run that has
     a checkpoint, whole. Returns {"exported", "unfinished", "replaced", "in_flight"}: lists of run paths
     relative to `root` ("in_flight": the unfinished runs copied; "behind": unfinished runs not copied
-    because `dest` holds a later checkpoint of them, e.g. exported from the machine that resumed them)."""
+    because `dest` holds a later checkpoint of them, e.g. exported from the machine that resumed them;
+    "broken": finished runs not exported because their metrics.csv holds a damaged row, named on stderr)."""
     root, dest = Path(root), Path(dest)
     if dest.resolve() == root.resolve() or root.resolve() in dest.resolve().parents:
         raise ValueError(f"exporting {str(root)!r} into {str(dest)!r} would write into its own source; pick a "
@@ -89,7 +90,8 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False) -> dict
     pools = sorted(p for p in (root / "runs").glob("*") if p.is_dir()) if (root / "runs").is_dir() else []
     if not pools:
         raise SystemExit(f"eama.results: {str(root)!r} holds no run pool (expected {root}/runs/<scenario>/<run>/)")
-    out: dict[str, list[str]] = {"exported": [], "unfinished": [], "replaced": [], "in_flight": [], "behind": []}
+    out: dict[str, list[str]] = {"exported": [], "unfinished": [], "replaced": [], "in_flight": [], "behind": [],
+                                 "broken": []}
     for pool in pools:
         for run in sorted(p for p in pool.iterdir() if p.is_dir() and not p.name.startswith(".")):
             rel = run.relative_to(root)
@@ -110,6 +112,12 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False) -> dict
                     copy_run_files(run, target)
                     tmp.replace(there)
                     out["in_flight"].append(str(rel))
+                continue
+            try:  # a damaged row is named here as status and resume name it, and the run is not exported
+                read_metrics(run)
+            except (OSError, ValueError) as err:
+                print(f"eama.results: not exported: {err}", file=sys.stderr)
+                out["broken"].append(str(rel))
                 continue
             if (target / "summary.json").is_file() and (target / "summary.json").read_bytes() != (run / "summary.json").read_bytes():
                 out["replaced"].append(str(rel))
@@ -144,6 +152,8 @@ def main(argv: list[str] | None = None) -> None:
         print(f"left as they are: {out['behind']} ({args.dest} holds a later checkpoint of each)", file=sys.stderr)
     if out["replaced"]:
         print(f"replaced earlier exports of runs trained again: {out['replaced']}", file=sys.stderr)
+    if out["broken"]:
+        print(f"not exported, their metrics.csv damaged (the line is named above): {out['broken']}", file=sys.stderr)
     print(json.dumps(out))
 
 

@@ -98,3 +98,18 @@ def test_a_run_dir_that_is_a_file_and_an_export_onto_its_source_are_refused(tmp_
     for dest in (tmp_path / "studies", tmp_path / "studies" / "export"):
         with pytest.raises(ValueError, match="would write into its own source"):
             export(tmp_path / "studies", dest)
+
+
+def test_an_export_names_a_damaged_metrics_row_and_leaves_that_run_out(tmp_path, capsys):
+    from eama.results import export
+
+    run = tmp_path / "studies" / "runs" / "2a1b" / "x-s0"
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "checkpoints" / "last.pt").write_bytes(b"weights")
+    (run / "summary.json").write_text("{}")
+    (run / "config.json").write_text("{}")
+    (run / "metrics.csv").write_text("epoch,frames,phase,name,value\r\n1,64,stage1,a,1.5\r\ngarbage\r\n1,64,stage1,b,2\r\n")
+    out = export(tmp_path / "studies", tmp_path / "results")
+    assert out["broken"] == ["runs/2a1b/x-s0"] and out["exported"] == []
+    assert "metrics.csv, line 3: 'garbage' is not a row of epoch,frames" in capsys.readouterr().err
+    assert not (tmp_path / "results" / "runs" / "2a1b" / "x-s0").exists()

@@ -13,11 +13,11 @@ import sys
 import time
 
 import mujoco
-import numpy as np
 import torch
 from tqdm import tqdm
 
 from eama.envs import make_env
+from eama.envs.limits import deepest_penetration
 
 SETTINGS = [  # (timestep, substeps, integrator)
     (1 / 240, 4, "implicitfast"),
@@ -46,11 +46,7 @@ def run(profile, timestep, substeps, integrator, num_envs, steps, extra=None):
         torque = max(torque, float(env.sim.sensordata_t.abs().max()))
         highest = max(highest, float(td["ants", "observation"][..., 2].max()), float(td["bugs", "observation"][..., 2].max()))
         if t % 50 == 0:  # penetration on a sample of worlds
-            for b in range(0, num_envs, max(1, num_envs // 8)):
-                mujoco.mj_setState(env.world.model, data, env.sim.state[b], mujoco.mjtState.mjSTATE_FULLPHYSICS)
-                mujoco.mj_forward(env.world.model, data)
-                if data.ncon:
-                    deepest = max(deepest, float(-np.min(data.contact.dist[: data.ncon])))
+            deepest = max(deepest, deepest_penetration(env, data))
     rate = steps * num_envs / (time.perf_counter() - start)
     return env.physics_resets_total, deepest, highest, torque, rate
 

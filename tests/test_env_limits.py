@@ -13,6 +13,7 @@ from eama.envs import make_env, observation_layout
 from eama.envs.limits import limit_excess
 from eama.envs.profiles import get_profile
 from eama.evaluate import resolve_arena
+from tests.envtools import ant_servo_forces
 
 ROOT = Path(__file__).resolve().parents[1]
 OLD_CHECKPOINT = ROOT / "results/laptop-2a1b/mat-authors-s0/checkpoints/last.pt"  # trained before revisions
@@ -56,19 +57,11 @@ def test_revision_2_saturates_targets_at_the_range_and_stiffens_limits():
     assert np.allclose(m.jnt_solref[hinge], [2 / 600, 1.0])  # 2 x timestep, timestep 1/600 s
     assert m.opt.timestep == pytest.approx(1 / 600) and env.cfg.physics.substeps == 10  # 60 Hz control
     # The force MuJoCo applies, by hand: 85 (clip(a, range) - q) - 2 qdot, the action itself in radians.
-    d = mujoco.MjData(m)
-    d.qpos[:] = 0
-    d.qpos[[3, 3 + 15, 3 + 30]] = 1.0
-    ant = env.world.agents[0]
-    q = np.clip(0.1, *ant.joint_range.T) + 0.05
-    d.qpos[ant.qpos[7:]] = q
-    d.qvel[ant.qvel[6:]] = 0.3
     action = np.linspace(-0.9, 0.9, 8)
-    d.ctrl[ant.ctrl] = action
-    mujoco.mj_forward(m, d)
+    force, q, ant = ant_servo_forces(env, action, joint_vel=0.3)
     target = np.clip(action, ant.joint_range[:, 0], ant.joint_range[:, 1])
     assert not np.allclose(target, action)  # some targets lie past their joint's range
-    assert np.allclose(d.actuator_force[ant.ctrl], 85.0 * (target - q) - 2.0 * 0.3)
+    assert np.allclose(force, 85.0 * (target - q) - 2.0 * 0.3)
     # Actions still map to radians one to one (the saturation is MuJoCo's ctrlrange).
     assert np.allclose(ant.action_range, [[-1.0, 1.0]] * 8)
     assert np.allclose(ant.ctrl_range, ant.joint_range)

@@ -11,7 +11,7 @@ from eama.envs import PROFILES, make_env
 from eama.envs.profiles import get_profile
 from eama.envs.specs import reward_terms
 from eama.envs.world import agent_spec
-from tests.envtools import place, step
+from tests.envtools import ant_servo_forces, place, step
 
 
 # ---------------------------------------------------------------------------- bodies
@@ -85,17 +85,9 @@ def test_authors_servo_is_the_public_pd_drive_unbounded():
     assert np.allclose(m.actuator_gainprm[:, 0], 85.0) and np.allclose(m.actuator_biasprm[:, 2], -2.0)
     assert np.allclose(m.dof_damping[6:14], 0.0)  # the drive's damping replaces the MJCF's
     # One forward pass with a hand-picked joint state: force = 85 (target - q) - 2 qdot, target = action [rad].
-    d = mujoco.MjData(m)
-    d.qpos[:] = 0
-    d.qpos[[3, 3 + 7 + 8 + 7, 3 + 2 * (7 + 8)]] = 1.0
-    ant = env.world.agents[0]
-    q = np.clip(0.1, *ant.joint_range.T) + 0.05
-    d.qpos[ant.qpos[7:]] = q
-    d.qvel[ant.qvel[6:]] = 0.3
     action = np.linspace(-0.9, 0.9, 8)
-    d.ctrl[ant.ctrl] = action
-    mujoco.mj_forward(m, d)
-    assert np.allclose(d.actuator_force[ant.ctrl], 85.0 * (action - q) - 2.0 * 0.3)
+    force, q, _ = ant_servo_forces(env, action, joint_vel=0.3)
+    assert np.allclose(force, 85.0 * (action - q) - 2.0 * 0.3)
     # Through the env: an action of 0.5 is a target of 0.5 rad, of 3 is clipped to 1 rad.
     td = env.action_spec.zero()
     td["ants", "action"][:] = 0.5

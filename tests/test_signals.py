@@ -24,6 +24,16 @@ def default_handlers():
         signal.signal(s, h)
 
 
+def _epochs_logged(run) -> int:
+    """The last epoch a run folder's metrics.csv has (0 before the first, or while it cannot be read)."""
+    from eama.metrics_log import read_metrics
+
+    try:
+        return max((e for e, _ in read_metrics(run).get("time/collect_s", [])), default=0)
+    except (OSError, ValueError, KeyError):
+        return 0
+
+
 def _wait_for(cond, timeout=5.0):
     end = time.time() + timeout
     while not cond() and time.time() < end:
@@ -91,7 +101,6 @@ def test_a_signal_to_the_whole_job_stops_a_run_with_collector_workers_cleanly(tm
     exits 128 + the signal (without that, the workers die and the epoch is lost), with no traceback."""
     import torch
 
-    from eama.metrics_log import read_metrics
 
     run = tmp_path / "run"
     p = subprocess.Popen([sys.executable, "-m", "eama.train", "experiment=smoke", "scenario=2a1b", "arch=mlp",
@@ -99,14 +108,9 @@ def test_a_signal_to_the_whole_job_stops_a_run_with_collector_workers_cleanly(tm
                           "teams.ants.mlp.hidden=[16]", "teams.bugs.mlp.hidden=[16]"],
                          cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
 
-    def logged():
-        try:
-            return max((e for e, _ in read_metrics(run).get("time/collect_s", [])), default=0)
-        except (OSError, ValueError, KeyError):
-            return 0
 
     try:
-        assert _wait_for(lambda: logged() >= 1 or p.poll() is not None, timeout=240), "no epoch logged"
+        assert _wait_for(lambda: _epochs_logged(run) >= 1 or p.poll() is not None, timeout=240), "no epoch logged"
         os.killpg(p.pid, sig)  # the run and its two workers
         _, err = p.communicate(timeout=240)
     finally:
@@ -115,7 +119,7 @@ def test_a_signal_to_the_whole_job_stops_a_run_with_collector_workers_cleanly(tm
     assert p.returncode == 128 + sig, err[-3000:]
     assert "Traceback" not in err and f"{signal.Signals(sig).name} received: stopping after this epoch" in err
     assert not (run / "summary.json").exists()
-    epoch = logged()
+    epoch = _epochs_logged(run)
     assert 1 <= epoch < 40
     ck = torch.load(run / "checkpoints" / "last.pt", weights_only=False)
     assert ck["counters"]["epoch"] == epoch
@@ -124,7 +128,6 @@ def test_a_signal_to_the_whole_job_stops_a_run_with_collector_workers_cleanly(tm
 def test_a_second_ctrl_c_stops_at_once_without_a_traceback(tmp_path):
     """The first Ctrl-C asks for a stop after the epoch; a second one ends the run at once: one line saying how
     to resume, exit 130, the last periodic checkpoint kept."""
-    from eama.metrics_log import read_metrics
 
     run = tmp_path / "run"
     p = subprocess.Popen([sys.executable, "-m", "eama.train", "experiment=smoke", "scenario=2a1b", "arch=mlp",
@@ -133,14 +136,9 @@ def test_a_second_ctrl_c_stops_at_once_without_a_traceback(tmp_path):
                           "teams.ants.mlp.hidden=[16]", "teams.bugs.mlp.hidden=[16]"],
                          cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
-    def logged():
-        try:
-            return max((e for e, _ in read_metrics(run).get("time/collect_s", [])), default=0)
-        except (OSError, ValueError, KeyError):
-            return 0
 
     try:
-        assert _wait_for(lambda: logged() >= 2 or p.poll() is not None, timeout=240), "no epoch logged"
+        assert _wait_for(lambda: _epochs_logged(run) >= 2 or p.poll() is not None, timeout=240), "no epoch logged"
         p.send_signal(signal.SIGINT)
         time.sleep(0.3)  # the first is handled (a stop is asked, Python's handler is back) before the second
         p.send_signal(signal.SIGINT)

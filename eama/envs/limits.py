@@ -43,6 +43,18 @@ def random_actions(env, seed: int = 0) -> Act:
     return act
 
 
+def deepest_penetration(env, data: mujoco.MjData, samples: int = 8) -> float:
+    """The deepest contact penetration [m] over about `samples` of the env's worlds in their current
+    state (recomputed in `data`, a scratch MjData of the env's model)."""
+    deepest = 0.0
+    for b in range(0, env.num_envs, max(1, env.num_envs // samples)):
+        mujoco.mj_setState(env.world.model, data, env.sim.state[b], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        mujoco.mj_forward(env.world.model, data)
+        if data.ncon:
+            deepest = max(deepest, float(-np.min(data.contact.dist[: data.ncon])))
+    return deepest
+
+
 def _quantile(x: torch.Tensor, q: float) -> float:
     return float(torch.quantile(x, q)) if x.numel() else 0.0
 
@@ -91,11 +103,7 @@ def limit_excess(env, steps: int = 300, act: Optional[Act] = None, seed: int = 0
         excess_share.append(torch.where(live, worst, math.nan))
         excess_rad.append(torch.where(live, worst_rad, math.nan))
         if penetration_every and t % penetration_every == 0:
-            for b in range(0, B, max(1, B // 8)):
-                mujoco.mj_setState(env.world.model, data, env.sim.state[b], mujoco.mjtState.mjSTATE_FULLPHYSICS)
-                mujoco.mj_forward(env.world.model, data)
-                if data.ncon:
-                    deepest = max(deepest, float(-np.min(data.contact.dist[: data.ncon])))
+            deepest = max(deepest, deepest_penetration(env, data))
     rate = steps * B / (time.perf_counter() - start)
     share, rad = torch.stack(excess_share), torch.stack(excess_rad)  # [T, B, A]
     out: dict = {"physics_resets": env.physics_resets_total - resets0, "env_steps_per_s": rate,
@@ -127,4 +135,4 @@ def format_excess(result: dict) -> list[str]:
     return lines
 
 
-__all__ = ["limit_excess", "random_actions", "format_excess"]
+__all__ = ["deepest_penetration", "limit_excess", "random_actions", "format_excess"]

@@ -38,15 +38,15 @@ class RunLockedError(RunDirError):
     """Another process is training this run folder (one writer per run)."""
 
 
-class WriterLock:
-    """One writer per run folder: an exclusive fcntl lock on <run>/.writer.lock, taken before the
-    process writes anything there and held until `release` (or the process ends: the kernel frees the
-    lock of a dead process, so a stale lock file is simply taken over). The file names the holder."""
+class ProcessLock:
+    """An exclusive fcntl lock on `path`, held until `release` (or the process ends: the kernel frees
+    the lock of a dead process, so a stale lock file is simply taken over); the file names the holder.
+    RunLockedError, naming the holder, when another process holds it."""
 
-    def __init__(self, run_dir: Path) -> None:
+    def __init__(self, path: Path, run_dir: Path) -> None:
         import fcntl
 
-        self.path = Path(run_dir) / WRITER_LOCK
+        self.path = Path(path)
         f = open(self.path, "a+")
         try:
             fcntl.lockf(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -70,6 +70,12 @@ class WriterLock:
             fcntl.lockf(self._file, fcntl.LOCK_UN)
             self._file.close()
             self._file = None
+
+
+def WriterLock(run_dir: Path) -> ProcessLock:  # noqa: N802 - reads as the lock it returns
+    """One writer per run folder: the ProcessLock on <run>/.writer.lock, taken before the process
+    writes anything there."""
+    return ProcessLock(Path(run_dir) / WRITER_LOCK, run_dir)
 
 
 def check_resume_overrides(overrides: list[str]) -> None:
@@ -263,6 +269,6 @@ def phase_results_from_metrics(run_dir: Path, phases: list[dict], counters: dict
     return out
 
 
-__all__ = ["RunDirError", "RunLockedError", "WriterLock", "SUMMARY", "check_resume_overrides", "load_resumable",
+__all__ = ["ProcessLock", "RunDirError", "RunLockedError", "WriterLock", "SUMMARY", "check_resume_overrides", "load_resumable",
            "make_run_dir", "phase_results_from_metrics", "planned_run_dir", "read_summary", "resume_run_dir",
            "relocate_summary", "remove_temp_files", "run_name", "write_atomic", "write_summary"]

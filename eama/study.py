@@ -37,7 +37,7 @@ from typing import Any, Iterator
 from eama.atomic import write_atomic
 from eama.config import TEAMS, Config, ConfigError, from_dict
 from eama.envs.config import ARENA_IGNORED
-from eama.run_folder import relocate_summary
+from eama.run_folder import ProcessLock, RunLockedError, relocate_summary
 from eama.study_folders import STUDY_FILE, StudyError, find_study_folders, is_finished, read_study, study_runs
 
 CONF_DIR = Path(__file__).resolve().parent / "conf"  # shipped inside the package
@@ -297,24 +297,17 @@ def _move_aside(run_dir: Path) -> Path:
 def run_lock(run_dir: Path) -> Iterator[bool]:
     """An exclusive lock on <pool>/.locks/<run>.lock for the job's lifetime; yields False when another
     process holds it (that job is running this run now). fcntl locks also hold over NFS."""
-    import fcntl
-
     lock_dir = run_dir.parent / ".locks"
     lock_dir.mkdir(parents=True, exist_ok=True)
-    with open(lock_dir / f"{run_dir.name}.lock", "a+") as f:
-        try:
-            fcntl.lockf(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            yield False
-            return
-        try:
-            f.seek(0)
-            f.truncate()
-            f.write(f"{os.uname().nodename} {os.getpid()}\n")
-            f.flush()
-            yield True
-        finally:
-            fcntl.lockf(f, fcntl.LOCK_UN)
+    try:
+        lock = ProcessLock(lock_dir / f"{run_dir.name}.lock", run_dir)
+    except RunLockedError:
+        yield False
+        return
+    try:
+        yield True
+    finally:
+        lock.release()
 
 
 def run_prepared(plan: StudyRun, log=None) -> dict[str, Any]:

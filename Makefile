@@ -22,7 +22,7 @@ train: $(STAMP)
 	$(PY) -m eama.train $(ARGS)
 
 test: $(STAMP)
-	$(VENV)/bin/ruff check eama tests scripts
+	$(VENV)/bin/ruff check eama tests experiments
 	$(PY) -m pytest -q $(ARGS)
 
 bench: $(STAMP)

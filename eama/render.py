@@ -14,8 +14,8 @@ from pathlib import Path
 
 import torch
 
-from eama.cli import parse_overrides
 from eama.envs.render import POLICIES, make_policy, render_episode, write_outputs
+from eama.utils.cli import parse_overrides
 
 _ARGS = {"scenario": str, "steps": int, "policy": str, "seed": int, "out": str, "fps": int, "every": int,
          "width": int, "height": int, "frames": int, "format": str, "elevation": float, "profile": str}
@@ -24,7 +24,7 @@ _DEFAULTS = {"scenario": "3a2b", "steps": None, "policy": "scripted", "seed": 0,
 
 
 def parse_args(argv: list[str]) -> dict:
-    args = parse_overrides(argv, _DEFAULTS, types=_ARGS, prog="render")
+    args = parse_overrides(argv, _DEFAULTS, types=_ARGS, prog="eama.render", doc=__doc__.split("\n\n")[0])
     if args["policy"] not in POLICIES:
         raise SystemExit(f"render: unknown policy {args['policy']!r}; expected one of {', '.join(POLICIES)}")
     for key, lo in (("fps", 1), ("every", 1), ("frames", 1), ("width", 16), ("height", 16)):

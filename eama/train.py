@@ -1,10 +1,10 @@
-"""`python -m eama.train [overrides]`: Hydra entry point (eama/conf/config.yaml); see docs/training.md.
+"""`python -m eama.train [overrides]`: Hydra entry point (conf/config.yaml); see docs/training.md.
 
 The one rule for outputs: a run's folder is Hydra's output directory (`hydra.run.dir`, or
 `hydra.sweep.dir/hydra.sweep.subdir` for a multirun job), and both default to eama's run name
 (`runs/<experiment>-<scenario>-<arch>-s<seed>-<time>`, a multirun's jobs under
 `runs/multirun/<time>/`); `run_dir=` and `resume=` name it directly. Study runs live in their pool
-(`<study.root>/runs/...`, eama/study.py) and Hydra's folder keeps only the job's bookkeeping.
+(`<study.root>/runs/...`, eama/studies/sweep.py) and Hydra's folder keeps only the job's bookkeeping.
 
     python -m eama.train                                 # laptop two-stage curriculum, 2v1, MAT vs MAT
     python -m eama.train scenario=3a2b arch=mat          # another scenario
@@ -21,10 +21,10 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from eama.checkpoint import CheckpointError
-from eama.config import ConfigError, store_hydra_model_defaults, to_config
+from eama.schema.config import ConfigError, store_hydra_model_defaults, to_config
+from eama.storage.checkpoint import CheckpointError
 
-store_hydra_model_defaults()  # the node `team_models` of eama/conf/config.yaml's defaults: every arch's options
+store_hydra_model_defaults()  # the node `team_models` of conf/config.yaml's defaults: every arch's options
 
 _STARTED = time.time()  # before Hydra creates the output folder (see _remove_empty_output)
 _STAMP = time.strftime("%Y%m%d-%H%M%S", time.localtime(_STARTED))  # one per process: resolved names never tick
@@ -34,7 +34,7 @@ def output_dir(kind: str, *, _root_) -> str:
     """The `${eama_output:run|job}` resolver of conf/config.yaml: the run folder a run will use, as
     Hydra's output directory ('run': hydra.run.dir; 'job': a multirun job's hydra.sweep.subdir,
     after the job number: `<num>-<experiment>-<scenario>-<arch>-s<seed>`)."""
-    from eama.run_folder import run_name
+    from eama.storage.run_folder import run_name
 
     plain = {k: v for k, v in OmegaConf.to_container(_root_, resolve=False).items() if k != "hydra"}
     try:
@@ -42,12 +42,12 @@ def output_dir(kind: str, *, _root_) -> str:
     except Exception:  # reported by main() with its one-line error; Hydra needs some folder meanwhile
         return "." if kind == "run" else "invalid"
     if cfg.study.name:  # the run lives in the study's pool; this folder is the job's bookkeeping
-        from eama.study import run_name as study_run_name
+        from eama.studies.sweep import run_name as study_run_name
 
         return "." if kind == "run" else study_run_name(cfg)
     if cfg.resume:
-        from eama.checkpoint import resolve_checkpoint_path
-        from eama.run_folder import resume_run_dir
+        from eama.storage.checkpoint import resolve_checkpoint_path
+        from eama.storage.run_folder import resume_run_dir
 
         if kind != "run":
             return "resume"
@@ -72,13 +72,14 @@ def _remove_empty_output(path: str) -> None:
         p = p.parent
 
 
-@hydra.main(config_path="conf", config_name="config", version_base="1.3")
+@hydra.main(config_path="pkg://eama.conf", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float:
     from hydra.core.hydra_config import HydraConfig
 
-    from eama.experiment import Experiment, TrainingError
-    from eama.run_folder import RunDirError, check_resume_overrides
-    from eama.study import StudyError, prepare_run, run_prepared
+    from eama.storage.locks import RunDirError
+    from eama.storage.run_folder import check_resume_overrides
+    from eama.studies.sweep import StudyError, prepare_run, run_prepared
+    from eama.training.experiment import Experiment, TrainingError
 
     errors = (ConfigError, CheckpointError, RunDirError, StudyError)
     out = HydraConfig.get().runtime.output_dir
@@ -87,7 +88,7 @@ def main(cfg: DictConfig) -> float:
         config = to_config(cfg)
         if not (config.study.name or config.resume or config.run_dir):
             config.run_dir = out  # Hydra's output directory is the run folder
-        # +study=...: the run lives in the study's pool and is skipped, resumed or started (eama/study.py)
+        # +study=...: the run lives in the study's pool and is skipped, resumed or started (eama/studies/sweep.py)
         plan = prepare_run(config) if config.study.name else None
         exp = Experiment(config) if plan is None else None
     except errors as err:
@@ -104,7 +105,7 @@ def main(cfg: DictConfig) -> float:
         where = plan.run_dir if plan is not None else exp.run_dir
         print(f"eama.train: interrupted at once; resume={where} continues from its last checkpoint", file=sys.stderr)
         sys.exit(128 + 2)
-    from eama import signals
+    from eama.utils import signals
 
     if summary.get("stopped"):
         print(f"\nrun folder : {summary['run_dir']} (stopped at epoch {summary['counters']['epoch']}: "

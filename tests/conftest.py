@@ -24,13 +24,12 @@ def _seed():
 
 @pytest.fixture
 def hydra_compose():
-    """Hydra's compose function over eama/conf as `python -m eama.train` sees it: the `team_models` node
+    """Hydra's compose function over conf as `python -m eama.train` sees it: the `team_models` node
     stored first (without it 'team_models' is missing unless some earlier test imported eama.train)."""
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
-    from eama.config import store_hydra_model_defaults
-    from eama.experiment import CONF_DIR
+    from eama.schema.config import CONF_DIR, store_hydra_model_defaults
 
     store_hydra_model_defaults()
     GlobalHydra.instance().clear()
@@ -65,7 +64,7 @@ def synthetic_ckpt(tmp_path_factory):
 def smoke_run(tmp_path_factory):
     """`smoke_run(*overrides) -> summary`: a finished `experiment=smoke` run with SMALL_MODELS and the
     given overrides, trained once per session and shared. Read it; never write into its folder."""
-    from eama.experiment import Experiment
+    from eama.training.experiment import Experiment
 
     cache: dict[tuple[str, ...], dict] = {}
 

@@ -1,9 +1,9 @@
-"""eama.atomic: every write goes through its own temp file and replaces the target whole."""
+"""eama.utils.atomic: every write goes through its own temp file and replaces the target whole."""
 import os
 
 import pytest
 
-from eama.atomic import atomic_file, write_atomic
+from eama.utils.atomic import atomic_file, write_atomic
 
 
 def test_a_second_writer_inside_the_first_writes_its_own_temp_file(tmp_path):
@@ -49,11 +49,11 @@ def test_only_write_modes_are_taken(tmp_path):
 
 def test_a_written_file_gets_the_mode_open_would_give_it(tmp_path):
     """mkstemp's temp files are 0600; a summary or study.json on a shared cluster disk must stay readable."""
-    import eama.atomic
+    import eama.utils.atomic
 
     write_atomic(tmp_path / "summary.json", "{}")
     with open(tmp_path / "plain.json", "w") as f:
         f.write("{}")
     mode = (tmp_path / "plain.json").stat().st_mode & 0o777
-    assert mode == 0o666 & ~eama.atomic.UMASK and mode & 0o044  # readable by others under a usual umask
+    assert mode == 0o666 & ~eama.utils.atomic.UMASK and mode & 0o044  # readable by others under a usual umask
     assert (tmp_path / "summary.json").stat().st_mode & 0o777 == mode

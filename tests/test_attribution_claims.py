@@ -1,11 +1,11 @@
-"""Attribution claims (eama.attribution_claims) on hand-built attribution arrays whose answers are
+"""Attribution claims (eama.analysis.attribution_claims) on hand-built attribution arrays whose answers are
 known by construction, and as rows of the report."""
 import json
 
 import numpy as np
 import pytest
 
-from eama.attribution_claims import ATTRIBUTION_CLAIMS, check, claim_rows, top_logit, top_observations
+from eama.analysis.attribution_claims import ATTRIBUTION_CLAIMS, check, claim_rows, top_logit, top_observations
 from eama.envs import observation_layout
 
 M, N, D, OBS = 3, 2, 4, 156

@@ -84,7 +84,7 @@ def test_run_on_given_samples_and_subsampling_is_stated(ckpt_path, tmp_path):
     assert arrays["count_acting"].tolist() == [5, 4] and meta["subsampling"] == "given rows"
     # Stage 2 mean for query agent 1 is over its 4 alive rows
     from eama.attribution.stages import stage2
-    from eama.checkpoint import mat_from_checkpoint
+    from eama.storage.checkpoint import mat_from_checkpoint
     trained, _ = mat_from_checkpoint(ckpt_path, "ants")
     c = stage2(trained, obs)
     np.testing.assert_allclose(arrays["stage2"][0, 1], c[1:, 0, 1].mean(0).numpy(), rtol=1e-5, atol=1e-7)
@@ -173,7 +173,7 @@ def test_stage3_means_leave_out_rows_at_their_baseline(ckpt_path, tmp_path):
 
 def test_mode_defaults_single_is_the_papers_n_and_aggregate_is_bounded(ckpt_path):
     from eama.attribute import DEFAULTS, TYPES, resolve
-    from eama.cli import parse_overrides
+    from eama.utils.cli import parse_overrides
     assert resolve({"mode": "single"})["episodes"] == 1024  # issue 4: N = 1024 environments
     agg = resolve({"mode": "aggregate"})
     assert (agg["episodes"], agg["keep_every"], agg["max_samples"]) == (64, 10, 2048)
@@ -204,11 +204,11 @@ BAD_OPTIONS = [  # (CLI argument, message): every one must stop before the check
 @pytest.mark.parametrize("args,message", BAD_OPTIONS)
 def test_bad_options_stop_before_any_work(args, message, ckpt_path, monkeypatch):
     import eama.attribution.rollout
-    import eama.checkpoint
+    import eama.storage.checkpoint
 
     def no_work(*a, **k):
         raise AssertionError("work started before the options were checked")
-    monkeypatch.setattr(eama.checkpoint, "load_checkpoint", no_work)
+    monkeypatch.setattr(eama.storage.checkpoint, "load_checkpoint", no_work)
     monkeypatch.setattr(eama.attribution.rollout, "collect", no_work)
     for mode in ("single", "aggregate", "case"):
         with pytest.raises(SystemExit, match=message):

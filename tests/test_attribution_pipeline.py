@@ -137,7 +137,7 @@ def test_a_registered_stage_runs_through_the_pipeline(ckpt_path, tmp_path, regis
     cfg = AttributionConfig(checkpoint=ckpt_path, mode="single", steps=3, batch_size=2, progress=False,
                             figures=False, out=tmp_path / "s")
     res = run(cfg, samples=Samples(obs, base, alive, "rows"))
-    from eama.checkpoint import mat_from_checkpoint
+    from eama.storage.checkpoint import mat_from_checkpoint
     trained, _ = mat_from_checkpoint(ckpt_path, "ants")
     with torch.no_grad():
         expect = (trained.encode(obs).logits.double() ** 2).mean(0)

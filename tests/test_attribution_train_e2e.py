@@ -8,7 +8,7 @@ import pytest
 
 from eama.attribute import main
 from eama.attribution.runner import load_npz
-from eama.checkpoint import load_checkpoint
+from eama.storage.checkpoint import load_checkpoint
 
 
 @pytest.fixture

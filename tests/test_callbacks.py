@@ -1,11 +1,11 @@
-"""Callbacks (eama.callbacks): the hooks a run calls, in order; metrics a hook adds are logged;
+"""Callbacks (eama.training.callbacks): the hooks a run calls, in order; metrics a hook adds are logged;
 a requested stop leaves a resumable run."""
 import pytest
 
-from eama.callbacks import Callback, Callbacks
-from eama.checkpoint import load_checkpoint
-from eama.experiment import Experiment
-from eama.metrics_log import read_metrics
+from eama.storage.checkpoint import load_checkpoint
+from eama.storage.metrics_log import read_metrics
+from eama.training.callbacks import Callback, Callbacks
+from eama.training.experiment import Experiment
 
 SMALL = ["experiment=smoke", "arch=mlp", "teams.ants.mlp.hidden=[16]", "teams.bugs.mlp.hidden=[16]"]
 
@@ -80,7 +80,7 @@ def test_requested_stop_is_resumable(tmp_path):
 
 
 def test_a_callback_must_be_a_callback():
-    with pytest.raises(TypeError, match="not an eama.callbacks.Callback"):
+    with pytest.raises(TypeError, match="not an eama.training.callbacks.Callback"):
         Callbacks([object()])
 
 
@@ -89,7 +89,7 @@ def test_print_metrics_lines_are_strict_json(capsys):
     import json
     from types import SimpleNamespace
 
-    from eama.callbacks import PrintMetrics
+    from eama.training.callbacks import PrintMetrics
 
     exp = SimpleNamespace(counters={"epoch": 4})
     PrintMetrics(2).on_batch_end(exp, None, {"a": 0.123456, "rate": float("nan"), "n": 3, "note": "x"})

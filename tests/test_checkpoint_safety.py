@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 import torch
 
-from eama.checkpoint import FORMAT, CheckpointError, load_checkpoint, read_file, rng_state, save_checkpoint, set_rng_state
-from eama.results import checkpoint_epoch
+from eama.storage.checkpoint import FORMAT, CheckpointError, load_checkpoint, read_file, rng_state, save_checkpoint, set_rng_state
+from eama.studies.export import checkpoint_epoch
 
 ROOT = Path(__file__).resolve().parents[1]
-COMMITTED = ROOT / "results/laptop-2a1b/mat-authors-s0/checkpoints/last.pt"
+COMMITTED = ROOT / "experiments/laptop-2a1b/mat-authors-s0/checkpoints/last.pt"
 
 
 class _Planted:
@@ -113,7 +113,7 @@ def test_saved_checkpoints_hold_plain_data_only(tmp_path):
 
 
 def test_a_full_disk_is_one_line_naming_the_file_and_the_last_good_checkpoint(tmp_path, monkeypatch):
-    import eama.checkpoint as ckmod
+    import eama.storage.checkpoint as ckmod
 
     path = tmp_path / "checkpoints" / "last.pt"
     save_checkpoint(_minimal(counters={"epoch": 1}), path)
@@ -135,8 +135,8 @@ def test_a_full_disk_is_one_line_naming_the_file_and_the_last_good_checkpoint(tm
 
 @pytest.mark.skipif(not COMMITTED.is_file(), reason="the committed checkpoint is not in this tree")
 def test_model_kwargs_that_do_not_fit_the_weights_name_the_file_and_team():
-    from eama.checkpoint import team_model
-    from eama.evaluate import load_team_actor
+    from eama.evaluation.play import load_team_actor
+    from eama.storage.checkpoint import team_model
 
     ck = load_checkpoint(COMMITTED)
     entry = dict(ck["teams"]["bugs"])

@@ -2,8 +2,8 @@
 import pytest
 from hydra.errors import ConfigCompositionException, MissingConfigException
 
-from eama.config import ConfigError
-from eama.experiment import compose_config
+from eama.schema.config import ConfigError
+from eama.training.experiment import compose_config
 
 # Every override form documented in docs/training.md and conf/ comments.
 DOCUMENTED = [
@@ -74,7 +74,7 @@ def test_profile_group_sets_the_arena_and_its_mlp_baseline():
     assert cfg.teams.bugs.mlp.hidden == [64] and cfg.teams.ants.mlp.hidden == [256, 128, 64]
     with pytest.raises((ConfigError, ConfigCompositionException, MissingConfigException), match="isaac"):
         compose_config(["profile=isaac"])
-    from eama.config import to_config
+    from eama.schema.config import to_config
     with pytest.raises(ConfigError, match="profile='isaac' unknown; expected one of"):
         to_config({**compose_config([]).to_dict(), "profile": "isaac"})  # e.g. a hand-edited checkpoint
     with pytest.raises(ConfigError, match="shared_trunk and centralised_critic exclude each other"):
@@ -145,7 +145,7 @@ def test_every_yaml_key_is_commented():
     from pathlib import Path
 
     root = Path(__file__).resolve().parent.parent
-    files = sorted((root / "eama" / "conf").rglob("*.yaml")) + sorted((root / "scripts" / "sweep").glob("*.yaml"))
+    files = sorted((root / "conf").rglob("*.yaml")) + sorted((root / "experiments" / "scripts" / "sweep").glob("*.yaml"))
     assert len(files) >= 15
     key = re.compile(r"^\s*(- )?[A-Za-z_@+/][\w.@/+-]*:")
     missing = [f"{f.relative_to(root)}:{i}: {line.strip()}" for f in files
@@ -156,14 +156,14 @@ def test_every_yaml_key_is_commented():
 
 @pytest.mark.parametrize("sweep", ["arch_ablation", "curriculum_ablation", "laptop_seeds", "smoke_grid"])
 def test_sweep_configs_compose(sweep, hydra_compose):
-    """scripts/sweep/*.yaml (used with --config-dir scripts +sweep=NAME): the file composes and every
+    """experiments/scripts/sweep/*.yaml (used with --config-dir scripts +sweep=NAME): the file composes and every
     value of every swept parameter composes with it."""
     from pathlib import Path
 
-    from eama.config import to_config
+    from eama.schema.config import to_config
 
     root = Path(__file__).resolve().parent.parent
-    extra = [f"+sweep={sweep}", f"hydra.searchpath=[file://{root / 'scripts'}]"]
+    extra = [f"+sweep={sweep}", f"hydra.searchpath=[file://{root / 'experiments' / 'scripts'}]"]
     base = hydra_compose("config", overrides=extra, return_hydra_config=True)
     params = dict(base.hydra.sweeper.params)
     assert params
@@ -173,7 +173,7 @@ def test_sweep_configs_compose(sweep, hydra_compose):
 
 
 def test_model_kwargs_belong_to_the_teams_architecture():
-    from eama.config import TeamConfig
+    from eama.schema.config import TeamConfig
 
     assert set(TeamConfig(arch="mat").model_kwargs()) == {"d_model", "n_heads", "n_blocks", "d_ff", "std_init"}
     assert "shared_trunk" in TeamConfig(arch="mlp").model_kwargs()

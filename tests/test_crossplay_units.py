@@ -7,8 +7,8 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from eama.crossplay import Policy, Router, envs_per_pairing_for, robustness
-from eama.evaluate import wilson_interval
+from eama.analysis.crossplay import Policy, Router, envs_per_pairing_for, robustness
+from eama.utils.stats import wilson_interval
 
 
 @pytest.mark.parametrize("episodes, wanted, expected", [
@@ -74,7 +74,7 @@ def test_robustness_pools_wins_and_episodes_by_kind():
 def test_kept_pairings_keeps_only_records_played_with_the_same_settings(tmp_path):
     import json
 
-    from eama.crossplay import kept_pairings
+    from eama.analysis.crossplay import kept_pairings
 
     said = []
     settings = {"episodes": 32, "seed": 0}

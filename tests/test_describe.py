@@ -7,6 +7,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
+from eama.describe import main as describe_cli
 from eama.envs import PROFILES, balance, describe, gaits, make_env, measurements
 from eama.envs.agents import ASSETS
 from eama.envs.config import EnvConfig
@@ -171,10 +172,18 @@ def test_chart_written_and_small(tmp_path, metrics):
     assert Image.open(out).size == (800, 336)  # figsize 10 x 4.2 in at 80 dpi
 
 
-def test_cli_rejects_bad_episodes(capsys):
-    with pytest.raises(SystemExit):
-        describe.main(["--episodes", "0"])
-    assert "--episodes must be >= 1" in capsys.readouterr().err
+def test_cli_rejects_bad_input_in_one_line(capsys):
+    with pytest.raises(SystemExit, match=r"^eama.describe: episodes=0 must be >= 1$"):
+        describe_cli(["episodes=0"])
+    with pytest.raises(SystemExit, match=r"^eama.describe: unknown key 'episode'"):
+        describe_cli(["episode=3"])
+    with pytest.raises(SystemExit, match=r"^eama.describe: .*ant.*no_such_field"):
+        describe_cli(["ant.no_such_field=3"])
+    with pytest.raises(SystemExit) as help_exit:
+        describe_cli(["--help"])
+    assert help_exit.value.code == 0
+    text = capsys.readouterr().out
+    assert "episodes=16" in text and "profile=authors" in text and "<section>.<field>" in text
 
 
 def test_arena_contest_counts_every_episode():

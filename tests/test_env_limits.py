@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 import torch
 
-from eama.checkpoint import CheckpointError, check_arena, env_overrides, load_checkpoint
 from eama.envs import make_env, observation_layout
 from eama.envs.limits import limit_excess
 from eama.envs.profiles import get_profile
-from eama.evaluate import resolve_arena
+from eama.evaluation.play import resolve_arena
+from eama.storage.checkpoint import CheckpointError, check_arena, env_overrides, load_checkpoint
 from tests.envtools import ant_servo_forces
 
 ROOT = Path(__file__).resolve().parents[1]
-OLD_CHECKPOINT = ROOT / "results/laptop-2a1b/mat-authors-s0/checkpoints/last.pt"  # trained before revisions
+OLD_CHECKPOINT = ROOT / "experiments/laptop-2a1b/mat-authors-s0/checkpoints/last.pt"  # trained before revisions
 
 
 def _past_limit(env) -> np.ndarray:

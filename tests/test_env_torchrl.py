@@ -162,7 +162,7 @@ def test_divergent_world_is_reset_and_others_carry_on(poison):
 
 # Highest torso allowed under uniform random actions: the paper's capped servos barely lift an
 # agent off its spawn height; the authors' unbounded kp-85 servos kick it up to ~3.5 m at most
-# (scripts/physics_stability.py measured 3.45 m over 64 x 1000 steps).
+# (experiments/scripts/physics_stability.py measured 3.45 m over 64 x 1000 steps).
 MAX_HEIGHT = {"paper": 3.0, "authors": 6.0}
 
 

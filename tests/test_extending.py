@@ -6,10 +6,10 @@ import math
 
 import torch
 
-from eama.checkpoint import load_checkpoint
-from eama.collection import arena_overrides
 from eama.envs import make_env
-from eama.experiment import compose_config
+from eama.storage.checkpoint import load_checkpoint
+from eama.training.collection import arena_overrides
+from eama.training.experiment import compose_config
 
 
 def test_env_group_presets_change_only_what_they_name():
@@ -46,8 +46,8 @@ def test_the_recipes_in_docs_extending_run_as_written(tmp_path, monkeypatch):
     import eama.attribution.runner as runner
     from eama.envs import reward_terms
     from eama.envs.rewards import unregister_term
-    from eama.experiment import Experiment
     from eama.models.registry import unregister_model
+    from eama.training.experiment import Experiment
 
     text = (Path(__file__).resolve().parents[1] / "docs" / "extending.md").read_text()
     model_src, term_src, stage_src, callback_src = re.findall(r"```python\n(.*?)```", text, re.S)

@@ -1,4 +1,4 @@
-"""Fault suite: SIGKILLs at chosen moments (eama.faults' EAMA_FAULT hook) followed by resume=,
+"""Fault suite: SIGKILLs at chosen moments (eama.utils.faults' EAMA_FAULT hook) followed by resume=,
 physics divergence injected in k of N worlds, non-finite weights, and bad options.
 
 Kept fixed here: a resumed run ends with the files, rows and summary of an uninterrupted one;
@@ -17,12 +17,12 @@ from pathlib import Path
 import pytest
 import torch
 
-from eama import collection, experiment
-from eama.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from eama.config import ConfigError
-from eama.episode_stats import EpisodeStats
-from eama.experiment import Experiment, TrainingError
-from eama.metrics_log import read_metrics
+from eama.schema.config import ConfigError
+from eama.storage.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from eama.storage.metrics_log import read_metrics
+from eama.training import collection, experiment
+from eama.training.episode_stats import EpisodeStats
+from eama.training.experiment import Experiment, TrainingError
 
 ROOT = Path(__file__).resolve().parent.parent
 SMALL = ["arch=mlp", "teams.ants.mlp.hidden=[32]", "teams.bugs.mlp.hidden=[32]"]
@@ -202,8 +202,8 @@ def test_divergence_in_most_worlds_stops_the_run_clearly(tmp_path, monkeypatch):
 
 
 def test_a_batch_too_big_for_the_machine_is_refused_before_anything_is_built(tmp_path):
-    from eama.experiment import compose_config
-    from eama.guards import check_batch_memory
+    from eama.training.experiment import compose_config
+    from eama.training.guards import check_batch_memory
 
     # By hand: 100000 worlds x 64 steps x 5 agents x 156 observation floats x 12 bytes = 55.8 GiB.
     big = compose_config(["scenario=3a2b", "collector.num_envs=100000", f"run_dir={tmp_path / 'big'}"])
@@ -302,7 +302,8 @@ def test_bad_options_fail_in_one_line_naming_them_and_write_nothing(tmp_path, mo
 
 
 def test_evaluate_refuses_mixed_arenas_unless_asked(tmp_path, capsys):
-    from eama.evaluate import evaluate_checkpoints, main
+    from eama.evaluate import main
+    from eama.evaluation.play import evaluate_checkpoints
 
     ants = Experiment.from_overrides(["experiment=smoke", f"run_dir={tmp_path / 'a'}", *SMALL]).run()["checkpoint"]
     ck = torch.load(ants, weights_only=False)
@@ -338,15 +339,15 @@ def test_evaluate_refuses_mixed_arenas_unless_asked(tmp_path, capsys):
 
 
 def test_evaluate_writes_its_video_per_pairing_and_seed_not_into_a_run(tmp_path, monkeypatch):
-    import eama.evaluate
-    from eama.checkpoint import run_label
+    import eama.evaluation.play
+    from eama.storage.checkpoint import run_label
 
     assert run_label("results/runs/3a2b/x-s0/checkpoints/last.pt") == "x-s0-last"
     assert run_label("results/runs/3a2b/x-s0") == run_label("loose/x-s0.pt") == "x-s0"
     ants = Experiment.from_overrides(["experiment=smoke", f"run_dir={tmp_path / 'a'}", *SMALL]).run()["checkpoint"]
     seen = []
-    monkeypatch.setattr(eama.evaluate, "render_episode", lambda scenario, policy, out, *a: seen.append(out))
-    eama.evaluate.evaluate_checkpoints(ants, ants, episodes=1, num_envs=1, seed=3)
+    monkeypatch.setattr(eama.evaluation.play, "render_episode", lambda scenario, policy, out, *a: seen.append(out))
+    eama.evaluation.play.evaluate_checkpoints(ants, ants, episodes=1, num_envs=1, seed=3)
     assert seen == ["outputs/evaluate/a-last_vs_a-last-s3"]
 
 

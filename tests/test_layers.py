@@ -11,20 +11,22 @@ import pytest
 
 PKG = Path(__file__).resolve().parents[1] / "eama"
 
-# (module prefix, layer); the longest matching prefix decides. A new module must be placed here.
+# (package or module prefix, layer); the longest matching prefix decides. A new subpackage or
+# command must be placed here (and in docs/extending.md's table).
 LAYERS = [
-    ("eama.envs", 0), ("eama.models", 0), ("eama.faults", 0), ("eama.cli", 0), ("eama.atomic", 0), ("eama.study_folders", 0),
-    ("eama.config", 1), ("eama.config_compat", 1), ("eama.checkpoint", 1), ("eama.algo", 1), ("eama.probes", 1), ("eama.formation", 1),
-    ("eama.ratings", 1), ("eama.provenance", 1), ("eama.claims", 1), ("eama.attribution", 2),
-    ("eama.evaluate", 2), ("eama.run_folder", 2), ("eama.metrics_log", 2), ("eama.episode_stats", 2),
-    ("eama.curves", 2), ("eama.callbacks", 2), ("eama.collection", 2), ("eama.guards", 2), ("eama.signals", 2), ("eama.experiment", 3),
-    ("eama.study", 4), ("eama.report", 4), ("eama.report_data", 4), ("eama.attribution_claims", 4), ("eama.crossplay", 4),
-    ("eama.results", 4), ("eama.status", 4),
-    ("eama.train", 5), ("eama.attribute", 5), ("eama.bench", 5), ("eama.render", 5),
+    ("eama.envs", 0), ("eama.models", 0), ("eama.utils", 0),
+    ("eama.schema", 1),
+    ("eama.storage", 2), ("eama.algo", 2),
+    ("eama.evaluation", 3), ("eama.attribution", 3),
+    ("eama.training", 4),
+    ("eama.studies", 5),
+    ("eama.analysis", 6),
+    ("eama.train", 7), ("eama.evaluate", 7), ("eama.attribute", 7), ("eama.render", 7), ("eama.bench", 7),
+    ("eama.crossplay", 7), ("eama.report", 7), ("eama.status", 7), ("eama.results", 7), ("eama.describe", 7),
     ("eama", 0),  # the package root (eama/__init__.py) imports nothing of eama
 ]
 CLOSED = {"eama.envs": "the arena knows no policy, evaluation or CLI", "eama.models": "models are a leaf"}
-COMMANDS = ("eama.train", "eama.attribute", "eama.bench", "eama.render")  # command lines: nothing below imports them
+COMMANDS = tuple(m for m, layer in LAYERS if layer == 7)  # command lines: nothing below imports them
 
 
 def _module(path: Path) -> str:
@@ -47,7 +49,7 @@ def _eama_imports(path: Path) -> list[tuple[int, str]]:
         if isinstance(node, ast.Import):
             out += [(node.lineno, a.name) for a in node.names if a.name.split(".")[0] == "eama"]
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").split(".")[0] == "eama":
-            # `from eama import faults` imports eama.faults; `from eama.x import name` imports eama.x
+            # `from eama import faults` imports eama.utils.faults; `from eama.x import name` imports eama.x
             subs = [f"{node.module}.{a.name}" for a in node.names]
             out += [(node.lineno, s if (PKG.parent / s.replace(".", "/")).with_suffix(".py").exists()
                      or (PKG.parent / s.replace(".", "/")).is_dir() else node.module) for s in subs]
@@ -85,9 +87,9 @@ def test_imports_run_downward(path):
 def test_the_checker_sees_a_violation(tmp_path):
     """The import walk itself, on a hand-written module: a function-level import is found too."""
     f = tmp_path / "m.py"
-    f.write_text("import os\nfrom eama.config import Config\n\ndef g():\n    from eama.experiment import Experiment\n")
-    assert [t for _, t in _eama_imports(f)] == ["eama.config", "eama.experiment"]
-    assert _layer("eama.envs.arena") == 0 and _layer("eama.experiment") == 3 and _layer("eama.bench.env") == 5
+    f.write_text("import os\nfrom eama.schema.config import Config\n\ndef g():\n    from eama.training.experiment import Experiment\n")
+    assert [t for _, t in _eama_imports(f)] == ["eama.schema.config", "eama.training.experiment"]
+    assert _layer("eama.envs.arena") == 0 and _layer("eama.training.experiment") == 4 and _layer("eama.bench.env") == 7
     assert _layer("eama") == 0 and _layer("eama.not_placed_yet") is None  # a new module must be placed
 
 
@@ -101,3 +103,57 @@ def test_the_layers_table_of_extending_md_is_this_one():
         for m in re.findall(r"`(eama(?:\.\w+)+)`", modules):
             table[m] = int(layer)
     assert table == {m: n for m, n in LAYERS if m != "eama"}
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """Module -> the eama modules it imports (module level or inside a function), package roots
+    resolved to their __init__ module."""
+    known = {_module(p) for p in MODULES}
+    graph = {}
+    for p in MODULES:
+        me = _module(p)
+        graph[me] = {t for _, t in _eama_imports(p) if t in known and t != me}
+    return graph
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components with more than one module (Tarjan), each sorted."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_cycles():
+    """No two modules import each other, directly or around a loop, function-level imports counted
+    (the layer rule alone allows a cycle inside one layer)."""
+    assert _cycles(_import_graph()) == []
+
+
+def test_the_cycle_check_finds_a_loop():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}, "e": set()}
+    assert _cycles(graph) == [["a", "b", "c"]]
+    assert _cycles({"a": {"b"}, "b": set()}) == []

@@ -4,8 +4,8 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from eama.checkpoint import FORMAT, CheckpointError, mat_checkpoint, mat_from_checkpoint
 from eama.models.mat import MultiAgentTransformer
+from eama.storage.checkpoint import FORMAT, CheckpointError, mat_checkpoint, mat_from_checkpoint
 
 OBS, ACT = 11, 3
 
@@ -205,7 +205,7 @@ def test_checkpoint_round_trip(model, tmp_path):
         mat_from_checkpoint(ckpt, "spiders")
     with pytest.raises(CheckpointError, match="expected 'eama-checkpoint-v1'"):
         mat_from_checkpoint({"format": "other"}, "ants")
-    # the project loader's errors (eama.checkpoint.load_checkpoint), not a bare torch.load
+    # the project loader's errors (eama.storage.checkpoint.load_checkpoint), not a bare torch.load
     with pytest.raises(CheckpointError, match="does not exist"):
         mat_from_checkpoint(tmp_path / "nothing.pt", "ants")
     (tmp_path / "bad.pt").write_bytes(b"garbage")

@@ -5,8 +5,8 @@ import csv
 
 import pytest
 
-from eama.metrics_log import HEADER, read_metrics, truncate_metrics
-from eama.status import run_state
+from eama.storage.metrics_log import HEADER, read_metrics, truncate_metrics
+from eama.studies.progress import run_state
 
 ROWS = [[1, 64, "stage1", "a", "1.5"], [1, 64, "stage1", "b", "0.25"], [2, 128, "stage1", "a", "2.5"],
         [2, 128, "stage1", "b", "0.123"]]
@@ -72,7 +72,7 @@ def test_a_malformed_row_before_the_last_is_an_error_naming_it(tmp_path):
 
 
 def test_status_shows_a_broken_run_and_says_why():
-    from eama.status import format_status
+    from eama.studies.progress import format_status
 
     entries = [{"study": "arch", "scenario": "3a2b", "folder": "f", "pool": "pool", "seeds": [0, 1],
                 "rows": [{"label": "MAT", "matchup": "m", "runs": {0: {"state": "broken", "problem": "why"},
@@ -85,7 +85,7 @@ def test_status_shows_a_broken_run_and_says_why():
 def test_the_compact_format_reads_as_the_csv(tmp_path):
     import gzip
 
-    from eama.metrics_log import COMPACT, metric_phases, metrics_path, write_compact
+    from eama.storage.metrics_log import COMPACT, metric_phases, metrics_path, write_compact
 
     raw = tmp_path / "raw"
     raw.mkdir()

@@ -6,7 +6,7 @@ import sys
 from torchrl.envs.utils import RandomPolicy
 
 from eama.envs import make_env
-from eama.evaluate import render_episode
+from eama.evaluation.play import render_episode
 
 
 def test_mujoco_gl_defaults_to_egl_before_mujoco_is_imported():

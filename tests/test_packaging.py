@@ -1,4 +1,4 @@
-"""The built wheel carries its Hydra config (eama/conf) and, installed in a fresh venv, runs the smoke job
+"""The built wheel carries its Hydra config (conf) and, installed in a fresh venv, runs the smoke job
 outside a checkout."""
 import json
 import os
@@ -19,6 +19,7 @@ def test_wheel_ships_conf_and_trains_from_an_install(tmp_path):
 
     src = tmp_path / "src"
     shutil.copytree(ROOT / "eama", src / "eama", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(ROOT / "conf", src / "conf", ignore=shutil.ignore_patterns("__pycache__"))
     for name in ("pyproject.toml", "README.md"):
         shutil.copy2(ROOT / name, src / name)
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",

@@ -42,8 +42,8 @@ def test_rollout_log_prob_equals_get_dist(arch, n):
 @pytest.mark.parametrize("arch", ARCHS)
 def test_team_model_contract(arch):
     """What the learner, the collector, evaluation and checkpoints call (eama/models/registry.py)."""
-    from eama.checkpoint import team_model
     from eama.models.normalization import RunningNorm
+    from eama.storage.checkpoint import team_model
 
     n, obs_dim, act_dim = 3, 7, 4
     pol = make_team_policy(arch, "ants", {"obs_dim": obs_dim, "act_dim": act_dim, "n_agents": n}, **SMALL[arch])
@@ -59,7 +59,7 @@ def test_team_model_contract(arch):
     torch.testing.assert_close(m.value(obs), v2)
     torch.testing.assert_close(v_det, v2)
     assert m.obs_norm.update(obs) == 0 and float(m.obs_norm.count) == 2 * 5 * n
-    # Rebuilt from the checkpoint's model_kwargs (dims + options, plain values) by eama.checkpoint.
+    # Rebuilt from the checkpoint's model_kwargs (dims + options, plain values) by eama.storage.checkpoint.
     ck = {"teams": {"ants": {"arch": arch, "model_kwargs": pol.model_kwargs, "model_state": m.state_dict()}}}
     m2, arch2 = team_model(ck, "ants")
     assert arch2 == arch

@@ -1,6 +1,6 @@
 """Registries and contracts: a toy model and a toy reward term, registered here, need no other
 edit to train, evaluate and be reported; eama.models is a leaf; every default lives once; stored
-configs of older versions load (eama.config_compat.upgrade_config_dict)."""
+configs of older versions load (eama.schema.compat.upgrade_config_dict)."""
 import ast
 import dataclasses
 import json
@@ -14,10 +14,10 @@ import yaml
 from torch import nn
 from torch.distributions import Independent, Normal
 
-from eama.config import Config, ConfigError, TeamConfig, from_dict
-from eama.experiment import CONF_DIR, Experiment, compose_config
 from eama.models.normalization import RunningNorm
 from eama.models.registry import register_model, registered_models, unregister_model
+from eama.schema.config import CONF_DIR, Config, ConfigError, TeamConfig, from_dict
+from eama.training.experiment import Experiment, compose_config
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -60,8 +60,8 @@ def toy_model():
 
 
 def test_a_registered_toy_model_trains_and_evaluates(tmp_path, toy_model):
-    from eama.checkpoint import team_model
-    from eama.evaluate import evaluate_checkpoints
+    from eama.evaluation.play import evaluate_checkpoints
+    from eama.storage.checkpoint import team_model
 
     assert "toy" in registered_models()
     cfg = compose_config(["experiment=smoke", "teams.ants.arch=toy", "teams.bugs.arch=toy", "teams.ants.toy.hidden=16"])
@@ -88,7 +88,7 @@ def test_an_unknown_arch_names_the_registered_ones():
 
 
 def test_models_is_a_leaf():
-    """eama.models imports nothing from eama outside eama.models (the checkpoint format is eama.checkpoint's)."""
+    """eama.models imports nothing from eama outside eama.models (the checkpoint format is eama.storage.checkpoint's)."""
     for f in sorted((ROOT / "eama" / "models").glob("*.py")):
         for node in ast.walk(ast.parse(f.read_text())):
             names = ([a.name for a in node.names] if isinstance(node, ast.Import)
@@ -123,7 +123,7 @@ def test_every_default_lives_once():
         prof = _leaves(yaml.safe_load((CONF_DIR / "profile" / f"{name}.yaml").read_text()))
         assert all(plain[k] != v for k, v in prof.items() if k != "profile"), name
     # No per-team model options block is written in the YAML tree outside the profiles and presets:
-    # they come from the registry (eama.config.hydra_model_defaults).
+    # they come from the registry (eama.schema.config.hydra_model_defaults).
     base = yaml.safe_load((CONF_DIR / "config.yaml").read_text())
     assert not set(registered_models()) & set(base["teams"]["ants"])
 
@@ -160,7 +160,7 @@ def test_a_stored_old_config_json_loads():
     cfg = from_dict(old)
     assert cfg.env == {"arena": {"episode_steps": 16}, "physics": {"substeps": 2}} and cfg.teams.bugs.reward == "stage2"
     assert cfg.env_overrides() == {"arena__episode_steps": 16, "physics__substeps": 2}
-    from eama.checkpoint import env_overrides
+    from eama.storage.checkpoint import env_overrides
     # Written before revisions: revision 1 of its profile, in the config and in the arena it rebuilds.
     assert cfg.arena_revision == 1
     assert env_overrides({"config": old}) == {"profile": "authors", "revision": 1, "arena__episode_steps": 16,

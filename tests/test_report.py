@@ -1,4 +1,4 @@
-"""eama/report_data.py on hand-built run folders: values checked against hand computations."""
+"""eama/analysis/data.py on hand-built run folders: values checked against hand computations."""
 import csv
 import json
 import math
@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from eama.config import Config
-from eama.report_data import load_run
+from eama.analysis.data import load_run
+from eama.schema.config import Config
 
 
 def make_run(folder, epochs=10, sessions=({"cores": 2, "start_epoch": 0},), epoch_time=None, stage1=float,
@@ -65,7 +65,7 @@ def test_cpu_hours_of_a_resumed_run_count_each_session_at_its_own_cores(tmp_path
 
 
 def test_epochs_trained_twice_are_priced_once_at_the_session_that_kept_them():
-    from eama.report_data import session_cpu_seconds
+    from eama.analysis.data import session_cpu_seconds
 
     # Session 1 (2 cores) trained epochs 1-7 but its last checkpoint was epoch 5; session 2 (4 cores)
     # resumed there and trained 6-10 again, slower. metrics.csv then holds epochs 6 and 7 twice: the later
@@ -95,7 +95,7 @@ def test_measured_cpu_time_replaces_wall_time_times_cores_only_when_every_epoch_
 def test_crossplay_refuses_two_different_runs_of_one_name(tmp_path):
     # The matrix, the ratings and the tables key policies by run name: two runs named alike (a pool and
     # another root, say) would overwrite each other's pairings silently.
-    from eama.crossplay import CrossplayError, check_unique_names, collect_runs
+    from eama.analysis.crossplay import CrossplayError, check_unique_names, collect_runs
 
     for root in ("laptop", "smoke"):
         run = tmp_path / root / "mat-cur_vs_mat-cur-s0"
@@ -116,8 +116,8 @@ def test_a_training_logs_its_process_cpu_time_within_wall_time_times_cores(smoke
     # Bounds from the definition: CPU time is positive and at most the epoch's wall time on every core.
     from pathlib import Path
 
-    from eama.metrics_log import read_metrics
-    from eama.provenance import available_cores
+    from eama.storage.metrics_log import read_metrics
+    from eama.storage.provenance import available_cores
 
     run = Path(smoke_run()["run_dir"])
     m = read_metrics(run)
@@ -130,7 +130,7 @@ def test_a_training_logs_its_process_cpu_time_within_wall_time_times_cores(smoke
 
 
 def test_t_quantile_matches_the_printed_table_and_closed_forms():
-    from eama.report_data import t975
+    from eama.analysis.data import t975
 
     # Student's t 0.975 quantiles as printed in statistics tables (e.g. NIST/SEMATECH e-Handbook, Table 1.3.6.7.2)
     for df, q in {1: 12.706, 2: 4.303, 3: 3.182, 5: 2.571, 10: 2.228, 30: 2.042, 100: 1.984}.items():
@@ -145,7 +145,7 @@ def test_t_quantile_matches_the_printed_table_and_closed_forms():
 
 
 def test_welch_interval_uses_welch_satterthwaite_df_and_ignores_missing_values():
-    from eama.report_data import diff_ci, t975, welch_df
+    from eama.analysis.data import diff_ci, t975, welch_df
 
     # equal sizes and variances: df = 2(n - 1) = 4; se = sqrt(1/3 + 1/3)
     m, lo, hi, n = diff_ci([0.0, 1.0, 2.0], [1.0, 2.0, 3.0])
@@ -171,8 +171,8 @@ def test_first_and_final_windows_count_epochs_not_logged_points(tmp_path):
 def test_peak_is_the_best_window_of_consecutive_epochs(tmp_path):
     # a hump r = 10 - |e - 20| over stage-1 epochs 1-50: the best 5 consecutive epochs are 18-22,
     # mean (8 + 9 + 10 + 9 + 8) / 5 = 8.8, while the final value is 10 - mean(26..30) = -18
-    from eama.claims import CLAIMS
-    from eama.report import _run_value, judge
+    from eama.analysis.claims import CLAIMS, judge
+    from eama.analysis.report import _run_value
 
     r = load_run(make_run(tmp_path / "a-s0", epochs=100, stage1=lambda e: 10.0 - abs(e - 20)))
     assert r.peak("stage1") == pytest.approx(8.8) and r.final("stage1") == pytest.approx(-18.0)
@@ -189,8 +189,7 @@ def test_peak_is_the_best_window_of_consecutive_epochs(tmp_path):
 
 
 def test_the_interval_verdict_judges_every_value_of_the_interval():
-    from eama.claims import Claim
-    from eama.report import judge_interval
+    from eama.analysis.claims import Claim, judge_interval
 
     near = Claim("x", "f", "3a2b", "s", "stage2_win_rate", "approx", "MAT ants", value=0.9)  # accepts [0.8, 1.0]
     assert judge_interval(near, 0.82, 0.95) == "agree"
@@ -204,8 +203,8 @@ def test_the_interval_verdict_judges_every_value_of_the_interval():
 
 
 def test_claims_figure_draws_a_scenarios_measured_claims_only(tmp_path, monkeypatch):
-    from eama.claims import CLAIMS
-    from eama.report import plot_claims
+    from eama.analysis.claims import CLAIMS
+    from eama.analysis.report import plot_claims
 
     def row(cid, value, values=(), seeds=None):
         c = next(c for c in CLAIMS if c.id == cid)
@@ -247,8 +246,8 @@ def test_claims_figure_draws_a_scenarios_measured_claims_only(tmp_path, monkeypa
 
 
 def test_intervals_are_cut_to_what_their_quantity_can_take():
-    from eama.formation import METRICS, RANGES
-    from eama.report_data import RATE_DIFF_RANGE, RATE_RANGE, aggregate, diff_ci, mean_ci
+    from eama.analysis.data import RATE_DIFF_RANGE, RATE_RANGE, aggregate, diff_ci, mean_ci
+    from eama.evaluation.formation import METRICS, RANGES
 
     # two seeds, 0.9 and 1.0: mean 0.95, sd 0.1 / sqrt 2, half = 12.706 * 0.05 = 0.635 -> [0.315, 1.585]
     m, lo, hi, n = mean_ci([0.9, 1.0])
@@ -276,7 +275,7 @@ def test_intervals_are_cut_to_what_their_quantity_can_take():
 
 
 def test_the_report_says_what_made_a_runs_tree_dirty():
-    from eama.report import _dirty
+    from eama.analysis.report import _dirty
 
     assert _dirty(False, ()) == "" and _dirty(None, ()) == ""
     assert _dirty(True, ()) == " (dirty)"  # a run from before provenance recorded the changes
@@ -286,7 +285,7 @@ def test_the_report_says_what_made_a_runs_tree_dirty():
 
 
 def test_a_run_shared_by_two_studies_is_listed_once_with_both_roles():
-    from eama.report import merge_shared
+    from eama.analysis.report import merge_shared
 
     def entry(study, condition, folder):
         return {"study": study, "scenario": "3a2b", "condition": condition, "run": folder.rsplit("/", 1)[-1],
@@ -304,8 +303,7 @@ def test_a_run_shared_by_two_studies_is_listed_once_with_both_roles():
 def test_the_2a1b_robustness_comparison_separates_what_12g_and_12h_both_accept():
     """12g (MAT ants toward 40, +-8) and 12h (MLP ants 30-34, +-6.8) both accept 35; the paper's "outpacing"
     is 12i, MAT minus MLP 6-10 (+-2): equal ants disagree, a lead of 8 agrees."""
-    from eama.claims import CLAIMS
-    from eama.report import judge, paper_text
+    from eama.analysis.claims import CLAIMS, judge, paper_text
 
     c = {x.id: x for x in CLAIMS}
     assert judge(c["12g"], 35.0) == judge(c["12h"], 35.0) == "agree"
@@ -326,8 +324,7 @@ def test_the_2a1b_robustness_comparison_separates_what_12g_and_12h_both_accept()
     ("below", {"value": 0.0}, [-0.01], [0.0, 0.2]),
 ])
 def test_judge_every_claim_kind_at_its_boundaries(kind, fields, inside, outside):
-    from eama.claims import Claim
-    from eama.report import judge, judge_interval
+    from eama.analysis.claims import Claim, judge, judge_interval
 
     c = Claim("x", "Fig. 0", "3a2b", "arch_ablation", "stage2_win_rate", kind, "MAT ants", **fields)
     assert [judge(c, v) for v in inside] == ["agree"] * len(inside)
@@ -340,8 +337,7 @@ def test_judge_every_claim_kind_at_its_boundaries(kind, fields, inside, outside)
 
 
 def test_judge_interval_disagrees_only_when_no_value_is_accepted():
-    from eama.claims import Claim
-    from eama.report import judge_interval
+    from eama.analysis.claims import Claim, judge_interval
 
     c = Claim("x", "Fig. 0", "3a2b", "arch_ablation", "stage2_win_rate", "approx", "MAT ants", value=0.9)
     assert judge_interval(c, 0.5, 0.79) == "disagree" and judge_interval(c, 0.5, 0.8) == "straddles"
@@ -351,7 +347,7 @@ def test_judge_interval_disagrees_only_when_no_value_is_accepted():
 
 
 def test_smooth_is_a_trailing_mean_of_what_exists_so_far():
-    from eama.report_data import smooth
+    from eama.analysis.data import smooth
 
     ys = np.array([1.0, 2.0, 3.0, 4.0, 10.0])
     np.testing.assert_allclose(smooth(ys, 2), [1.0, 1.5, 2.5, 3.5, 7.0])
@@ -379,7 +375,7 @@ def test_stage1_reward_falls_back_to_the_episode_reward_of_curriculum_ants(tmp_p
 
 def test_non_curriculum_ants_without_the_probe_are_an_error_not_their_episode_reward(tmp_path):
     # off the curriculum the ants' episode reward is the composite one, not the stage-1 reward
-    from eama.report_data import ReportError
+    from eama.analysis.data import ReportError
 
     run = make_run(tmp_path / "a-s0", epochs=10, logged=lambda e: False)
     cfg = json.loads((run / "config.json").read_text())

@@ -8,11 +8,12 @@ from pathlib import Path
 
 import pytest
 
-from eama.config import Config
-from eama.run_folder import WRITER_LOCK, RunLockedError, WriterLock, make_run_dir
+from eama.schema.config import Config
+from eama.storage.locks import WRITER_LOCK, RunLockedError, WriterLock
+from eama.storage.run_folder import make_run_dir
 
 ROOT = Path(__file__).resolve().parents[1]
-HOLD = ("import sys, time; from eama.run_folder import WriterLock; lock = WriterLock(sys.argv[1]); "
+HOLD = ("import sys, time; from eama.storage.locks import WriterLock; lock = WriterLock(sys.argv[1]); "
         "print('held', flush=True); time.sleep(120)")
 
 
@@ -40,7 +41,7 @@ def test_a_second_writer_is_refused_naming_the_holder(holder):
         make_run_dir(cfg, {"_path": str(run / "checkpoints" / "last.pt")})  # as a resume= of that run would
     assert "\n" not in str(err.value)
     assert stale.read_bytes() == b"in flight"  # nothing of the holder's was removed
-    from eama.status import run_state
+    from eama.studies.progress import run_state
 
     assert run_state(run)["state"] == "running"  # status sees the writer (not only a sweep's lock)
 
@@ -71,7 +72,7 @@ def test_make_run_dir_holds_the_lock_until_released(tmp_path):
 def test_a_corrupt_last_pt_does_not_block_resuming_an_intact_checkpoint_named_explicitly(smoke_run, tmp_path, capsys):
     import shutil
 
-    from eama.run_folder import load_resumable
+    from eama.storage.run_folder import load_resumable
 
     src = Path(smoke_run("scenario=2a1b", "arch=mlp")["run_dir"])
     run = tmp_path / "copy"
@@ -84,8 +85,9 @@ def test_a_corrupt_last_pt_does_not_block_resuming_an_intact_checkpoint_named_ex
 
 
 def test_a_run_dir_that_is_a_file_and_an_export_onto_its_source_are_refused(tmp_path):
-    from eama.results import export
-    from eama.run_folder import RunDirError, planned_run_dir
+    from eama.storage.locks import RunDirError
+    from eama.storage.run_folder import planned_run_dir
+    from eama.studies.export import export
 
     f = tmp_path / "notes.txt"
     f.write_text("mine")
@@ -101,7 +103,7 @@ def test_a_run_dir_that_is_a_file_and_an_export_onto_its_source_are_refused(tmp_
 
 
 def test_an_export_names_a_damaged_metrics_row_and_leaves_that_run_out(tmp_path, capsys):
-    from eama.results import export
+    from eama.studies.export import export
 
     run = tmp_path / "studies" / "runs" / "2a1b" / "x-s0"
     (run / "checkpoints").mkdir(parents=True)

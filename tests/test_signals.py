@@ -1,4 +1,4 @@
-"""eama/signals.py: SIGTERM / SIGUSR1 ask a run to stop once; handlers others installed are left alone."""
+"""eama/utils/signals.py: SIGTERM / SIGUSR1 ask a run to stop once; handlers others installed are left alone."""
 import os
 import signal
 import subprocess
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from eama import signals
+from eama.utils import signals
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -26,7 +26,7 @@ def default_handlers():
 
 def _epochs_logged(run) -> int:
     """The last epoch a run folder's metrics.csv has (0 before the first, or while it cannot be read)."""
-    from eama.metrics_log import read_metrics
+    from eama.storage.metrics_log import read_metrics
 
     try:
         return max((e for e, _ in read_metrics(run).get("time/collect_s", [])), default=0)

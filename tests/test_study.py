@@ -1,4 +1,4 @@
-"""Study definitions, run placement and bookkeeping (eama/study.py, conf/study, conf/matchup, eama/provenance.py)."""
+"""Study definitions, run placement and bookkeeping (eama/studies/sweep.py, conf/study, conf/matchup, eama/storage/provenance.py)."""
 import json
 import subprocess
 import sys
@@ -7,10 +7,9 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
-from eama.claims import CLAIMS
-from eama.experiment import compose_config
-from eama.study import (
-    CONF_DIR,
+from eama.analysis.claims import CLAIMS
+from eama.schema.config import CONF_DIR
+from eama.studies.sweep import (
     StudyError,
     config_differences,
     load_study_definition,
@@ -20,6 +19,7 @@ from eama.study import (
     prepare_run,
     run_lock,
 )
+from eama.training.experiment import compose_config
 
 ROOT = Path(__file__).resolve().parent.parent
 SINGLE = ["curriculum_ablation", "curriculum_robustness", "arch_ablation", "arch_robustness"]
@@ -151,7 +151,7 @@ def test_run_lock_excludes_another_process(tmp_path):
 
 
 def test_code_version_in_and_outside_a_checkout(tmp_path, monkeypatch):
-    from eama.provenance import code_version, read_provenance, record_session
+    from eama.storage.provenance import code_version, read_provenance, record_session
 
     head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
     v = code_version()
@@ -215,7 +215,7 @@ def test_hydra_output_folder_of_a_resume_is_the_run_folder_it_continues(tmp_path
     # eama.train's ${eama_output:run} resolver and run_folder.planned_run_dir share resume_run_dir: Hydra's
     # bookkeeping lands in the run that resume= continues, whether it names the folder or a checkpoint in it.
     import eama.train  # noqa: F401  (registers the resolver)
-    from eama.run_folder import resume_run_dir
+    from eama.storage.run_folder import resume_run_dir
 
     run = tmp_path / "runs" / "r"
     (run / "checkpoints").mkdir(parents=True)
@@ -229,14 +229,14 @@ def test_hydra_output_folder_of_a_resume_is_the_run_folder_it_continues(tmp_path
 
 
 def test_the_campaign_script_runs_each_study_with_the_overrides_given(tmp_path):
-    """scripts/campaign.sh SEED [overrides]: one sweep per study, architecture studies first, every override
+    """experiments/scripts/campaign.sh SEED [overrides]: one sweep per study, architecture studies first, every override
     passed on (a stand-in interpreter records its arguments instead of training)."""
     log = tmp_path / "calls.txt"
     fake = tmp_path / "python"
     fake.write_text(f"#!/bin/sh\necho \"$@\" >> {log}\n")
     fake.chmod(0o755)
     env = {"PATH": "/usr/bin:/bin", "PYTHON": str(fake), "SCENARIO": "2a1b"}
-    r = subprocess.run(["bash", str(ROOT / "scripts" / "campaign.sh"), "3", "env=gear_bound", "study.root=/tmp/gb"],
+    r = subprocess.run(["bash", str(ROOT / "experiments" / "scripts" / "campaign.sh"), "3", "env=gear_bound", "study.root=/tmp/gb"],
                        env=env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     calls = log.read_text().splitlines()
@@ -245,5 +245,5 @@ def test_the_campaign_script_runs_each_study_with_the_overrides_given(tmp_path):
         args = c.split()
         assert args[:3] == ["-m", "eama.train", "-m"] and "scenario=2a1b" in args and "seed=3" in args
         assert args[-2:] == ["env=gear_bound", "study.root=/tmp/gb"]  # last: they override the chain's own
-    r = subprocess.run(["bash", str(ROOT / "scripts" / "campaign.sh")], env=env, capture_output=True, text=True)
-    assert r.returncode != 0 and "usage: scripts/campaign.sh SEED [HYDRA_OVERRIDE ...]" in r.stderr
+    r = subprocess.run(["bash", str(ROOT / "experiments" / "scripts" / "campaign.sh")], env=env, capture_output=True, text=True)
+    assert r.returncode != 0 and "usage: experiments/scripts/campaign.sh SEED [HYDRA_OVERRIDE ...]" in r.stderr

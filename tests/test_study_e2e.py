@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from eama.experiment import Experiment
-from eama.metrics_log import read_metrics
+from eama.storage.metrics_log import read_metrics
+from eama.training.experiment import Experiment
 
 ROOT = Path(__file__).resolve().parent.parent
 SMALL = ["teams.ants.mat.d_model=16", "teams.bugs.mat.d_model=16", "teams.ants.mat.d_ff=32", "teams.bugs.mat.d_ff=32",
@@ -29,8 +29,8 @@ def campaign(tmp_path_factory):
                "hydra/launcher=submitit_local", *SMALL)
     assert r.returncode == 0, r.stderr[-3000:]
     # 2. Another study whose sweep is killed: one of its jobs dies in epoch 3 (after its epoch-2 checkpoint) ...
-    from eama.experiment import compose_config
-    from eama.study import run_study_job
+    from eama.studies.sweep import run_study_job
+    from eama.training.experiment import compose_config
 
     robust = ["+study=arch_robustness", "experiment=smoke", "scenario=2a1b", "seed=0", f"study.root={root}",
               "train.epochs=4", *SMALL]
@@ -56,7 +56,7 @@ def campaign(tmp_path_factory):
 
 
 def test_sigterm_stops_the_sweep_after_its_epoch_and_the_same_command_resumes(tmp_path):
-    """SIGTERM (a scheduler's warning, eama/signals.py): the run in progress ends its epoch, writes last.pt
+    """SIGTERM (a scheduler's warning, eama/utils/signals.py): the run in progress ends its epoch, writes last.pt
     and no summary, the sweep starts no further job and exits 143; the same command resumes that epoch."""
     import signal
     import time
@@ -119,8 +119,8 @@ def test_sweep_places_every_run_once_and_records_its_code(campaign):
 
 
 def test_killed_sweep_resumes_and_nothing_runs_twice(campaign):
-    from eama.experiment import compose_config
-    from eama.study import run_study_job
+    from eama.studies.sweep import run_study_job
+    from eama.training.experiment import compose_config
 
     root = campaign["root"]
     killed = root / "runs" / "2a1b" / "mat-cur_vs_mat-cur-s0"
@@ -141,7 +141,7 @@ def test_killed_sweep_resumes_and_nothing_runs_twice(campaign):
 def test_report_figures_claims_and_formation(campaign, tmp_path):
     from eama.report import main
 
-    doc = main([str(campaign["root"]), "--out", str(tmp_path / "rep")])
+    doc = main(["paths=" + str(campaign["root"]), "out=" + str(tmp_path / "rep")])
     for key in ("stage1_2a1b", "stage2_2a1b", "report", "json"):
         assert Path(doc["files"][key]).is_file()
     claims = {c["id"]: c for c in doc["claims"]}
@@ -162,7 +162,7 @@ def test_report_figures_claims_and_formation(campaign, tmp_path):
     for cid, run in (("13d", "mat-cur_vs_mlp-cur-s0"), ("13f", "mlp-cur_vs_mlp-cur-s0")):
         [rate] = [v for e, v in read_metrics(runs / run)["collection/ants_win_rate"] if e == 2]
         assert claims[cid]["value"] == pytest.approx(rate), cid
-    judged = main([str(campaign["root"] / "arch_ablation"), "--out", str(tmp_path / "rep2"), "--judge-any-budget"])
+    judged = main(["paths=" + str(campaign["root"] / "arch_ablation"), "out=" + str(tmp_path / "rep2"), "judge_any_budget=true"])
     verdicts = {c["id"]: c["verdict"] for c in judged["claims"]}
     for cid, paper in (("13d", 0.9), ("13f", 0.35)):
         assert verdicts[cid] == ("agree" if abs(claims[cid]["value"] - paper) <= 0.1 else "disagree"), cid
@@ -172,8 +172,8 @@ def test_report_figures_claims_and_formation(campaign, tmp_path):
 def test_crossplay_every_ants_policy_against_every_bugs_policy(campaign, tmp_path):
     from eama.crossplay import main
 
-    res = main([str(campaign["root"]), "--episodes", "2", "--envs-per-pairing", "2", "--bootstrap", "20",
-                "--out", str(tmp_path / "xp")])
+    res = main(["paths=" + str(campaign["root"]), "episodes=2", "envs_per_pairing=2", "bootstrap=20",
+                "out=" + str(tmp_path / "xp")])
     assert len(res["ants"]) == len(res["bugs"]) == 4 and len(res["records"]) == 16  # the shared run counted once
     assert all(r["episodes"] == 2 and r["wins"] + r["draws"] + r["losses"] == 2 for r in res["records"])
     assert sum(r["co_trained"] for r in res["records"]) == 4
@@ -190,20 +190,20 @@ def test_crossplay_plays_only_the_pairings_it_has_not_played(campaign, tmp_path,
     settings or --fresh play again."""
     from eama.crossplay import main
 
-    args = ["--episodes", "2", "--envs-per-pairing", "2", "--bootstrap", "5", "--out", str(tmp_path / "xp")]
-    part = main([str(campaign["root"] / "arch_ablation"), *args])  # 2 runs: 2 ants x 2 bugs
+    args = ["episodes=2", "envs_per_pairing=2", "bootstrap=5", "out=" + str(tmp_path / "xp")]
+    part = main(["paths=" + str(campaign["root"] / "arch_ablation"), *args])  # 2 runs: 2 ants x 2 bugs
     assert (part["played"], part["kept"]) == (4, 0)
-    whole = main([str(campaign["root"]), *args])
+    whole = main(["paths=" + str(campaign["root"]), *args])
     assert (whole["played"], whole["kept"]) == (12, 4) and len(whole["records"]) == 16
     first = {(r["ants_run"], r["bugs_run"]): r for r in part["records"]}
     assert [r for r in whole["records"] if (r["ants_run"], r["bugs_run"]) in first] == list(first.values())
-    again = main([str(campaign["root"]), *args])
+    again = main(["paths=" + str(campaign["root"]), *args])
     assert (again["played"], again["kept"]) == (0, 16) and again["records"] == whole["records"]
     capsys.readouterr()
-    narrower = main([str(campaign["root"] / "arch_ablation"), *args])  # --out then holds these 4 only: said so
+    narrower = main(["paths=" + str(campaign["root"] / "arch_ablation"), *args])  # out= then holds these 4 only: said so
     assert (narrower["played"], narrower["kept"]) == (0, 4) and "12 pairing(s) in" in capsys.readouterr().err
-    assert main([str(campaign["root"]), *args, "--seed", "1"])["played"] == 16
-    assert main([str(campaign["root"] / "arch_ablation"), *args, "--seed", "1", "--fresh"])["played"] == 4
+    assert main(["paths=" + str(campaign["root"]), *args, "seed=1"])["played"] == 16
+    assert main(["paths=" + str(campaign["root"] / "arch_ablation"), *args, "seed=1", "fresh=true"])["played"] == 4
 
 
 def test_crossplay_replays_a_changed_policy_and_keeps_the_batches_a_crash_spared(campaign, tmp_path, monkeypatch):
@@ -216,15 +216,15 @@ def test_crossplay_replays_a_changed_policy_and_keeps_the_batches_a_crash_spared
 
     root = tmp_path / "studies"
     shutil.copytree(campaign["root"], root, symlinks=True)
-    args = ["--episodes", "2", "--envs-per-pairing", "2", "--bootstrap", "5", "--out", str(tmp_path / "xp")]
-    assert main([str(root), *args])["played"] == 16
+    args = ["episodes=2", "envs_per_pairing=2", "bootstrap=5", "out=" + str(tmp_path / "xp")]
+    assert main(["paths=" + str(root), *args])["played"] == 16
     ck_path = root / "runs" / "2a1b" / "mlp-cur_vs_mlp-cur-s0" / "checkpoints" / "last.pt"
     ck = torch.load(ck_path, weights_only=False)
     state = ck["teams"]["ants"]["model_state"]
     name = next(k for k, v in state.items() if v.is_floating_point())
     state[name] = state[name] + 1e-3
     torch.save(ck, ck_path)
-    again = main([str(root), *args])
+    again = main(["paths=" + str(root), *args])
     assert (again["played"], again["kept"]) == (4, 12)  # the changed ants against the 4 bugs
     # two pairings per batch (4 worlds of 2); the second batch dies
     real, calls = eama.envs.make_env, []
@@ -236,8 +236,8 @@ def test_crossplay_replays_a_changed_policy_and_keeps_the_batches_a_crash_spared
         return real(*a, **k)
 
     monkeypatch.setattr(eama.envs, "make_env", dying)
-    part = [str(root / "arch_ablation"), "--episodes", "2", "--envs-per-pairing", "2", "--bootstrap", "5",
-            "--max-worlds", "4", "--out", str(tmp_path / "xp2")]
+    part = ["paths=" + str(root / "arch_ablation"), "episodes=2", "envs_per_pairing=2", "bootstrap=5",
+            "max_worlds=4", "out=" + str(tmp_path / "xp2")]
     with pytest.raises(RuntimeError, match="killed in batch 2"):
         main(part)
     saved = json.loads((tmp_path / "xp2" / "crossplay.json").read_text())
@@ -253,7 +253,7 @@ def test_weights_digest_tells_weights_apart_not_copies():
 
     import torch
 
-    from eama.crossplay import weights_digest
+    from eama.analysis.crossplay import weights_digest
 
     a = torch.nn.Sequential(torch.nn.Linear(3, 2), torch.nn.Tanh(), torch.nn.Linear(2, 1))
     b = copy.deepcopy(a)
@@ -267,14 +267,14 @@ def test_weights_digest_tells_weights_apart_not_copies():
 
 
 def test_bad_inputs_name_what_is_wrong(campaign, tmp_path):
-    from eama.crossplay import CrossplayError, collect_runs, load_policies
+    from eama.analysis.crossplay import CrossplayError, collect_runs, load_policies
+    from eama.analysis.data import ReportError, load_run
     from eama.report import main as report_main
-    from eama.report_data import ReportError, load_run
 
     empty = tmp_path / "empty"
     empty.mkdir()
     with pytest.raises(SystemExit, match="holds no study"):
-        report_main([str(empty)])
+        report_main(["paths=" + str(empty)])
     with pytest.raises(CrossplayError, match="holds no runs"):
         collect_runs([empty])
     # A run with a metric missing.
@@ -303,10 +303,10 @@ def test_bad_inputs_name_what_is_wrong(campaign, tmp_path):
     text = (study / "study.json").read_text()
     (study / "study.json").write_text(text[: len(text) // 2])
     with pytest.raises(SystemExit, match=r"study.json: not valid JSON"):
-        report_main([str(study)])
+        report_main(["paths=" + str(study)])
     (study / "study.json").write_text(json.dumps({k: v for k, v in json.loads(text).items() if k != "pool"}))
     with pytest.raises(SystemExit, match=r"study.json: lacks pool"):
-        report_main([str(study)])
+        report_main(["paths=" + str(study)])
     # Runs of two scenarios in one cross-play.
     other = Experiment.from_overrides(["experiment=smoke", "scenario=3a1b", "arch=mlp", f"run_dir={tmp_path / 'x3a1b'}",
                                        "eval.episodes=0", *SMALL])
@@ -314,7 +314,7 @@ def test_bad_inputs_name_what_is_wrong(campaign, tmp_path):
     runs = collect_runs([campaign["root"] / "arch_ablation" / "2a1b", tmp_path / "x3a1b"])
     with pytest.raises(CrossplayError, match=r"different scenarios cannot meet: (2a1b|3a1b) .*(3a1b|2a1b)"):
         load_policies(runs)
-    # Each scenario's pool names its runs alike (results/laptop/runs/2a1b/X-s0 and runs/3a2b/X-s0): a root
+    # Each scenario's pool names its runs alike (experiments/laptop-r1/runs/2a1b/X-s0 and runs/3a2b/X-s0): a root
     # holding both plays one scenario with --scenario, however the names coincide.
     twin = tmp_path / "pool3a1b" / "mat-cur_vs_mlp-cur-s0"
     shutil.copytree(tmp_path / "x3a1b", twin)
@@ -336,7 +336,7 @@ def test_exported_results_report_and_crossplay_like_the_pool(campaign, tmp_path)
 
     from eama.crossplay import main as crossplay_main
     from eama.report import main as report_main
-    from eama.results import export
+    from eama.studies.export import export
 
     out = export(campaign["root"], tmp_path / "results")
     assert len(out["exported"]) == 4 and out["unfinished"] == []
@@ -345,7 +345,7 @@ def test_exported_results_report_and_crossplay_like_the_pool(campaign, tmp_path)
     # Metrics go compact: metrics.csv.gz, the same CSV inside, read alike; exported again, the same bytes.
     import gzip
 
-    from eama.metrics_log import read_metrics
+    from eama.storage.metrics_log import read_metrics
 
     for rel in out["exported"]:
         there, pool = tmp_path / "results" / rel, campaign["root"] / rel
@@ -364,15 +364,15 @@ def test_exported_results_report_and_crossplay_like_the_pool(campaign, tmp_path)
     export(campaign["root"], tmp_path / "results")
     assert first.read_bytes() == before and zipfile.ZipFile(first).namelist()[0].startswith("last/")
     assert not list((tmp_path / "results").rglob("*.tmp"))
-    a = report_main([str(campaign["root"]), "--out", str(tmp_path / "rep_pool")])
-    b = report_main([str(tmp_path / "results"), "--out", str(tmp_path / "rep_export")])
+    a = report_main(["paths=" + str(campaign["root"]), "out=" + str(tmp_path / "rep_pool")])
+    b = report_main(["paths=" + str(tmp_path / "results"), "out=" + str(tmp_path / "rep_export")])
     assert [(c["id"], c["value"]) for c in a["claims"]] == [(c["id"], c["value"]) for c in b["claims"]]
-    res = crossplay_main([str(tmp_path / "results"), "--episodes", "2", "--envs-per-pairing", "2", "--bootstrap",
-                          "5", "--out", str(tmp_path / "xp")])
+    res = crossplay_main(["paths=" + str(tmp_path / "results"), "episodes=2", "envs_per_pairing=2", "bootstrap=5",
+                          "out=" + str(tmp_path / "xp")])
     assert len(res["records"]) == 16
     # The pool's policies are the export's (same weights): cross-play of the pool keeps every pairing.
-    pool = crossplay_main([str(campaign["root"]), "--episodes", "2", "--envs-per-pairing", "2", "--bootstrap", "5",
-                           "--out", str(tmp_path / "xp")])
+    pool = crossplay_main(["paths=" + str(campaign["root"]), "episodes=2", "envs_per_pairing=2", "bootstrap=5",
+                           "out=" + str(tmp_path / "xp")])
     assert (pool["played"], pool["kept"]) == (0, 16) and pool["records"] == res["records"]
     # Exported again: the same runs, nothing listed as replaced; an export whose run was trained again since
     # (here: its old summary differs) is replaced by the new one and listed.
@@ -389,8 +389,8 @@ def test_exported_results_report_and_crossplay_like_the_pool(campaign, tmp_path)
 def test_a_campaign_in_progress_reports_what_has_run(campaign, tmp_path):
     """A root whose later study has no run yet (a campaign in progress) is reported without it; that
     study folder alone is an error naming it."""
-    from eama.report import report
-    from eama.report_data import NoRunsYet
+    from eama.analysis.data import NoRunsYet
+    from eama.analysis.report import report
 
     root = tmp_path / "root"
     shutil.copytree(campaign["root"], root, symlinks=True)
@@ -445,8 +445,8 @@ def test_a_campaign_in_progress_reports_what_has_run(campaign, tmp_path):
 def test_a_moved_study_names_where_its_runs_are_now(campaign, tmp_path):
     """summary.json stores absolute paths; a copied pool (results/ into a new worktree) is skipped as
     finished and reports its own folder, not the one it was trained in."""
-    from eama.experiment import compose_config
-    from eama.study import run_study_job
+    from eama.studies.sweep import run_study_job
+    from eama.training.experiment import compose_config
 
     moved = tmp_path / "moved"
     shutil.copytree(campaign["root"], moved, symlinks=True)
@@ -462,7 +462,7 @@ def test_a_moved_study_names_where_its_runs_are_now(campaign, tmp_path):
 
 
 def test_relocate_summary_rebases_only_paths_under_the_old_folder():
-    from eama.run_folder import relocate_summary
+    from eama.storage.run_folder import relocate_summary
 
     old = {"run_dir": "/a/runs/x", "checkpoint": "/a/runs/x/checkpoints/last.pt", "other": "/a/runs/xy/f",
            "video": {"strip": "/a/runs/x/s.png"}, "phases": [{"checkpoint": "/a/runs/x/c/p.pt"}], "n": 3}
@@ -477,7 +477,7 @@ def test_crossplay_needs_one_arena_but_not_one_thread_count(campaign, tmp_path):
     is another arena, refused with the key named."""
     import torch
 
-    from eama.crossplay import CrossplayError, load_policies
+    from eama.analysis.crossplay import CrossplayError, load_policies
 
     pool = campaign["root"] / "runs" / "2a1b"
     names = ("mat-cur_vs_mlp-cur-s0", "mlp-cur_vs_mlp-cur-s0")
@@ -507,7 +507,8 @@ def test_status_shows_each_run_finished_running_stopped_or_not_started(campaign,
     import csv
     import time
 
-    from eama.status import campaign_status, format_status, main
+    from eama.status import main
+    from eama.studies.progress import campaign_status, format_status
 
     root = tmp_path / "studies"
     shutil.copytree(campaign["root"], root, symlinks=True)
@@ -530,9 +531,9 @@ def test_status_shows_each_run_finished_running_stopped_or_not_started(campaign,
     st = row(campaign_status([root], seeds=[0, 9]), "mat-cur_vs_mlp-cur")
     assert sorted(st) == [0, 7, 9] and st[0]["state"] == "finished" and st[9]["state"] == "missing"
     assert st[7] == {"state": "stopped", "epoch": 2, "epochs": epochs, "left_s": None}
-    # another process works on it (holds eama.study's lock): running, with the time left
+    # another process works on it (holds eama.studies.sweep's lock): running, with the time left
     holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from pathlib import Path\n"
-                               "from eama.study import run_lock\n"
+                               "from eama.studies.sweep import run_lock\n"
                                f"with run_lock(Path({str(run)!r})) as mine:\n"
                                "    print(mine, flush=True); time.sleep(60)"], cwd=ROOT, stdout=subprocess.PIPE, text=True)
     try:
@@ -555,23 +556,23 @@ def test_status_shows_each_run_finished_running_stopped_or_not_started(campaign,
     # the report leaves it out and says how far it trained
     from eama.report import main as report_main
 
-    doc = report_main([str(root / "arch_ablation"), "--out", str(tmp_path / "rep")])
+    doc = report_main(["paths=" + str(root / "arch_ablation"), "out=" + str(tmp_path / "rep")])
     (u,) = doc["unfinished"]
     assert Path(u.pop("folder")).resolve() == run.resolve()
     assert u == {"study": "arch_ablation", "scenario": "2a1b", "condition": "MAT ants", "run": run.name,
                  "state": "stopped", "epoch": 2, "epochs": epochs, "roles": ["arch_ablation/2a1b, MAT ants"]}
     assert f"MAT ants: {run.name}, logged to epoch 2 of {epochs} (stopped)" in (tmp_path / "rep" / "report.md").read_text()
-    assert len(main([str(root / "arch_ablation" / "2a1b")])) == 1
-    # it answers at once: reading the folders imports no torch (eama.study_folders, eama.metrics_log)
+    assert len(main(["paths=" + str(root / "arch_ablation" / "2a1b")])) == 1
+    # it answers at once: reading the folders imports no torch (eama.studies.folders, eama.storage.metrics_log)
     probe = subprocess.run([sys.executable, "-c", "import sys\nfrom eama.status import main\n"
                             f"main([{str(root)!r}])\nprint('torch' in sys.modules)"],
                            cwd=ROOT, capture_output=True, text=True)
     assert probe.returncode == 0 and "2/%d stopped" % epochs in probe.stdout, probe.stderr
     assert probe.stdout.strip().splitlines()[-1] == "False"
     with pytest.raises(SystemExit, match="holds no study"):
-        main([str(tmp_path)])
-    with pytest.raises(SystemExit, match="--seeds='1,x'"):
-        main([str(root), "--seeds", "1,x"])
+        main(["paths=" + str(tmp_path)])
+    with pytest.raises(SystemExit, match="seeds='1,x' is not a valid list of integers"):
+        main(["paths=" + str(root), "seeds=1,x"])
 
 
 def test_runs_in_flight_are_exported_whole_and_resume_from_the_export(campaign, tmp_path):
@@ -580,10 +581,10 @@ def test_runs_in_flight_are_exported_whole_and_resume_from_the_export(campaign, 
     once finished it becomes results (weights only)."""
     import torch
 
-    from eama.experiment import compose_config
-    from eama.results import export
     from eama.results import main as results_main
-    from eama.study import prepare_run, run_prepared
+    from eama.studies.export import export
+    from eama.studies.sweep import prepare_run, run_prepared
+    from eama.training.experiment import compose_config
 
     root = tmp_path / "studies"
     shutil.copytree(campaign["root"], root, symlinks=True)
@@ -629,5 +630,5 @@ def test_runs_in_flight_are_exported_whole_and_resume_from_the_export(campaign, 
     (elsewhere / rel / "summary.json").unlink()
     assert export(elsewhere, results, unfinished=True)["in_flight"] == []
     assert (results / rel / "summary.json").is_file()
-    results_main([str(root), str(tmp_path / "r2"), "--unfinished"])
+    results_main(["root=" + str(root), "dest=" + str(tmp_path / "r2"), "unfinished=true"])
     assert (tmp_path / "r2" / rel / "checkpoints" / "last.pt").is_file()

@@ -1,11 +1,19 @@
-"""Formation metrics on hand-built configurations (eama/formation.py, docs/formation.md)."""
+"""Formation metrics on hand-built configurations (eama/evaluation/formation.py, docs/formation.md)."""
 import math
 
 import numpy as np
 import pytest
 
 from eama.envs import make_env
-from eama.formation import ContactDetector, FormationRecorder, collinearity, contact_counts, encirclement, joint_pushes, pairwise_spacing
+from eama.evaluation.formation import (
+    ContactDetector,
+    FormationRecorder,
+    collinearity,
+    contact_counts,
+    encirclement,
+    joint_pushes,
+    pairwise_spacing,
+)
 from tests.envtools import place
 
 
@@ -65,7 +73,7 @@ def test_contacts_and_joint_pushes_from_arrays():
 
 
 def test_contact_counts_one_ant_multi_contact_two_and_dead_agents_none():
-    from eama.formation import step_metrics
+    from eama.evaluation.formation import step_metrics
 
     xy = np.zeros((3, 3, 2))  # 3 worlds, 3 ants; geometry does not enter these two metrics
     bugs = np.zeros((3, 2, 2))
@@ -118,7 +126,7 @@ def test_contacts_from_mujoco_in_hand_placed_states():
 
 
 def test_recorder_measures_the_episodes_play_episodes_counts():
-    from eama.evaluate import play_episodes
+    from eama.evaluation.play import play_episodes
 
     env, policy = scripted_episode_env()
     try:
@@ -153,7 +161,7 @@ def test_recorder_leaves_out_an_episode_cut_short_by_a_physics_reset():
     """Env 0's first episode diverges on its second step (a NaN velocity): the recorder keeps its record
     (2 steps) but marks it not counted, play_episodes skips and replays it, and counted() pairs each
     counted result with the record of the episode that was really played (not the skipped one)."""
-    from eama.evaluate import play_episodes
+    from eama.evaluation.play import play_episodes
 
     env, scripted = scripted_episode_env()
     poisoned = []

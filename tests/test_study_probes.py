@@ -1,8 +1,8 @@
-"""The stage-1 reward probe (eama/probes.py) equals the env's stage-1 reward where the team is paid it."""
+"""The stage-1 reward probe (eama/evaluation/probes.py) equals the env's stage-1 reward where the team is paid it."""
 import pytest
 
-from eama.experiment import Experiment
-from eama.metrics_log import read_metrics
+from eama.storage.metrics_log import read_metrics
+from eama.training.experiment import Experiment
 
 SMALL = ["teams.ants.mlp.hidden=[32]", "teams.bugs.mlp.hidden=[32]", "arch=mlp", "eval.episodes=0"]
 

@@ -1,10 +1,10 @@
-"""Bradley-Terry with a side term (eama/ratings.py) against hand computations."""
+"""Bradley-Terry with a side term (eama/analysis/ratings.py) against hand computations."""
 import math
 
 import numpy as np
 import pytest
 
-from eama.ratings import ELO_PER_LOGIT, bootstrap_ratings, elo, fit_bradley_terry
+from eama.analysis.ratings import ELO_PER_LOGIT, bootstrap_ratings, elo, fit_bradley_terry
 
 EXACT = 1e-12  # (almost) no ridge: the maximum-likelihood estimate itself
 
@@ -72,7 +72,7 @@ def test_crossplay_json_is_strict_json(tmp_path):
     """An undefined mean (e.g. a formation metric no episode defined) is null, not the NaN strict JSON lacks."""
     import json
 
-    from eama.crossplay import write_document
+    from eama.analysis.crossplay import write_document
 
     rec = {"ants_run": "a", "bugs_run": "b", "episodes": 2, "wins": 1, "formation/encirclement": float("nan")}
     path = write_document(tmp_path, "2a1b", True, {"seed": 0}, [rec], complete=True)

@@ -1,9 +1,9 @@
-"""eama.evaluate.play_episodes on scripted episodes: the counted sample does not depend on episode
+"""eama.evaluation.play.play_episodes on scripted episodes: the counted sample does not depend on episode
 lengths, and episodes cut short by a physics reset are skipped (and replaced)."""
 import pytest
 
 from eama.envs import OUTCOME_ANTS, OUTCOME_DRAW, make_env
-from eama.evaluate import play_episodes
+from eama.evaluation.play import play_episodes
 from tests.envtools import place
 
 T = 4  # episode steps; ring radius 9 (1 - t/T): 2.25 at t=3, still around the hand-placed agents

@@ -1,4 +1,4 @@
-"""EpisodeStats (eama.episode_stats) on hand-built [B, T] batches: elimination-order metrics, tracked
+"""EpisodeStats (eama.training.episode_stats) on hand-built [B, T] batches: elimination-order metrics, tracked
 across batches, physics resets left out."""
 
 import pytest
@@ -6,7 +6,7 @@ import torch
 from tensordict import TensorDict
 
 from eama.envs import OUTCOME_ANTS, OUTCOME_BUGS, OUTCOME_DRAW
-from eama.episode_stats import EpisodeStats
+from eama.training.episode_stats import EpisodeStats
 
 SIZES = {"ants": 2, "bugs": 1}
 B, T = 3, 5
@@ -114,7 +114,7 @@ def test_returns_lengths_and_step_rewards_by_hand():
 
 
 def test_rates_are_over_the_last_recent_episodes():
-    from eama.episode_stats import RECENT
+    from eama.training.episode_stats import RECENT
 
     assert RECENT == 200
     stats = _stats()

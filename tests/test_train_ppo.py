@@ -5,8 +5,8 @@ import torch
 from tensordict import TensorDict
 
 from eama.algo.ppo import TeamPPO, ppo_step
-from eama.config import AlgoConfig
 from eama.models import make_team_policy
+from eama.schema.config import AlgoConfig
 
 B, T, N, OBS, ACT = 4, 6, 3, 5, 2
 

@@ -9,11 +9,11 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from eama.checkpoint import FORMAT, CheckpointError, load_checkpoint, team_model
-from eama.experiment import Experiment
-from eama.metrics_log import read_metrics
 from eama.models.policy import TeamActor
-from eama.run_folder import RunDirError
+from eama.storage.checkpoint import FORMAT, CheckpointError, load_checkpoint, team_model
+from eama.storage.locks import RunDirError
+from eama.storage.metrics_log import read_metrics
+from eama.training.experiment import Experiment
 from tests.conftest import SMALL_MODELS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -125,7 +125,7 @@ def test_resume_continues_a_killed_run(tmp_path, monkeypatch):
 def test_resume_after_a_late_kill_logs_every_epoch_once_in_the_folder_it_was_given(tmp_path, monkeypatch):
     import shutil
 
-    from eama.config import ConfigError
+    from eama.schema.config import ConfigError
 
     over = ["train.epochs=5", "curriculum=none", "train.checkpoint_every=2"]
     exp = Experiment.from_overrides(["experiment=smoke", f"run_dir={tmp_path / 'r'}", *SMALL, *over])
@@ -157,7 +157,7 @@ def test_resume_after_a_late_kill_logs_every_epoch_once_in_the_folder_it_was_giv
 def test_resume_refuses_what_would_write_elsewhere_or_discard_results(tmp_path):
     import shutil
 
-    from eama.run_folder import check_resume_overrides
+    from eama.storage.run_folder import check_resume_overrides
 
     _, summary = smoke(tmp_path, "arch=mlp", name="done")  # finished: stage1.pt at epoch 1, last.pt at 2
     ckdir = Path(summary["run_dir"]) / "checkpoints"
@@ -189,7 +189,7 @@ def test_resume_refuses_what_would_write_elsewhere_or_discard_results(tmp_path):
     torch.save(ck, ckdir / "last.pt")
     with pytest.raises(CheckpointError, match="has no ants optimizer_state, bugs optimizer_state: it holds weights"):
         Experiment.from_overrides([f"resume={ckdir.parent}"])
-    del ck["counters"], ck["rng"]  # weights only (as eama.checkpoint.mat_checkpoint writes them)
+    del ck["counters"], ck["rng"]  # weights only (as eama.storage.checkpoint.mat_checkpoint writes them)
     torch.save(ck, ckdir / "last.pt")
     with pytest.raises(CheckpointError, match="has no counters, rng, ants optimizer_state, bugs optimizer_state: it holds weights, not a"):
         Experiment.from_overrides([f"resume={ckdir.parent}"])
@@ -285,7 +285,8 @@ def test_stage_switch_resets_only_the_teams_whose_reward_changes(tmp_path):
 
 
 def test_evaluate_any_pair_of_checkpoints(smoke_run):
-    from eama.evaluate import evaluate_checkpoints, wilson_interval
+    from eama.evaluation.play import evaluate_checkpoints
+    from eama.utils.stats import wilson_interval
 
     a = smoke_run("scenario=2a1b", "arch=mat")  # the runs test_smoke_trains_and_writes_checkpoint checked
     b = smoke_run("scenario=2a1b", "arch=mlp")
@@ -391,8 +392,8 @@ def test_bench_train_prints_final_json(capsys):
 def test_checkpoints_record_their_profile_and_refuse_another(tmp_path):
     _, src = smoke(tmp_path, "arch=mlp", "profile=paper", name="paper")
     ck = load_checkpoint(src["checkpoint"])
-    from eama.checkpoint import env_overrides
-    from eama.evaluate import evaluate_checkpoints
+    from eama.evaluation.play import evaluate_checkpoints
+    from eama.storage.checkpoint import env_overrides
 
     assert ck["config"]["profile"] == "paper" and env_overrides(ck)["profile"] == "paper"
     # Evaluation rebuilds the checkpoint's arena ...
@@ -410,7 +411,7 @@ def test_checkpoints_record_their_profile_and_refuse_another(tmp_path):
     # A checkpoint from before profiles (no config.profile) is the paper arena's.
     legacy = {k: v for k, v in ck.items() if k != "_path"}
     legacy["config"] = {k: v for k, v in ck["config"].items() if k != "profile"}
-    from eama.checkpoint import checkpoint_profile
+    from eama.storage.checkpoint import checkpoint_profile
 
     assert checkpoint_profile(legacy) == "paper"
 
@@ -420,8 +421,8 @@ def test_parallel_runs_of_one_name_never_share_a_folder(tmp_path, monkeypatch):
     their own: the folder is claimed by the mkdir that succeeds, not chosen after an exists() check."""
     import threading
 
-    import eama.run_folder as rf
-    from eama.config import Config
+    import eama.storage.run_folder as rf
+    from eama.schema.config import Config
 
     cfg = Config()
     cfg.runs_root = str(tmp_path / "runs")

@@ -31,11 +31,11 @@ from tensordict import TensorDictBase
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value.functional import generalized_advantage_estimate
 
-from eama import faults
-from eama.config import AlgoConfig
 from eama.models import TeamPolicy
 from eama.models.normalization import RunningNorm
 from eama.models.policy import model_value
+from eama.schema.config import AlgoConfig
+from eama.utils import faults
 
 
 class _ClipPPOLoss(ClipPPOLoss):

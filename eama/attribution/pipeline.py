@@ -180,7 +180,7 @@ class AttributionConfig:
     def out_dir(self) -> Path:
         """`out`, or attribution_out/<run>[-<checkpoint>]_<team>_<mode>: named after the run folder, since
         every run's checkpoint is checkpoints/last.pt."""
-        from eama.checkpoint import run_label
+        from eama.storage.checkpoint import run_label
         return Path(self.out or f"attribution_out/{run_label(self.checkpoint)}_{self.team}_{self.mode}")
 
 
@@ -242,7 +242,7 @@ def obs_label_sets(ckpt: dict, team: str, model) -> list:
 def collect_samples(config: AttributionConfig, ckpt: dict) -> Samples:
     """The rows of the config's mode, from env rollouts in the checkpoint's arena."""
     from eama.attribution.rollout import collect
-    from eama.checkpoint import env_overrides
+    from eama.storage.checkpoint import env_overrides
     cfg = config
     rng = np.random.default_rng(cfg.seed)
     team = cfg.team
@@ -313,10 +313,10 @@ def run(config: AttributionConfig, samples: Samples | tuple | None = None) -> At
     order; the summary and figures read the built-in ones' arrays, a new stage's arrays are saved
     beside them and its diagnostics merged into meta["diagnostics"]).
     Raises AttributionError for a missing checkpoint or an unreachable step, CheckpointError
-    (eama.checkpoint) for a missing/corrupt checkpoint or team, ValueError for a non-MAT team."""
+    (eama.storage.checkpoint) for a missing/corrupt checkpoint or team, ValueError for a non-MAT team."""
     from eama.attribution.layout import agent_names, quat_groups
     from eama.attribution.runner import STAGES, Aggregate, run_batches, save_npz, strict_json
-    from eama.checkpoint import env_overrides, load_checkpoint, mat_from_checkpoint
+    from eama.storage.checkpoint import env_overrides, load_checkpoint, mat_from_checkpoint
 
     if not isinstance(config, AttributionConfig):
         raise TypeError(f"config must be an AttributionConfig, got {type(config).__name__}")

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from eama.checkpoint import team_model
+from eama.storage.checkpoint import team_model
 
 
 @dataclass
@@ -33,7 +33,7 @@ class Rollout:
 
 
 def team_models(ckpt: dict) -> dict[str, nn.Module]:
-    """Trained models of every team in the checkpoint (eama.checkpoint.team_model), eval mode."""
+    """Trained models of every team in the checkpoint (eama.storage.checkpoint.team_model), eval mode."""
     return {team: team_model(ckpt, team)[0].eval() for team in ckpt["teams"]}
 
 
@@ -44,7 +44,7 @@ def collect(ckpt: dict, team: str, num_envs: int, seed: int = 0, max_steps: int 
     """Run `num_envs` episodes in parallel until all ended (or `max_steps`), keeping every
     `keep_every`-th step (step 0 included) of `team`'s observations; with `record_env`, also that
     env's physics state at the kept steps (to render snapshots afterwards).
-    `env_overrides` go to `make_env`: pass the checkpoint's arena (`eama.checkpoint.env_overrides`)."""
+    `env_overrides` go to `make_env`: pass the checkpoint's arena (`eama.storage.checkpoint.env_overrides`)."""
     from eama.envs import make_env
     from eama.envs.episodes import play
 

@@ -344,7 +344,7 @@ def save_npz(path, arrays: dict, meta: dict) -> None:
 def strict_json(meta: dict, **kw) -> str:
     """meta as strict JSON (meta.json): numpy and torch values as Python ones, NaN / inf as null (the
     npz keeps NaN: load_npz gives it back as float('nan'))."""
-    from eama.cli import json_safe
+    from eama.utils.cli import json_safe
     return json.dumps(json_safe(json.loads(json.dumps(meta, default=_jsonable))), allow_nan=False, **kw)
 
 

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import torch
 
-from eama.checkpoint import FORMAT, mat_checkpoint
 from eama.models.mat import MultiAgentTransformer
+from eama.storage.checkpoint import FORMAT, mat_checkpoint
 
 SCENARIOS = {"2a1b": (2, 1), "3a1b": (3, 1), "3a2b": (3, 2)}
 

@@ -18,13 +18,17 @@ def _available() -> list[str]:
 def main(argv: list[str] | None = None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     names = _available()
+    if argv and argv[0] in ("--help", "-h"):
+        print("usage: python -m eama.bench NAME [key=value ...]   (python -m eama.bench NAME --help: its options)\n\n"
+              + (__doc__ or "").strip() + "\n\nbenchmarks: " + ", ".join(names))
+        raise SystemExit(0)
     if not argv or argv[0] not in names:
         given = argv[0] if argv else "(nothing)"
         sys.exit(f"eama.bench: unknown benchmark {given!r}; expected one of {names}, e.g. "
                  "`python -m eama.bench env scenario=3a2b num_envs=1024`")
     from hydra.errors import HydraException
 
-    from eama.cli import one_line
+    from eama.utils.cli import one_line
 
     try:
         importlib.import_module(f"eama.bench.{argv[0]}").main(argv[1:])

@@ -14,7 +14,7 @@ import time
 
 import torch
 
-from eama.cli import parse_overrides, require
+from eama.utils.cli import parse_overrides, require
 
 DEFAULTS = {"num_envs": 1024, "steps": 50, "rule": "riemann_right", "n_agents": 3, "num_bugs": 2, "act_dim": 8,
             "d_model": 64, "stage1_chunk": 8192, "stage3_chunk": 512, "threads": 0, "stages": [1, 2, 3], "seed": 0}
@@ -32,7 +32,7 @@ def main(overrides: list[str]) -> None:
     from eama.models.mat import MultiAgentTransformer
 
     prog = "eama.bench attribution"
-    cfg = parse_overrides(overrides, DEFAULTS, prog=prog)
+    cfg = parse_overrides(overrides, DEFAULTS, prog=prog, doc=__doc__.split("\n\n")[0])
     require(prog, cfg, minimum={"num_envs": 1, "steps": 1, "n_agents": 1, "num_bugs": 1, "act_dim": 1, "d_model": 1,
                                 "stage1_chunk": 1, "stage3_chunk": 1, "threads": 0},
             choices={"rule": list(RULES), "stages": [1, 2, 3]})

@@ -24,7 +24,7 @@ import time
 
 import torch
 
-from eama.cli import parse_overrides, require
+from eama.utils.cli import parse_overrides, require
 
 DEFAULTS = {"scenario": "3a2b", "num_envs": 1024, "steps": 40, "warmup": 5, "seed": 0, "nthread": 2,
             "baseline": True, "baseline_workers": 2, "baseline_steps": 200, "scaling": False,
@@ -94,7 +94,7 @@ def measure_baseline(scenario: str, workers: int, steps: int, seed: int, profile
 
 def main(overrides: list[str]) -> None:
     prog = "eama.bench env"
-    args = parse_overrides(overrides, DEFAULTS, prog=prog)
+    args = parse_overrides(overrides, DEFAULTS, prog=prog, doc=__doc__.split("\n\n")[0])
     require(prog, args, minimum={"num_envs": 1, "steps": 5, "warmup": 0, "nthread": 1, "baseline_workers": 1,
                                  "baseline_steps": 1})  # steps: 5 interleaved rounds of at least one step
     from eama.envs import parse_scenario

@@ -23,7 +23,7 @@ import time
 
 import torch
 
-from eama.cli import parse_overrides, require
+from eama.utils.cli import parse_overrides, require
 
 DEFAULTS = {"scenario": "3a2b", "arch": "mat", "bugs_arch": "", "num_envs": 64, "horizon": 64,
             "minibatch_size": 1024, "mini_epochs": 4, "epochs": 4, "warmup": 1, "threads": 1, "num_workers": 1}
@@ -57,7 +57,7 @@ def main(overrides: list[str]) -> None:
     from eama.models import ARCHS
 
     prog = "eama.bench train"
-    args = parse_overrides(overrides, DEFAULTS, prog=prog)
+    args = parse_overrides(overrides, DEFAULTS, prog=prog, doc=__doc__.split("\n\n")[0])
     # warmup >= 1: the timer starts after the first batch (start-up); epochs >= 1 timed batches
     require(prog, args, minimum={"num_envs": 1, "horizon": 1, "minibatch_size": 1, "mini_epochs": 1, "epochs": 1,
                                  "warmup": 1, "threads": 1, "num_workers": 1},
@@ -76,8 +76,8 @@ def _run(args: dict, tmp: str, num_ants: int, num_bugs: int) -> None:
     from torchrl.envs.utils import RandomPolicy
 
     from eama.algo.ppo import ppo_step
-    from eama.collection import make_env_fn
-    from eama.experiment import Experiment
+    from eama.training.collection import make_env_fn
+    from eama.training.experiment import Experiment
 
     # any {m}a{n}b, not only the conf/scenario files
     over = [f"scenario.num_ants={num_ants}", f"scenario.num_bugs={num_bugs}", f"arch={args['arch']}",

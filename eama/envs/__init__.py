@@ -2,9 +2,10 @@
 from __future__ import annotations
 
 from eama.envs.arena import OUTCOME_ANTS, OUTCOME_BUGS, OUTCOME_DRAW, OUTCOME_ONGOING, SumoEnv
-from eama.envs.config import REWARD_PRESETS, TEAMS, EnvConfig, parse_scenario
+from eama.envs.config import EnvConfig, parse_scenario
 from eama.envs.layout import CATEGORIES, ObsEntry, observation_layout, observation_size, quaternion_groups
 from eama.envs.profiles import DEFAULT_PROFILE, PROFILES
+from eama.envs.settings import REWARD_PRESETS, TEAMS
 from eama.envs.specs import INFO, reward_terms
 
 __all__ = ["make_env", "SumoEnv", "INFO", "reward_terms", "EnvConfig", "parse_scenario", "observation_layout", "observation_size",

@@ -3,7 +3,7 @@
 Geometry lives in the MJCF files under assets/; actuation, mass and reset settings here, as data.
 Each arena profile (`eama.envs.profiles`) picks its own `AgentConfig` for both types; the
 measured evidence (mass, footprint, torque, joint speed, push resistance) is printed by
-`python -m eama.envs.describe` and kept in docs/agents.md.
+`python -m eama.describe` and kept in docs/agents.md.
 """
 from __future__ import annotations
 

@@ -28,9 +28,10 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import EnvBase
 
-from eama.envs.config import TEAMS, EnvConfig
+from eama.envs.config import EnvConfig
 from eama.envs.observations import ObservationBuilder, Quantities
 from eama.envs.rewards import TeamFrame, compute_terms
+from eama.envs.settings import TEAMS
 from eama.envs.simulator import BatchedSimulator
 from eama.envs.specs import arena_specs, observation_td, reward_term_key, team_action
 from eama.envs.world import build_world

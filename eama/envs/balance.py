@@ -1,4 +1,4 @@
-"""Team balance of the Ants and the Bugs (`python -m eama.envs.describe`): how many ants hold one bug.
+"""Team balance of the Ants and the Bugs (`python -m eama.describe`): how many ants hold one bug.
 
 - `group_push_resistance`: the force that moves a column of standing ants 0.15 m (the static team
   push test, against the bug's push resistance of eama.envs.measurements);

@@ -1,8 +1,7 @@
 """Measure the Ant and the Bug in simulation (Figure 1 of the paper) and the team balance.
 
-    python -m eama.envs.describe [--profile authors|paper] [--revision N] [--set ant.max_torque=15 ...]
-                                 [--out outputs/agents.png] [--episodes 8] [--no-balance] [--no-limits]
-                                 [--json PATH]
+    python -m eama.describe [profile=authors|paper] [revision=N] [ant.max_torque=15 ...]
+                            [out=outputs/agents.png] [episodes=8] [balance=false] [limits=false] [json=PATH]
 
 Five metrics per agent type, each measured on a one-agent world built from the same config
 the arena uses (`world.agent_spec`, so overrides of `AgentConfig` carry over):
@@ -29,13 +28,11 @@ Balance:
   team): how far the bug is pushed back in 6 s.
 
 The measurements: eama/envs/measurements.py (one agent) and eama/envs/balance.py (teams); this
-module draws the chart, prints the table and is the command line.
+module draws the chart and prints the table; eama/describe.py is its command line.
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import json
 import platform
 import sys
 from pathlib import Path
@@ -155,44 +152,3 @@ def describe(out: str | Path = "outputs/agents.png", episodes: int = 16, balance
             print(f"  {r['scenario']} ants {r['ants_strategy']:<5}: ants {r['ants']}, bugs {r['bugs']}, "
                   f"draws {r['draw']}, mean length {r['mean_length']:.0f} steps")
     return result
-
-
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m eama.envs.describe", description=__doc__.split("\n")[0])
-    from eama.envs.profiles import DEFAULT_PROFILE, PROFILES
-
-    parser.add_argument("--profile", default=DEFAULT_PROFILE, choices=list(PROFILES), help="arena profile")
-    parser.add_argument("--out", default="outputs/agents.png", help="where to save the Figure-1 chart (PNG)")
-    parser.add_argument("--episodes", type=int, default=16, help="arena episodes per balance scenario")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the arena episodes")
-    parser.add_argument("--revision", type=int, default=None, help="the profile's revision (default: its latest)")
-    parser.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                        help="an arena setting, e.g. ant.max_torque=15 (repeatable)")
-    parser.add_argument("--no-balance", action="store_true", help="skip the balance contests")
-    parser.add_argument("--no-limits", action="store_true", help="skip the joint-limit measurement")
-    parser.add_argument("--json", default=None, help="also write all numbers to this JSON file")
-    args = parser.parse_args(argv)
-    if args.episodes < 1:
-        parser.error(f"--episodes must be >= 1, got {args.episodes}")
-    overrides = {}
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep or "." not in key:
-            parser.error(f"--set {item!r}: expected SECTION.FIELD=VALUE, e.g. ant.max_torque=15")
-        try:
-            overrides[key.replace(".", "__")] = json.loads(value)
-        except json.JSONDecodeError:
-            overrides[key.replace(".", "__")] = value  # a word: a string setting
-    try:
-        cfg = EnvConfig.from_overrides("2a1b", profile=args.profile, revision=args.revision, **overrides)
-    except ValueError as err:
-        parser.error(str(err))
-    result = describe(args.out, episodes=args.episodes, balance=not args.no_balance, seed=args.seed, cfg=cfg,
-                      limits=not args.no_limits, overrides=overrides)
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(result, indent=2, default=str))
-
-
-if __name__ == "__main__":
-    main()

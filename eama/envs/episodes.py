@@ -22,7 +22,7 @@ Per-step recording goes through callbacks (frames, formation metrics, attributio
 step, k = steps played (1-based), td = the stepped tensordict (observation and actions at the
 step, its result under "next"); with `reset=False` the env is still in the state of td["next"]
 (with `reset=True` finished worlds are already respawned). `on_step` returning True stops the loop.
-An env wrapper with `step`/`step_and_maybe_reset` (eama.formation.FormationRecorder) works too.
+An env wrapper with `step`/`step_and_maybe_reset` (eama.evaluation.formation.FormationRecorder) works too.
 """
 from __future__ import annotations
 

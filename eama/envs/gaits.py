@@ -27,7 +27,7 @@ DEFAULT_FREQ = 2.0  # gait cycles per second
 DEFAULT_HIP_AMP = 1.0  # fraction of the half hip range swept per cycle
 DEFAULT_LIFT = 0.6  # fraction of the ankle range the foot is lifted by in swing
 # Per agent type (team name): the settings of each type's fastest direction-holding gait on the
-# grid measured by `python -m eama.envs.describe` (the 4-leg trot slips backwards above ~1.5 Hz).
+# grid measured by `python -m eama.describe` (the 4-leg trot slips backwards above ~1.5 Hz).
 GAIT_PARAMS = {"ants": {"freq": 1.0, "lift": 0.3}, "bugs": {"freq": 3.0, "lift": 0.6}}
 STANCE = 0.15  # stance ankle target: this fraction of the ankle range below its upper limit
 

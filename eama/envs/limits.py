@@ -12,7 +12,7 @@ agent-steps (the agent in play before and after the step):
   (how hard joints arrive at their limits), p50 / p99;
 - deepest contact penetration [mm] on a sample of states, and physics resets.
 
-`python -m eama.envs.describe` prints it for random actions; scripts/limit_study.py compares
+`python -m eama.describe` prints it for random actions; experiments/scripts/limit_study.py compares
 settings and trained policies (docs/environment.md, the limits row).
 """
 from __future__ import annotations
@@ -26,7 +26,7 @@ import numpy as np
 import torch
 from tensordict import TensorDictBase
 
-from eama.envs.config import TEAMS
+from eama.envs.settings import TEAMS
 
 Act = Callable[[TensorDictBase], TensorDictBase]
 

@@ -1,4 +1,4 @@
-"""The Ant and the Bug measured one at a time (Figure 1 of the paper; `python -m eama.envs.describe`).
+"""The Ant and the Bug measured one at a time (Figure 1 of the paper; `python -m eama.describe`).
 
 Each metric is measured on a one-agent world built from the same config the arena uses
 (`world.agent_spec`, so overrides of `AgentConfig` carry over): mass, footprint radius, total
@@ -13,7 +13,8 @@ import mujoco
 import numpy as np
 
 from eama.envs import gaits
-from eama.envs.config import AgentConfig, PhysicsConfig
+from eama.envs.config import AgentConfig
+from eama.envs.settings import PhysicsConfig
 
 PUSH_DISPLACEMENT = 0.15  # [m] displacement that counts as "pushed"
 PUSH_RATE = 10.0  # [N/s] force ramp: slow enough to be quasi-static (halving it moves the result < 5%)

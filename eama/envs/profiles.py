@@ -13,7 +13,7 @@ A profile is data: bodies and actuation (`AgentConfig`), physics, ring and episo
 
 A profile has numbered revisions: its parts describe the latest, and each earlier revision is the
 settings that rebuild it on top of the latest (`Revision.restore`), so a checkpoint trained in an
-earlier arena still plays in its own (eama.checkpoint records the revision).
+earlier arena still plays in its own (eama.storage.checkpoint records the revision).
 """
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from eama.envs.agents import AgentConfig
-from eama.envs.config import REWARD_PRESETS, ArenaConfig, PhysicsConfig
+from eama.envs.settings import REWARD_PRESETS, ArenaConfig, PhysicsConfig
 
 
 @dataclass(frozen=True)
@@ -146,7 +146,7 @@ def _authors_physics() -> PhysicsConfig:
     # limit's stiffest time constant is 2 x timestep, and the joint overshoots it by about its speed
     # at impact x that: at 1/120 s (and 1/240 s) the bugs' hips still pass 5% of their half-range
     # in 36% (2.5%) of random agent-steps. 1/600 s x 10 (the same 60 Hz control) holds every joint
-    # within 5% in > 99.9% of agent-steps, random or trained (scripts/limit_study.py, docs/environment.md).
+    # within 5% in > 99.9% of agent-steps, random or trained (experiments/scripts/limit_study.py, docs/environment.md).
     return PhysicsConfig(timestep=1.0 / 600.0, substeps=10, joint_limits="stiff")
 
 

@@ -228,7 +228,7 @@ def write_strip(ep: Episode, path: str | Path, panels: int = 6, dpi: int = 100,
     """Figure-7-style strip: `panels` snapshots in a row, each titled with its timestep, legend below.
 
     `series` (optional): {name: (timesteps, values)} curves drawn one per row under the snapshots on
-    a shared time axis, with the snapshot times marked (e.g. eama.formation's per-step metrics).
+    a shared time axis, with the snapshot times marked (e.g. eama.evaluation.formation's per-step metrics).
     """
     import matplotlib
 

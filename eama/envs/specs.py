@@ -11,7 +11,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 
-from eama.envs.config import TEAMS
+from eama.envs.settings import TEAMS
 
 
 def _flag(shape) -> Categorical:

@@ -12,7 +12,8 @@ import mujoco
 import numpy as np
 
 from eama.envs.agents import ASSETS, AgentConfig
-from eama.envs.config import TEAMS, EnvConfig, PhysicsConfig
+from eama.envs.config import EnvConfig
+from eama.envs.settings import TEAMS, PhysicsConfig
 
 _PREFIX = {"ants": "ant", "bugs": "bug"}
 

@@ -29,7 +29,7 @@ ACTIVATIONS = {"elu": nn.ELU, "tanh": nn.Tanh, "relu": nn.ReLU, "gelu": nn.GELU}
 @dataclass
 class MlpOptions:
     """Options of arch "mlp" (teams.<team>.mlp.*); these defaults are the only ones (profile=authors
-    overrides hidden, shared_trunk and std_init: eama/conf/profile/authors.yaml)."""
+    overrides hidden, shared_trunk and std_init: conf/profile/authors.yaml)."""
 
     hidden: List[int] = field(default_factory=lambda: [128, 128])  # hidden widths of actor and critic (74k parameters in 3a2b)
     centralised_critic: bool = False  # true: the critic sees all teammates' observations

@@ -5,12 +5,12 @@
 
 A module in eama/models/ registers its class when imported; `registered_models()`, `get_model()`
 and `model_spec()` import every module of the package first, so a new file there is picked up
-with no other edit. eama.config gives each team one options block per registered arch
+with no other edit. eama.schema.config gives each team one options block per registered arch
 (teams.<team>.<arch>.<option>, defaults from the options dataclass), the Hydra tree gets the same
-blocks (eama.config.hydra_model_defaults), and the model tests are parametrised over the registry.
+blocks (eama.schema.config.hydra_model_defaults), and the model tests are parametrised over the registry.
 
-The team-model contract (what eama.models.policy, eama.algo.ppo, eama.experiment, eama.evaluate,
-eama.crossplay and eama.checkpoint call; tests/test_policy.py checks it for every registered arch):
+The team-model contract (what eama.models.policy, eama.algo.ppo, eama.training.experiment, eama.evaluate,
+eama.crossplay and eama.storage.checkpoint call; tests/test_policy.py checks it for every registered arch):
 
 - ``cls(obs_dim, act_dim, n_agents, **options)``: ``options`` are the fields of the options
   dataclass; a keyword default of the constructor, if it has one, equals that field's default.
@@ -30,7 +30,7 @@ eama.crossplay and eama.checkpoint call; tests/test_policy.py checks it for ever
   ``deterministic_actions(obs, logits_override)``, ``model_kwargs()``.
 
 Options dataclasses may define ``validate(prefix) -> list[str]`` (one message per problem, each
-starting with ``prefix``, e.g. "teams.ants.mlp"); eama.config.Config.validate collects them.
+starting with ``prefix``, e.g. "teams.ants.mlp"); eama.schema.config.Config.validate collects them.
 """
 from __future__ import annotations
 
@@ -38,6 +38,7 @@ import dataclasses
 import importlib
 import pkgutil
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Callable
 
 from torch import nn
@@ -92,9 +93,8 @@ def _discover() -> None:
     if _DISCOVERED:
         return
     _DISCOVERED = True
-    import eama.models as pkg
-
-    for mod in pkgutil.iter_modules(pkg.__path__):
+    # by folder, not `import eama.models`: the package imports this module (no import cycle)
+    for mod in pkgutil.iter_modules([str(Path(__file__).parent)]):
         importlib.import_module(f"eama.models.{mod.name}")
 
 

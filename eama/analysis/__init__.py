@@ -1,0 +1,1 @@
+"""Reading studies: the report and its claims, cross-play and ratings, attribution claims."""

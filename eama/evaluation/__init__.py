@@ -1,0 +1,1 @@
+"""Playing policies against each other: deterministic episodes, formation metrics, reward probes."""

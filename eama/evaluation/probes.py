@@ -1,0 +1,91 @@
+"""Reward probes: the curriculum's stage-1 reward measured for every team, whatever reward it trains on.
+
+The paper's Figures 5, 12 and 14 plot the stage-1 reward of curriculum *and* non-curriculum ants
+over the first 1000 epochs, but a team on the composite reward is never paid the stage-1 term, so
+the env does not compute it for that team. The stage-1 term needs only planar positions, which every
+agent observes about itself ("Self.x", "Self.y" of the observation layout), so it is recomputed here
+from each collected batch with the env's own term functions (eama.envs.rewards.TERMS) and the
+stage-1 preset's scales, on the same live agent-steps the env pays (alive at t, no physics reset):
+
+    collection/<team>/probe/stage1_reward          mean per live agent-step
+    collection/<team>/probe/stage1_episode_reward  mean per-agent return of the episodes finished this epoch
+
+For a team that *is* on the stage-1 reward these equal collection/<team>/reward and
+collection/<team>/episode_reward (tests/test_study_probes.py checks it on a real batch).
+"""
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import torch
+from tensordict import TensorDictBase
+
+from eama.envs.layout import observation_layout
+from eama.envs.settings import TEAMS
+
+POSITION_TERMS = ("center_progress", "center_progress_sq")  # terms computable from planar positions alone
+
+
+def self_xy_index(num_ants: int, num_bugs: int, team: str) -> list[int]:
+    """Observation indices of the observer's own planar position (the same for every agent of a team)."""
+    names = {e.name: e.index for e in observation_layout(num_ants, num_bugs, team, 0)}
+    return [names["Self.x"], names["Self.y"]]
+
+
+class StageOneProbe:
+    """Stateful across batches (episodes span epochs): call once per collected batch [B, T]."""
+
+    def __init__(self, team_sizes: dict[str, int], num_envs: int, scales: dict[str, float] | None = None,
+                 profile: str = "authors") -> None:
+        from eama.envs.profiles import get_profile
+
+        self.scales = dict(get_profile(profile).reward("stage1").scales if scales is None else scales)
+        unsupported = set(self.scales) - set(POSITION_TERMS)
+        if unsupported:
+            raise ValueError(f"the stage-1 probe computes only {POSITION_TERMS} from positions; the stage-1 reward "
+                             f"has {sorted(unsupported)} too")
+        self.team_sizes = dict(team_sizes)
+        m, n = team_sizes["ants"], team_sizes["bugs"]
+        self.xy_index = {t: self_xy_index(m, n, t) for t in TEAMS}
+        self.ret = {t: torch.zeros(num_envs, team_sizes[t], dtype=torch.float64) for t in TEAMS}
+
+    def step_rewards(self, data: TensorDictBase, team: str) -> torch.Tensor:
+        """[B, T, n] stage-1 reward of every agent-step (0 where the env would pay nothing)."""
+        from eama.envs.rewards import TERMS
+
+        idx = self.xy_index[team]
+        prev = data[team, "observation"][..., idx].double()
+        now = data["next", team, "observation"][..., idx].double()
+        frame = SimpleNamespace(xy=now, prev_xy=prev)
+        r = sum(scale * TERMS[name](frame) for name, scale in self.scales.items())
+        live = data[team, "info", "alive"][..., 0].bool()
+        reset = data.get(("next", "physics_reset"), None)
+        if reset is not None:
+            live = live & ~reset.reshape(*live.shape[:2], 1).bool()
+        return torch.where(live, r, torch.zeros_like(r))
+
+    @torch.no_grad()
+    def __call__(self, data: TensorDictBase) -> dict[str, float]:
+        out: dict[str, float] = {}
+        B, T = data.batch_size[:2]
+        done = data["next", "done"].reshape(B, T).cpu()
+        keys = set(data.keys(include_nested=True))
+        for team in TEAMS:
+            if (team, "observation") not in keys or ("next", team, "observation") not in keys:
+                continue  # a batch without observations (hand-built statistics tests): nothing to measure
+            r = self.step_rewards(data, team)
+            live = data[team, "info", "alive"][..., 0].bool()
+            out[f"collection/{team}/probe/stage1_reward"] = float(r[live].mean()) if live.any() else 0.0
+            finished: list[float] = []
+            for s in range(T):
+                self.ret[team] += r[:, s]
+                d = done[:, s]
+                if d.any():
+                    finished += self.ret[team][d].mean(-1).tolist()
+                    self.ret[team][d] = 0.0
+            if finished:
+                out[f"collection/{team}/probe/stage1_episode_reward"] = sum(finished) / len(finished)
+        return out
+
+
+__all__ = ["StageOneProbe", "self_xy_index"]

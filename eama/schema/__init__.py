@@ -1,0 +1,1 @@
+"""The typed run configuration behind conf/ (the YAML defaults) and the mapping of older spellings."""

@@ -1,0 +1,107 @@
+"""The one command-line convention of every eama command: `key=value` options, as Hydra users type
+them (`python -m eama.train` is Hydra itself; the other commands parse the same shape here), and
+`--help` listing each option with its default.
+
+A list option takes `key=a,b` or `key=[a,b]`; a boolean `key=true|false`.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+STRINGS = "strings"  # the type of a list-of-strings option (paths, names); `list` means integers
+
+
+def _convert(kind, value: str):
+    if kind == STRINGS:
+        return [v.strip() for v in value.strip().removeprefix("[").removesuffix("]").split(",") if v.strip()]
+    if kind is bool:
+        if value.lower() not in ("1", "0", "true", "false", "yes", "no"):
+            raise ValueError(value)
+        return value.lower() in ("1", "true", "yes")
+    if kind in (list, tuple):
+        return [int(v) for v in value.strip("[]").split(",") if v]
+    return kind(value)
+
+
+def _shown(value) -> str:
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, (list, tuple)):
+        return ",".join(str(v) for v in value)
+    return "" if value is None else str(value)
+
+
+def usage(prog: str, defaults: dict, helps: dict[str, str] | None = None, doc: str = "") -> str:
+    """The `--help` text: the command's description, then every option as key=default and what it does."""
+    helps = helps or {}
+    width = max((len(f"{k}={_shown(v)}") for k, v in defaults.items()), default=0)
+    width = min(width, 36)
+    lines = [f"usage: python -m {prog} [key=value ...]", ""]
+    if doc:
+        lines += [doc.strip(), ""]
+    lines.append("options (key=default):")
+    for k in defaults:
+        opt = f"{k}={_shown(defaults[k])}"
+        pad = " " * max(1, width - len(opt) + 2)
+        lines.append(f"  {opt}{pad}{helps.get(k, '')}".rstrip())
+    return "\n".join(lines)
+
+
+def parse_overrides(overrides: list[str], defaults: dict, types: dict | None = None, prog: str = "eama",
+                    helps: dict[str, str] | None = None, doc: str = "") -> dict:
+    """Parse `key=value` pairs against typed defaults; `--help` / `-h` prints `usage` and exits 0.
+
+    A key's type is `types[key]` if given, else the type of its default (so a default of None
+    needs an entry in `types`; `STRINGS` for a list of strings). Unknown keys, items without `=`,
+    and values that do not convert fail with a message naming the valid keys or the expected type.
+    """
+    if "--help" in overrides or "-h" in overrides:
+        print(usage(prog, defaults, helps, doc))
+        raise SystemExit(0)
+    types = dict(types or {})
+    out = dict(defaults)
+    for item in overrides:
+        if "=" not in item:
+            raise SystemExit(f"{prog}: argument {item!r} is not key=value; known keys: {', '.join(sorted(defaults))}")
+        key, value = item.split("=", 1)
+        if key not in defaults:
+            raise SystemExit(f"{prog}: unknown key {key!r}; expected one of {', '.join(sorted(defaults))}")
+        kind = types.get(key, type(defaults[key]))
+        try:
+            out[key] = _convert(kind, value)
+        except ValueError:
+            name = "list of integers" if kind in (list, tuple) else getattr(kind, "__name__", str(kind))
+            raise SystemExit(f"{prog}: {key}={value!r} is not a valid {name}") from None
+    return out
+
+
+def require(prog: str, args: dict, minimum: dict[str, int] | None = None, choices: dict[str, Any] | None = None) -> None:
+    """One-line SystemExit for a parsed option below its minimum or outside its choices (a list
+    option: every item must be one of them)."""
+    for key, lo in (minimum or {}).items():
+        if args[key] < lo:
+            raise SystemExit(f"{prog}: {key}={args[key]} must be >= {lo}")
+    for key, allowed in (choices or {}).items():
+        value = args[key]
+        items = value if isinstance(value, list) else [value]
+        if not items or any(v not in allowed for v in items):
+            raise SystemExit(f"{prog}: {key}={value!r} unknown; expected {'some' if isinstance(value, list) else 'one'} "
+                             f"of {list(allowed)}")
+
+
+def one_line(err: BaseException) -> str:
+    """An exception's message on one line (multi-line library messages joined with '; ')."""
+    lines = [ln.strip(" -\t") for ln in str(err).splitlines() if ln.strip()]
+    return "; ".join(lines) if lines else type(err).__name__
+
+
+def json_safe(obj: Any) -> Any:
+    """NaN/inf floats -> None, recursively: strict JSON has neither (e.g. a rate over 0 episodes)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    return obj

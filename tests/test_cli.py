@@ -1,0 +1,66 @@
+"""One command-line convention for every command: key=value options, `--help` listing each with its
+default, and one-line errors for anything else (eama.utils.cli)."""
+import importlib
+
+import pytest
+
+from eama.utils.cli import STRINGS, parse_overrides, usage
+
+# Every `python -m eama.<command>` but train (Hydra itself: its --help is Hydra's), called in-process.
+COMMANDS = ["evaluate", "attribute", "render", "crossplay", "report", "status", "results", "describe"]
+BENCHES = ["env", "train", "attribution"]
+
+
+def _main(name):
+    return importlib.import_module(f"eama.{name}").main
+
+
+def _help(capsys, call) -> str:
+    with pytest.raises(SystemExit) as stop:
+        call()
+    assert stop.value.code == 0
+    return capsys.readouterr().out
+
+
+def _options(text: str) -> set[str]:
+    lines = text.split("options (key=default):\n", 1)[1].splitlines()
+    return {ln.split()[0].split("=")[0] for ln in lines if ln.startswith("  ")}
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_every_command_lists_its_options_and_refuses_other_keys(name, capsys):
+    text = _help(capsys, lambda: _main(name)(["--help"]))
+    assert text.startswith(f"usage: python -m eama.{name} [key=value ...]")
+    listed = _options(text) - {"<section>.<field>"}
+    assert listed
+    # an unknown key names exactly the keys --help listed
+    with pytest.raises(SystemExit) as bad:
+        _main(name)(["no_such_option=1"])
+    message = str(bad.value.code)
+    assert message.startswith(f"eama.{name}: unknown key 'no_such_option'; expected one of ") and "\n" not in message
+    assert set(message.split("expected one of ", 1)[1].split(", ")) == listed
+    with pytest.raises(SystemExit, match=rf"^eama.{name}: argument 'positional' is not key=value"):
+        _main(name)(["positional"])
+
+
+@pytest.mark.parametrize("bench", BENCHES)
+def test_every_benchmark_lists_its_options(bench, capsys):
+    from eama.bench.__main__ import main
+
+    text = _help(capsys, lambda: main([bench, "--help"]))
+    assert text.startswith(f"usage: python -m eama.bench {bench} [key=value ...]") and _options(text)
+    assert set(BENCHES) <= set(_help(capsys, lambda: main(["--help"])).split("benchmarks: ")[1].strip().split(", "))
+
+
+def test_parse_overrides_by_hand(capsys):
+    defaults = {"paths": [], "seeds": [], "episodes": 32, "fast": False, "out": "x"}
+    got = parse_overrides(["paths=[a/b,c]", "seeds=0,2", "episodes=4", "fast=true"], defaults, {"paths": STRINGS})
+    assert got == {"paths": ["a/b", "c"], "seeds": [0, 2], "episodes": 4, "fast": True, "out": "x"}
+    assert parse_overrides(["paths=a"], defaults, {"paths": STRINGS})["paths"] == ["a"]
+    with pytest.raises(SystemExit, match=r"^p: seeds='1,x' is not a valid list of integers$"):
+        parse_overrides(["seeds=1,x"], defaults, prog="p")
+    with pytest.raises(SystemExit, match=r"^p: fast='maybe' is not a valid bool$"):
+        parse_overrides(["fast=maybe"], defaults, prog="p")
+    text = usage("eama.x", {"episodes": 32, "fast": False, "seeds": [0, 1]}, {"episodes": "per pairing"}, "Does x.")
+    assert text.splitlines() == ["usage: python -m eama.x [key=value ...]", "", "Does x.", "", "options (key=default):",
+                                 "  episodes=32  per pairing", "  fast=false", "  seeds=0,1"]

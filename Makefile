@@ -8,7 +8,7 @@ export MUJOCO_GL ?= egl
 # Two simulation threads own the cores; torch's OpenMP spin-wait would fight them.
 export OMP_WAIT_POLICY ?= PASSIVE
 
-.PHONY: train test install bench clean
+.PHONY: smoke train test install bench clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -17,6 +17,9 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 install: $(STAMP)
+
+smoke: $(STAMP)
+	$(PY) -m eama.train experiment=smoke $(ARGS)
 
 train: $(STAMP)
 	$(PY) -m eama.train $(ARGS)

@@ -565,7 +565,7 @@ def test_status_shows_each_run_finished_running_stopped_or_not_started(campaign,
     assert len(main(["paths=" + str(root / "arch_ablation" / "2a1b")])) == 1
     # it answers at once: reading the folders imports no torch (eama.studies.folders, eama.storage.metrics_log)
     probe = subprocess.run([sys.executable, "-c", "import sys\nfrom eama.status import main\n"
-                            f"main([{str(root)!r}])\nprint('torch' in sys.modules)"],
+                            f"main([{'paths=' + str(root)!r}])\nprint('torch' in sys.modules)"],
                            cwd=ROOT, capture_output=True, text=True)
     assert probe.returncode == 0 and "2/%d stopped" % epochs in probe.stdout, probe.stderr
     assert probe.stdout.strip().splitlines()[-1] == "False"

@@ -179,3 +179,16 @@ def test_model_kwargs_belong_to_the_teams_architecture():
     assert "shared_trunk" in TeamConfig(arch="mlp").model_kwargs()
     with pytest.raises(ConfigError, match="arch='gru' has no options block"):
         TeamConfig(arch="gru").model_kwargs()
+
+
+def test_the_4x_budget_arm_is_the_laptop_job_with_four_times_its_epochs():
+    """experiment=laptop4x (the campaign's budget arm) changes the epochs and the name only."""
+    import dataclasses
+
+    from eama.training.experiment import compose_config
+
+    one, four = (dataclasses.asdict(compose_config([f"experiment={e}", "scenario=3a2b"])) for e in ("laptop", "laptop4x"))
+    assert four["train"]["epochs"] == 4 * one["train"]["epochs"] and four["experiment"] == "laptop4x"
+    four["train"]["epochs"], four["experiment"] = one["train"]["epochs"], one["experiment"]
+    four["study"], one["study"] = None, None  # the default study root follows the experiment's name
+    assert four == one

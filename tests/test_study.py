@@ -245,5 +245,13 @@ def test_the_campaign_script_runs_each_study_with_the_overrides_given(tmp_path):
         args = c.split()
         assert args[:3] == ["-m", "eama.train", "-m"] and "scenario=2a1b" in args and "seed=3" in args
         assert args[-2:] == ["env=gear_bound", "study.root=/tmp/gb"]  # last: they override the chain's own
+        assert "experiment=laptop" in args
+    # the budget arm: another experiment preset and only the studies named
+    log.unlink()
+    r = subprocess.run(["bash", str(ROOT / "experiments" / "scripts" / "campaign.sh"), "1"],
+                       env={**env, "EXPERIMENT": "laptop4x", "STUDIES": "arch_robustness"}, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    (call,) = log.read_text().splitlines()
+    assert "+study=arch_robustness" in call.split() and "experiment=laptop4x" in call.split()
     r = subprocess.run(["bash", str(ROOT / "experiments" / "scripts" / "campaign.sh")], env=env, capture_output=True, text=True)
     assert r.returncode != 0 and "usage: experiments/scripts/campaign.sh SEED [HYDRA_OVERRIDE ...]" in r.stderr

@@ -12,7 +12,9 @@
 # arguments are Hydra overrides added to every study of the chain; a campaign on another arena needs
 # its own study root (the sweep refuses to mix settings in one pool), e.g.
 #     experiments/scripts/campaign.sh 0 env=gear_bound study.root=studies/laptop-gear_bound
-# PYTHON=... picks the interpreter (default .venv/bin/python).
+# PYTHON=... picks the interpreter (default .venv/bin/python). The budget arm (4x the frames, the two
+# matchups of arch_robustness) is
+#     EXPERIMENT=laptop4x STUDIES=arch_robustness experiments/scripts/campaign.sh 0 study.root=studies/laptop-r2-4x
 # When runs finish: python -m eama.results root=studies/laptop dest=experiments/laptop-r1 (in the main checkout); before
 # the machine goes, stop the chains with `pkill -TERM -f "eama.train -m"` (each run ends its epoch with
 # last.pt written, exits 143 and this script stops: set -e; chains started from a commit before the
@@ -23,9 +25,11 @@ SEED=${1:?usage: experiments/scripts/campaign.sh SEED [HYDRA_OVERRIDE ...]}
 shift
 PY=${PYTHON:-.venv/bin/python}
 SCENARIO=${SCENARIO:-3a2b}
+EXPERIMENT=${EXPERIMENT:-laptop}
+STUDIES=${STUDIES:-arch_robustness arch_ablation paper}
 cd "$(dirname "$0")/../.."
 export MUJOCO_GL=egl OMP_WAIT_POLICY=PASSIVE
-for study in arch_robustness arch_ablation paper; do
-  nice -n 10 "$PY" -m eama.train -m +study=$study scenario="$SCENARIO" experiment=laptop seed="$SEED" logger=csv \
+for study in $STUDIES; do
+  nice -n 10 "$PY" -m eama.train -m +study=$study scenario="$SCENARIO" experiment="$EXPERIMENT" seed="$SEED" logger=csv \
       train.update_threads=1 logger.progress_bar=false logger.print_every=25 "$@"
 done

@@ -7,17 +7,9 @@
 Policies are the final checkpoints (checkpoints/last.pt) of finished runs (summary.json); a run
 shared by several study folders is played once. All runs must be of one scenario and one arena.
 
-Incremental: a pairing already in out='s crossplay.json, played with the same settings (the game
-as resolved, episodes, worlds per pairing, seed, actions, formation, CROSSPLAY_VERSION) by the same
-two policies (run names and a digest of each team's model and weights), is kept and not played
-again, so a growing campaign plays only its new pairings (`fresh=true` plays every pairing);
-crossplay.json is rewritten after each batch, so a killed call keeps the batches it finished.
-
-Batched by policy, not by pairing: the pairings are packed into a few large SumoEnv batches
-(`envs_per_pairing` worlds per pairing, at most `max_worlds` worlds per batch), and at every step
-each ants policy acts once on all the worlds where it plays (one forward per policy and step, not
-per pairing); episodes are counted by `eama.evaluation.play.play_episodes`, so each pairing gets exactly
-`episodes` episodes. Writes, into out=:
+Incremental (a pairing already in out='s crossplay.json, played with the same settings by the same
+two policies, is kept; `fresh=true` plays every pairing) and batched by policy, not by pairing:
+eama/analysis/crossplay.py says how. Writes, into out=:
 
     crossplay.json / crossplay.csv      per pairing: wins, draws, losses, ants win rate, Wilson 95% CI
     crossplay_matrix.png                ants win rate, ants (rows) x bugs (columns), labelled by config

@@ -13,12 +13,8 @@ Batched by policy, not by pairing: the pairings are packed into a few large Sumo
 (`envs_per_pairing` worlds per pairing, at most `max_worlds` worlds per batch), and at every step
 each ants policy acts once on all the worlds where it plays (one forward per policy and step, not
 per pairing); episodes are counted by `eama.evaluation.play.play_episodes`, so each pairing gets exactly
-`episodes` episodes. Writes, into `out`:
-
-    crossplay.json / crossplay.csv      per pairing: wins, draws, losses, ants win rate, Wilson 95% CI
-    crossplay_matrix.png                ants win rate, ants (rows) x bugs (columns), labelled by config
-    ratings.md / ratings.png            Bradley-Terry ratings of all policies on one scale (eama.analysis.ratings)
-    robustness.md                       co-trained vs never-met opponents, by ants and bugs configuration
+`episodes` episodes. What it writes: eama/crossplay.py
+(the command).
 """
 from __future__ import annotations
 

@@ -1,16 +1,6 @@
 """The paper's study figures and a claims table from study runs, for `python -m eama.report` (eama/report.py).
 
-Writes into `out` (default reports/<name of the first folder>):
-
-    stage1_reward_<scenario>.png    Figure 5 / 12 / 14 layout: the ants' stage-1 reward over the stage-1 epochs,
-                                    one panel per study, mean over seeds with a 95% t-interval band
-    stage2_win_rate_<scenario>.png  Figure 6 / 13 / 15 layout: the ants' training win rate over the stage-2 epochs
-    claims_<scenario>.png           the claims as a picture: the values the paper's number accepts, eama's mean,
-                                    95% interval and seeds
-    report.md                       the claims table (paper vs eama, agree / disagree / not comparable, compute),
-                                    final numbers per condition with deterministic evaluation (Wilson 95%),
-                                    formation metrics (docs/formation.md), unfinished runs
-    report.json                     the same numbers, machine-readable
+What it writes: eama/report.py (the command).
 
 The stage-1 quantity is the stage-1 reward per agent and episode measured for every team
 (eama/evaluation/probes.py), so curriculum and non-curriculum ants are on one scale, as in the paper's figures;

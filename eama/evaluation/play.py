@@ -1,11 +1,7 @@
-"""`python -m eama.evaluate ants=CKPT bugs=CKPT episodes=32`: deterministic episodes, win rates with CIs.
-
-Any pair of team checkpoints (same scenario) can meet: `ants=runs/a/checkpoints/last.pt bugs=runs/b/...`;
-`checkpoint=X` takes both teams from one file. The match is played in the arena both were trained in
-(their `config.env` overrides); checkpoints from different arenas are refused unless
-`arena=ants` or `arena=bugs` picks one. Actions are the policies' means
-(set_exploration_type(DETERMINISTIC)); resets stay random (seeded), so episodes differ.
-Writes the episode video / snapshot strip with `eama.envs.render` when that module exists.
+"""Deterministic episodes between team checkpoints, for `python -m eama.evaluate` (eama/evaluate.py):
+each team's policy from its checkpoint, the arena both were trained in (checkpoints from different
+arenas refused unless `arena=` picks one), the policies' means as actions, random (seeded) resets,
+win rates with Wilson intervals, and the episode video / snapshot strip through eama.envs.render.
 """
 from __future__ import annotations
 

@@ -103,13 +103,12 @@ def test_transform_zeroes_rewards_a_reward_transform_would_give_dead_agents():
     assert nxt["ants", "reward"][0, 1, 0] == 0 and nxt["ants", "done"][0, 1, 0]
 
 
-def test_masked_torchrl_ppo_loss_ignores_eliminated_agent_steps():
+def _ants_ppo_loss(obs: int):
+    """A TorchRL ClipPPOLoss for the ants of a 2a1b arena (observation size `obs`), group-scoped keys, masked."""
     from tensordict.nn import NormalParamExtractor
     from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
     from torchrl.objectives import ClipPPOLoss
 
-    env = make_env("2a1b", num_envs=2)
-    obs = env.full_observation_spec["ants", "observation"].shape[-1]
     net = torch.nn.Sequential(MultiAgentMLP(obs, 16, 2, centralized=False, share_params=True, depth=1, num_cells=16),
                               NormalParamExtractor())
     actor = ProbabilisticActor(TensorDictModule(net, [("ants", "observation")], [("ants", "loc"), ("ants", "scale")]),
@@ -121,7 +120,13 @@ def test_masked_torchrl_ppo_loss_ignores_eliminated_agent_steps():
     loss = ClipPPOLoss(actor, critic, normalize_advantage=False)
     loss.set_keys(action=("ants", "action"), sample_log_prob=("ants", "log_prob"), value=("ants", "state_value"),
                   advantage=("ants", "advantage"), value_target=("ants", "value_target"))
-    mask_loss(loss, "ants")
+    return mask_loss(loss, "ants"), actor
+
+
+def test_masked_torchrl_ppo_loss_ignores_eliminated_agent_steps():
+    env = make_env("2a1b", num_envs=2)
+    obs = env.full_observation_spec["ants", "observation"].shape[-1]
+    loss, actor = _ants_ppo_loss(obs)
     g = torch.Generator().manual_seed(0)
     td = env.reset().select("ants")
     td["ants", "observation"] = torch.randn(2, 2, obs, generator=g)
@@ -137,6 +142,32 @@ def test_masked_torchrl_ppo_loss_ignores_eliminated_agent_steps():
     b = loss(other)
     for k in ("loss_objective", "loss_critic"):
         assert torch.allclose(a[k], b[k]), k
+    del other["ants", "mask"]  # a loss skips a missing mask silently: mask_loss makes that an error
+    with pytest.raises(KeyError, match=r"no \('ants', 'mask'\) entry to mask with; append eama.envs.marl.EliminationMask"):
+        loss(other)
+
+
+def test_mask_loss_refuses_a_loss_that_takes_no_mask():
+    # torchrl < 0.15 (what a plain `pip install benchmarl` installs) has no LossModule.loss_mask_key:
+    # setting it would be a silent no-op; any such module is refused, naming the versions
+    with pytest.raises(TypeError, match=r"MSELoss takes no loss mask under torchrl 0\.15\.\d+ \(benchmarl .*\); "
+                                        r"masks need torchrl>=0\.15"):
+        mask_loss(torch.nn.MSELoss(), "ants")
+
+
+def test_importing_the_benchmarl_task_readies_torchrl_for_benchmarl(monkeypatch):
+    import torchrl
+    import torchrl.collectors as collectors
+
+    import eama.envs.benchmarl_task as bt
+
+    monkeypatch.delattr(collectors, "SyncDataCollector", raising=False)  # torchrl 0.15 has no such name
+    monkeypatch.setattr(bt, "_CLASSES", bt._CLASSES)  # the reload replaces it: keep built task classes
+    importlib.reload(bt)
+    assert collectors.SyncDataCollector is collectors.Collector  # the name BenchMARL 1.5.2 imports
+    monkeypatch.setattr(torchrl, "__version__", "0.11.1")  # as a plain `pip install benchmarl` leaves it
+    with pytest.raises(ImportError, match=r"torchrl 0\.11\.1 is installed; eama needs torchrl>=0\.15 .*make benchmarl"):
+        bt.sumo_task("2a1b")
 
 
 def test_render_rgb_array_is_world_zero():
@@ -162,9 +193,9 @@ def test_benchmarl_task_import_guard():
 
 @pytest.mark.skipif(importlib.util.find_spec("benchmarl") is None, reason="benchmarl is not installed (optional)")
 def test_benchmarl_mappo_runs_on_the_arena(tmp_path):
-    from eama.envs.benchmarl_task import sumo_task, torchrl_shim
+    from eama.envs.benchmarl_task import sumo_task  # first: readies torchrl for BenchMARL
 
-    torchrl_shim()
+    # isort: split
     from benchmarl.algorithms import MappoConfig
     from benchmarl.experiment import Experiment, ExperimentConfig
     from benchmarl.models.mlp import MlpConfig

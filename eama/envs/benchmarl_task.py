@@ -1,27 +1,46 @@
 """The arena as a BenchMARL task (optional: this module imports without benchmarl installed).
 
-    from eama.envs.benchmarl_task import sumo_task
+    from eama.envs.benchmarl_task import sumo_task      # first: it readies torchrl for BenchMARL (below)
+    from benchmarl.experiment import Experiment
     task = sumo_task("2a1b", profile="authors", arena__episode_steps=200)   # a benchmarl TaskClass
     experiment = Experiment(task=task, algorithm_config=MappoConfig.get_from_yaml(), ...)
-    mask_benchmarl_losses(experiment)   # optional: losses over live agent-steps only (eama.envs.marl)
+    mask_benchmarl_losses(experiment)   # losses over live agent-steps only (eama.envs.marl)
+
+docs/outside-trainers.md is the guide (install, reward scale, config, limits);
+experiments/examples/benchmarl_ppo.py runs it.
 
 One group per team (`env.group_map`); the models see `(team, "observation")` only (the
 `(team, "info")` extras and `(team, "mask")` are the task's info spec); the env carries
 `EliminationMask` (eama.envs.marl) and BenchMARL's RewardSum; evaluation videos use
-`env.render(mode="rgb_array")`.
+`env.render(mode="rgb_array")`. `reward_scale=` (task config, default 1) multiplies both teams'
+rewards (a RewardScaling before the mask): BenchMARL's PPO normalises neither advantages nor values.
 
-Version caveat: BenchMARL 1.5.2 (the latest release) declares torchrl<0.12 and imports
+Versions: BenchMARL 1.5.2 (the latest release) declares torchrl<0.12 and imports
 `torchrl.collectors.SyncDataCollector`, which torchrl 0.15 renamed `Collector`. It is not a
-dependency of eama (pip cannot install it next to torchrl 0.15 without --no-deps); to try it,
-`pip install --no-deps benchmarl==1.5.2` (plus its small deps, e.g. hydra-core, av) and import it
-through this module, which aliases the old name before benchmarl is imported (`torchrl_shim`).
+dependency of eama: install it with `pip install --no-deps -c constraints.txt benchmarl==1.5.2`
+(a plain `pip install benchmarl` replaces torchrl with 0.11, where losses take no mask). Importing
+this module aliases the old name (`torchrl_shim`), so BenchMARL imports after it; using the task
+with a torchrl older than eama's raises, naming both versions.
 """
 from __future__ import annotations
 
+import math
 from typing import Any
 
-MISSING = ("eama.envs.benchmarl_task needs the 'benchmarl' package (pip install --no-deps benchmarl==1.5.2; "
-           "see docs/environment.md)")
+MISSING = ("eama.envs.benchmarl_task needs the 'benchmarl' package (pip install --no-deps -c constraints.txt "
+           "benchmarl==1.5.2; see docs/outside-trainers.md)")
+TORCHRL_MIN = (0, 15)  # Collector, LossModule.loss_mask_key: what eama and the mask need
+
+
+def check_torchrl() -> None:
+    """Raise if the installed torchrl is older than eama's (a plain `pip install benchmarl` downgrades it)."""
+    import torchrl
+
+    found = tuple(int(p) for p in torchrl.__version__.split("+")[0].split(".")[:2])
+    if found < TORCHRL_MIN:
+        raise ImportError(f"torchrl {torchrl.__version__} is installed; eama needs torchrl>={'.'.join(map(str, TORCHRL_MIN))} "
+                          "(constraints.txt); a plain `pip install benchmarl` replaces it (and torch). Rebuild the venv "
+                          "(`make clean install`), then add BenchMARL alone: `make benchmarl`")
 
 
 def torchrl_shim() -> None:
@@ -33,7 +52,7 @@ def torchrl_shim() -> None:
 
 
 def _benchmarl():
-    torchrl_shim()
+    check_torchrl()
     try:
         from benchmarl.environments.common import Task, TaskClass
     except ImportError as err:
@@ -50,6 +69,7 @@ def _base(env):
 def _build():
     Task, TaskClass = _benchmarl()
     from torchrl.data import Composite
+    from torchrl.envs import RewardScaling
 
     from eama.envs import make_env
     from eama.envs.marl import EliminationMask
@@ -61,6 +81,7 @@ def _build():
         def get_env_fun(self, num_envs, continuous_actions, seed, device):
             config = dict(self.config)
             scenario = config.pop("scenario", "2a1b")
+            config.pop("reward_scale", None)  # the task's, not make_env's (get_env_transforms)
             return lambda: make_env(scenario, num_envs=num_envs, seed=seed, device=device, **config)
 
         def supports_continuous_actions(self) -> bool:
@@ -98,7 +119,12 @@ def _build():
             return None
 
         def get_env_transforms(self, env):
-            return [EliminationMask(self.group_map(env))]
+            groups = self.group_map(env)
+            scale = float(self.config.get("reward_scale", 1.0))
+            if not math.isfinite(scale) or scale <= 0:
+                raise ValueError(f"sumo_task: reward_scale must be a positive finite number, got {scale!r}")
+            scaling = [] if scale == 1.0 else [RewardScaling(loc=0.0, scale=scale, in_keys=[(g, "reward") for g in groups])]
+            return [*scaling, EliminationMask(groups)]
 
         @staticmethod
         def env_name() -> str:
@@ -118,6 +144,8 @@ def _build():
     return SumoTaskClass, SumoTask
 
 
+torchrl_shim()  # at import, as promised above: `import benchmarl` may come next
+
 _CLASSES: dict[str, Any] = {}
 
 
@@ -130,8 +158,9 @@ def __getattr__(name: str):
 
 
 def sumo_task(scenario: str = "2a1b", **config):
-    """A BenchMARL TaskClass of the arena: `scenario`, `profile=`, and make_env overrides."""
+    """A BenchMARL TaskClass of the arena: `scenario`, `profile=`, `reward_scale=`, and make_env overrides."""
+    check_torchrl()
     return __getattr__("SumoTask").SUMO.get_task(config={"scenario": scenario, **config})
 
 
-__all__ = ["sumo_task", "torchrl_shim", "MISSING"]  # SumoTaskClass, SumoTask: on first access (need benchmarl)
+__all__ = ["sumo_task", "torchrl_shim", "check_torchrl", "MISSING"]  # SumoTaskClass, SumoTask: on first access (need benchmarl)

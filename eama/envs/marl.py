@@ -86,9 +86,36 @@ class EliminationMask(Transform):
 
 
 def mask_loss(loss, group: str):
-    """Make a TorchRL loss module average over `group`'s live agent-steps only (`(group, "mask")`)."""
+    """Make a TorchRL loss module average over `group`'s live agent-steps only (`(group, "mask")`).
+
+    Raises where the mask cannot apply: a loss class without `loss_mask_key` (torchrl < 0.15, where
+    setting it would change nothing), and, at each call, an input without the mask entry (a loss
+    skips a missing mask silently)."""
+    if not isinstance(getattr(type(loss), "loss_mask_key", None), property):
+        raise TypeError(f"mask_loss: {type(loss).__name__} takes no loss mask under torchrl {_version('torchrl')}"
+                        f" (benchmarl {_version('benchmarl')}); masks need torchrl>=0.15 (constraints.txt): "
+                        "see docs/outside-trainers.md")
     loss.loss_mask_key = (group, MASK)
+    if not getattr(loss, "_eama_mask_hook", False):
+        loss.register_forward_pre_hook(_require_mask)
+        loss._eama_mask_hook = True
     return loss
+
+
+def _require_mask(loss, args) -> None:
+    td = args[0] if args and isinstance(args[0], TensorDictBase) else None
+    if td is not None and td.get(loss.loss_mask_key, None) is None:
+        raise KeyError(f"{type(loss).__name__}: its input has no {loss.loss_mask_key} entry to mask with; "
+                       "append eama.envs.marl.EliminationMask to the env")
+
+
+def _version(package: str) -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(package)
+    except PackageNotFoundError:
+        return "not installed"
 
 
 def mask_benchmarl_losses(experiment) -> None:

@@ -1,5 +1,6 @@
-"""The outside-trainer paths of docs/outside-trainers.md: the two-team PPO example built from TorchRL
-pieces (experiments/examples/two_team_ppo.py), checked against hand computations, and its CLI."""
+"""The outside-trainer paths of docs/outside-trainers.md, checked against hand computations: the
+two-team PPO example built from TorchRL pieces (experiments/examples/two_team_ppo.py) and the
+BenchMARL example (experiments/examples/benchmarl_ppo.py; skipped when benchmarl is absent)."""
 import importlib.util
 import math
 import sys
@@ -25,6 +26,8 @@ def load_example(name: str):
 
 
 ppo = load_example("two_team_ppo")
+needs_benchmarl = pytest.mark.skipif(importlib.util.find_spec("benchmarl") is None,
+                                     reason="benchmarl is not installed (optional: `make benchmarl`, docs/outside-trainers.md)")
 TINY = dict(num_envs=4, episode_steps=10, steps_per_batch=30, iters=2, epochs=1, minibatches=2, hidden=8, seed=0)
 
 
@@ -87,7 +90,7 @@ def _clip_objective(loss, td, group):
         eps = float(loss.clip_epsilon)
         obj = -torch.minimum(ratio * adv, ratio.clamp(1 - eps, 1 + eps) * adv)
         value = loss.critic_network(td.clone())[group, "state_value"]
-        critic = float(loss.critic_coeff) * distance_loss(td[group, "value_target"], value, "smooth_l1").squeeze(-1)
+        critic = float(loss.critic_coeff) * distance_loss(td[group, "value_target"], value, loss.loss_critic_type).squeeze(-1)
     return obj, critic
 
 
@@ -141,10 +144,54 @@ def test_two_team_ppo_trains_at_a_tiny_size(capsys):
 def test_two_team_ppo_command_line(capsys):
     assert ppo.parse(["iters=3", "centralised_critic=false", "lr=1e-3"]) == ppo.Config(iters=3, centralised_critic=False,
                                                                                         lr=1e-3)
-    for bad, says in (["iters=0"], "iters"), (["nope=1"], "known key"), (["lr=fast"], "valid float"), \
+    for bad, says in (["iters=0"], "iters"), (["nope=1"], "unknown key"), (["lr=fast"], "valid float"), \
                       (["reward_scale=nan"], "reward_scale"):
         with pytest.raises(SystemExit, match=says):
             ppo.parse(bad)
     ppo.main(["--help"])
     out = capsys.readouterr().out
     assert "reward_scale=0.001" in out and "centralised_critic=True" in out
+
+
+@needs_benchmarl
+@pytest.mark.parametrize("algo", ["mappo", "ippo"])
+def test_benchmarl_example_trains_evaluates_and_masks(algo, tmp_path):
+    bm = load_example("benchmarl_ppo")
+    cfg = bm.parse([f"algo={algo}", "episode_steps=10", "frames=80", "frames_per_batch=40", "n_envs=2", "minibatch_iters=2",
+                    "minibatch_size=20", "evaluation_interval=40", "evaluation_episodes=1", f"out={tmp_path}"])
+    exp = bm.build(cfg)
+    seen = []
+    exp.losses["ants"].register_forward_pre_hook(lambda loss, args: seen.append(args[0].detach().clone()))
+    exp.run()  # evaluation included (the documented config: no video, CSV logger)
+    assert exp.n_iters_performed == 2
+    assert any(tmp_path.rglob("eval_reward_episode_reward_mean.csv")), sorted(p.name for p in tmp_path.rglob("*.csv"))
+    mb = torch.cat(seen)
+    live = mb["ants", "mask"].squeeze(-1)
+    assert (~live).any(), "the seed must eliminate an ant in a training minibatch"
+    with torch.no_grad():
+        vals = exp.losses["ants"](mb)
+    obj, critic = _clip_objective(exp.losses["ants"], mb, "ants")
+    torch.testing.assert_close(vals["loss_objective"], obj[live].mean(), rtol=1e-4, atol=1e-6)
+    torch.testing.assert_close(vals["loss_critic"], critic[live].mean(), rtol=1e-4, atol=1e-6)
+    assert not torch.isclose(critic.mean(), critic[live].mean(), rtol=1e-3)
+
+
+@needs_benchmarl
+def test_benchmarl_task_scales_both_teams_rewards():
+    from torchrl.envs import Compose, TransformedEnv
+
+    from eama.envs import reward_terms
+    from eama.envs.benchmarl_task import sumo_task
+
+    task = sumo_task("2a1b", reward_scale=1e-3)
+    base = task.get_env_fun(num_envs=2, continuous_actions=True, seed=0, device="cpu")()
+    env = TransformedEnv(base, Compose(*task.get_env_transforms(base)))
+    td = env.reset()
+    nxt = env.step(td.update(env.full_action_spec.zero()))["next"]
+    for g in ("ants", "bugs"):
+        arena = sum(reward_terms(nxt, g).values())  # the unscaled terms the arena also reports
+        assert arena.abs().sum() > 0
+        torch.testing.assert_close(nxt[g, "reward"], 1e-3 * arena, rtol=1e-5, atol=1e-8)
+    bad = sumo_task("2a1b", reward_scale=0.0)
+    with pytest.raises(ValueError, match="reward_scale must be a positive finite number, got 0.0"):
+        bad.get_env_transforms(base)

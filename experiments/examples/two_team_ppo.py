@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 
 import torch
 from tensordict import TensorDictBase
@@ -29,6 +29,11 @@ from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
 from eama.envs import make_env
 from eama.envs.marl import MASK, EliminationMask, mask_loss
+
+try:  # the package's key=value convention (eama.utils.cli once eama's top level is reorganised)
+    from eama.utils.cli import parse_overrides, require
+except ImportError:
+    from eama.cli import parse_overrides, require
 
 
 @dataclass
@@ -158,24 +163,18 @@ def train(cfg: Config) -> list[dict[str, float]]:
     return rows
 
 
+COUNTS = ("num_envs", "episode_steps", "steps_per_batch", "iters", "epochs", "minibatches", "hidden")  # options that must be >= 1
+RATES = ("lr", "gamma", "lmbda", "clip", "max_grad_norm", "reward_scale")  # options that must be positive and finite
+
+
 def parse(argv: list[str]) -> Config:
     """`key=value` options over Config's fields (typed by their defaults); a one-line SystemExit otherwise."""
-    kinds = {f.name: type(f.default) for f in fields(Config)}
-    values = {}
-    for item in argv:
-        key, sep, text = item.partition("=")
-        if not sep or key not in kinds:
-            raise SystemExit(f"two_team_ppo: {item!r} is not key=value with a known key; expected one of {', '.join(kinds)}")
-        try:
-            values[key] = {"true": True, "false": False}[text.lower()] if kinds[key] is bool else kinds[key](text)
-        except (KeyError, ValueError):
-            raise SystemExit(f"two_team_ppo: {key}={text!r} is not a valid {kinds[key].__name__}") from None
-    cfg = Config(**values)
-    low = [k for k, v in asdict(cfg).items() if isinstance(v, (int, float)) and not isinstance(v, bool)
-           and k not in ("seed", "entropy_coef") and not v > 0]
-    if low or not math.isfinite(cfg.reward_scale):
-        raise SystemExit(f"two_team_ppo: {', '.join(low) or 'reward_scale'} must be positive (and finite)")
-    return cfg
+    args = parse_overrides(argv, asdict(Config()), prog="two_team_ppo")
+    require("two_team_ppo", args, minimum=dict.fromkeys(COUNTS, 1))
+    bad = [f"{k}={args[k]}" for k in RATES if not (math.isfinite(args[k]) and args[k] > 0)]
+    if bad:
+        raise SystemExit(f"two_team_ppo: {', '.join(bad)} must be positive and finite")
+    return Config(**args)
 
 
 def main(argv: list[str]) -> None:

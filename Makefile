@@ -8,7 +8,7 @@ export MUJOCO_GL ?= egl
 # Two simulation threads own the cores; torch's OpenMP spin-wait would fight them.
 export OMP_WAIT_POLICY ?= PASSIVE
 
-.PHONY: train test install bench clean
+.PHONY: train test install bench benchmarl clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -27,6 +27,11 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m eama.bench env scenario=3a2b num_envs=1024
+
+# Optional: BenchMARL 1.5.2 without its declared deps (torchrl<0.12 would replace eama's torch/torchrl);
+# docs/outside-trainers.md
+benchmarl: $(STAMP)
+	$(PY) -m pip install -q --no-deps -c constraints.txt benchmarl
 
 clean:
 	rm -rf $(VENV) *.egg-info

@@ -195,3 +195,19 @@ def test_benchmarl_task_scales_both_teams_rewards():
     bad = sumo_task("2a1b", reward_scale=0.0)
     with pytest.raises(ValueError, match="reward_scale must be a positive finite number, got 0.0"):
         bad.get_env_transforms(base)
+
+
+@needs_benchmarl
+def test_benchmarl_example_video_is_checked_before_training(tmp_path):
+    bm = load_example("benchmarl_ppo")
+    argv = ["video=true", "episode_steps=10", "frames=40", "frames_per_batch=40", "n_envs=2", "minibatch_iters=1",
+            "minibatch_size=20", "evaluation_interval=40", "evaluation_episodes=1", f"out={tmp_path}"]
+    why = bm.video_missing()
+    if why is not None:  # eama's own install: torchcodec absent; the run stops before any frame is collected
+        with pytest.raises(SystemExit, match=r"video=true needs torchcodec with FFmpeg's libraries \(.+\)"):
+            bm.build(bm.parse(argv))
+        assert not any(tmp_path.rglob("*.csv"))
+        return
+    bm.build(bm.parse(argv)).run()  # torchcodec and FFmpeg present (docs/outside-trainers.md): the video is written
+    (video,) = tmp_path.rglob("eval_video_0.mp4")
+    assert video.stat().st_size > 0

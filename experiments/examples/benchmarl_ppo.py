@@ -5,10 +5,11 @@
     .venv/bin/python experiments/examples/benchmarl_ppo.py --help
 
 BenchMARL's defaults, changed only where the arena or this install needs it: no evaluation video
-(its CSV logger writes MP4 through torchcodec and FFmpeg, which eama does not install), the CSV
-logger only (its default adds wandb, which needs an account), rewards x `reward_scale` (its PPO
-normalises neither advantages nor values, and the rank reward is +-2000), and the losses masked
-to live agent-steps (`mask_benchmarl_losses`). Logs and CSVs go under `out`.
+unless `video=true` (its CSV logger writes MP4 through torchcodec and FFmpeg, which eama does not
+install; checked before training, not at the first evaluation), the CSV logger only (its default
+adds wandb, which needs an account), rewards x `reward_scale` (its PPO normalises neither
+advantages nor values, and the rank reward is +-2000), and the losses masked to live agent-steps
+(`mask_benchmarl_losses`). Logs and CSVs go under `out`.
 """
 from __future__ import annotations
 
@@ -49,13 +50,26 @@ class Config:
     evaluation_episodes: int = 10
     reward_scale: float = 1e-3
     seed: int = 0
+    video: bool = False             # evaluation videos: needs torchcodec + FFmpeg (docs/outside-trainers.md)
     out: str = "runs/benchmarl"
+
+
+def video_missing() -> str | None:
+    """Why BenchMARL's MP4 writer would fail here (None: it can write), asked before training starts."""
+    try:
+        from torchcodec.encoders import VideoEncoder  # noqa: F401
+    except (ImportError, OSError, RuntimeError) as err:  # torchcodec absent, or its FFmpeg/CUDA libraries
+        return f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"
+    return None
 
 
 def build(cfg: Config) -> Experiment:
     """A BenchMARL Experiment on the arena, losses masked; `run()` trains it."""
+    if cfg.video and (why := video_missing()):
+        raise SystemExit(f"benchmarl_ppo: video=true needs torchcodec with FFmpeg's libraries ({why}); "
+                         "see docs/outside-trainers.md, or video=false")
     exp_cfg = ExperimentConfig.get_from_yaml()
-    exp_cfg.render = False       # BenchMARL's video logger needs torchcodec + FFmpeg (not installed)
+    exp_cfg.render = cfg.video   # BenchMARL's video logger needs torchcodec + FFmpeg (not eama dependencies)
     exp_cfg.loggers = ["csv"]    # the default adds wandb (an account; online)
     exp_cfg.max_n_frames, exp_cfg.max_n_iters = cfg.frames, None
     exp_cfg.on_policy_collected_frames_per_batch, exp_cfg.on_policy_n_envs_per_worker = cfg.frames_per_batch, cfg.n_envs

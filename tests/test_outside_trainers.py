@@ -153,6 +153,18 @@ def test_two_team_ppo_command_line(capsys):
     assert "reward_scale=0.001" in out and "centralised_critic=True" in out
 
 
+def test_reward_scale_example_reports_the_rank_rewards_of_the_formula():
+    scale = load_example("reward_scale")
+    parts = scale.measure("2a1b", "authors", num_envs=2, seed=0, episode_steps=20)
+    values = [2000 - (k - 1) * 4000 / 3 for k in (1, 2, 3)]  # authors' composite: r_win 2000, spread 2, N = 3
+    for team in ("ants", "bugs"):
+        p = parts[team]
+        assert len(p["rank"]) == len(p["return"]) > 0
+        assert all(min(abs(r - v) for v in values) < 1e-2 for r in p["rank"]), p["rank"]
+        lo, hi = min(p["dense"]), max(p["dense"])  # a return is its rank reward plus at most T dense steps
+        assert all(20 * min(lo, 0) - 1e-3 <= ret - r <= 20 * max(hi, 0) + 1e-3 for ret, r in zip(p["return"], p["rank"]))
+
+
 @needs_benchmarl
 @pytest.mark.parametrize("algo", ["mappo", "ippo"])
 def test_benchmarl_example_trains_evaluates_and_masks(algo, tmp_path):

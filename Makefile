@@ -8,7 +8,7 @@ export MUJOCO_GL ?= egl
 # Two simulation threads own the cores; torch's OpenMP spin-wait would fight them.
 export OMP_WAIT_POLICY ?= PASSIVE
 
-.PHONY: smoke train test install bench clean
+.PHONY: smoke train test install bench benchmarl clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -24,12 +24,21 @@ smoke: $(STAMP)
 train: $(STAMP)
 	$(PY) -m eama.train $(ARGS)
 
-test: $(STAMP)
+test: $(STAMP) $(BENCHMARL)  # the suite also runs the BenchMARL path (docs/outside-trainers.md)
 	$(VENV)/bin/ruff check eama tests experiments
 	$(PY) -m pytest -q $(ARGS)
 
 bench: $(STAMP)
 	$(PY) -m eama.bench env scenario=3a2b num_envs=1024
+
+# Optional: BenchMARL 1.5.2 without its declared deps (torchrl<0.12 would replace eama's torch/torchrl);
+# docs/outside-trainers.md
+BENCHMARL := $(VENV)/.benchmarl-stamp
+$(BENCHMARL): $(STAMP) constraints.txt
+	$(PY) -m pip install -q --no-deps -c constraints.txt benchmarl
+	touch $(BENCHMARL)
+
+benchmarl: $(BENCHMARL)
 
 clean:
 	rm -rf $(VENV) *.egg-info

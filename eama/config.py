@@ -15,6 +15,7 @@ from typing import Any, Dict, List, Optional
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from eama.algo.registry import registered_learners
 from eama.config_compat import flat_env_overrides, upgrade_config_dict
 from eama.envs.config import REWARD_PRESETS, TEAMS, EnvConfig, parse_scenario
 from eama.envs.profiles import PROFILES
@@ -282,8 +283,8 @@ class Config:
         if not 0.0 < self.curriculum.stage1_fraction <= 1.0:
             errs.append(f"curriculum.stage1_fraction must be in (0, 1], got {self.curriculum.stage1_fraction}")
         a = self.algo
-        if a.name != "ppo":
-            errs.append(f"algo={a.name!r} unknown; expected 'ppo'")
+        if a.name not in registered_learners():  # eama/algo/registry.py
+            errs.append(f"algo.name={a.name!r} unknown; expected one of {list(registered_learners())}")
         if self.collector.num_envs < 1:
             errs.append(f"collector.num_envs must be >= 1, got {self.collector.num_envs}")
         if self.collector.num_workers < 1:

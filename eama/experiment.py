@@ -2,8 +2,8 @@
 
 Reads top to bottom in TorchRL script order: config -> env -> modules -> collector -> loss ->
 loop -> evaluation, each a named setup step. Both teams act in the same batched env (one
-TensorDictSequential policy), and each team has its own ClipPPOLoss + Adam on the same collected
-batch (eama.algo.ppo).
+TensorDictSequential policy), and each team has its own learner on the same collected batch
+(`algo.name`, eama/algo/registry.py; PPO, eama.algo.ppo, is the one built in).
 
     from eama.experiment import Experiment
     exp = Experiment.from_overrides(["experiment=smoke", "scenario=3a2b", "arch=mlp"], callbacks=[...])
@@ -33,7 +33,7 @@ import torch
 from tensordict.nn import TensorDictSequential
 
 from eama import faults
-from eama.algo.ppo import TeamPPO, ppo_step
+from eama.algo.registry import learner_state, learner_step, make_learner
 from eama.callbacks import Callback, Callbacks, PrintMetrics, ProgressBar
 from eama.checkpoint import (
     FORMAT,
@@ -88,7 +88,7 @@ class Experiment:
     Setup happens in named steps, in order, and everything that can fail is checked before the
     run folder exists: _setup_config (resume, init_from checkpoints, run folder name), _setup_env
     (sizes from a 1-world env), _setup_policies (both team models, init_from weights), _setup_trainers
-    (PPO per team; a resume restores them), _setup_run_folder."""
+    (a learner per team; a resume restores them), _setup_run_folder."""
 
     def __init__(self, cfg: Config, callbacks: list[Callback] | tuple = ()) -> None:
         self._setup_config(cfg)
@@ -165,8 +165,9 @@ class Experiment:
 
     def _setup_trainers(self) -> None:
         cfg = self.cfg
-        self.trainers = {t: TeamPPO(self.policies[t], cfg.algo, lr=cfg.team(t).lr, frozen=cfg.team(t).frozen)
-                         for t in TEAMS}
+        # one learner per team, the one algo.name registers (eama/algo/registry.py: its contract)
+        self.trainers = {t: make_learner(cfg.algo.name, self.policies[t], cfg.algo, lr=cfg.team(t).lr,
+                                         frozen=cfg.team(t).frozen) for t in TEAMS}
         self.counters = {"epoch": 0, "frames": 0, "phase_index": 0, "phase_epoch": 0, "episodes": 0,
                          "wall_time_s": 0.0}
         self.stats = EpisodeStats(self.team_sizes, cfg.profile)
@@ -204,7 +205,7 @@ class Experiment:
         for t in TEAMS:
             pol, tr = self.policies[t], self.trainers[t]
             teams[t] = {"arch": pol.arch, "model_kwargs": dict(pol.model_kwargs), "model_state": pol.model.state_dict(),
-                        "init_model_state": self.init_states[t], **tr.state_dict(), "frozen": tr.frozen,
+                        "init_model_state": self.init_states[t], **learner_state(tr), "frozen": tr.frozen,
                         "stage": self.phase["stages"].get(t) if self.phase else None}
         return {"format": FORMAT, "scenario": self.scenario, "num_ants": self.team_sizes["ants"],
                 "num_bugs": self.team_sizes["bugs"], "config": self.cfg.to_dict(), "teams": teams,
@@ -348,7 +349,7 @@ class Experiment:
                 t1 = time.perf_counter()
                 faults.set_epoch(c["epoch"] + 1)
                 torch.set_num_threads(cfg.train.update_threads)  # the simulation threads idle meanwhile
-                metrics.update(ppo_step(self.trainers, data))
+                metrics.update(learner_step(self.trainers, data))
                 torch.set_num_threads(cfg.train.torch_threads)
                 check_finite_weights(self.policies, self.trainers, c["epoch"] + 1, getattr(self, "_saved_epoch", None))
                 if cfg.collector.num_workers > 1:

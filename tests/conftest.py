@@ -77,3 +77,22 @@ def smoke_run(tmp_path_factory):
         return cache[key]
 
     return get
+
+
+@pytest.fixture
+def restore_registries():
+    """Whatever a test registers (a toy model, learner, reward term or attribution stage) is gone after
+    it, and nothing else is touched: every registry is put back exactly as it was, order included (a
+    model or learner of your own, registered before the test, stays)."""
+    from eama.algo import registry as learners
+    from eama.attribution import runner
+    from eama.envs import rewards
+    from eama.models import registry as models
+
+    models.registered_models(), learners.registered_learners()  # discovered first: a restore keeps the built-ins
+    tables = [models._REGISTRY, learners._REGISTRY, rewards.TERMS, runner.STAGES]
+    saved = [dict(t) for t in tables]
+    yield
+    for table, before in zip(tables, saved):
+        table.clear()
+        table.update(before)

@@ -222,7 +222,7 @@ def test_a_batch_too_big_for_the_machine_is_refused_before_anything_is_built(tmp
 
 
 def test_nonfinite_weights_are_never_saved(tmp_path, monkeypatch):
-    real = experiment.ppo_step
+    real = experiment.learner_step
 
     def poisoning_step(trainers, data):
         out = real(trainers, data)
@@ -233,7 +233,7 @@ def test_nonfinite_weights_are_never_saved(tmp_path, monkeypatch):
         return out
 
     calls = []
-    monkeypatch.setattr(experiment, "ppo_step", poisoning_step)
+    monkeypatch.setattr(experiment, "learner_step", poisoning_step)
     run = tmp_path / "r"
     with pytest.raises(TrainingError, match=r"epoch 2: the bugs team's weights hold NaN/inf after the update \(log_std\)"
                                             r".*last checkpoint: epoch 1"):

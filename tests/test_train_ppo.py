@@ -4,7 +4,8 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from eama.algo.ppo import TeamPPO, ppo_step
+from eama.algo.ppo import TeamPPO
+from eama.algo.registry import learner_step
 from eama.config import AlgoConfig
 from eama.models import make_team_policy
 
@@ -206,7 +207,7 @@ def test_frozen_team_is_not_updated_and_minibatch_too_large_fails():
     ants, bugs, data, trs = _learning_ants_frozen_bugs()
     a0 = [p.clone() for p in ants.model.parameters()]
     b0 = [p.clone() for p in bugs.model.parameters()]
-    m = ppo_step(trs, data)
+    m = learner_step(trs, data)
     assert "train/ants/loss_objective" in m and "train/bugs/loss_objective" not in m
     # Diagnostics: Gaussian entropy near its analytic value at init (std 0.5), non-negative KL.
     import math
@@ -227,7 +228,7 @@ def test_frozen_team_value_norm_and_weights_stay_bit_identical():
     model0 = {k: v.clone() for k, v in bugs.model.state_dict().items()}  # parameters and obs statistics
     bugs_value0 = data["bugs", "state_value"].clone()
     ants_norm0 = {k: v.clone() for k, v in trs["ants"].value_norm.state_dict().items()}
-    m = ppo_step(trs, data)
+    m = learner_step(trs, data)
     for k, v in trs["bugs"].value_norm.state_dict().items():
         assert torch.equal(v, norm0[k]), k
     for k, v in bugs.model.state_dict().items():

@@ -316,16 +316,16 @@ def test_multiprocess_collector_is_reproducible(tmp_path):
 def test_multiprocess_workers_act_with_the_updated_weights(tmp_path):
     import copy
 
-    from eama.algo.ppo import ppo_step
+    from eama.algo.registry import learner_step
 
     exp = Experiment.from_overrides(["experiment=smoke", f"run_dir={tmp_path / 'w'}", *SMALL, "arch=mlp",
                                      "collector.num_workers=2"])
     col = exp.make_collector(exp.phases[0]["stages"])
     try:
         it = iter(col)
-        ppo_step(exp.trainers, next(it).reshape(4, -1))
+        learner_step(exp.trainers, next(it).reshape(4, -1))
         before = {t: copy.deepcopy(exp.policies[t].model) for t in ("ants", "bugs")}
-        ppo_step(exp.trainers, next(it).reshape(4, -1))  # the weights move again ...
+        learner_step(exp.trainers, next(it).reshape(4, -1))  # the weights move again ...
         col.update_policy_weights_()  # ... and reach the workers
         data = next(it)
     finally:

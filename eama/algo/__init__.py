@@ -1,4 +1,5 @@
-"""Training algorithms: per-team PPO (`eama.algo.ppo`)."""
-from eama.algo.ppo import TeamPPO, ppo_step
+"""Training algorithms: the team-learner registry (`eama.algo.registry`, its contract written there)
+and per-team PPO (`eama.algo.ppo`, registered as "ppo").
 
-__all__ = ["TeamPPO", "ppo_step"]
+Nothing is imported here, so eama.config reads the registry without importing a learner.
+"""

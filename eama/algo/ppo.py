@@ -23,19 +23,20 @@ Choices the paper leaves open (docs/training.md):
 """
 from __future__ import annotations
 
-import time
-from typing import Any
+from typing import TYPE_CHECKING
 
 import torch
 from tensordict import TensorDictBase
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value.functional import generalized_advantage_estimate
 
-from eama import faults
-from eama.config import AlgoConfig
+from eama.algo.registry import register_learner
 from eama.models import TeamPolicy
 from eama.models.normalization import RunningNorm
 from eama.models.policy import model_value
+
+if TYPE_CHECKING:  # the type only: eama.config validates algo.name against this package's registry
+    from eama.config import AlgoConfig
 
 
 class _ClipPPOLoss(ClipPPOLoss):
@@ -60,8 +61,10 @@ def _std(norm: RunningNorm) -> torch.Tensor:
     return torch.sqrt(norm.var + norm.eps)
 
 
+@register_learner("ppo")
 class TeamPPO:
-    """ClipPPOLoss, optimiser, value normaliser and adaptive lr of one team."""
+    """ClipPPOLoss, optimiser, value normaliser and adaptive lr of one team (the team-learner
+    contract: eama/algo/registry.py)."""
 
     def __init__(self, policy: TeamPolicy, algo: AlgoConfig, lr: float | None = None, frozen: bool = False) -> None:
         self.policy = policy
@@ -103,6 +106,7 @@ class TeamPPO:
         self.loss.loss_mask_key = k["mask"]
         self.value_norm = RunningNorm(1)
         self.optimizer = self._make_optimizer()
+        self._dropped = 0  # return targets left out of the statistics by the last prepare
 
     # -- state -------------------------------------------------------------------------------
     def _make_optimizer(self) -> torch.optim.Adam:
@@ -128,6 +132,22 @@ class TeamPPO:
         self.lr = float(lr)
         for group in self.optimizer.param_groups:
             group["lr"] = self.lr
+
+    # -- the team-learner contract (eama/algo/registry.py) ------------------------------------
+    def prepare(self, data: TensorDictBase) -> dict[str, float]:
+        """Advantages and value targets of the batch as collected (before any team's update)."""
+        self._dropped = self.compute_advantages(data)
+        k = self.keys
+        return {"explained_variance": self.explained_variance(data.get(k["value"]), data.get(k["value_target"]),
+                                                              data.get(k["mask"]).bool())}
+
+    def train(self, data: TensorDictBase) -> dict[str, float]:
+        """The PPO mini-epochs, then the observation statistics (after: the ratio starts at the
+        policy that collected the batch)."""
+        out = self.update(data)
+        # rows with NaN/inf left out of the return and observation statistics (0 in a healthy run)
+        out["nonfinite_rows"] = float(self._dropped + self.update_obs_norm(data))
+        return out
 
     # -- advantages ----------------------------------------------------------------------------
     def _denorm(self, v: torch.Tensor) -> torch.Tensor:
@@ -242,36 +262,4 @@ class TeamPPO:
         obs = data.get(self.keys["obs"])
         live = data.get(self.keys["mask"]).bool().squeeze(-1)
         return self.policy.model.obs_norm.update(obs[live])
-
-
-def ppo_step(trainers: dict[str, TeamPPO], data: TensorDictBase, generator: torch.Generator | None = None
-             ) -> dict[str, Any]:
-    """Advantages and updates for the non-frozen teams. Returns metrics by name (with the
-    seconds spent: time/advantages_s, time/{team}/update_s).
-
-    A frozen team is left untouched: no advantages (they would update its value normaliser, which
-    its checkpoint saves, and cost a critic pass), no update, no observation statistics.
-    """
-    metrics: dict[str, Any] = {}
-    dropped: dict[str, int] = {}
-    t0 = time.perf_counter()
-    for team, tr in trainers.items():
-        if tr.frozen:
-            continue
-        dropped[team] = tr.compute_advantages(data)
-        k = tr.keys
-        metrics[f"train/{team}/explained_variance"] = tr.explained_variance(
-            data.get(k["value"]), data.get(k["value_target"]), data.get(k["mask"]).bool())
-    metrics["time/advantages_s"] = time.perf_counter() - t0
-    for team, tr in trainers.items():
-        if tr.frozen:
-            continue
-        t0 = time.perf_counter()
-        for key, v in tr.update(data, generator).items():
-            metrics[f"train/{team}/{key}"] = v
-        # rows with NaN/inf left out of the return and observation statistics (0 in a healthy run)
-        metrics[f"train/{team}/nonfinite_rows"] = float(dropped[team] + tr.update_obs_norm(data))
-        metrics[f"time/{team}/update_s"] = time.perf_counter() - t0
-        faults.point("update")  # test hook (EAMA_FAULT=update:epoch=N): a kill between the teams' updates
-    return metrics
 

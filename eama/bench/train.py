@@ -75,7 +75,7 @@ def _run(args: dict, tmp: str, num_ants: int, num_bugs: int) -> None:
     from torchrl.collectors import Collector
     from torchrl.envs.utils import RandomPolicy
 
-    from eama.algo.ppo import ppo_step
+    from eama.algo.registry import learner_step
     from eama.collection import make_env_fn
     from eama.experiment import Experiment
 
@@ -111,7 +111,7 @@ def _run(args: dict, tmp: str, num_ants: int, num_bugs: int) -> None:
         t_in = time.perf_counter()
         exp.stats(data)
         torch.set_num_threads(exp.cfg.train.update_threads)
-        m = ppo_step(exp.trainers, data)
+        m = learner_step(exp.trainers, data)
         torch.set_num_threads(exp.cfg.train.torch_threads)
         if args["num_workers"] > 1:
             col.update_policy_weights_()

@@ -131,10 +131,10 @@ def resolve_arena(ck: dict[str, dict], arena: str | None = None) -> tuple[dict, 
 
 def load_team_actor(ckpt: dict, team: str):
     from eama.checkpoint import team_model
-    from eama.models.policy import TeamActor
+    from eama.models.policy import team_modules
 
     model, arch = team_model(ckpt, team)
-    return TeamActor(model.eval(), team), arch
+    return team_modules(model.eval(), team)[0], arch
 
 
 def evaluate_checkpoints(ants: str, bugs: str, episodes: int = 32, num_envs: int = 16, seed: int = 0,

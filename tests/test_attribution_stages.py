@@ -72,7 +72,7 @@ def _with_block0_attention(model, weights_of):
     (v, out projections of `model`), bypassing the model's logits_override path entirely."""
     import copy
     hybrid = copy.deepcopy(model)
-    att = hybrid.enc_blocks[0].attn
+    att = hybrid.encoder.blocks[0].attn
 
     def forward(query_in, kv_in, logits_override=None):
         assert logits_override is None

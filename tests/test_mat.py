@@ -111,13 +111,13 @@ def test_logits_match_hand_computation(model):
         m.obs_norm.update(torch.randn(100, OBS) * 3 + 1)
     obs = torch.randn(4, n, OBS, dtype=torch.float64)
     m = m.double()
-    emb_ln, emb_lin = m.obs_embed[0], m.obs_embed[1]
+    emb_ln, emb_lin = m.encoder.embed[0], m.encoder.embed[1]
     with torch.no_grad():
         z = (obs - m.obs_norm.mean) / torch.sqrt(m.obs_norm.var + m.obs_norm.eps)
         z = F.layer_norm(z, (OBS,), emb_ln.weight, emb_ln.bias, emb_ln.eps)
         x = F.gelu(z @ emb_lin.weight.T + emb_lin.bias)
-        x = F.layer_norm(x, (16,), m.enc_ln.weight, m.enc_ln.bias, m.enc_ln.eps)
-        att = m.enc_blocks[0].attn
+        x = F.layer_norm(x, (16,), m.encoder.ln.weight, m.encoder.ln.bias, m.encoder.ln.eps)
+        att = m.encoder.blocks[0].attn
         q = (x @ att.q_proj.weight.T + att.q_proj.bias).reshape(4, n, h, 8)
         k = (x @ att.k_proj.weight.T + att.k_proj.bias).reshape(4, n, h, 8)
         by_hand = torch.einsum("bihd,bjhd->bhij", q, k) / math.sqrt(8)
@@ -131,7 +131,7 @@ def test_init_logits_are_tiny():
     obs = torch.randn(256, 3, 156) * 2
     with torch.no_grad():
         init = m.encode(obs).logits.abs()
-        att = m.enc_blocks[0].attn
+        att = m.encoder.blocks[0].attn
         for lin in (att.q_proj, att.k_proj):
             torch.nn.init.orthogonal_(lin.weight, gain=1.0)  # what a gain-1 init would give
         big = m.encode(obs).logits.abs()
@@ -165,7 +165,7 @@ def test_override_applies_to_block_zero_only_with_two_blocks(model):
     # replacing block 0's logits by those block 0 computes is the identity; other blocks untouched
     torch.testing.assert_close(m.encode(obs, enc.logits).rep, enc.rep, rtol=0, atol=0)
     # the reported logits are block 0's: q.k of block 0 on the embedding
-    att = m.enc_blocks[0].attn
+    att = m.encoder.blocks[0].attn
     x = m.attention_input(obs)
     q, k = att.split_heads(att.q_proj(x)), att.split_heads(att.k_proj(x))
     torch.testing.assert_close(enc.logits, q @ k.transpose(-1, -2) / math.sqrt(m.d_k))
@@ -197,7 +197,7 @@ def test_checkpoint_round_trip(model, tmp_path):
     obs = torch.randn(2, 3, OBS)
     with torch.no_grad():
         assert torch.equal(t2.encode(obs).logits, trained.encode(obs).logits)
-        assert torch.equal(i2.enc_blocks[0].attn.q_proj.weight, init.enc_blocks[0].attn.q_proj.weight)
+        assert torch.equal(i2.encoder.blocks[0].attn.q_proj.weight, init.encoder.blocks[0].attn.q_proj.weight)
     assert torch.equal(i2.obs_norm.mean, trained.obs_norm.mean)  # shared data statistic
     with pytest.raises(ValueError, match="arch 'mlp'.*needs arch 'mat'"):
         mat_from_checkpoint(ckpt, "bugs")
@@ -215,5 +215,5 @@ def test_checkpoint_round_trip(model, tmp_path):
     (tmp_path / "run" / "checkpoints").mkdir(parents=True)
     torch.save(ckpt, tmp_path / "run" / "checkpoints" / "last.pt")
     t3, _ = mat_from_checkpoint(tmp_path / "run", "ants")
-    assert torch.equal(t3.enc_blocks[0].attn.q_proj.weight, trained.enc_blocks[0].attn.q_proj.weight)
+    assert torch.equal(t3.encoder.blocks[0].attn.q_proj.weight, trained.encoder.blocks[0].attn.q_proj.weight)
     assert ckpt["format"] == FORMAT  # mat_checkpoint writes the project format

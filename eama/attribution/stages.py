@@ -116,7 +116,7 @@ def stage3(model: MultiAgentTransformer, obs: torch.Tensor, baseline_obs: torch.
     N = obs.shape[0]
     if query_weight is not None and query_weight.shape != (N, model.n_agents):
         raise ValueError(f"query_weight must be [N={N}, n_agents={model.n_agents}], got {tuple(query_weight.shape)}")
-    att = model.enc_blocks[0].attn
+    att = model.encoder.blocks[0].attn
     h, n, dk, F, d = model.n_heads, model.n_agents, model.d_k, model.obs_dim, model.d_model
     dtype = obs.dtype
     qw = None if query_weight is None else query_weight.to(dtype)

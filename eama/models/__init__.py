@@ -62,7 +62,7 @@ def make_team_policy(arch: str, team: str, env_or_specs: Any, **kwargs) -> TeamP
 
     Example: make_team_policy("mat", "ants", env, d_model=64, n_heads=1, n_blocks=1, d_ff=256).
     """
-    from eama.models.policy import TeamActor, TeamCritic
+    from eama.models.policy import team_modules
 
     cls = model_class(arch)
     model_kwargs = {**team_dims(team, env_or_specs), **kwargs}
@@ -70,7 +70,7 @@ def make_team_policy(arch: str, team: str, env_or_specs: Any, **kwargs) -> TeamP
         model = cls(**model_kwargs)
     except TypeError as err:
         raise TypeError(f"bad model options for arch {arch!r} ({cls.__name__}): {err}") from err
-    return TeamPolicy(arch, team, model, model_kwargs, TeamActor(model, team), TeamCritic(model, team))
+    return TeamPolicy(arch, team, model, model_kwargs, *team_modules(model, team))
 
 
 __all__ = ["ARCHS", "TeamPolicy", "build_model", "get_model", "make_team_policy", "model_class", "model_spec",

@@ -1,9 +1,12 @@
 """Multi-Agent Transformer (MAT) for continuous actions.
 
-Encoder: per-agent observation embedding, post-LN block(s) with UNMASKED self-attention over
-agents, a value head per agent. Decoder: embedded (shifted) joint actions, causal
-self-attention, a causal attention whose queries are the encoder output and whose keys/values
-are the decoder stream, an MLP, and a Gaussian head with a state-independent std.
+Encoder (`MATEncoder`): per-agent observation embedding, post-LN block(s) with UNMASKED
+self-attention over agents, a value head per agent. Decoder (`MATDecoder`): embedded (shifted)
+joint actions, causal self-attention, a causal attention whose queries are the encoder output and
+whose keys/values are the decoder stream, an MLP, and the Gaussian head's mean; its std is
+state-independent (`ActionScale`). `MultiAgentTransformer` holds the three and keeps the team-model
+contract (eama/models/registry.py); eama.models.mat_modules composes them as TensorDictModules
+into the actor and critic.
 
 Attention is written by hand so the pre-softmax logits w_ij = q_i . k_j / sqrt(d_k) and the
 q/k vectors of the first encoder block are reachable (and replaceable) for attribution.
@@ -164,9 +167,144 @@ class DecoderBlock(nn.Module):
         return self.ln3(x + self.mlp(x))
 
 
+class ActionScale(nn.Module):
+    """The Gaussian head's std, the same in every state: sigmoid(log_std) * 0.5 (so std < 0.5)."""
+
+    def __init__(self, act_dim: int, std_init: float) -> None:
+        super().__init__()
+        self.log_std = nn.Parameter(torch.full((act_dim,), float(std_init)))
+
+    @property
+    def std(self) -> torch.Tensor:
+        return torch.sigmoid(self.log_std) * 0.5
+
+    def forward(self, loc: torch.Tensor) -> torch.Tensor:
+        """The scale [*B, n, act_dim] of the means `loc`."""
+        return self.std.expand_as(loc)
+
+
+def _check(x: torch.Tensor, n_agents: int, dim: int, what: str) -> None:
+    if x.dim() < 2 or x.shape[-2] != n_agents or x.shape[-1] != dim:
+        raise ValueError(f"{what} must be [*B, n_agents={n_agents}, {dim}], got {tuple(x.shape)}")
+
+
+class MATEncoder(nn.Module):
+    """observations [*B, n, obs_dim] -> (encoding [*B, n, d_model], value [*B, n, 1]); `encode` also
+    returns block 0's logits, q and k (attribution) and takes a replacement for those logits."""
+
+    def __init__(self, obs_dim: int, n_agents: int, d_model: int, n_heads: int, n_blocks: int, d_ff: int) -> None:
+        super().__init__()
+        self.obs_dim, self.n_agents, self.d_model = obs_dim, n_agents, d_model
+        self.obs_norm = RunningNorm(obs_dim)
+        self.embed = nn.Sequential(nn.LayerNorm(obs_dim), _init_linear(nn.Linear(obs_dim, d_model), GAIN_GELU), nn.GELU())
+        self.ln = nn.LayerNorm(d_model)
+        self.blocks = nn.ModuleList(EncoderBlock(d_model, n_heads, d_ff) for _ in range(n_blocks))
+        self.value_head = _head(d_model, 1)
+
+    def attention_input(self, obs: torch.Tensor) -> torch.Tensor:
+        """Input of block 0, [*B, n, d]: a per-agent function of that agent's raw obs."""
+        _check(obs, self.n_agents, self.obs_dim, "obs")
+        return self.ln(self.embed(self.obs_norm(obs)))
+
+    def encode(self, obs: torch.Tensor, logits_override: torch.Tensor | None = None) -> MATEncoding:
+        x = self.attention_input(obs)
+        logits = q = k = None
+        for b, block in enumerate(self.blocks):
+            x, lg, qq, kk = block(x, logits_override if b == 0 else None)
+            if b == 0:
+                logits, q, k = lg, qq, kk
+        return MATEncoding(rep=x, value=self.value_head(x), logits=logits, q=q, k=k)
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        enc = self.encode(obs)
+        return enc.rep, enc.value
+
+
+class MATDecoder(nn.Module):
+    """(encoding [*B, n, d_model], actions [*B, n, act_dim]) -> teacher-forced means [*B, n, act_dim]:
+    one causal pass over the actions shifted right (a zero start token), so agent k's mean depends
+    on the actions of agents < k only. `sample` rolls the actions out agent by agent."""
+
+    def __init__(self, act_dim: int, n_agents: int, d_model: int, n_heads: int, n_blocks: int, d_ff: int) -> None:
+        super().__init__()
+        self.act_dim, self.n_agents, self.d_model = act_dim, n_agents, d_model
+        self.embed = nn.Sequential(_init_linear(nn.Linear(act_dim, d_model), GAIN_GELU), nn.GELU())
+        self.ln = nn.LayerNorm(d_model)
+        self.blocks = nn.ModuleList(DecoderBlock(d_model, n_heads, d_ff) for _ in range(n_blocks))
+        self.action_head = _head(d_model, act_dim)
+
+    def forward(self, rep: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        _check(rep, self.n_agents, self.d_model, "rep")
+        _check(actions, self.n_agents, self.act_dim, "actions")
+        shifted = torch.cat([torch.zeros_like(actions[..., :1, :]), actions[..., :-1, :]], dim=-2)
+        x = self.ln(self.embed(shifted))
+        for block in self.blocks:
+            x = block(x, rep)
+        return self.action_head(x)
+
+    def autoregress(self, rep: torch.Tensor, pick) -> torch.Tensor:
+        """Actions [*B, n, act_dim], agent k's `pick(mean_k)` fed to agents > k."""
+        # n decoder passes; positions > k hold zeros but the causal masks keep them out of position k.
+        n = self.n_agents
+        chosen: list[torch.Tensor] = []
+        pad = torch.zeros(*rep.shape[:-2], 1, self.act_dim, dtype=rep.dtype, device=rep.device)
+        for k in range(n):
+            actions = torch.cat(chosen + [pad] * (n - k), dim=-2)
+            mean_k = self(rep, actions)[..., k, :]
+            chosen.append(pick(mean_k).unsqueeze(-2))
+        return torch.cat(chosen, dim=-2)
+
+    def sample(self, rep: torch.Tensor, std: torch.Tensor, deterministic: bool = False):
+        """(action [*B, n, act_dim], log_prob [*B, n]): autoregressive, each agent's action drawn from
+        N(mean, std) (deterministic: the mean) before the next agent's mean is computed."""
+        means: list[torch.Tensor] = []
+
+        def pick(mean_k):
+            means.append(mean_k)
+            return mean_k if deterministic else mean_k + std * torch.randn_like(mean_k)
+
+        action = self.autoregress(rep, pick)
+        mean = torch.stack(means, dim=-2)
+        return action, Independent(Normal(mean, std.expand_as(mean)), 1).log_prob(action)
+
+
+# The weights' names in checkpoints (eama-checkpoint-v1): flat, as this model was first written.
+# state_dict() writes them and load_state_dict() reads them (and the module paths), so checkpoints
+# and every digest of one (eama.crossplay.weights_digest) stay as they were. Module path -> stored.
+STORED_NAMES = (("action_scale.log_std", "log_std"), ("encoder.obs_norm.", "obs_norm."), ("encoder.embed.", "obs_embed."),
+                ("encoder.ln.", "enc_ln."), ("encoder.blocks.", "enc_blocks."), ("encoder.value_head.", "value_head."),
+                ("decoder.embed.", "act_embed."), ("decoder.ln.", "dec_ln."), ("decoder.blocks.", "dec_blocks."),
+                ("decoder.action_head.", "action_head."))
+
+
+def _renamed(name: str, pairs) -> str:
+    for old, new in pairs:
+        if name == old or (old.endswith(".") and name.startswith(old)):
+            return new + name[len(old):]
+    return name
+
+
+def stored_name(path: str) -> str:
+    """A module path's name in checkpoints ("encoder.blocks.0.attn.q_proj.weight" -> "enc_blocks.0....")."""
+    return _renamed(path, STORED_NAMES)
+
+
+def _to_stored(module, state_dict, prefix, local_metadata) -> None:
+    keys = [k for k in state_dict if k.startswith(prefix)]
+    for k in keys:  # re-inserted in order: this module's entries are the last ones written
+        state_dict[prefix + stored_name(k[len(prefix):])] = state_dict.pop(k)
+
+
+def _from_stored(module, state_dict, prefix, *args) -> None:
+    back = [(new, old) for old, new in STORED_NAMES]  # module paths pass unchanged
+    for k in [k for k in state_dict if k.startswith(prefix)]:
+        state_dict[prefix + _renamed(k[len(prefix):], back)] = state_dict.pop(k)
+
+
 @register_model("mat", options=MatOptions)
 class MultiAgentTransformer(nn.Module):
-    """MAT policy + per-agent value.
+    """MAT policy + per-agent value: `action_scale`, `encoder`, `decoder` (in this order: the
+    parameters' order, which optimiser states in checkpoints follow).
 
     Args:
         obs_dim, act_dim: per-agent observation / action sizes.
@@ -182,6 +320,7 @@ class MultiAgentTransformer(nn.Module):
     only (the block whose inputs are the per-agent embeddings of the raw observations);
     later blocks compute their own attention unchanged.
     The action mean is the raw Gaussian-head output (no squashing); the env clips to [-1, 1].
+    `state_dict()` names the weights as checkpoints do (STORED_NAMES).
     """
 
     def __init__(self, obs_dim: int, act_dim: int, n_agents: int, d_model: int = _D.d_model, n_heads: int = _D.n_heads,
@@ -195,19 +334,11 @@ class MultiAgentTransformer(nn.Module):
         self.obs_dim, self.act_dim, self.n_agents = obs_dim, act_dim, n_agents
         self.d_model, self.n_heads, self.n_blocks, self.d_ff = d_model, n_heads, n_blocks, d_ff
         self.d_k = d_model // n_heads
-
-        self.obs_norm = RunningNorm(obs_dim)
-        self.obs_embed = nn.Sequential(nn.LayerNorm(obs_dim), _init_linear(nn.Linear(obs_dim, d_model), GAIN_GELU),
-                                       nn.GELU())
-        self.enc_ln = nn.LayerNorm(d_model)
-        self.enc_blocks = nn.ModuleList(EncoderBlock(d_model, n_heads, d_ff) for _ in range(n_blocks))
-        self.value_head = _head(d_model, 1)
-
-        self.act_embed = nn.Sequential(_init_linear(nn.Linear(act_dim, d_model), GAIN_GELU), nn.GELU())
-        self.dec_ln = nn.LayerNorm(d_model)
-        self.dec_blocks = nn.ModuleList(DecoderBlock(d_model, n_heads, d_ff) for _ in range(n_blocks))
-        self.action_head = _head(d_model, act_dim)
-        self.log_std = nn.Parameter(torch.full((act_dim,), float(std_init)))
+        self.action_scale = ActionScale(act_dim, std_init)  # no random draw: the initialisation stays the same
+        self.encoder = MATEncoder(obs_dim, n_agents, d_model, n_heads, n_blocks, d_ff)
+        self.decoder = MATDecoder(act_dim, n_agents, d_model, n_heads, n_blocks, d_ff)
+        self.register_state_dict_post_hook(_to_stored)
+        self.register_load_state_dict_pre_hook(_from_stored)
 
     # -- helpers -------------------------------------------------------------------------
     def model_kwargs(self) -> dict[str, Any]:
@@ -216,65 +347,37 @@ class MultiAgentTransformer(nn.Module):
         return dict(obs_dim=self.obs_dim, act_dim=self.act_dim, n_agents=self.n_agents, d_model=self.d_model,
                     n_heads=self.n_heads, n_blocks=self.n_blocks, d_ff=self.d_ff)
 
-    def _check(self, x: torch.Tensor, dim: int, what: str) -> None:
-        if x.dim() < 2 or x.shape[-2] != self.n_agents or x.shape[-1] != dim:
-            raise ValueError(f"{what} must be [*B, n_agents={self.n_agents}, {dim}], got {tuple(x.shape)}")
+    @property
+    def obs_norm(self) -> RunningNorm:
+        return self.encoder.obs_norm
+
+    @property
+    def log_std(self) -> nn.Parameter:
+        return self.action_scale.log_std
 
     @property
     def std(self) -> torch.Tensor:
-        return torch.sigmoid(self.log_std) * 0.5
+        return self.action_scale.std
 
-    def attention_input(self, obs: torch.Tensor) -> torch.Tensor:
-        """Input of encoder block 0, [*B, n, d]: a per-agent function of that agent's raw obs."""
-        self._check(obs, self.obs_dim, "obs")
-        return self.enc_ln(self.obs_embed(self.obs_norm(obs)))
+    def tensordict_modules(self, team: str):
+        """(actor, critic): the encoder and decoder as TensorDictModules (eama.models.mat_modules)."""
+        from eama.models.mat_modules import mat_actor_critic
+
+        return mat_actor_critic(self, team)
 
     # -- encoder / decoder ---------------------------------------------------------------
+    def attention_input(self, obs: torch.Tensor) -> torch.Tensor:
+        """Input of encoder block 0, [*B, n, d]: a per-agent function of that agent's raw obs."""
+        return self.encoder.attention_input(obs)
+
     def encode(self, obs: torch.Tensor, logits_override: torch.Tensor | None = None) -> MATEncoding:
-        x = self.attention_input(obs)
-        logits = q = k = None
-        for b, block in enumerate(self.enc_blocks):
-            x, lg, qq, kk = block(x, logits_override if b == 0 else None)
-            if b == 0:
-                logits, q, k = lg, qq, kk
-        return MATEncoding(rep=x, value=self.value_head(x), logits=logits, q=q, k=k)
-
-    def decode(self, rep: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """Teacher-forced means [*B, n, act_dim]: one causal pass over actions shifted right
-        (a zero start token), so agent k's mean depends on actions of agents < k only."""
-        self._check(rep, self.d_model, "rep")
-        self._check(actions, self.act_dim, "actions")
-        shifted = torch.cat([torch.zeros_like(actions[..., :1, :]), actions[..., :-1, :]], dim=-2)
-        x = self.dec_ln(self.act_embed(shifted))
-        for block in self.dec_blocks:
-            x = block(x, rep)
-        return self.action_head(x)
-
-    def _autoregress(self, rep: torch.Tensor, pick) -> torch.Tensor:
-        # n decoder passes; positions > k hold zeros but the causal masks keep them out of position k.
-        n = self.n_agents
-        chosen: list[torch.Tensor] = []
-        pad = torch.zeros(*rep.shape[:-2], 1, self.act_dim, dtype=rep.dtype, device=rep.device)
-        for k in range(n):
-            actions = torch.cat(chosen + [pad] * (n - k), dim=-2)
-            mean_k = self.decode(rep, actions)[..., k, :]
-            chosen.append(pick(mean_k).unsqueeze(-2))
-        return torch.cat(chosen, dim=-2)
+        return self.encoder.encode(obs, logits_override)
 
     # -- policy API ----------------------------------------------------------------------
     def act(self, obs: torch.Tensor, deterministic: bool = False):
         """Autoregressive rollout: (action [*B,n,act], log_prob [*B,n], value [*B,n,1])."""
         enc = self.encode(obs)
-        std = self.std
-        means: list[torch.Tensor] = []
-
-        def pick(mean_k):
-            means.append(mean_k)
-            return mean_k if deterministic else mean_k + std * torch.randn_like(mean_k)
-
-        action = self._autoregress(enc.rep, pick)
-        mean = torch.stack(means, dim=-2)
-        log_prob = Independent(Normal(mean, std.expand_as(mean)), 1).log_prob(action)
+        action, log_prob = self.decoder.sample(enc.rep, self.std, deterministic)
         return action, log_prob, enc.value
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
@@ -285,10 +388,10 @@ class MultiAgentTransformer(nn.Module):
         """(Independent(Normal(mean, std), 1) with batch shape [*B, n], value [*B, n, 1]) from ONE
         teacher-forced decoder pass over the given actions."""
         enc = self.encode(obs)
-        mean = self.decode(enc.rep, actions)
-        return Independent(Normal(mean, self.std.expand_as(mean)), 1), enc.value
+        mean = self.decoder(enc.rep, actions)
+        return Independent(Normal(mean, self.action_scale(mean)), 1), enc.value
 
     def deterministic_actions(self, obs: torch.Tensor, logits_override: torch.Tensor | None = None) -> torch.Tensor:
         """Autoregressive mean actions with the means fed forward; differentiable end to end
         (w.r.t. obs and logits_override)."""
-        return self._autoregress(self.encode(obs, logits_override).rep, lambda m: m)
+        return self.decoder.autoregress(self.encode(obs, logits_override).rep, lambda m: m)

@@ -1,7 +1,9 @@
-"""TorchRL wrappers for a team model (MAT or MLP): an actor with `get_dist` and a critic.
+"""A team model's TorchRL modules: an actor with `get_dist` and a critic (`team_modules`).
 
-Both wrap ONE nn.Module (the team model) that keeps the team-model contract written in
-eama/models/registry.py: obs_norm, act(obs, deterministic), dist(obs, actions), value(obs).
+A model that builds its own (`tensordict_modules(team)`: MAT's encoder and decoder,
+eama.models.mat_modules) gets those; any other is wrapped here. The wrappers hold ONE nn.Module
+(the team model) that keeps the team-model contract written in eama/models/registry.py:
+obs_norm, act(obs, deterministic), dist(obs, actions), value(obs).
 
 - `TeamActor.forward` (rollout) samples actions (autoregressively for MAT) and writes
   (team,"action"), (team,"action_log_prob"), (team,"state_value").
@@ -26,6 +28,12 @@ _DETERMINISTIC = {InteractionType.DETERMINISTIC, InteractionType.MODE, Interacti
 def model_value(model: nn.Module, obs: torch.Tensor) -> torch.Tensor:
     """Per-agent value [*B, n, 1] without sampling (MLP: critic only; MAT: encoder only)."""
     return model.value(obs)
+
+
+def team_modules(model: nn.Module, team: str):
+    """(actor, critic) of `team`: the model's own `tensordict_modules(team)`, else TeamActor and TeamCritic."""
+    own = getattr(model, "tensordict_modules", None)
+    return own(team) if own is not None else (TeamActor(model, team), TeamCritic(model, team))
 
 
 class TeamActor(TensorDictModuleBase):

@@ -26,6 +26,11 @@ eama.crossplay and eama.checkpoint call; tests/test_policy.py checks it for ever
 - ``value(obs) -> [*B, n, 1]``: the value alone, in the critic's normalised units.
 - Recurrent state: not supported in this version (the collector and PPO carry no hidden state);
   ``register_model(..., recurrent=True)`` is refused.
+- Optional ``tensordict_modules(team) -> (actor, critic)``: the model's own TorchRL modules (MAT's
+  encoder and decoder as TensorDictModules, eama.models.mat_modules): the actor writes (team,
+  "action" | "action_log_prob" | "state_value") from (team, "observation") and has ``get_dist(td)``
+  (the distribution of the stored actions, as ``dist``); the critic writes (team, "state_value").
+  Without it, eama.models.policy wraps ``act``, ``dist`` and ``value`` (TeamActor, TeamCritic).
 - Optional extras used only by the attribution pipeline (arch "mat"): ``encode``,
   ``deterministic_actions(obs, logits_override)``, ``model_kwargs()``.
 
@@ -99,17 +104,16 @@ def _discover() -> None:
 
 
 def registered_models() -> tuple[str, ...]:
-    """The registered arch names in the order they registered: eama/models' own modules first, in the
-    alphabetical order the registry imports them, then any registered later (a user's script)."""
+    """The registered arch names, in alphabetical order (whichever module registered them, and when)."""
     _discover()
-    return tuple(_REGISTRY)
+    return tuple(sorted(_REGISTRY))
 
 
 def model_spec(name: str) -> ModelSpec:
     """The registration of arch `name`; UnknownModelError naming the registered archs otherwise."""
     _discover()
     if name not in _REGISTRY:
-        raise UnknownModelError(f"unknown arch {name!r}; expected one of {list(_REGISTRY)}")
+        raise UnknownModelError(f"unknown arch {name!r}; expected one of {list(registered_models())}")
     return _REGISTRY[name]
 
 

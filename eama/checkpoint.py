@@ -261,9 +261,14 @@ def set_rng_state(state: dict[str, Any]) -> None:
 def team_model(ckpt: dict, team: str, which: str = "model_state") -> tuple[torch.nn.Module, str]:
     """(model with `which` weights loaded, arch) of `team`; `which` is model_state or init_model_state."""
     from eama.models import build_model
+    from eama.plugins import PluginError, load_plugins
 
     entry = ckpt["teams"][team]
     where = ckpt.get("_path", "<in memory>")
+    try:
+        load_plugins((ckpt.get("config") or {}).get("plugins", []))  # the run's outside archs (eama/plugins.py)
+    except PluginError as err:
+        raise CheckpointError(f"checkpoint {where!r}: {err}") from None
     try:
         model = build_model(entry["arch"], entry["model_kwargs"])
         model.load_state_dict(entry[which])

@@ -20,6 +20,7 @@ from eama.config_compat import flat_env_overrides, upgrade_config_dict
 from eama.envs.config import REWARD_PRESETS, TEAMS, EnvConfig, parse_scenario
 from eama.envs.profiles import PROFILES
 from eama.models.registry import UnknownModelError, model_spec, registered_models
+from eama.plugins import PluginError, load_plugins
 
 REWARDS = tuple(REWARD_PRESETS)  # stage1, stage2, composite: the reward presets a team trains on
 CURRICULA = ("none", "two_stage")
@@ -170,6 +171,7 @@ class Config:
     run_dir: Optional[str] = None
     runs_root: str = "runs"
     resume: Optional[str] = None
+    plugins: List[str] = field(default_factory=list)  # modules imported before the rest is read (eama/plugins.py)
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     teams: TeamsConfig = field(default_factory=TeamsConfig)
     algo: AlgoConfig = field(default_factory=AlgoConfig)
@@ -375,6 +377,10 @@ def to_config(cfg: DictConfig | dict) -> Config:
         cfg = OmegaConf.to_container(cfg, resolve=True)
     cfg = upgrade_config_dict({k: v for k, v in dict(cfg).items() if k != "hydra"})
     cfg.setdefault("arena_revision", None)  # not given: the profile's latest (Config.__post_init__), not the schema's
+    try:  # first: what they register (archs, learners, reward terms) is read below
+        load_plugins(cfg.get("plugins", []))
+    except PluginError as err:
+        raise ConfigError(f"invalid configuration: {err}") from None
     archs = registered_models()
     blocks: dict[str, dict] = {}
     teams = cfg.get("teams")

@@ -71,8 +71,13 @@ def compose_config(overrides: list[str] | None = None) -> Config:
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
-    from eama.config import store_hydra_model_defaults
+    from eama.config import ConfigError, store_hydra_model_defaults
+    from eama.plugins import PluginError, load_plugins, plugins_from_argv
 
+    try:  # plugins=[...] first, as the command line does: their archs' options blocks are then composed
+        load_plugins(plugins_from_argv(list(overrides or [])))
+    except PluginError as err:
+        raise ConfigError(f"invalid configuration: {err}") from None
     store_hydra_model_defaults()  # the registered archs' options blocks, registered since import included
     GlobalHydra.instance().clear()
     with initialize_config_dir(str(CONF_DIR), version_base="1.3"):

@@ -10,6 +10,7 @@ The one rule for outputs: a run's folder is Hydra's output directory (`hydra.run
     python -m eama.train scenario=3a2b arch=mat          # another scenario
     python -m eama.train arch=mat teams.bugs.arch=mlp    # per-team architecture
     python -m eama.train -m scenario=2a1b,3a1b arch=mat,mlp seed=0,1   # multirun sweep
+    python -m eama.train plugins=[my_pkg.my_arch] teams.ants.arch=my_arch   # outside code, registered first
 """
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from eama.checkpoint import CheckpointError
 from eama.config import ConfigError, store_hydra_model_defaults, to_config
+from eama.plugins import PluginError, load_plugins, plugins_from_argv
 
 store_hydra_model_defaults()  # the node `team_models` of eama/conf/config.yaml's defaults: every arch's options
 
@@ -141,6 +143,11 @@ def main(cfg: DictConfig) -> float:
 
 
 if __name__ == "__main__":
+    try:  # before Hydra composes: the options blocks of their archs are in the tree the arguments override
+        load_plugins(plugins_from_argv(sys.argv[1:]))
+    except PluginError as err:
+        sys.exit(f"eama.train: {err}")
+    store_hydra_model_defaults()
     try:
         main()
     except KeyboardInterrupt:  # Ctrl-C before the run's own handler is in place (composing, building)

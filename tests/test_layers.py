@@ -21,6 +21,7 @@ LAYERS = [
     ("eama.study", 4), ("eama.report", 4), ("eama.report_data", 4), ("eama.attribution_claims", 4), ("eama.crossplay", 4),
     ("eama.results", 4), ("eama.status", 4),
     ("eama.train", 5), ("eama.attribute", 5), ("eama.bench", 5), ("eama.render", 5),
+    ("eama.plugins", 0),
     ("eama", 0),  # the package root (eama/__init__.py) imports nothing of eama
 ]
 CLOSED = {"eama.envs": "the arena knows no policy, evaluation or CLI", "eama.models": "models are a leaf"}

@@ -3,6 +3,7 @@
 The fixtures that train or write files are session-scoped and cached: tests that only read a
 finished run (evaluation, attribution, checkpoints) share one instead of training their own. A test
 that changes a run folder (resume, kills) must train its own."""
+import contextlib
 import os
 
 import pytest
@@ -79,11 +80,11 @@ def smoke_run(tmp_path_factory):
     return get
 
 
-@pytest.fixture
-def restore_registries():
-    """Whatever a test registers (a toy model, learner, reward term or attribution stage) is gone after
-    it, and nothing else is touched: every registry is put back exactly as it was, order included (a
-    model or learner of your own, registered before the test, stays)."""
+@contextlib.contextmanager
+def registries_restored():
+    """Whatever is registered inside (a toy model, learner, reward term or attribution stage) is gone
+    after it, and nothing else is touched: every registry is put back exactly as it was, order included
+    (a model or learner of your own, registered before, stays)."""
     from eama.algo import registry as learners
     from eama.attribution import runner
     from eama.envs import rewards
@@ -92,7 +93,16 @@ def restore_registries():
     models.registered_models(), learners.registered_learners()  # discovered first: a restore keeps the built-ins
     tables = [models._REGISTRY, learners._REGISTRY, rewards.TERMS, runner.STAGES]
     saved = [dict(t) for t in tables]
-    yield
-    for table, before in zip(tables, saved):
-        table.clear()
-        table.update(before)
+    try:
+        yield
+    finally:
+        for table, before in zip(tables, saved):
+            table.clear()
+            table.update(before)
+
+
+@pytest.fixture
+def restore_registries():
+    """The test runs inside `registries_restored()`."""
+    with registries_restored():
+        yield

@@ -1,9 +1,12 @@
 """Hydra groups + dataclass schema: every documented override composes; bad keys/values fail clearly."""
+import re
+
 import pytest
 from hydra.errors import ConfigCompositionException, MissingConfigException
 
 from eama.config import ConfigError
 from eama.experiment import compose_config
+from eama.models.registry import registered_models
 
 # Every override form documented in docs/training.md and conf/ comments.
 DOCUMENTED = [
@@ -102,7 +105,7 @@ def test_overrides_mean_what_they_say():
     (["arch=gru"], MissingConfigException, "arch/gru"),
     (["reward=stage9"], MissingConfigException, "reward/stage9"),
     (["curriculum=three"], MissingConfigException, "curriculum/three"),
-    (["teams.ants.arch=gru"], ConfigError, r"teams.ants.arch='gru' unknown; expected one of \[.*'mat', 'mlp'"),
+    (["teams.ants.arch=gru"], ConfigError, rf"teams.ants.arch='gru' unknown; expected one of {re.escape(str(list(registered_models())))}"),
     (["teams.bugs.reward=stage9"], ConfigError, "teams.bugs.reward='stage9' unknown"),
     (["scenario.name=3x2"], ConfigError, "unknown scenario '3x2'"),
     (["scenario.num_ants=0"], ConfigError, "needs >= 1 ant"),
@@ -140,17 +143,21 @@ def test_bad_inputs_fail_clearly(overrides, exc, match):
         compose_config(overrides)
 
 
+YAML_KEY = re.compile(r"^\s*(- )?[A-Za-z_@+/][\w.@/+-]*:")
+
+
+def uncommented_keys(text: str) -> list[str]:
+    """'<line>: <text>' of each YAML key line without a comment (every key of the conf folder has one)."""
+    return [f"{i}: {line.strip()}" for i, line in enumerate(text.splitlines(), 1) if YAML_KEY.match(line) and "#" not in line]
+
+
 def test_every_yaml_key_is_commented():
-    import re
     from pathlib import Path
 
     root = Path(__file__).resolve().parent.parent
     files = sorted((root / "eama" / "conf").rglob("*.yaml")) + sorted((root / "scripts" / "sweep").glob("*.yaml"))
     assert len(files) >= 15
-    key = re.compile(r"^\s*(- )?[A-Za-z_@+/][\w.@/+-]*:")
-    missing = [f"{f.relative_to(root)}:{i}: {line.strip()}" for f in files
-               for i, line in enumerate(f.read_text().splitlines(), 1)
-               if key.match(line) and "#" not in line]
+    missing = [f"{f.relative_to(root)}:{where}" for f in files for where in uncommented_keys(f.read_text())]
     assert not missing, "YAML keys without a comment:\n" + "\n".join(missing)
 
 

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from eama.envs import make_env
-from eama.envs.rewards import TeamFrame, chase
+from eama.envs.rewards import TERMS, TeamFrame, chase
 from eama.envs.specs import reward_terms
 
 
@@ -135,3 +135,19 @@ def test_teams_pick_rewards_independently():
     td = env.reset()
     assert set(reward_terms(td, "ants")) == {"chase"}
     assert set(reward_terms(td, "bugs")) == {"center", "joint_limit", "torque", "motion", "flip", "rank"}
+
+
+@pytest.mark.parametrize("name", list(TERMS))  # eama's terms, and one added to eama/envs/rewards.py
+def test_every_registered_term_is_reported_and_summed(name):
+    """Switched on for the ants, a term is reported under its name, finite and [B, n, 1] for both teams'
+    steps, and the ants' reward is the sum of their reported terms; switched off, it is not computed."""
+    env = make_env("2a1b", num_envs=3, seed=1, arena__episode_steps=6, **{f"ants_reward__scales__{name}": 0.5})
+    for _, nxt in _random_rollout(env, 8):
+        terms = reward_terms(nxt, "ants")
+        assert terms[name].shape == nxt["ants", "reward"].shape == (3, 2, 1)
+        assert torch.isfinite(terms[name]).all()
+        torch.testing.assert_close(sum(terms.values()), nxt["ants", "reward"])
+    env.close()
+    off = make_env("2a1b", num_envs=1, **{f"ants_reward__scales__{name}": 0.0})
+    assert name not in reward_terms(off.reset(), "ants")
+    off.close()

@@ -23,6 +23,7 @@ from eama.config import ConfigError
 from eama.episode_stats import EpisodeStats
 from eama.experiment import Experiment, TrainingError
 from eama.metrics_log import read_metrics
+from eama.models.registry import registered_models
 
 ROOT = Path(__file__).resolve().parent.parent
 SMALL = ["arch=mlp", "teams.ants.mlp.hidden=[32]", "teams.bugs.mlp.hidden=[32]"]
@@ -278,7 +279,7 @@ def test_bad_options_fail_in_one_line_naming_them_and_write_nothing(tmp_path, mo
         (["env", "scenario=9z9b"], "eama.bench env: unknown scenario '9z9b'"),
         (["env", "num_envs=0"], "eama.bench env: num_envs=0 must be >= 1"),
         (["env", "steps=2"], "eama.bench env: steps=2 must be >= 5"),
-        (["train", "arch=gru"], r"eama.bench train: arch='gru' unknown; expected one of \['mat', 'mlp'\]"),
+        (["train", "arch=gru"], rf"eama.bench train: arch='gru' unknown; expected one of {re.escape(str(list(registered_models())))}"),
         (["train", "warmup=0"], "eama.bench train: warmup=0 must be >= 1"),
         (["train", "num_envs=6", "num_workers=4", "minibatch_size=16"],
          "eama.bench train: invalid configuration: collector.num_envs=6 must divide into num_workers=4"),

@@ -24,10 +24,9 @@ RUN = ["experiment=smoke", "arch=mlp", "teams.ants.mlp.hidden=[16]", "teams.bugs
 TEAMS = ("ants", "bugs")
 
 
-@pytest.fixture(scope="module")
-def collected(tmp_path_factory):
+def collect(run_dir) -> tuple:
     """(experiment, [batch, batch]): two batches collected at smoke size by the initial MLP policies."""
-    exp = Experiment.from_overrides([*RUN, f"run_dir={tmp_path_factory.mktemp('learners') / 'r'}"])
+    exp = Experiment.from_overrides([*RUN, f"run_dir={run_dir}"])
     col = exp.make_collector(exp.phases[0]["stages"])
     try:
         it = iter(col)
@@ -36,6 +35,11 @@ def collected(tmp_path_factory):
         col.shutdown()
         exp.close()
     return exp, batches
+
+
+@pytest.fixture(scope="module")
+def collected(tmp_path_factory):
+    return collect(tmp_path_factory.mktemp("learners") / "r")
 
 
 def _learners(exp, name, frozen=()):

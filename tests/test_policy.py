@@ -11,7 +11,11 @@ from eama.models.registry import model_spec, registered_models
 
 ARCHS = list(registered_models())  # a model added to eama/models/ is checked here with its default options
 _SMALL = {"mat": dict(d_model=16, d_ff=32), "mlp": dict(hidden=[16])}
-SMALL = {a: _SMALL.get(a, {}) for a in ARCHS}
+
+
+def small(arch: str) -> dict:
+    """Small options of the built-in archs; any other arch runs with its defaults."""
+    return _SMALL.get(arch, {})
 
 
 def _td(team, B, n, obs_dim):
@@ -23,7 +27,7 @@ def _td(team, B, n, obs_dim):
 def test_rollout_log_prob_equals_get_dist(arch, n):
     """The log-prob written at rollout (autoregressive for MAT) equals ClipPPOLoss's get_dist one
     (one teacher-forced pass) on the stored actions."""
-    pol = make_team_policy(arch, "bugs", {"obs_dim": 9, "act_dim": 12, "n_agents": n}, **SMALL[arch])
+    pol = make_team_policy(arch, "bugs", {"obs_dim": 9, "act_dim": 12, "n_agents": n}, **small(arch))
     with torch.no_grad():  # trained-scale weights: at the 0.01-gain init later agents barely see earlier actions
         for p in pol.model.parameters():
             p.add_(torch.randn_like(p) * 0.3)
@@ -46,7 +50,7 @@ def test_team_model_contract(arch):
     from eama.models.normalization import RunningNorm
 
     n, obs_dim, act_dim = 3, 7, 4
-    pol = make_team_policy(arch, "ants", {"obs_dim": obs_dim, "act_dim": act_dim, "n_agents": n}, **SMALL[arch])
+    pol = make_team_policy(arch, "ants", {"obs_dim": obs_dim, "act_dim": act_dim, "n_agents": n}, **small(arch))
     m = pol.model
     assert isinstance(m, model_spec(arch).cls) and isinstance(m.obs_norm, RunningNorm)
     obs = torch.randn(2, 5, n, obs_dim)
@@ -87,7 +91,7 @@ def test_mat_get_dist_causality(k):
 
 @pytest.mark.parametrize("arch", ARCHS)
 def test_deterministic_mode_gives_means(arch):
-    pol = make_team_policy(arch, "ants", {"obs_dim": 5, "act_dim": 8, "n_agents": 3}, **SMALL[arch])
+    pol = make_team_policy(arch, "ants", {"obs_dim": 5, "act_dim": 8, "n_agents": 3}, **small(arch))
     td = _td("ants", 4, 3, 5)
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         a1 = pol.actor(td.clone())["ants", "action"]
@@ -109,7 +113,7 @@ def test_built_from_env_specs_for_both_teams(scenario, arch):
     obs_dim = 5 + 27 * m + 35 * n
     assert team_dims("ants", env) == {"obs_dim": obs_dim, "act_dim": 8, "n_agents": m}
     assert team_dims("bugs", env) == {"obs_dim": obs_dim, "act_dim": 12, "n_agents": n}
-    pols = [make_team_policy(arch, t, env, **SMALL[arch]) for t in ("ants", "bugs")]
+    pols = [make_team_policy(arch, t, env, **small(arch)) for t in ("ants", "bugs")]
     policy = TensorDictSequential(*(p.actor for p in pols))
     td = policy(env.reset())
     td = env.step(td)  # the env accepts both teams' actions

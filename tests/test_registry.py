@@ -17,7 +17,7 @@ from torch.distributions import Independent, Normal
 from eama.config import Config, ConfigError, TeamConfig, from_dict
 from eama.experiment import CONF_DIR, Experiment, compose_config
 from eama.models.normalization import RunningNorm
-from eama.models.registry import register_model, registered_models, unregister_model
+from eama.models.registry import register_model, registered_models
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -53,10 +53,9 @@ class ToyModel(nn.Module):
 
 
 @pytest.fixture
-def toy_model():
-    register_model("toy", options=ToyOptions, cls=ToyModel)
-    yield "toy"
-    unregister_model("toy")
+def toy_model(restore_registries):
+    register_model("toy", options=ToyOptions, cls=ToyModel)  # gone after the test, with nothing else touched
+    return "toy"
 
 
 def test_a_registered_toy_model_trains_and_evaluates(tmp_path, toy_model):
@@ -182,33 +181,53 @@ def test_env_section_is_checked_against_envconfig():
 
 
 # ------------------------------------------------------------------ reward terms
-def test_a_registered_toy_reward_term_is_reported_and_summed():
+def test_a_registered_toy_reward_term_is_reported_and_summed(restore_registries):
     from eama.envs import make_env, reward_terms
-    from eama.envs.rewards import TERMS, reward_term, unregister_term
+    from eama.envs.rewards import TERMS, reward_term
 
     @reward_term(scale=0.5, height=2.0)
     def toy_distance(f, height):
         return height * f.xy.norm(dim=-1)
 
-    try:
-        assert TERMS["toy_distance"].params == {"height": 2.0}
-        env = make_env("2a1b", num_envs=2, seed=0, arena__episode_steps=8)
-        assert env.cfg.reward("ants")[0]["toy_distance"] == 0.5  # on by its own scale, in every preset
-        off = make_env("2a1b", num_envs=1, ants_reward__scales__toy_distance=0.0).cfg.reward("ants")[0]
-        assert "toy_distance" not in off  # scale 0: off
-        td = env.rand_step(env.reset())
-        nxt = td["next"]
-        assert ("ants", "info", "reward_toy_distance") in nxt.keys(True, True)  # where every term is reported
-        terms = reward_terms(nxt, "ants")
-        total = sum(terms.values())
-        torch.testing.assert_close(total, nxt["ants", "reward"])
-        # by hand: scale 0.5 x height 2.0 x each ant's planar distance from the centre, read from its own
-        # observation (indices 0, 1: its torso x, y; the paper's layout), for every ant alive
-        alive = nxt["ants", "info", "alive"][..., 0]
-        assert alive.all()  # one step after the spawn, inside the ring
-        expected = 0.5 * 2.0 * nxt["ants", "observation"][..., 0:2].norm(dim=-1)
-        torch.testing.assert_close(terms["toy_distance"][..., 0][alive], expected[alive])
-        env.close()
-    finally:
-        unregister_term("toy_distance")
-    assert "toy_distance" not in TERMS
+    assert TERMS["toy_distance"].params == {"height": 2.0}
+    env = make_env("2a1b", num_envs=2, seed=0, arena__episode_steps=8)
+    assert env.cfg.reward("ants")[0]["toy_distance"] == 0.5  # on by its own scale, in every preset
+    off = make_env("2a1b", num_envs=1, ants_reward__scales__toy_distance=0.0).cfg.reward("ants")[0]
+    assert "toy_distance" not in off  # scale 0: off
+    td = env.rand_step(env.reset())
+    nxt = td["next"]
+    assert ("ants", "info", "reward_toy_distance") in nxt.keys(True, True)  # where every term is reported
+    terms = reward_terms(nxt, "ants")
+    total = sum(terms.values())
+    torch.testing.assert_close(total, nxt["ants", "reward"])
+    # by hand: scale 0.5 x height 2.0 x each ant's planar distance from the centre, read from its own
+    # observation (indices 0, 1: its torso x, y; the paper's layout), for every ant alive
+    alive = nxt["ants", "info", "alive"][..., 0]
+    assert alive.all()  # one step after the spawn, inside the ring
+    expected = 0.5 * 2.0 * nxt["ants", "observation"][..., 0:2].norm(dim=-1)
+    torch.testing.assert_close(terms["toy_distance"][..., 0][alive], expected[alive])
+    env.close()
+
+
+def test_registrations_inside_registries_restored_are_undone_exactly():
+    """tests/conftest.py's restore: the toys go, and every registry is as it was, entries and order."""
+    import eama.attribution.runner as runner
+    from eama.algo import registry as learners
+    from eama.algo.ppo import TeamPPO
+    from eama.envs import rewards
+    from eama.models import registry as models
+    from tests.conftest import registries_restored
+
+    def tables():
+        models.registered_models(), learners.registered_learners()
+        return [list(t.items()) for t in (models._REGISTRY, learners._REGISTRY, rewards.TERMS, runner.STAGES)]
+
+    before = tables()
+    with registries_restored():
+        register_model("toy_restored", options=ToyOptions, cls=ToyModel)
+        learners.register_learner("toy_restored", type("ToyRestoredPPO", (TeamPPO,), {}))
+        rewards.reward_term(name="toy_restored")(lambda f: f.xy.norm(dim=-1))
+        runner.register_stage(type("ToyRestored", (runner.Stage,), {"name": "toy_restored", "outputs": ("toy_restored",)}))
+        inside = tables()
+        assert all(len(i) == len(b) + 1 and i[-1][0] == "toy_restored" for i, b in zip(inside, before))
+    assert tables() == before

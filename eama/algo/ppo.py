@@ -23,7 +23,7 @@ Choices the paper leaves open (docs/training.md):
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Any
 
 import torch
 from tensordict import TensorDictBase
@@ -34,9 +34,6 @@ from eama.algo.registry import register_learner
 from eama.models import TeamPolicy
 from eama.models.normalization import RunningNorm
 from eama.models.policy import model_value
-
-if TYPE_CHECKING:  # the type only: eama.config validates algo.name against this package's registry
-    from eama.config import AlgoConfig
 
 
 class _ClipPPOLoss(ClipPPOLoss):
@@ -66,7 +63,8 @@ class TeamPPO:
     """ClipPPOLoss, optimiser, value normaliser and adaptive lr of one team (the team-learner
     contract: eama/algo/registry.py)."""
 
-    def __init__(self, policy: TeamPolicy, algo: AlgoConfig, lr: float | None = None, frozen: bool = False) -> None:
+    def __init__(self, policy: TeamPolicy, algo: Any, lr: float | None = None, frozen: bool = False) -> None:
+        # algo: an eama.config.AlgoConfig (not imported: eama.config imports this package's registry)
         self.policy = policy
         self.team = team = policy.team
         self.algo = algo

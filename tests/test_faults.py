@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 import torch
 
+from eama.models.registry import registered_models
 from eama.schema.config import ConfigError
 from eama.storage.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from eama.storage.metrics_log import read_metrics
@@ -222,7 +223,7 @@ def test_a_batch_too_big_for_the_machine_is_refused_before_anything_is_built(tmp
 
 
 def test_nonfinite_weights_are_never_saved(tmp_path, monkeypatch):
-    real = experiment.ppo_step
+    real = experiment.learner_step
 
     def poisoning_step(trainers, data):
         out = real(trainers, data)
@@ -233,7 +234,7 @@ def test_nonfinite_weights_are_never_saved(tmp_path, monkeypatch):
         return out
 
     calls = []
-    monkeypatch.setattr(experiment, "ppo_step", poisoning_step)
+    monkeypatch.setattr(experiment, "learner_step", poisoning_step)
     run = tmp_path / "r"
     with pytest.raises(TrainingError, match=r"epoch 2: the bugs team's weights hold NaN/inf after the update \(log_std\)"
                                             r".*last checkpoint: epoch 1"):
@@ -278,7 +279,7 @@ def test_bad_options_fail_in_one_line_naming_them_and_write_nothing(tmp_path, mo
         (["env", "scenario=9z9b"], "eama.bench env: unknown scenario '9z9b'"),
         (["env", "num_envs=0"], "eama.bench env: num_envs=0 must be >= 1"),
         (["env", "steps=2"], "eama.bench env: steps=2 must be >= 5"),
-        (["train", "arch=gru"], r"eama.bench train: arch='gru' unknown; expected one of \['mat', 'mlp'\]"),
+        (["train", "arch=gru"], rf"eama.bench train: arch='gru' unknown; expected one of {re.escape(str(list(registered_models())))}"),
         (["train", "warmup=0"], "eama.bench train: warmup=0 must be >= 1"),
         (["train", "num_envs=6", "num_workers=4", "minibatch_size=16"],
          "eama.bench train: invalid configuration: collector.num_envs=6 must divide into num_workers=4"),

@@ -15,18 +15,19 @@ PKG = Path(__file__).resolve().parents[1] / "eama"
 # command must be placed here (and in docs/extending.md's table).
 LAYERS = [
     ("eama.envs", 0), ("eama.models", 0), ("eama.utils", 0),
-    ("eama.schema", 1),
-    ("eama.storage", 2), ("eama.algo", 2),
-    ("eama.evaluation", 3), ("eama.attribution", 3),
-    ("eama.training", 4),
-    ("eama.studies", 5),
-    ("eama.analysis", 6),
-    ("eama.train", 7), ("eama.evaluate", 7), ("eama.attribute", 7), ("eama.render", 7), ("eama.bench", 7),
-    ("eama.crossplay", 7), ("eama.report", 7), ("eama.status", 7), ("eama.results", 7), ("eama.describe", 7),
+    ("eama.algo", 1),
+    ("eama.schema", 2),
+    ("eama.storage", 3),
+    ("eama.evaluation", 4), ("eama.attribution", 4),
+    ("eama.training", 5),
+    ("eama.studies", 6),
+    ("eama.analysis", 7),
+    ("eama.train", 8), ("eama.evaluate", 8), ("eama.attribute", 8), ("eama.render", 8), ("eama.bench", 8),
+    ("eama.crossplay", 8), ("eama.report", 8), ("eama.status", 8), ("eama.results", 8), ("eama.describe", 8),
     ("eama", 0),  # the package root (eama/__init__.py) imports nothing of eama
 ]
 CLOSED = {"eama.envs": "the arena knows no policy, evaluation or CLI", "eama.models": "models are a leaf"}
-COMMANDS = tuple(m for m, layer in LAYERS if layer == 7)  # command lines: nothing below imports them
+COMMANDS = tuple(m for m, layer in LAYERS if layer == 8)  # command lines: nothing below imports them
 
 
 def _module(path: Path) -> str:
@@ -89,7 +90,7 @@ def test_the_checker_sees_a_violation(tmp_path):
     f = tmp_path / "m.py"
     f.write_text("import os\nfrom eama.schema.config import Config\n\ndef g():\n    from eama.training.experiment import Experiment\n")
     assert [t for _, t in _eama_imports(f)] == ["eama.schema.config", "eama.training.experiment"]
-    assert _layer("eama.envs.arena") == 0 and _layer("eama.training.experiment") == 4 and _layer("eama.bench.env") == 7
+    assert _layer("eama.envs.arena") == 0 and _layer("eama.training.experiment") == 5 and _layer("eama.bench.env") == 8
     assert _layer("eama") == 0 and _layer("eama.not_placed_yet") is None  # a new module must be placed
 
 

@@ -113,11 +113,11 @@ def resolve_arena(ck: dict[str, dict], arena: str | None = None) -> tuple[dict, 
 
 
 def load_team_actor(ckpt: dict, team: str):
-    from eama.models.policy import TeamActor
+    from eama.models.policy import team_modules
     from eama.storage.checkpoint import team_model
 
     model, arch = team_model(ckpt, team)
-    return TeamActor(model.eval(), team), arch
+    return team_modules(model.eval(), team)[0], arch
 
 
 def evaluate_checkpoints(ants: str, bugs: str, episodes: int = 32, num_envs: int = 16, seed: int = 0,

@@ -17,11 +17,13 @@ from typing import Any, Dict, List, Optional
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from eama.algo.registry import registered_learners
 from eama.envs.config import EnvConfig, parse_scenario
 from eama.envs.profiles import PROFILES
 from eama.envs.settings import REWARD_PRESETS, TEAMS
 from eama.models.registry import UnknownModelError, model_spec, registered_models
 from eama.schema.compat import flat_env_overrides, upgrade_config_dict
+from eama.utils.plugins import PluginError, load_plugins
 
 # The top-level conf/ folder, shipped as the package eama.conf (the one source of defaults)
 CONF_DIR = Path(str(importlib.resources.files("eama.conf")))
@@ -175,6 +177,7 @@ class Config:
     run_dir: Optional[str] = None
     runs_root: str = "runs"
     resume: Optional[str] = None
+    plugins: List[str] = field(default_factory=list)  # modules imported before the rest is read (eama/utils/plugins.py)
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     teams: TeamsConfig = field(default_factory=TeamsConfig)
     algo: AlgoConfig = field(default_factory=AlgoConfig)
@@ -288,8 +291,8 @@ class Config:
         if not 0.0 < self.curriculum.stage1_fraction <= 1.0:
             errs.append(f"curriculum.stage1_fraction must be in (0, 1], got {self.curriculum.stage1_fraction}")
         a = self.algo
-        if a.name != "ppo":
-            errs.append(f"algo={a.name!r} unknown; expected 'ppo'")
+        if a.name not in registered_learners():  # eama/algo/registry.py
+            errs.append(f"algo.name={a.name!r} unknown; expected one of {list(registered_learners())}")
         if self.collector.num_envs < 1:
             errs.append(f"collector.num_envs must be >= 1, got {self.collector.num_envs}")
         if self.collector.num_workers < 1:
@@ -380,6 +383,10 @@ def to_config(cfg: DictConfig | dict) -> Config:
         cfg = OmegaConf.to_container(cfg, resolve=True)
     cfg = upgrade_config_dict({k: v for k, v in dict(cfg).items() if k != "hydra"})
     cfg.setdefault("arena_revision", None)  # not given: the profile's latest (Config.__post_init__), not the schema's
+    try:  # first: what they register (archs, learners, reward terms) is read below
+        load_plugins(cfg.get("plugins", []))
+    except PluginError as err:
+        raise ConfigError(f"invalid configuration: {err}") from None
     archs = registered_models()
     blocks: dict[str, dict] = {}
     teams = cfg.get("teams")

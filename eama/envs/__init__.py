@@ -20,6 +20,8 @@ def make_env(scenario: str = "2a1b", num_envs: int = 1, seed: int | None = 0, de
 
     Overrides reach every `EnvConfig` field: `ants_reward="stage2"`, `bugs_reward="composite"`,
     `arena__radius=3.0`, `physics__substeps=2`, `ant__max_torque=8.0`, ...
+    `physics__backend="warp"` steps the worlds with MuJoCo Warp on `device` (the gpu extra); with the
+    default "c" they step on the CPU and the env hands its tensors to `device`.
     """
     cfg = EnvConfig.from_overrides(scenario, profile=profile, revision=revision, **overrides)
     return SumoEnv(cfg, num_envs=num_envs, seed=seed, device=device)

@@ -13,10 +13,14 @@ Rules (paper section 5.1, appendices A.2/A.3):
   3 draw (both wiped out at the same step, or both alive at the end).
 - a finished world stays finished until it is reset: stepping it again changes nothing (same
   outcome, done again, zero rewards, no physics).
-- a world whose physics diverges (non-finite state, |qvel| > max_qvel, or MuJoCo's own reset)
-  keeps its pre-step state (respawned at once if even that is not finite) and is reported
-  truncated (done) with `physics_reset` = True and zero rewards, so the collector's reset
-  respawns it; the other worlds carry on untouched.
+- a world whose physics diverges (non-finite state, |qvel| > max_qvel, MuJoCo's own reset, or a
+  buffer overflow or bad acceleration flagged by MuJoCo Warp) keeps its pre-step state (respawned
+  at once if even that is not finite) and is reported truncated (done) with `physics_reset` = True
+  and zero rewards, so the collector's reset respawns it; the other worlds carry on untouched.
+
+The game's tensors live on the simulator's device (the CPU for physics.backend c, the warp
+backend's device otherwise); only the seeded spawn draws happen on the CPU, so a seed spawns the
+same worlds on any device.
 """
 from __future__ import annotations
 
@@ -31,7 +35,7 @@ from torchrl.envs import EnvBase
 from eama.envs.config import TEAMS, EnvConfig
 from eama.envs.observations import ObservationBuilder, Quantities
 from eama.envs.rewards import TeamFrame, compute_terms
-from eama.envs.simulator import BatchedSimulator
+from eama.envs.simulator import make_simulator
 from eama.envs.specs import arena_specs, observation_td, reward_term_key, team_action
 from eama.envs.world import build_world
 
@@ -49,12 +53,16 @@ class SumoEnv(EnvBase):
     def __init__(self, cfg: EnvConfig, num_envs: int = 1, seed: int | None = 0, device: str | torch.device = "cpu") -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        super().__init__(device=device, batch_size=torch.Size([num_envs]))
+        world = build_world(cfg)
+        sim = make_simulator(world, num_envs, cfg.physics, device)
+        # warp: the env's device is the simulator's; c: the game runs on the CPU and hands its tensors to `device`
+        super().__init__(device=sim.device if cfg.physics.backend == "warp" else device,
+                         batch_size=torch.Size([num_envs]))
         self.cfg = cfg
         self.num_envs = num_envs
-        self.world = build_world(cfg)
-        self.sim = BatchedSimulator(self.world, num_envs, cfg.physics.substeps, cfg.physics.nthread)
-        self.obs_builder = ObservationBuilder(self.world, cfg)
+        self.world, self.sim = world, sim
+        self._dev = sim.device  # where the game's tensors live
+        self.obs_builder = ObservationBuilder(self.world, cfg).to(self._dev)
         self.team_sizes = cfg.team_sizes
         self.num_agents = sum(self.team_sizes.values())
         self.reward_params = {t: cfg.reward(t) for t in TEAMS}  # (scales, r_win, rank_spread)
@@ -63,22 +71,23 @@ class SumoEnv(EnvBase):
         self._make_specs()
         self.rng = torch.Generator()
         self._set_seed(seed)
-        # Episode state (CPU tensors, [B] or [B, A])
-        B, A = num_envs, self.num_agents
-        self.step_count = torch.zeros(B, dtype=torch.long)
-        self.alive = torch.ones(B, A, dtype=torch.bool)
-        self.rank = torch.zeros(B, A, dtype=torch.long)
-        self.frozen_state = torch.zeros(B, self.world.nstate, dtype=torch.float64)
+        # Episode state ([B] or [B, A], on the simulator's device)
+        B, A, dev = num_envs, self.num_agents, self._dev
+        self.step_count = torch.zeros(B, dtype=torch.long, device=dev)
+        self.alive = torch.ones(B, A, dtype=torch.bool, device=dev)
+        self.rank = torch.zeros(B, A, dtype=torch.long, device=dev)
+        self.frozen_state = torch.zeros(B, self.world.nstate, dtype=torch.float64, device=dev)
         # Worlds whose episode has ended (done) and that wait for a reset; their final flags.
-        self.ended = torch.zeros(B, dtype=torch.bool)
-        self.final_flags = torch.zeros(B, 4, dtype=torch.long)  # outcome, terminated, truncated, physics_reset
-        self.final_agent_term = torch.zeros(B, self.num_agents, dtype=torch.bool)
-        self.prev_xy = torch.zeros(B, A, 2, dtype=torch.float64)
+        self.ended = torch.zeros(B, dtype=torch.bool, device=dev)
+        self.final_flags = torch.zeros(B, 4, dtype=torch.long, device=dev)  # outcome, terminated, truncated, physics_reset
+        self.final_agent_term = torch.zeros(B, self.num_agents, dtype=torch.bool, device=dev)
+        self.prev_xy = torch.zeros(B, A, 2, dtype=torch.float64, device=dev)
         self.physics_resets_total = 0
-        self._reset_worlds(torch.ones(B, dtype=torch.bool))
+        self._reset_worlds(torch.ones(B, dtype=torch.bool, device=dev))
 
     # ------------------------------------------------------------------ setup
     def _init_indices(self) -> None:
+        known = set(vars(self))
         world, A = self.world, self.num_agents
         qo, vo = world.qpos_offset, world.qvel_offset
         ctrl = np.concatenate([a.ctrl for a in world.agents])
@@ -138,6 +147,10 @@ class SumoEnv(EnvBase):
                                          dtype=torch.float64)[self._joint_owner]
         self._joint_vel_noise = torch.tensor([self.cfg.agent_config(a.team).joint_vel_noise for a in world.agents],
                                              dtype=torch.float64)[self._joint_owner]
+        self._has_vel_noise = bool((self._joint_vel_noise > 0).any())
+        for name in set(vars(self)) - known:  # every index and constant made here, onto the game's device
+            if isinstance(getattr(self, name), torch.Tensor):
+                setattr(self, name, getattr(self, name).to(self._dev))
 
     def _make_specs(self) -> None:
         obs, act, rew, done = arena_specs(self.num_envs, self.obs_builder.obs_dim, self.team_sizes, self.act_dims,
@@ -157,28 +170,29 @@ class SumoEnv(EnvBase):
 
     def _reset_worlds(self, mask: torch.Tensor) -> None:
         """Fresh spawn for the worlds in `mask` [B] bool, from the env's seeded generator."""
-        ids = mask.nonzero().squeeze(-1)
+        ids = mask.to(self._dev).nonzero().squeeze(-1)
         if ids.numel() == 0:
             return
-        k, A = ids.numel(), self.num_agents
+        k, A, dev = ids.numel(), self.num_agents, self._dev
         g = self.rng
-        phase = torch.rand(k, 1, generator=g, dtype=torch.float64) * 2 * math.pi
-        angle = phase + 2 * math.pi * torch.arange(A, dtype=torch.float64) / A  # equal angles, random phase
         arena = self.cfg.arena
         lo, hi = arena.spawn_margin
-        r1 = arena.ring_radius(1)  # the ring after the first step
-        r = r1 - lo - torch.rand(k, A, 2 if arena.spawn_per_axis else 1, generator=g, dtype=torch.float64) * (hi - lo)
-        yaw = (torch.rand(k, A, generator=g, dtype=torch.float64) * 2 - 1) * math.pi
         nj = self._neutral_joints.numel()
-        noise = (torch.rand(k, nj, generator=g, dtype=torch.float64) * 2 - 1)
+        # Drawn on the CPU from the env's generator (the same spawns on every device), in this order.
+        draws = [torch.rand(shape, generator=g, dtype=torch.float64).to(dev)
+                 for shape in ((k, 1), (k, A, 2 if arena.spawn_per_axis else 1), (k, A), (k, nj))]
+        phase, margin, yaw, noise = draws[0] * 2 * math.pi, draws[1], (draws[2] * 2 - 1) * math.pi, draws[3] * 2 - 1
+        angle = phase + 2 * math.pi * torch.arange(A, dtype=torch.float64, device=dev) / A  # equal angles, random phase
+        r1 = arena.ring_radius(1)  # the ring after the first step
+        r = r1 - lo - margin * (hi - lo)
         joints = torch.clamp(self._neutral_joints + noise * self._joint_noise, self._joint_lo, self._joint_hi)
-        state = torch.zeros(k, self.world.nstate, dtype=torch.float64)
+        state = torch.zeros(k, self.world.nstate, dtype=torch.float64, device=dev)
         root = torch.stack([r[..., 0] * angle.cos(), r[..., -1] * angle.sin(), self._spawn_height.expand(k, A),
                             (yaw / 2).cos(), torch.zeros_like(yaw), torch.zeros_like(yaw), (yaw / 2).sin()], -1)
         state[:, self._root_qpos] = root
         state[:, self.obs_builder.joint_qpos] = joints
-        if bool((self._joint_vel_noise > 0).any()):
-            vel = (torch.rand(k, nj, generator=g, dtype=torch.float64) * 2 - 1) * self._joint_vel_noise
+        if self._has_vel_noise:
+            vel = (torch.rand(k, nj, generator=g, dtype=torch.float64).to(dev) * 2 - 1) * self._joint_vel_noise
             state[:, self.obs_builder.joint_qvel] = vel
         self.sim.state_t[ids] = state
         self.step_count[ids] = 0
@@ -201,29 +215,34 @@ class SumoEnv(EnvBase):
         # team cannot be reset alone); no `_reset` entry at all resets every world.
         present = () if tensordict is None else tensordict.keys(include_nested=True)
         keys = [k for k in ("_reset", *((t, "_reset") for t in TEAMS)) if k in present]
+        dev = self._dev
         if keys:
-            mask = torch.zeros(self.num_envs, dtype=torch.bool)
+            mask = torch.zeros(self.num_envs, dtype=torch.bool, device=dev)
             for k in keys:
-                flag = tensordict.get(k).to("cpu")
+                flag = tensordict.get(k).to(dev)
                 mask |= flag.reshape(self.num_envs, -1).any(-1)
         else:
-            mask = torch.ones(self.num_envs, dtype=torch.bool)
+            mask = torch.ones(self.num_envs, dtype=torch.bool, device=dev)
         self._reset_worlds(mask)
         out = self.observe()
-        false = torch.zeros(self.num_envs, 1, dtype=torch.bool)
+        false = torch.zeros(self.num_envs, 1, dtype=torch.bool, device=dev)
         out.update({"done": false, "terminated": false.clone(), "truncated": false.clone()})
         for team in TEAMS:
             n = self.team_sizes[team]
-            f = torch.zeros(self.num_envs, n, 1, dtype=torch.bool)
+            f = torch.zeros(self.num_envs, n, 1, dtype=torch.bool, device=dev)
             out[team].update({"done": f, "terminated": f.clone()})
-        return out.to(self.device) if self.device != torch.device("cpu") else out
+        return self._hand_out(out)
+
+    def _hand_out(self, out: TensorDict) -> TensorDict:
+        """`out` on the env's device (a copy only for the c backend with a device other than the CPU)."""
+        return out.to(self.device) if self.device != self._dev else out
 
     def observe(self) -> TensorDict:
         """Observations of the current physics state (no step): used by reset, tests and tools
         that place a state by hand in `env.sim.state_t`."""
         radius = self.radius(self.step_count)
         q = self.obs_builder.quantities(self._view_state(), radius)
-        return self._observation_td(q, radius, physics_reset=torch.zeros(self.num_envs, dtype=torch.bool))
+        return self._observation_td(q, radius, physics_reset=torch.zeros(self.num_envs, dtype=torch.bool, device=self._dev))
 
     def _actions_to_ctrl(self, tensordict: TensorDictBase) -> torch.Tensor:
         parts = []
@@ -231,7 +250,7 @@ class SumoEnv(EnvBase):
             action = team_action(tensordict, team, (self.num_envs, self.team_sizes[team], self.act_dims[team]))
             parts.append(action.reshape(self.num_envs, -1))
         # Clipping to the action bounds is the field's norm (documented in docs/environment.md).
-        a = torch.cat(parts, dim=1).to("cpu", torch.float64).clamp(-1.0, 1.0)
+        a = torch.cat(parts, dim=1).to(self._dev, torch.float64).clamp(-1.0, 1.0)
         # Eliminated agents get the zero action (their bodies are parked out of play anyway).
         a = a * self.alive.gather(1, self._joint_owner.expand(self.num_envs, -1))
         return self._ctrl_lo + (a + 1.0) * 0.5 * self._ctrl_span
@@ -242,7 +261,7 @@ class SumoEnv(EnvBase):
         expected_time = self.sim.state_t[:, 0] + self.cfg.physics.substeps * self.cfg.physics.timestep
         self.sim.set_control(ctrl)
         self.sim.advance()
-        diverged = self._diverged(self.sim.next_state_t, expected_time) & ~ended
+        diverged = (self._diverged(self.sim.next_state_t, expected_time) | self.sim.overflow()) & ~ended
         self.sim.commit(~diverged & ~ended)  # diverged worlds keep their pre-step state ...
         if diverged.any():
             self.physics_resets_total += int(diverged.sum())
@@ -308,7 +327,7 @@ class SumoEnv(EnvBase):
                 out[reward_term_key(team, name)] = value[..., None].to(torch.float32)
             out[team, "terminated"] = agent_term[:, sl, None]
             out[team, "done"] = (agent_term[:, sl] | (diverged | cut | ended)[:, None])[..., None]
-        return out.to(self.device) if self.device != torch.device("cpu") else out
+        return self._hand_out(out)
 
     # ------------------------------------------------------------------ step pieces
     def _diverged(self, state: torch.Tensor, expected_time: torch.Tensor) -> torch.Tensor:
@@ -345,7 +364,8 @@ class SumoEnv(EnvBase):
             live = alive_before[:, sl]  # agents already out (or in a respawned world) earn nothing
             team_terms = {k: torch.where(live, v, 0.0) for k, v in compute_terms(frame, self.reward_scales[team]).items()}
             terms[team] = team_terms
-            rewards[team] = sum(team_terms.values()) if team_terms else torch.zeros(live.shape, dtype=torch.float64)
+            rewards[team] = (sum(team_terms.values()) if team_terms
+                             else torch.zeros(live.shape, dtype=torch.float64, device=live.device))
         return rewards, terms
 
     def _observation_td(self, q: Quantities, radius: torch.Tensor, physics_reset: torch.Tensor) -> TensorDict:

@@ -22,7 +22,13 @@ TIMEOUTS = ("terminated", "truncated")
 # (MuJoCo's default time constant 0.02 s, damping ratio 1); "stiff", 2 x physics.timestep, the
 # stiffest MuJoCo integrates stably (its own floor). docs/environment.md measures both.
 JOINT_LIMITS = ("mujoco", "stiff")
-ARENA_IGNORED = frozenset({"physics.nthread"})  # speed only (each world steps alone): never a different game
+# Which engine steps the worlds: "c", MuJoCo's C library on the CPU (mujoco.rollout); "warp", MuJoCo
+# Warp on the env's device (float32; eama.envs.warp_sim, docs/environment.md "GPU backend").
+BACKENDS = ("c", "warp")
+# Speed only, never a different game: nthread (each world steps alone, bit for bit) and backend (the
+# same model and rules in another engine; float32 moves trajectories by ~1e-6 at first, as two
+# floating-point implementations do): a checkpoint plays in the other's arena as its own.
+ARENA_IGNORED = frozenset({"physics.nthread", "physics.backend"})
 
 
 @dataclass
@@ -33,6 +39,7 @@ class PhysicsConfig:
     nthread: int = 2  # C threads stepping the batch (mujoco.rollout)
     max_qvel: float = 200.0  # any |qvel| above this counts as a physics divergence
     joint_limits: str = "mujoco"  # one of JOINT_LIMITS: how stiff the joints' limits are
+    backend: str = "c"  # one of BACKENDS: the engine that steps the worlds (c on the CPU, warp on the env's device)
 
 
 @dataclass
@@ -133,6 +140,8 @@ class EnvConfig:
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
         if p.joint_limits not in JOINT_LIMITS:
             raise ValueError(f"physics.joint_limits must be one of {JOINT_LIMITS}, got {p.joint_limits!r}")
+        if p.backend not in BACKENDS:
+            raise ValueError(f"physics.backend must be one of {BACKENDS}, got {p.backend!r}")
         if not 0 <= a.joint_limit_tolerance < 1:
             raise ValueError(f"arena.joint_limit_tolerance must be in [0, 1), got {a.joint_limit_tolerance!r}")
         if isinstance(a.end_early, bool) or not isinstance(a.end_early, int) or not 0 <= a.end_early < a.episode_steps:

@@ -63,6 +63,13 @@ class ObservationBuilder:
         self.index = self._gather_index(cfg, A, J, joint_offset)  # [A, D]
         self.obs_dim = observation_size(cfg.num_ants, cfg.num_bugs)
 
+    def to(self, device: torch.device) -> "ObservationBuilder":
+        """Every index and constant onto `device` (the simulator's), in place."""
+        for name, value in vars(self).items():
+            if isinstance(value, torch.Tensor):
+                setattr(self, name, value.to(device))
+        return self
+
     @staticmethod
     def _gather_index(cfg: EnvConfig, A: int, J: int, joint_offset: np.ndarray) -> torch.Tensor:
         """Map every (observer, obs index) to its slot in the pool built by `pool`."""

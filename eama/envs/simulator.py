@@ -3,6 +3,8 @@
 All worlds share one model; each control step is a single C call that advances every world by
 `substeps` physics steps on `nthread` threads (the GIL is released), writing into preallocated
 arrays. The full-physics state lives in one numpy array [B, nstate] that torch views without copy.
+`make_simulator` picks this one or MuJoCo Warp's (physics.backend, eama.envs.warp_sim), which has
+the same interface on a device.
 """
 from __future__ import annotations
 
@@ -11,10 +13,26 @@ import numpy as np
 import torch
 from mujoco import rollout
 
+from eama.envs.config import PhysicsConfig
 from eama.envs.world import World
 
 
+def make_simulator(world: World, num_envs: int, physics: PhysicsConfig, device: str | torch.device = "cpu"):
+    """The backend `physics.backend` asks for: "c" on the CPU (whatever `device`: the arena then hands
+    its tensors to `device`), "warp" on `device`."""
+    if physics.backend == "warp":
+        try:
+            from eama.envs.warp_sim import WarpSimulator
+        except ImportError as err:
+            raise ImportError(f"physics.backend=warp needs the gpu extra (pip install -c constraints.txt "
+                              f"-e '.[gpu]'): {err}") from None
+        return WarpSimulator(world, num_envs, physics.substeps, device)
+    return BatchedSimulator(world, num_envs, physics.substeps, physics.nthread)
+
+
 class BatchedSimulator:
+    device = torch.device("cpu")
+
     def __init__(self, world: World, num_envs: int, substeps: int, nthread: int) -> None:
         model = world.model
         self.model = model
@@ -46,12 +64,17 @@ class BatchedSimulator:
         self._rollout.rollout(self._models, self._datas, self.state, self.ctrl, control_spec=mujoco.mjtState.mjSTATE_CTRL.value,
                               skip_checks=True, nstep=self.substeps, state=self._out_state, sensordata=self.sensordata)
 
+    def overflow(self) -> torch.Tensor:
+        """[B] bool: worlds whose last `advance` failed without saying so in their state (never here:
+        C MuJoCo resets a diverging world itself, which the arena reads from its time)."""
+        return torch.zeros(self.num_envs, dtype=torch.bool)
+
     def commit(self, keep: torch.Tensor | None = None) -> None:
         """Adopt the advanced state, for all worlds or only those in `keep` [B] bool."""
         if keep is None:
             np.copyto(self.state, self._out_state[:, -1])
         else:
-            np.copyto(self.state, self._out_state[:, -1], where=keep.numpy()[:, None])
+            np.copyto(self.state, self._out_state[:, -1], where=keep.cpu().numpy()[:, None])
 
     def step(self) -> None:
         self.advance()

@@ -63,14 +63,14 @@ def observation_td(obs: torch.Tensor, episode_step: torch.Tensor, physics_reset:
                    rank: torch.Tensor, team_agents: dict[str, slice], reward_scales: dict[str, dict]) -> TensorDict:
     """The observation part of a step's tensordict: `obs` [B, A, D], `alive`, `rank` [B, A] in global
     agent order (`team_agents[team]`: a team's slice of it), reward terms zero; outcome 0."""
-    B = obs.shape[0]
+    B, dev = obs.shape[0], obs.device
     td = TensorDict({"episode_step": episode_step[:, None].clone(), "physics_reset": physics_reset[:, None],
-                     "outcome": torch.zeros(B, 1, dtype=torch.long)}, batch_size=[B])
+                     "outcome": torch.zeros(B, 1, dtype=torch.long, device=dev)}, batch_size=[B])
     for team in TEAMS:
         sl = team_agents[team]
         n = sl.stop - sl.start
         info = {"alive": alive[:, sl, None].clone(), "rank": rank[:, sl, None].clone(),
-                **{REWARD_PREFIX + k: torch.zeros(B, n, 1) for k in reward_scales[team]}}
+                **{REWARD_PREFIX + k: torch.zeros(B, n, 1, device=dev) for k in reward_scales[team]}}
         td[team] = TensorDict({"observation": obs[:, sl], INFO: TensorDict(info, batch_size=[B, n])},
                               batch_size=[B, n])
     return td

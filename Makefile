@@ -3,6 +3,11 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
+# The tests also cover physics.backend=warp, so `make test` adds the gpu extra (~150 MB, no CUDA
+# libraries); training on the CPU needs only dev. TEST_EXTRAS=dev skips the warp tests.
+TEST_EXTRAS ?= dev,gpu
+comma := ,
+TEST_STAMP := $(VENV)/.installed-$(subst $(comma),-,$(TEST_EXTRAS))-stamp
 
 export MUJOCO_GL ?= egl
 # Two simulation threads own the cores; torch's OpenMP spin-wait would fight them.
@@ -16,12 +21,16 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m pip install -q -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
 
+$(TEST_STAMP): $(STAMP)
+	$(PY) -m pip install -q -c constraints.txt -e '.[$(TEST_EXTRAS)]'
+	touch $(TEST_STAMP)
+
 install: $(STAMP)
 
 train: $(STAMP)
 	$(PY) -m eama.train $(ARGS)
 
-test: $(STAMP)
+test: $(TEST_STAMP)
 	$(VENV)/bin/ruff check eama tests scripts
 	$(PY) -m pytest -q $(ARGS)
 

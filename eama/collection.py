@@ -50,7 +50,10 @@ def make_collector(cfg: Config, policy, stages: dict[str, str], seed: int):
     frames = cfg.frames_per_batch
     if cfg.collector.num_workers == 1:
         env = make_env_fn(cfg, stages, cfg.collector.num_envs, seed)()
-        return Collector(env, policy, frames_per_batch=frames, total_frames=-1, auto_register_policy_transforms=False)
+        # a learner on a device: env, policy and the batch's storage there (the CPU path passes nothing, as before)
+        devices = {} if cfg.device == "cpu" else {"device": cfg.device}
+        return Collector(env, policy, frames_per_batch=frames, total_frames=-1, auto_register_policy_transforms=False,
+                         **devices)
     w = cfg.collector.num_workers
     fns = [functools.partial(_worker_env, seed + 104729 * i, os.getpid(),
                              make_env_fn(cfg, stages, cfg.collector.num_envs // w, seed + 104729 * i))

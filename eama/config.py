@@ -243,6 +243,30 @@ class Config:
             return [f"env: {err}".replace("unknown env override '", "unknown key 'env.")]
         return []
 
+    def _device_errors(self) -> list[str]:
+        """device: cpu, or a CUDA device torch sees (policies, PPO and batches there); the warp backend's extra."""
+        import importlib.util
+        import re
+
+        import torch
+
+        errs = []
+        if isinstance(self.env, dict) and (self.env.get("physics") or {}).get("backend") == "warp" \
+                and importlib.util.find_spec("mujoco_warp") is None:
+            errs.append("env.physics.backend=warp needs the gpu extra (pip install -c constraints.txt -e '.[gpu]')")
+        if self.device == "cpu":
+            return errs
+        if not re.fullmatch(r"cuda(:\d+)?", str(self.device)):
+            return errs + [f"device={self.device!r} unknown; expected cpu, cuda or cuda:N"]
+        index = int(self.device.split(":")[1]) if ":" in self.device else 0
+        if not torch.cuda.is_available() or index >= torch.cuda.device_count():
+            errs.append(f"device={self.device!r}: torch {torch.__version__} sees {torch.cuda.device_count()} CUDA "
+                        "device(s); use device=cpu or a device it sees")
+        if self.collector.num_workers > 1:
+            errs.append(f"device={self.device!r} collects in one process (collector.num_workers=1), got "
+                        f"collector.num_workers={self.collector.num_workers}")
+        return errs
+
     def validate(self) -> "Config":
         errs: list[str] = []
         s = self.scenario
@@ -327,9 +351,7 @@ class Config:
         if self.train.checkpoint_every < 0 or self.eval.every < 0:
             errs.append(f"train.checkpoint_every and eval.every must be >= 0 (0: off), got "
                         f"{self.train.checkpoint_every}, {self.eval.every}")
-        if self.device != "cpu":
-            errs.append(f"device={self.device!r}: models, learner and arena run on the CPU in this version "
-                        "(no GPU path is built or tested); use device=cpu")
+        errs += self._device_errors()
         if a.lr_schedule not in ("adaptive", "fixed"):
             errs.append(f"algo.lr_schedule={a.lr_schedule!r} unknown; expected 'adaptive' or 'fixed'")
         if a.loss_critic_type not in ("l2", "l1", "smooth_l1"):

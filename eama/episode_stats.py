@@ -35,6 +35,13 @@ class EpisodeStats:
 
         self._probe = StageOneProbe(self.team_sizes, num_envs, profile=self.profile)
 
+    def _follow(self, device: torch.device) -> None:
+        """Keep the per-world accumulators where the batches are (a learner on a GPU)."""
+        if self._len.device != device:
+            self._ret = {t: v.to(device) for t, v in self._ret.items()}
+            self._len = self._len.to(device)
+            self._first_out = {t: v.to(device) for t, v in self._first_out.items()}
+
     @torch.no_grad()
     def __call__(self, data: TensorDictBase) -> dict[str, float]:
         """Per-team reward (live agent-steps) and reward terms; finished episodes' returns, length,
@@ -53,6 +60,7 @@ class EpisodeStats:
         m: dict[str, float] = {}
         nxt = data["next"]
         B, T = data.batch_size[:2]
+        self._follow(nxt["done"].device)
         done = nxt["done"].reshape(B, T)
         outcome = nxt["outcome"].reshape(B, T)
         # world-steps cut short by a physics reset (zero rewards, no game result); an episode end
@@ -74,7 +82,7 @@ class EpisodeStats:
                 self._ret[t] += nxt[t, "reward"][:, s, :, 0]
             self._len += 1
             for t in TEAMS:
-                out = (data[t, "info", "alive"][:, s].bool() & ~nxt[t, "info", "alive"][:, s].bool()).flatten(1).any(1).cpu()
+                out = (data[t, "info", "alive"][:, s].bool() & ~nxt[t, "info", "alive"][:, s].bool()).flatten(1).any(1)
                 first = out & (self._first_out[t] == 0)
                 self._first_out[t][first] = self._len[first]
             d = done[:, s]

@@ -160,6 +160,7 @@ class Experiment:
                 load_team_weights(pol, entry, team, source=self.init_ckpts[team]["_path"])
                 # Keep the original initialisation (the attribution baseline) of the loaded lineage.
                 self.init_states[team] = entry["init_model_state"]
+            pol.model.to(self.cfg.device)  # the learner's device: the collector's batches stay there
             self.policies[team] = pol
         self.policy = TensorDictSequential(*(self.policies[t].actor for t in TEAMS))
 
@@ -424,7 +425,7 @@ class Experiment:
             from eama.evaluate import render_episode
 
             summary["video"] = render_episode(self.scenario, self.policy, str(self.run_dir), cfg.seed,
-                                              arena_overrides(cfg))
+                                              {**arena_overrides(cfg), "device": cfg.device})
         from eama.provenance import code_version
 
         summary["code"] = code_version()

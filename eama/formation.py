@@ -239,14 +239,14 @@ class FormationRecorder:
     # ---- the two stepping entry points of play_episodes and render_episode
     def step(self, td):
         before = self._observe(td)
-        contacts = self._detector.batch(self._env.sim.state_t.numpy())
+        contacts = self._detector.batch(self._env.sim.state_t.cpu().numpy())
         out = self._env.step(td)
         self._record(before, contacts, out["next"])
         return out
 
     def step_and_maybe_reset(self, td):
         before = self._observe(td)
-        contacts = self._detector.batch(self._env.sim.state_t.numpy())
+        contacts = self._detector.batch(self._env.sim.state_t.cpu().numpy())
         out, out_next = self._env.step_and_maybe_reset(td)
         self._record(before, contacts, out["next"])
         return out, out_next

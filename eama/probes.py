@@ -68,7 +68,8 @@ class StageOneProbe:
     def __call__(self, data: TensorDictBase) -> dict[str, float]:
         out: dict[str, float] = {}
         B, T = data.batch_size[:2]
-        done = data["next", "done"].reshape(B, T).cpu()
+        done = data["next", "done"].reshape(B, T)
+        self.ret = {t: v.to(done.device) for t, v in self.ret.items()}  # beside the batches (a learner on a GPU)
         keys = set(data.keys(include_nested=True))
         for team in TEAMS:
             if (team, "observation") not in keys or ("next", team, "observation") not in keys:

@@ -101,7 +101,8 @@ class TeamPPO:
             done=k["done"], terminated=k["terminated"], advantage=k["advantage"], value_target=k["value_target"],
         )
         self.loss.loss_mask_key = k["mask"]
-        self.value_norm = RunningNorm(1)
+        self.device = next(policy.model.parameters()).device  # the model's: statistics live beside it
+        self.value_norm = RunningNorm(1).to(self.device)
         self.optimizer = self._make_optimizer()
 
     # -- state -------------------------------------------------------------------------------
@@ -113,7 +114,7 @@ class TeamPPO:
         """Fresh Adam state, learning rate and return statistics (curriculum stage switch)."""
         self.lr = self.base_lr
         self.optimizer = self._make_optimizer()
-        self.value_norm = RunningNorm(1)
+        self.value_norm = RunningNorm(1).to(self.device)
 
     def state_dict(self) -> dict:
         return {"optimizer_state": self.optimizer.state_dict(), "value_norm_state": self.value_norm.state_dict(),
@@ -204,7 +205,7 @@ class TeamPPO:
         params = [p for p in model.parameters() if p.requires_grad]
         skipped = 0
         for _ in range(self.algo.mini_epochs):
-            perm = torch.randperm(n, generator=generator)
+            perm = torch.randperm(n, generator=generator).to(self.device)  # drawn on the CPU: one order on any device
             kls = []
             for i in range(n // mb):  # the remainder (< one minibatch) is dropped this mini-epoch
                 batch = flat[perm[i * mb:(i + 1) * mb]]

@@ -18,7 +18,7 @@ experiment: laptop           # name of the preset (set by the experiment group; 
 seed: 0                      # seeds torch, numpy, python and the env
 profile: authors             # arena profile (set by the profile group): authors | paper
 arena_revision: null         # the profile's revision (eama.envs.profiles): null = its latest, recorded as a number in the run
-device: cpu                  # cpu only: no GPU path is built or tested in this version (anything else fails validation)
+device: cpu                  # cpu | cuda | cuda:N: where policies, PPO and collected batches live (cuda: with +env.physics.backend=warp the arena steps there too)
 run_dir: null                # run folder; null = Hydra's output dir (hydra.run.dir below; from Python: <runs_root>/<name>); an existing non-empty folder is refused
 runs_root: runs              # parent of auto-named run folders
 resume: null                 # path of a run folder or checkpoint to continue (counters, weights, optimisers, RNG)

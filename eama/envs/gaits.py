@@ -167,11 +167,12 @@ class ChasePolicy:
 
     def targets(self) -> list[np.ndarray]:
         """Per agent [B, nj] joint targets for the current state."""
-        state = self.env.sim.state_t.numpy()
-        alive = self.env.alive.numpy()
+        # numpy on the host: a scripted helper, not the training path (one copy per step on a device)
+        state = self.env.sim.state_t.cpu().numpy()
+        alive = self.env.alive.cpu().numpy()
         xy = state[:, self.pos_idx[:, :2]]  # [B, A, 2]
         yaw = yaw_of(state[:, self.quat_idx])  # [B, A]
-        t = self.env.step_count.numpy() * self.dt
+        t = self.env.step_count.cpu().numpy() * self.dt
         teams = np.array(self.teams)
         out = []
         for g, layout in enumerate(self.layouts):  # scripted helper: a loop over agents is fine here
@@ -194,5 +195,5 @@ class ChasePolicy:
         env = self.env
         for team in ("ants", "bugs"):
             acts = [to_action(targets[g], self.layouts[g]) for g, a in enumerate(env.world.agents) if a.team == team]
-            td[team, "action"] = torch.as_tensor(np.stack(acts, 1), dtype=torch.float32)
+            td[team, "action"] = torch.as_tensor(np.stack(acts, 1), dtype=torch.float32, device=env.device)
         return td

@@ -103,7 +103,7 @@ class ArenaRenderer:
 
     def render(self, env_index: int = 0) -> np.ndarray:
         """Current state of env `env_index` with the ring at its current radius: [H, W, 3] uint8."""
-        return self.render_state(self.env.sim.state_t[env_index], int(self.env.step_count[env_index]))
+        return self.render_state(self.env.sim.state_t[env_index].cpu(), int(self.env.step_count[env_index]))
 
     def render_state(self, state, step: int) -> np.ndarray:
         """A recorded full-physics state (as in `env.sim.state_t[b]`) at control step `step`."""
@@ -146,14 +146,14 @@ def make_policy(name: str, env, seed: int = 0) -> Policy:
         def random_policy(td):
             for team in ("ants", "bugs"):
                 shape = env.action_spec[team, "action"].shape
-                td[team, "action"] = torch.rand(shape, generator=gen) * 2 - 1
+                td[team, "action"] = (torch.rand(shape, generator=gen) * 2 - 1).to(env.device)
             return td
 
         return random_policy
     if name == "zero":
         def zero_policy(td):
             for team in ("ants", "bugs"):
-                td[team, "action"] = torch.zeros(env.action_spec[team, "action"].shape)
+                td[team, "action"] = torch.zeros(env.action_spec[team, "action"].shape, device=env.device)
             return td
 
         return zero_policy

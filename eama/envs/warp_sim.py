@@ -20,11 +20,14 @@ import warp as wp
 
 from eama.envs.world import World
 
-# Buffer sizes per world (docs/environment.md, "GPU backend"; measured by scripts/warp_sizes.py).
-# nconmax: broadphase candidate pairs and contacts, pooled over the worlds (MJWarp checks the total);
-# njmax: constraint rows, a hard bound for each world.
-NCONMAX = 128
-NJMAX = 256
+# Buffer sizes per world, per agent in it (docs/environment.md, "GPU backend"). `python -m eama.bench
+# contacts` measured a 3a2b authors world in play at most at 30 broadphase pairs, 20 contacts (all
+# standing) and 98 constraint rows (p99 under random or chasing play: 12 contacts, 61 rows); every
+# agent pressed flat onto the floor makes 67 pairs and 116 rows. 16 and 40 per agent (80 and 200 at
+# 3a2b) hold both. nconmax counts pairs and contacts pooled over the worlds (MJWarp checks the total:
+# an overflow flags every world); njmax bounds each world's rows on its own.
+CONTACTS_PER_AGENT = 16
+ROWS_PER_AGENT = 40
 # What counts as a failed physics step: every overflow bit but the solver's iteration limits,
 # which C MuJoCo also reaches and steps on (with a warning).
 FAILED = int(mjw.OverflowType.ALL & ~(mjw.OverflowType.ITERATIONS | mjw.OverflowType.LS_ITERATIONS))
@@ -70,7 +73,7 @@ def _record_sensors(sensordata: wp.array2d(dtype=float), k: int, out: wp.array3d
 
 class WarpSimulator:
     def __init__(self, world: World, num_envs: int, substeps: int, device: str | torch.device = "cpu",
-                 nconmax: int = NCONMAX, njmax: int = NJMAX, graph: bool = True) -> None:
+                 nconmax: int | None = None, njmax: int | None = None, graph: bool = True) -> None:
         model = world.model
         if world.nstate != 1 + model.nq + model.nv:  # time, qpos, qvel: all the state this backend carries
             raise ValueError(f"physics.backend=warp steps worlds whose full-physics state is time, qpos and qvel "
@@ -88,7 +91,9 @@ class WarpSimulator:
         with wp.ScopedDevice(self._wdev):
             self._m = mjw.put_model(model)
             self._m.opt.warn_overflow = 0  # overflows are counted as physics resets, not printed by every kernel
-            self._d = mjw.put_data(model, mujoco.MjData(model), nworld=B, nconmax=nconmax, njmax=njmax)
+            agents = len(world.agents)
+            self._d = mjw.put_data(model, mujoco.MjData(model), nworld=B, nconmax=nconmax or CONTACTS_PER_AGENT * agents,
+                                   njmax=njmax or ROWS_PER_AGENT * agents)
         # float64 torch tensors, the C backend's layout; Warp reads and writes them in place.
         self.state_t = torch.zeros(B, world.nstate, dtype=torch.float64, device=dev)
         self.next_state_t = torch.zeros_like(self.state_t)

@@ -1,4 +1,5 @@
-"""`python -m eama.bench env scenario=3a2b num_envs=1024 [profile=authors|paper] [revision=N] [baseline=true] [scaling=false]`
+"""`python -m eama.bench env scenario=3a2b num_envs=1024 [profile=authors|paper] [revision=N] [baseline=true] [scaling=false]
+[physics.backend=c|warp] [device=cpu|cuda]`
 
 Measures
 - env_steps_per_s: `SumoEnv.step` with TensorDicts in and out (fixed random actions),
@@ -9,6 +10,9 @@ Measures
   pattern a user would otherwise write, and speedup = env / baseline,
 - with scaling=true, a table over num_envs (64..1024) and agent counts, each in a fresh
   process so that its peak memory (max RSS) is its own.
+- physics.backend=warp (MuJoCo Warp on `device`): the same, and on the CPU device the C backend's
+  env_steps_per_s measured in the same run beside it (c_env_steps_per_s, warp_over_c); on a GPU its
+  memory (gpu_used_mb: the device's used memory after the run; the ParallelEnv baseline is skipped).
 The last printed line is one JSON object.
 """
 from __future__ import annotations
@@ -28,7 +32,8 @@ from eama.cli import parse_overrides, require
 
 DEFAULTS = {"scenario": "3a2b", "num_envs": 1024, "steps": 40, "warmup": 5, "seed": 0, "nthread": 2,
             "baseline": True, "baseline_workers": 2, "baseline_steps": 200, "scaling": False,
-            "single": False, "profile": "authors", "revision": 0}  # revision 0: the profile's latest
+            "single": False, "profile": "authors", "revision": 0,  # revision 0: the profile's latest
+            "physics.backend": "c", "device": "cpu"}
 
 
 def _machine() -> str:
@@ -39,14 +44,28 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def _sync(env) -> None:
+    if env.device.type == "cuda":  # a device runs behind the host: time what it did, not what was queued
+        torch.cuda.synchronize(env.device)
+
+
+def _gpu_used_mb(device: str) -> float | None:
+    if not device.startswith("cuda"):
+        return None
+    free, total = torch.cuda.mem_get_info(torch.device(device))
+    return round((total - free) / 2**20, 1)
+
+
 def measure(scenario: str, num_envs: int, steps: int, warmup: int, seed: int, nthread: int, rounds: int = 5,
-            profile: str = "authors", revision: int | None = None) -> dict:
+            profile: str = "authors", revision: int | None = None, backend: str = "c", device: str = "cpu") -> dict:
     from eama.envs import make_env
 
-    env = make_env(scenario, num_envs=num_envs, seed=seed, profile=profile, revision=revision, physics__nthread=nthread)
+    env = make_env(scenario, num_envs=num_envs, seed=seed, profile=profile, revision=revision, physics__nthread=nthread,
+                   physics__backend=backend, device=device)
     td = env.rand_action(env.reset())
     for _ in range(warmup):
         env.step(td)
+    _sync(env)
     # Interleave env and raw rounds on the same worlds so host noise hits both alike; keep medians.
     env_rates, raw_rates = [], []
     per_round = max(1, steps // rounds)
@@ -54,16 +73,19 @@ def measure(scenario: str, num_envs: int, steps: int, warmup: int, seed: int, nt
         start = time.perf_counter()
         for _ in range(per_round):
             env.step(td)
+        _sync(env)
         env_rates.append(per_round * num_envs / (time.perf_counter() - start))
         start = time.perf_counter()
         for _ in range(per_round):
-            env.sim.step()  # the bare C stepping, nothing else
+            env.sim.step()  # the bare stepping (C rollout, or the captured MJWarp graph), nothing else
+        _sync(env)
         raw_rates.append(per_round * num_envs / (time.perf_counter() - start))
     env_rate, raw_rate = statistics.median(env_rates), statistics.median(raw_rates)
-    return {"scenario": scenario, "profile": profile, "revision": env.cfg.revision,
-            "num_envs": num_envs, "env_steps_per_s": round(env_rate, 1),
+    return {"scenario": scenario, "profile": profile, "revision": env.cfg.revision, "backend": backend,
+            "device": str(env.device), "num_envs": num_envs, "env_steps_per_s": round(env_rate, 1),
             "raw_steps_per_s": round(raw_rate, 1), "ratio": round(env_rate / raw_rate, 3),
-            "peak_rss_mb": round(_peak_rss_mb(), 1)}
+            "physics_steps_per_s": round(raw_rate * env.cfg.physics.substeps, 1),
+            "peak_rss_mb": round(_peak_rss_mb(), 1), "gpu_used_mb": _gpu_used_mb(device)}
 
 
 def _make_single(scenario: str, seed: int, profile: str = "authors", revision: int | None = None):
@@ -96,7 +118,7 @@ def main(overrides: list[str]) -> None:
     prog = "eama.bench env"
     args = parse_overrides(overrides, DEFAULTS, prog=prog)
     require(prog, args, minimum={"num_envs": 1, "steps": 5, "warmup": 0, "nthread": 1, "baseline_workers": 1,
-                                 "baseline_steps": 1})  # steps: 5 interleaved rounds of at least one step
+                                 "baseline_steps": 1}, choices={"physics.backend": ["c", "warp"]})
     from eama.envs import parse_scenario
 
     parse_scenario(args["scenario"])  # ValueError naming the expected form
@@ -107,17 +129,24 @@ def main(overrides: list[str]) -> None:
         raise ValueError(f"{prog}: profile={args['profile']!r} unknown; expected one of {list(PROFILES)}")
     PROFILES[args["profile"]].check_revision(revision)
     torch.set_num_threads(1)  # the simulation threads own the cores
+    backend, device = args["physics.backend"], args["device"]
+    run = lambda scenario, n, b=backend: measure(scenario, n, args["steps"], args["warmup"], args["seed"],  # noqa: E731
+                                                 args["nthread"], profile=args["profile"], revision=revision,
+                                                 backend=b, device=device if b == "warp" else "cpu")
     if args["single"]:  # child mode for the scaling table
-        print(json.dumps(measure(args["scenario"], args["num_envs"], args["steps"], args["warmup"], args["seed"],
-                                 args["nthread"], profile=args["profile"], revision=revision)))
+        print(json.dumps(run(args["scenario"], args["num_envs"])))
         return
     print(f"machine: {_machine()}")
-    result = measure(args["scenario"], args["num_envs"], args["steps"], args["warmup"], args["seed"], args["nthread"],
-                     profile=args["profile"], revision=revision)
-    print(f"{args['scenario']} ({args['profile']} profile, revision {result['revision']}) x {args['num_envs']} envs: "
-          f"env {result['env_steps_per_s']:.0f} steps/s, "
+    result = run(args["scenario"], args["num_envs"])
+    print(f"{args['scenario']} ({args['profile']} profile, revision {result['revision']}, {backend} on {result['device']}) "
+          f"x {args['num_envs']} envs: env {result['env_steps_per_s']:.0f} steps/s, "
           f"raw {result['raw_steps_per_s']:.0f} steps/s, ratio {result['ratio']:.2f}")
-    if args["baseline"]:
+    if backend == "warp" and device == "cpu":  # the CPU's own engine, same worlds, same run
+        c = run(args["scenario"], args["num_envs"], "c")
+        result["c_env_steps_per_s"] = c["env_steps_per_s"]
+        result["warp_over_c"] = round(result["env_steps_per_s"] / c["env_steps_per_s"], 3)
+        print(f"C backend, same worlds: env {c['env_steps_per_s']:.0f} steps/s -> warp/c {result['warp_over_c']:.3f}")
+    if args["baseline"] and backend == "c":
         base = measure_baseline(args["scenario"], args["baseline_workers"], args["baseline_steps"], args["seed"],
                                 args["profile"], revision)
         result["baseline_parallelenv_steps_per_s"] = round(base, 1)
@@ -126,21 +155,25 @@ def main(overrides: list[str]) -> None:
         print(f"ParallelEnv({args['baseline_workers']} x single env): {base:.0f} steps/s "
               f"-> eama is {result['speedup_vs_parallelenv']:.1f}x faster")
     if args["scaling"]:
-        table = []
-        cases = [(args["scenario"], n) for n in (64, 128, 256, 512, 1024)]
-        cases += [(s, args["num_envs"]) for s in ("2a1b", "3a1b", "4a3b")]
-        for scenario, n in cases:
-            cmd = [sys.executable, "-m", "eama.bench", "env", "single=true", f"scenario={scenario}", f"num_envs={n}",
-                   f"steps={args['steps']}", f"nthread={args['nthread']}", f"profile={args['profile']}",
-                   f"revision={args['revision']}"]
-            child = subprocess.run(cmd, capture_output=True, text=True)  # a process each: its own peak RSS
-            if child.returncode != 0:
-                last = (child.stderr.strip().splitlines() or ["no output"])[-1]
-                raise SystemExit(f"eama.bench env: the scaling case {scenario} x {n} failed (exit {child.returncode}): {last}")
-            row = json.loads(child.stdout.strip().splitlines()[-1])
-            print(f"  {scenario:>5} x {n:>5}: env {row['env_steps_per_s']:>8.0f}/s raw {row['raw_steps_per_s']:>8.0f}/s "
-                  f"ratio {row['ratio']:.2f} peak RSS {row['peak_rss_mb']:.0f} MB")
-            table.append(row)
-        result["scaling"] = table
+        result["scaling"] = _scaling(args)
     result["machine"] = _machine()
     print(json.dumps(result))
+
+
+def _scaling(args: dict) -> list[dict]:
+    table = []
+    cases = [(args["scenario"], n) for n in (64, 128, 256, 512, 1024)]
+    cases += [(s, args["num_envs"]) for s in ("2a1b", "3a1b", "4a3b")]
+    for scenario, n in cases:
+        cmd = [sys.executable, "-m", "eama.bench", "env", "single=true", f"scenario={scenario}", f"num_envs={n}",
+               f"steps={args['steps']}", f"nthread={args['nthread']}", f"profile={args['profile']}",
+               f"revision={args['revision']}", f"physics.backend={args['physics.backend']}", f"device={args['device']}"]
+        child = subprocess.run(cmd, capture_output=True, text=True)  # a process each: its own peak RSS
+        if child.returncode != 0:
+            last = (child.stderr.strip().splitlines() or ["no output"])[-1]
+            raise SystemExit(f"eama.bench env: the scaling case {scenario} x {n} failed (exit {child.returncode}): {last}")
+        row = json.loads(child.stdout.strip().splitlines()[-1])
+        print(f"  {scenario:>5} x {n:>5}: env {row['env_steps_per_s']:>8.0f}/s raw {row['raw_steps_per_s']:>8.0f}/s "
+              f"ratio {row['ratio']:.2f} peak RSS {row['peak_rss_mb']:.0f} MB")
+        table.append(row)
+    return table

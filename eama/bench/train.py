@@ -9,7 +9,9 @@
 - Seconds per epoch by part (simulation, the policy's share of collection, advantages, each
   team's PPO update, the rest) and `ratio_bound_free_rollout` = simulate / (simulate + advantages
   + updates): the ratio the loop could reach if rollout inference and overheads cost nothing.
-- Peak resident memory of the process (ru_maxrss).
+- Peak resident memory of the process (ru_maxrss); with device=cuda, the device's peak tensor memory
+  (torch) and its used memory after the run (Warp's arrays included).
+- `physics.backend=warp device=cuda`: the arena stepped by MuJoCo Warp on the learner's GPU.
 Defaults are the laptop preset (64 envs x horizon 64, minibatch 1024, 4 mini-epochs).
 Last line: one JSON object.
 """
@@ -26,7 +28,8 @@ import torch
 from eama.cli import parse_overrides, require
 
 DEFAULTS = {"scenario": "3a2b", "arch": "mat", "bugs_arch": "", "num_envs": 64, "horizon": 64,
-            "minibatch_size": 1024, "mini_epochs": 4, "epochs": 4, "warmup": 1, "threads": 1, "num_workers": 1}
+            "minibatch_size": 1024, "mini_epochs": 4, "epochs": 4, "warmup": 1, "threads": 1, "num_workers": 1,
+            "device": "cpu", "physics.backend": "c"}
 
 
 def _timed_batches(collector, n: int, warmup: int, fn=None) -> tuple[float, int]:
@@ -45,11 +48,22 @@ def _timed_batches(collector, n: int, warmup: int, fn=None) -> tuple[float, int]
 
 
 def _ms(fn, reps: int = 5) -> float:
+    sync = torch.cuda.synchronize if torch.cuda.is_initialized() else (lambda: None)  # time the device's work
     fn()
+    sync()
     t0 = time.perf_counter()
     for _ in range(reps):
         fn()
+    sync()
     return 1e3 * (time.perf_counter() - t0) / reps
+
+
+def _gpu_memory(device: str) -> dict:
+    if not device.startswith("cuda"):
+        return {}
+    free, total = torch.cuda.mem_get_info(torch.device(device))
+    return {"gpu_peak_torch_mb": round(torch.cuda.max_memory_allocated(device) / 2**20, 1),
+            "gpu_used_mb": round((total - free) / 2**20, 1)}
 
 
 def main(overrides: list[str]) -> None:
@@ -61,7 +75,7 @@ def main(overrides: list[str]) -> None:
     # warmup >= 1: the timer starts after the first batch (start-up); epochs >= 1 timed batches
     require(prog, args, minimum={"num_envs": 1, "horizon": 1, "minibatch_size": 1, "mini_epochs": 1, "epochs": 1,
                                  "warmup": 1, "threads": 1, "num_workers": 1},
-            choices={"arch": list(ARCHS), "bugs_arch": ["", *ARCHS]})
+            choices={"arch": list(ARCHS), "bugs_arch": ["", *ARCHS], "physics.backend": ["c", "warp"]})
     num_ants, num_bugs = parse_scenario(args["scenario"])  # ValueError naming the expected form
     torch.set_num_threads(args["threads"])
     tmp = tempfile.mkdtemp(prefix="eama-bench-")
@@ -85,18 +99,22 @@ def _run(args: dict, tmp: str, num_ants: int, num_bugs: int) -> None:
             f"collector.num_workers={args['num_workers']}", f"algo.horizon={args['horizon']}",
             f"algo.minibatch_size={args['minibatch_size']}", f"algo.mini_epochs={args['mini_epochs']}",
             "logger=csv", "logger.progress_bar=false", "eval.episodes=0", "eval.video=false",
-            f"run_dir={tmp}/run", f"train.torch_threads={args['threads']}"]
+            f"run_dir={tmp}/run", f"train.torch_threads={args['threads']}", f"device={args['device']}"]
+    if args["physics.backend"] != "c":
+        over.append(f"+env.physics.backend={args['physics.backend']}")
     if args["bugs_arch"]:
         over.append(f"teams.bugs.arch={args['bugs_arch']}")
     exp = Experiment.from_overrides(over)
     stages = exp.phases[0]["stages"]
     print(f"bench train: {exp.scenario} ants={exp.cfg.teams.ants.arch} bugs={exp.cfg.teams.bugs.arch} "
-          f"{args['num_envs']} envs x {args['horizon']} steps, {args['epochs']} timed epochs")
+          f"{args['num_envs']} envs x {args['horizon']} steps, {args['epochs']} timed epochs, "
+          f"{args['physics.backend']} physics, learner on {args['device']}")
 
     # Simulation alone: same env, same collector class, random actions.
     env = make_env_fn(exp.cfg, stages, args["num_envs"], 0)()
     col = Collector(env, RandomPolicy(env.full_action_spec), frames_per_batch=exp.cfg.frames_per_batch,
-                    total_frames=-1, auto_register_policy_transforms=False)
+                    total_frames=-1, auto_register_policy_transforms=False,
+                    **({} if args["device"] == "cpu" else {"device": args["device"]}))
     t_env, f_env = _timed_batches(col, args["epochs"], args["warmup"])
     col.shutdown()
     env_fps = f_env / t_env
@@ -140,8 +158,9 @@ def _run(args: dict, tmp: str, num_ants: int, num_bugs: int) -> None:
         for team, pol in exp.policies.items():
             model = pol.model
             n, d = pol.model_kwargs["n_agents"], pol.model_kwargs["obs_dim"]
-            obs = torch.randn(args["num_envs"], n, d)
-            act = torch.randn(args["num_envs"], n, pol.model_kwargs["act_dim"])
+            dev = next(model.parameters()).device
+            obs = torch.randn(args["num_envs"], n, d, device=dev)
+            act = torch.randn(args["num_envs"], n, pol.model_kwargs["act_dim"], device=dev)
             entry = {"arch": pol.arch, "n_agents": n, "act_ms": _ms(lambda: model.act(obs)),
                      "dist_ms": _ms(lambda: model.dist(obs, act))}
             if pol.arch == "mat":
@@ -151,6 +170,7 @@ def _run(args: dict, tmp: str, num_ants: int, num_bugs: int) -> None:
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     result = {"benchmark": "train", "scenario": exp.scenario, "ants_arch": exp.cfg.teams.ants.arch,
               "bugs_arch": exp.cfg.teams.bugs.arch, "num_envs": args["num_envs"], "horizon": args["horizon"],
+              "device": args["device"], "backend": args["physics.backend"], **_gpu_memory(args["device"]),
               "num_workers": args["num_workers"], "threads": args["threads"], "epochs": args["epochs"],
               "env_frames_per_s": round(env_fps, 1), "train_frames_per_s": round(train_fps, 1),
               "ratio": round(train_fps / env_fps, 3),

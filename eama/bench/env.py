@@ -56,36 +56,49 @@ def _gpu_used_mb(device: str) -> float | None:
     return round((total - free) / 2**20, 1)
 
 
+def _timed(env, td, n: int, raw: bool) -> float:
+    """env-steps/s over `n` steps: env.step with TensorDicts, or (raw) the bare simulator (the C rollout or
+    the captured MJWarp graph), nothing else."""
+    start = time.perf_counter()
+    for _ in range(n):
+        env.sim.step() if raw else env.step(td)
+    _sync(env)
+    return n * env.num_envs / (time.perf_counter() - start)
+
+
 def measure(scenario: str, num_envs: int, steps: int, warmup: int, seed: int, nthread: int, rounds: int = 5,
-            profile: str = "authors", revision: int | None = None, backend: str = "c", device: str = "cpu") -> dict:
+            profile: str = "authors", revision: int | None = None, backend: str = "c", device: str = "cpu",
+            compare_c: bool = False) -> dict:
+    """The rates of one backend; with `compare_c` the C backend's env rate on the same worlds, its rounds
+    interleaved with the first's."""
     from eama.envs import make_env
 
-    env = make_env(scenario, num_envs=num_envs, seed=seed, profile=profile, revision=revision, physics__nthread=nthread,
-                   physics__backend=backend, device=device)
-    td = env.rand_action(env.reset())
-    for _ in range(warmup):
-        env.step(td)
-    _sync(env)
-    # Interleave env and raw rounds on the same worlds so host noise hits both alike; keep medians.
-    env_rates, raw_rates = [], []
+    kw = dict(num_envs=num_envs, seed=seed, profile=profile, revision=revision, physics__nthread=nthread)
+    env = make_env(scenario, physics__backend=backend, device=device, **kw)
+    envs = [env] + ([make_env(scenario, **kw)] if compare_c else [])
+    tds = [e.rand_action(e.reset()) for e in envs]
+    for e, td in zip(envs, tds):
+        for _ in range(warmup):
+            e.step(td)
+        _sync(e)
+    # Interleave the rounds on the same worlds so host noise hits all alike; keep medians.
     per_round = max(1, steps // rounds)
+    rates = {"env": [], "raw": [], "c": []}
     for _ in range(rounds):
-        start = time.perf_counter()
-        for _ in range(per_round):
-            env.step(td)
-        _sync(env)
-        env_rates.append(per_round * num_envs / (time.perf_counter() - start))
-        start = time.perf_counter()
-        for _ in range(per_round):
-            env.sim.step()  # the bare stepping (C rollout, or the captured MJWarp graph), nothing else
-        _sync(env)
-        raw_rates.append(per_round * num_envs / (time.perf_counter() - start))
-    env_rate, raw_rate = statistics.median(env_rates), statistics.median(raw_rates)
-    return {"scenario": scenario, "profile": profile, "revision": env.cfg.revision, "backend": backend,
-            "device": str(env.device), "num_envs": num_envs, "env_steps_per_s": round(env_rate, 1),
-            "raw_steps_per_s": round(raw_rate, 1), "ratio": round(env_rate / raw_rate, 3),
-            "physics_steps_per_s": round(raw_rate * env.cfg.physics.substeps, 1),
-            "peak_rss_mb": round(_peak_rss_mb(), 1), "gpu_used_mb": _gpu_used_mb(device)}
+        rates["env"].append(_timed(env, tds[0], per_round, raw=False))
+        rates["raw"].append(_timed(env, tds[0], per_round, raw=True))
+        if compare_c:
+            rates["c"].append(_timed(envs[1], tds[1], per_round, raw=False))
+    env_rate, raw_rate = statistics.median(rates["env"]), statistics.median(rates["raw"])
+    out = {"scenario": scenario, "profile": profile, "revision": env.cfg.revision, "backend": backend,
+           "device": str(env.device), "num_envs": num_envs, "env_steps_per_s": round(env_rate, 1),
+           "raw_steps_per_s": round(raw_rate, 1), "ratio": round(env_rate / raw_rate, 3),
+           "physics_steps_per_s": round(raw_rate * env.cfg.physics.substeps, 1),
+           "peak_rss_mb": round(_peak_rss_mb(), 1), "gpu_used_mb": _gpu_used_mb(device)}
+    if compare_c:
+        c_rate = statistics.median(rates["c"])
+        out.update(c_env_steps_per_s=round(c_rate, 1), warp_over_c=round(env_rate / c_rate, 3))
+    return out
 
 
 def _make_single(scenario: str, seed: int, profile: str = "authors", revision: int | None = None):
@@ -130,9 +143,10 @@ def main(overrides: list[str]) -> None:
     PROFILES[args["profile"]].check_revision(revision)
     torch.set_num_threads(1)  # the simulation threads own the cores
     backend, device = args["physics.backend"], args["device"]
-    run = lambda scenario, n, b=backend: measure(scenario, n, args["steps"], args["warmup"], args["seed"],  # noqa: E731
-                                                 args["nthread"], profile=args["profile"], revision=revision,
-                                                 backend=b, device=device if b == "warp" else "cpu")
+    compare = backend == "warp" and device == "cpu"  # the CPU's own engine on the same worlds, same run
+    run = lambda scenario, n: measure(scenario, n, args["steps"], args["warmup"], args["seed"],  # noqa: E731
+                                      args["nthread"], profile=args["profile"], revision=revision,
+                                      backend=backend, device=device, compare_c=compare)
     if args["single"]:  # child mode for the scaling table
         print(json.dumps(run(args["scenario"], args["num_envs"])))
         return
@@ -141,11 +155,9 @@ def main(overrides: list[str]) -> None:
     print(f"{args['scenario']} ({args['profile']} profile, revision {result['revision']}, {backend} on {result['device']}) "
           f"x {args['num_envs']} envs: env {result['env_steps_per_s']:.0f} steps/s, "
           f"raw {result['raw_steps_per_s']:.0f} steps/s, ratio {result['ratio']:.2f}")
-    if backend == "warp" and device == "cpu":  # the CPU's own engine, same worlds, same run
-        c = run(args["scenario"], args["num_envs"], "c")
-        result["c_env_steps_per_s"] = c["env_steps_per_s"]
-        result["warp_over_c"] = round(result["env_steps_per_s"] / c["env_steps_per_s"], 3)
-        print(f"C backend, same worlds: env {c['env_steps_per_s']:.0f} steps/s -> warp/c {result['warp_over_c']:.3f}")
+    if compare:
+        print(f"C backend, same worlds, rounds interleaved: env {result['c_env_steps_per_s']:.0f} steps/s "
+              f"-> warp/c {result['warp_over_c']:.3f}")
     if args["baseline"] and backend == "c":
         base = measure_baseline(args["scenario"], args["baseline_workers"], args["baseline_steps"], args["seed"],
                                 args["profile"], revision)

@@ -53,3 +53,35 @@ def test_wheel_ships_conf_and_trains_from_an_install(tmp_path):
                     "eval.video=false"], cwd=work, env=env, check=True, capture_output=True, text=True)
     summary = json.loads((run / "summary.json").read_text())
     assert [p["name"] for p in summary["phases"]] == ["stage1", "stage2"] and (run / "checkpoints" / "last.pt").is_file()
+
+
+def test_gpu_extra_is_pinned_and_pulls_no_cuda_libraries():
+    """The gpu extra's packages are pinned in constraints.txt, and what they require (installed
+    metadata, extras left out, followed down) holds no CUDA library, JAX or torch: a CPU install of
+    '.[gpu]' downloads warp-lang's one wheel and never touches the torch pin."""
+    import importlib.metadata as md
+    import re
+
+    import pytest
+
+    extra = re.findall(r'"([^"]+)"', re.search(r"^gpu = \[(.*)\]", (ROOT / "pyproject.toml").read_text(), re.M).group(1))
+    pins = dict(re.findall(r"^([A-Za-z0-9_.-]+)==(\S+)", (ROOT / "constraints.txt").read_text(), re.M))
+    norm = lambda n: re.sub(r"[-_.]+", "-", n).lower()  # noqa: E731
+    pins = {norm(k): v for k, v in pins.items()}
+    assert extra and all(norm(p) in pins for p in extra), (extra, sorted(pins))
+    try:
+        todo, seen = [norm(p) for p in extra], set()
+        while todo:
+            name = todo.pop()
+            if name in seen:
+                continue
+            seen.add(name)
+            dist = md.distribution(name)
+            assert dist.version == pins.get(name, dist.version), (name, dist.version)  # the pinned version installed
+            for req in dist.requires or []:
+                if "extra ==" not in req:
+                    todo.append(norm(re.match(r"[A-Za-z0-9_.-]+", req).group(0)))
+    except md.PackageNotFoundError as err:
+        pytest.skip(f"the gpu extra is not installed ({err})")
+    assert not [n for n in seen if n.startswith(("nvidia", "cuda", "jax", "torch"))], sorted(seen)
+    assert {"mujoco-warp", "warp-lang"} <= seen

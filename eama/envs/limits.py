@@ -65,6 +65,9 @@ def limit_excess(env, steps: int = 300, act: Optional[Act] = None, seed: int = 0
     "physics_resets", "env_steps_per_s"}."""
     if not isinstance(steps, int) or steps < 1:
         raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
+    if env.cfg.physics.backend != "c":
+        raise ValueError(f"limit_excess reads every physics substep, which only physics.backend=c keeps; "
+                         f"got physics.backend={env.cfg.physics.backend!r}")
     act = act or random_actions(env, seed)
     lo, hi = env._joint_lo, env._joint_hi
     half = (hi - lo) / 2

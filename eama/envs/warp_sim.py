@@ -13,6 +13,8 @@ so the arena treats them as physics resets. Sizes and their measurement: docs/en
 """
 from __future__ import annotations
 
+import warnings
+
 import mujoco
 import mujoco_warp as mjw
 import torch
@@ -108,9 +110,12 @@ class WarpSimulator:
         self._control_step()  # compiles (or loads) every kernel before a capture, from a valid state
         self._d.qacc_warmstart.zero_()
         if graph:
-            with wp.ScopedCapture(device=self._wdev) as capture:
-                self._control_step()
-            self._graph = capture.graph
+            try:
+                with wp.ScopedCapture(device=self._wdev) as capture:
+                    self._control_step()
+                self._graph = capture.graph
+            except RuntimeError as err:  # a device or driver that cannot capture: the same kernels, launched one by one
+                warnings.warn(f"eama.envs.warp_sim: no graph capture on {self._wdev} ({err}); stepping eagerly")
 
     def _control_step(self) -> None:
         d, w, B, nstate = self._d, self._wp, self.num_envs, self.state_t.shape[1]
@@ -134,7 +139,7 @@ class WarpSimulator:
         """Run `substeps` physics steps for every world (one graph replay where captured).
 
         The result lands in `next_state_t`; `state_t` is unchanged until `commit`."""
-        torch_stream = wp.stream_from_torch(torch.cuda.current_stream(self.device)) if self._wdev.is_cuda else None
+        torch_stream = self._torch_stream() if self._wdev.is_cuda else None
         if torch_stream is not None:  # Warp runs on its own stream: order it after torch's writes, and back
             self._wdev.stream.wait_stream(torch_stream)
         if self._graph is not None:
@@ -145,6 +150,13 @@ class WarpSimulator:
             torch_stream.wait_stream(self._wdev.stream)
         elif self._wdev.is_cpu:
             wp.synchronize_device(self._wdev)
+
+    def _torch_stream(self) -> wp.Stream:
+        """torch's current stream on the device, as a Warp stream (wrapped once per stream)."""
+        current = torch.cuda.current_stream(self.device)
+        if getattr(self, "_wrapped", (None,))[0] != current.cuda_stream:
+            self._wrapped = (current.cuda_stream, wp.stream_from_torch(current))
+        return self._wrapped[1]
 
     def overflow(self) -> torch.Tensor:
         """[B] bool: worlds whose last `advance` overflowed a buffer or hit a bad acceleration."""

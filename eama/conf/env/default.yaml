@@ -1,2 +1,3 @@
 # env=default: the arena of the profile as it is (eama.envs.profiles); set fields with +env.<section>.<field>=...
+# (+env.physics.backend=warp: MuJoCo Warp steps the worlds on `device`; docs/environment.md, "GPU backend")
 {}

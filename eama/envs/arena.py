@@ -153,12 +153,8 @@ class SumoEnv(EnvBase):
                 setattr(self, name, getattr(self, name).to(self._dev))
 
     def _make_specs(self) -> None:
-        obs, act, rew, done = arena_specs(self.num_envs, self.obs_builder.obs_dim, self.team_sizes, self.act_dims,
-                                          self.reward_scales)
-        self.observation_spec = obs
-        self.action_spec = act
-        self.reward_spec = rew
-        self.done_spec = done
+        self.observation_spec, self.action_spec, self.reward_spec, self.done_spec = arena_specs(
+            self.num_envs, self.obs_builder.obs_dim, self.team_sizes, self.act_dims, self.reward_scales)
 
     def _set_seed(self, seed: int | None) -> None:
         # seed=None: fresh entropy without touching torch's global generator
@@ -173,8 +169,7 @@ class SumoEnv(EnvBase):
         ids = mask.to(self._dev).nonzero().squeeze(-1)
         if ids.numel() == 0:
             return
-        k, A, dev = ids.numel(), self.num_agents, self._dev
-        g = self.rng
+        k, A, dev, g = ids.numel(), self.num_agents, self._dev, self.rng
         arena = self.cfg.arena
         lo, hi = arena.spawn_margin
         nj = self._neutral_joints.numel()
@@ -215,14 +210,10 @@ class SumoEnv(EnvBase):
         # team cannot be reset alone); no `_reset` entry at all resets every world.
         present = () if tensordict is None else tensordict.keys(include_nested=True)
         keys = [k for k in ("_reset", *((t, "_reset") for t in TEAMS)) if k in present]
-        dev = self._dev
-        if keys:
-            mask = torch.zeros(self.num_envs, dtype=torch.bool, device=dev)
-            for k in keys:
-                flag = tensordict.get(k).to(dev)
-                mask |= flag.reshape(self.num_envs, -1).any(-1)
-        else:
-            mask = torch.ones(self.num_envs, dtype=torch.bool, device=dev)
+        B, dev = self.num_envs, self._dev
+        mask = torch.zeros(B, dtype=torch.bool, device=dev) if keys else torch.ones(B, dtype=torch.bool, device=dev)
+        for k in keys:
+            mask |= tensordict.get(k).to(dev).reshape(B, -1).any(-1)
         self._reset_worlds(mask)
         out = self.observe()
         false = torch.zeros(self.num_envs, 1, dtype=torch.bool, device=dev)

@@ -242,13 +242,17 @@ def rng_state() -> dict[str, Any]:
     return {"torch": torch.get_rng_state(),
             "numpy": {"bit_generator": str(name), "keys": torch.from_numpy(keys.astype(np.int64)), "pos": int(pos),
                       "has_gauss": int(has_gauss), "cached_gaussian": float(cached)},
-            "python": [int(version), list(internal), gauss]}
+            "python": [int(version), list(internal), gauss],
+            # a learner on a GPU samples its actions there: its generators too (absent on the CPU path)
+            **({"torch_cuda": torch.cuda.get_rng_state_all()} if torch.cuda.is_initialized() else {})}
 
 
 def set_rng_state(state: dict[str, Any]) -> None:
     """Restore `rng_state()`'s states, or those of checkpoints written before it (numpy's and
     python's own tuples)."""
     torch.set_rng_state(state["torch"])
+    if "torch_cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["torch_cuda"])
     npy = state["numpy"]
     if isinstance(npy, dict):
         npy = (npy["bit_generator"], np.asarray(npy["keys"], dtype=np.int64).astype(np.uint32), npy["pos"],

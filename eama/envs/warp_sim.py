@@ -107,8 +107,11 @@ class WarpSimulator:
         self.state_t[:, 0] = 0.0
         self.state_t[:, self._qo:self._qo + model.nq] = torch.as_tensor(model.qpos0, device=dev)
         self._graph = None
+        if self.device.type == "cuda":
+            torch.cuda.synchronize(self.device)  # torch's writes above land before Warp's stream reads them
         self._control_step()  # compiles (or loads) every kernel before a capture, from a valid state
         self._d.qacc_warmstart.zero_()
+        wp.synchronize_device(self._wdev)
         if graph:
             try:
                 with wp.ScopedCapture(device=self._wdev) as capture:

@@ -3,6 +3,13 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
+# The tests also cover physics.backend=warp, so `make test` adds the gpu extra (~150 MB, no CUDA
+# libraries); training on the CPU needs only dev. TEST_EXTRAS=dev skips the warp tests.
+TEST_EXTRAS ?= dev,gpu
+comma := ,
+TEST_STAMP := $(VENV)/.installed-$(subst $(comma),-,$(TEST_EXTRAS))-stamp
+# BenchMARL, installed alone (docs/outside-trainers.md)
+BENCHMARL := $(VENV)/.benchmarl-stamp
 
 export MUJOCO_GL ?= egl
 # Two simulation threads own the cores; torch's OpenMP spin-wait would fight them.
@@ -16,6 +23,10 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m pip install -q -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
 
+$(TEST_STAMP): $(STAMP)
+	$(PY) -m pip install -q -c constraints.txt -e '.[$(TEST_EXTRAS)]'
+	touch $(TEST_STAMP)
+
 install: $(STAMP)
 
 smoke: $(STAMP)
@@ -24,7 +35,7 @@ smoke: $(STAMP)
 train: $(STAMP)
 	$(PY) -m eama.train $(ARGS)
 
-test: $(STAMP) $(BENCHMARL)  # the suite also runs the BenchMARL path (docs/outside-trainers.md)
+test: $(TEST_STAMP) $(BENCHMARL)  # the suite also runs the BenchMARL path (docs/outside-trainers.md)
 	$(VENV)/bin/ruff check eama tests experiments
 	$(PY) -m pytest -q $(ARGS)
 
@@ -33,7 +44,6 @@ bench: $(STAMP)
 
 # Optional: BenchMARL 1.5.2 without its declared deps (torchrl<0.12 would replace eama's torch/torchrl);
 # docs/outside-trainers.md
-BENCHMARL := $(VENV)/.benchmarl-stamp
 $(BENCHMARL): $(STAMP) constraints.txt
 	$(PY) -m pip install -q --no-deps -c constraints.txt benchmarl
 	touch $(BENCHMARL)

@@ -15,7 +15,7 @@ from typing import Optional
 
 from eama.envs.agents import AgentConfig
 from eama.envs.profiles import get_profile
-from eama.envs.settings import JOINT_LIMITS, TEAMS, TIMEOUTS, ArenaConfig, PhysicsConfig, RewardConfig
+from eama.envs.settings import BACKENDS, JOINT_LIMITS, TEAMS, TIMEOUTS, ArenaConfig, PhysicsConfig, RewardConfig
 
 
 @dataclass
@@ -63,6 +63,8 @@ class EnvConfig:
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
         if p.joint_limits not in JOINT_LIMITS:
             raise ValueError(f"physics.joint_limits must be one of {JOINT_LIMITS}, got {p.joint_limits!r}")
+        if p.backend not in BACKENDS:
+            raise ValueError(f"physics.backend must be one of {BACKENDS}, got {p.backend!r}")
         if not 0 <= a.joint_limit_tolerance < 1:
             raise ValueError(f"arena.joint_limit_tolerance must be in [0, 1), got {a.joint_limit_tolerance!r}")
         if isinstance(a.end_early, bool) or not isinstance(a.end_early, int) or not 0 <= a.end_early < a.episode_steps:

@@ -92,11 +92,28 @@ def test_the_compact_format_reads_as_the_csv(tmp_path):
     _write(raw / "metrics.csv", ROWS + [[3, 192, "stage2", "a", "3.5"]])
     out = tmp_path / "export"
     out.mkdir()
-    write_compact(raw / "metrics.csv", out / COMPACT)
-    assert gzip.decompress((out / COMPACT).read_bytes()) == (raw / "metrics.csv").read_bytes()
+    assert write_compact(raw / "metrics.csv", out / COMPACT)  # wide: one row per epoch, one column per metric
+    # by hand: b was not logged in epoch 3, an empty cell; every value's text as it was logged
+    assert gzip.decompress((out / COMPACT).read_bytes()).decode() == (
+        "epoch,frames,phase,a,b\n1,64,stage1,1.5,0.25\n2,128,stage1,2.5,0.123\n3,192,stage2,3.5,\n")
     assert metrics_path(out) == out / COMPACT and metrics_path(raw) == raw / "metrics.csv"
     assert read_metrics(out) == read_metrics(raw) and read_metrics(out, "stage2") == {"a": [(3, 3.5)]}
     assert metric_phases(out) == ["stage1", "stage2"]
     first = (out / COMPACT).read_bytes()
     write_compact(raw / "metrics.csv", out / COMPACT)
     assert (out / COMPACT).read_bytes() == first  # no timestamp: the same run exports to the same bytes
+
+
+def test_a_metrics_file_that_wide_would_not_read_back_alike_stays_long(tmp_path):
+    import gzip
+
+    from eama.storage.metrics_log import COMPACT, write_compact
+
+    raw, out = tmp_path / "raw", tmp_path / "export"
+    raw.mkdir()
+    out.mkdir()
+    twice = ROWS + [[2, 128, "stage1", "a", "2.75"]]  # a logged twice in epoch 2: one wide cell cannot hold both
+    _write(raw / "metrics.csv", twice)
+    assert not write_compact(raw / "metrics.csv", out / COMPACT)
+    assert gzip.decompress((out / COMPACT).read_bytes()) == (raw / "metrics.csv").read_bytes()
+    assert read_metrics(out) == read_metrics(raw) and read_metrics(out)["a"] == [(1, 1.5), (2, 2.5), (2, 2.75)]

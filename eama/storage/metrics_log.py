@@ -1,5 +1,6 @@
 """A run's metrics: the long-format metrics.csv (epoch, frames, phase, name, value), wandb (offline
-unless turned online) and the readers the report, the curves and the tests use.
+unless turned online) and the readers the report, the curves and the tests use; an exported run's
+metrics.csv.gz (wide, eama/storage/metrics_compact.py) reads alike.
 
 A resumed run first drops the rows its killed predecessor logged after the checkpoint it resumes
 from (and a torn last line), so every epoch is logged once.
@@ -17,12 +18,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from eama.storage.metrics_compact import HEADER, is_wide, to_long, write_compact
 from eama.utils.atomic import atomic_file, write_atomic
 
 if TYPE_CHECKING:  # a type only: the readers below stay importable without torch (eama.status)
     from eama.schema.config import Config
-
-HEADER = ["epoch", "frames", "phase", "name", "value"]
 
 
 class MetricsLog:
@@ -92,7 +92,7 @@ def parse_row(r: list[str]) -> tuple[int, int, str, str, float] | None:
         return None
 
 
-COMPACT = "metrics.csv.gz"  # how exported runs store it: the same CSV, gzip'd (7-8x smaller, any tool reads it)
+COMPACT = "metrics.csv.gz"  # how exported runs store it: wide and gzip'd (eama/storage/metrics_compact.py)
 
 
 def metrics_path(run_dir: str | os.PathLike) -> Path:
@@ -111,21 +111,14 @@ def _read_text(path: Path) -> str:
         return f.read()
 
 
-def write_compact(src: Path, dest: Path) -> None:
-    """metrics.csv -> metrics.csv.gz, byte for byte the same CSV inside; reproducible (no time or name
-    in the gzip header), so exporting an unchanged run leaves its file unchanged."""
-    data = Path(src).read_bytes()
-    with open(dest, "wb") as raw, gzip.GzipFile(filename="", mode="wb", fileobj=raw, mtime=0, compresslevel=9) as f:
-        f.write(data)
-
-
 def _rows(csv_path: Path) -> tuple[list[list[str]], bool]:
     """metrics.csv's rows without a torn last line, and whether there was one (no newline: a write
     cut by a kill, whose fields may still parse, e.g. a value cut from 0.123 to 0.12)."""
     text = _read_text(csv_path)
     rows = list(csv.reader(text.splitlines()))
     torn = bool(text) and not text.endswith(("\n", "\r"))
-    return (rows[:-1] if torn else rows), torn
+    rows = rows[:-1] if torn else rows
+    return (to_long(rows) if rows and is_wide(rows[0]) else rows), torn
 
 
 def truncate_metrics(csv_path: Path, epoch: int, pending_eval: str | None = None) -> None:
@@ -180,7 +173,7 @@ def read_metrics(run_dir: str | os.PathLike, phase: str | None = None) -> dict[s
 def metric_phases(run_dir: str | os.PathLike) -> list[str]:
     """The curriculum phases logged in metrics.csv, in order of appearance."""
     text = _read_text(metrics_path(run_dir))
-    return list(dict.fromkeys(row["phase"] for row in csv.DictReader(text.splitlines())))
+    return list(dict.fromkeys(row["phase"] for row in csv.DictReader(text.splitlines())))  # either layout: a phase column
 
 
 __all__ = ["COMPACT", "HEADER", "MetricsLog", "metric_phases", "metrics_path", "parse_row", "read_metrics",

@@ -1,11 +1,14 @@
 """`python -m eama.results root=<study root> dest=<folder>`: copy what the report and cross-play need
 into a folder for git.
 
-Finished runs only (their final weights without optimiser states, metrics as metrics.csv.gz, config,
-provenance, summary); `unfinished=true` also copies unfinished runs whole, to resume them elsewhere.
-Re-exporting is safe: a later checkpoint already in `dest` is kept, runs trained again replace theirs.
+Finished runs only (metrics as metrics.csv.gz, config, provenance, summary, figures; final weights
+without optimiser states for the runs `weights=` names), the studies' study.json and the attribution
+outputs, every path relative and naming only what was exported; `unfinished=true` also copies unfinished
+runs whole, to resume them elsewhere. Re-exporting is safe: a later checkpoint already in `dest` is kept,
+runs trained again replace theirs.
 
-    python -m eama.results root=studies/laptop dest=experiments/laptop
+    python -m eama.results root=studies/laptop-r2 dest=experiments/laptop-r2
+    python -m eama.results root=studies/laptop-r2 dest=experiments/laptop-r2 weights=mat-cur_vs_mat-cur-s0
 """
 from __future__ import annotations
 
@@ -13,20 +16,21 @@ import json
 import sys
 
 from eama.studies.export import export
-from eama.utils.cli import parse_overrides
+from eama.utils.cli import STRINGS, parse_overrides
 
-DEFAULTS = {"root": "", "dest": "", "unfinished": False}
+DEFAULTS = {"root": "", "dest": "", "unfinished": False, "weights": ["none"]}
 HELP = {"root": "a study root (studies/laptop)", "dest": "where to copy (experiments/<campaign>)",
-        "unfinished": "also copy unfinished runs with a checkpoint, whole, to resume them elsewhere"}
+        "unfinished": "also copy unfinished runs with a checkpoint, whole, to resume them elsewhere",
+        "weights": "whose final weights to copy: none, all, or run names (mat-cur_vs_mat-cur-s0, runs/3a2b/<run>)"}
 
 
 def main(argv: list[str] | None = None) -> dict:
-    args = parse_overrides(list(sys.argv[1:] if argv is None else argv), DEFAULTS, prog="eama.results", helps=HELP,
-                           doc=__doc__.split("\n\n")[0])
+    args = parse_overrides(list(sys.argv[1:] if argv is None else argv), DEFAULTS, {"weights": STRINGS},
+                           prog="eama.results", helps=HELP, doc=__doc__.split("\n\n")[0])
     if not args["root"] or not args["dest"]:
         raise SystemExit("eama.results: give root=<study root> dest=<folder>, e.g. root=studies/laptop dest=experiments/laptop")
     try:
-        out = export(args["root"], args["dest"], unfinished=args["unfinished"])
+        out = export(args["root"], args["dest"], unfinished=args["unfinished"], weights=args["weights"])
     except ValueError as err:
         raise SystemExit(f"eama.results: {err}") from None
     left = [r for r in out["unfinished"] if r not in out["in_flight"]]
@@ -37,6 +41,9 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"left as they are: {out['behind']} ({args['dest']} holds a later checkpoint of each)", file=sys.stderr)
     if out["replaced"]:
         print(f"replaced earlier exports of runs trained again: {out['replaced']}", file=sys.stderr)
+    if out["weights_removed"]:
+        print(f"removed the weights earlier exports left of {out['weights_removed']} (weights={','.join(args['weights'])}; "
+              "git history keeps them)", file=sys.stderr)
     if out["broken"]:
         print(f"not exported, their metrics damaged (the line is named above): {out['broken']}", file=sys.stderr)
     print(json.dumps(out))

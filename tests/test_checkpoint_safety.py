@@ -90,7 +90,7 @@ def test_committed_checkpoints_load_safely():
     ck = load_checkpoint(COMMITTED)
     assert ck["scenario"] == "2a1b" and set(ck["teams"]) == {"ants", "bugs"}
     assert isinstance(ck["rng"]["numpy"], tuple)  # the old format, through the numpy allowlist
-    every = sorted(ROOT.glob("results/**/*.pt"))
+    every = sorted(ROOT.glob("experiments/**/*.pt"))
     for path in every:  # numpy number scalars in older phase results load too
         assert read_file(path)["format"] == FORMAT, path
 

@@ -148,7 +148,7 @@ def test_model_constructor_defaults_are_its_options_defaults():
 # ------------------------------------------------------------------ compatibility
 def test_a_stored_old_config_json_loads():
     """A config.json written before `reward` (teams.<team>.stage) and the env section (scenario.env)."""
-    path = ROOT / "results" / "laptop-2a1b" / "mat-authors-s0" / "config.json"
+    path = ROOT / "experiments" / "laptop-2a1b" / "mat-authors-s0" / "config.json"
     old = json.loads(path.read_text())
     assert "stage" in old["teams"]["ants"] and "env" in old["scenario"]  # the old spelling
     cfg = from_dict(old)

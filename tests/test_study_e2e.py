@@ -331,29 +331,30 @@ def test_bad_inputs_name_what_is_wrong(campaign, tmp_path):
 
 def test_exported_results_report_and_crossplay_like_the_pool(campaign, tmp_path):
     """eama.results copies what git should keep: the report and cross-play read the export as they read
-    the study root, and the exported weights carry no optimiser state."""
+    the study root, and the exported weights (weights=all) carry no optimiser state."""
     import torch
 
     from eama.crossplay import main as crossplay_main
     from eama.report import main as report_main
     from eama.studies.export import export
 
-    out = export(campaign["root"], tmp_path / "results")
+    out = export(campaign["root"], tmp_path / "results", weights="all")
     assert len(out["exported"]) == 4 and out["unfinished"] == []
     ck = torch.load(tmp_path / "results" / out["exported"][0] / "checkpoints" / "last.pt", weights_only=False)
     assert all("optimizer_state" not in e and "model_state" in e for e in ck["teams"].values())
-    # Metrics go compact: metrics.csv.gz, the same CSV inside, read alike; exported again, the same bytes.
+    # Metrics go compact: metrics.csv.gz, wide (a column per metric), read alike; exported again, the same bytes.
     import gzip
 
-    from eama.storage.metrics_log import read_metrics
+    from eama.storage.metrics_log import HEADER, read_metrics
 
     for rel in out["exported"]:
         there, pool = tmp_path / "results" / rel, campaign["root"] / rel
         assert not (there / "metrics.csv").exists()
-        assert gzip.decompress((there / "metrics.csv.gz").read_bytes()) == (pool / "metrics.csv").read_bytes()
+        header = gzip.decompress((there / "metrics.csv.gz").read_bytes()).decode().split("\n", 1)[0].split(",")
+        assert header[:3] == HEADER[:3] and "collection/ants_win_rate" in header
         assert read_metrics(there) == read_metrics(pool)
     compact = (tmp_path / "results" / out["exported"][0] / "metrics.csv.gz").read_bytes()
-    export(campaign["root"], tmp_path / "results")
+    export(campaign["root"], tmp_path / "results", weights="all")
     assert (tmp_path / "results" / out["exported"][0] / "metrics.csv.gz").read_bytes() == compact
     # Exported again, the weights are byte-identical (git sees no change in committed results); torch names the
     # archive inside after the file it is saved to, which the committed exports have as "last/".
@@ -361,7 +362,7 @@ def test_exported_results_report_and_crossplay_like_the_pool(campaign, tmp_path)
 
     first = tmp_path / "results" / out["exported"][0] / "checkpoints" / "last.pt"
     before = first.read_bytes()
-    export(campaign["root"], tmp_path / "results")
+    export(campaign["root"], tmp_path / "results", weights="all")
     assert first.read_bytes() == before and zipfile.ZipFile(first).namelist()[0].startswith("last/")
     assert not list((tmp_path / "results").rglob("*.tmp"))
     a = report_main(["paths=" + str(campaign["root"]), "out=" + str(tmp_path / "rep_pool")])
@@ -376,12 +377,13 @@ def test_exported_results_report_and_crossplay_like_the_pool(campaign, tmp_path)
     assert (pool["played"], pool["kept"]) == (0, 16) and pool["records"] == res["records"]
     # Exported again: the same runs, nothing listed as replaced; an export whose run was trained again since
     # (here: its old summary differs) is replaced by the new one and listed.
-    assert export(campaign["root"], tmp_path / "results")["replaced"] == []
+    assert export(campaign["root"], tmp_path / "results", weights="all")["replaced"] == []
     old = tmp_path / "results" / out["exported"][1] / "summary.json"
     old.write_text(old.read_text().replace('"phases"', '"phases_of_an_older_training"', 1))
-    again = export(campaign["root"], tmp_path / "results")
+    again = export(campaign["root"], tmp_path / "results", weights="all")
     assert again["replaced"] == [out["exported"][1]] and again["exported"] == out["exported"]
-    assert old.read_bytes() == (campaign["root"] / out["exported"][1] / "summary.json").read_bytes()
+    trained = json.loads((campaign["root"] / out["exported"][1] / "summary.json").read_text())
+    assert json.loads(old.read_text())["counters"] == trained["counters"] and json.loads(old.read_text())["run_dir"] == "."
     with pytest.raises(SystemExit, match="holds no run pool"):
         export(tmp_path / "nothing", tmp_path / "x")
 
@@ -578,7 +580,8 @@ def test_status_shows_each_run_finished_running_stopped_or_not_started(campaign,
 def test_runs_in_flight_are_exported_whole_and_resume_from_the_export(campaign, tmp_path):
     """eama.results --unfinished: an unfinished run is copied with its optimiser states, never over a finished
     export; copied back into a pool on another machine, the sweep command resumes it, and exported again
-    once finished it becomes results (weights only)."""
+    once finished it becomes results (weights only where weights= asks). The copy records its folder as "."
+    (no machine's path), and resumes where it lies."""
     import torch
 
     from eama.results import main as results_main
@@ -598,6 +601,7 @@ def test_runs_in_flight_are_exported_whole_and_resume_from_the_export(campaign, 
     assert out["in_flight"] == [rel] and rel in out["unfinished"] and rel not in out["exported"]
     ck = torch.load(results / rel / "checkpoints" / "last.pt", weights_only=False)
     assert all("optimizer_state" in e for e in ck["teams"].values())
+    assert ck["run_dir"] == ck["config"]["run_dir"] == json.loads((results / rel / "config.json").read_text())["run_dir"] == "."
     assert not (results / rel / "summary.json").exists()
     # an export of the run further along (resumed elsewhere) is not overwritten from this stale pool
     ahead = torch.load(results / rel / "checkpoints" / "last.pt", weights_only=False)
@@ -622,9 +626,13 @@ def test_runs_in_flight_are_exported_whole_and_resume_from_the_export(campaign, 
     assert plan.action == "resume" and plan.run_dir == (elsewhere / rel).resolve()
     summary = run_prepared(plan, log=lambda m: None)
     assert (elsewhere / rel / "summary.json").is_file() and summary["counters"]["epoch"] == 4
-    # exported once finished: results now, weights only; an unfinished run never overwrites it
+    assert Path(summary["run_dir"]).resolve() == (elsewhere / rel).resolve()  # written where it lies, not at "."
+    assert [e for e, _ in read_metrics(elsewhere / rel)["train/ants/loss_objective"]] == [1, 2, 3, 4]
+    # exported once finished: results now (its resume state removed, and said), an unfinished run never overwrites it
     again = export(elsewhere, results, unfinished=True)
-    assert rel in again["exported"] and again["in_flight"] == []
+    assert rel in again["exported"] and again["in_flight"] == [] and again["weights_removed"] == [rel]
+    assert not (results / rel / "checkpoints").exists()
+    assert rel in export(elsewhere, results, weights="all")["exported"]
     ck = torch.load(results / rel / "checkpoints" / "last.pt", weights_only=False)
     assert all("optimizer_state" not in e for e in ck["teams"].values())
     (elsewhere / rel / "summary.json").unlink()

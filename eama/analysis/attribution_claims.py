@@ -121,9 +121,12 @@ def check(claim: AttributionClaim, arrays: dict, meta: dict) -> dict[str, Any]:
 
 
 def find_outputs(root: Path) -> dict[tuple[str, str, str], Path]:
-    """{(scenario, run, mode): folder} under <root>/attribution/<run>/<mode>/ (the run named as in the pool)."""
+    """{(scenario, run, mode): folder} under <root>/attribution/<run>/<mode>/ (the run named as in the pool);
+    a folder without its arrays (figures and summary kept, the .npz left in git history) is not an output."""
     out = {}
     for meta in sorted(Path(root).glob("attribution/*/*/meta.json")):
+        if not any(meta.parent.glob("attribution_*.npz")):
+            continue
         info = json.loads(meta.read_text())
         out[(info["scenario"], meta.parent.parent.name, info["config"]["mode"])] = meta.parent
     return out

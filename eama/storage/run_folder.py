@@ -150,21 +150,28 @@ def remove_temp_files(run_dir: Path) -> None:
               f"{[str(f.relative_to(run_dir)) for f in stale]}", file=sys.stderr)
 
 
+SUMMARY_PATHS = ("run_dir", "checkpoint", "metrics", "curves", "strip", "video")  # summary.json's path entries
+
+
 def relocate_summary(summary: dict, run_dir: Path) -> dict:
-    """A summary read from `run_dir` with the paths it recorded under its old folder (summary.json stores
-    absolute paths; a copied or moved run would name where it was trained) rebased onto `run_dir`."""
+    """A summary read from `run_dir` with the paths it recorded under its old folder (a training stores
+    absolute paths; a copied or moved run would name where it was trained) rebased onto `run_dir`; an
+    exported one's paths, relative to its folder (eama/studies/portable.py), joined onto it."""
     old = summary.get("run_dir")
     if not isinstance(old, str) or Path(old) == Path(run_dir):
         return summary
     new = str(run_dir)
+    relative = not Path(old).is_absolute()
 
-    def rebase(v):
+    def rebase(v, key=None):
         if isinstance(v, str) and (v == old or v.startswith(old + "/")):
             return new + v[len(old):]
+        if isinstance(v, str) and relative and key in SUMMARY_PATHS and not Path(v).is_absolute():
+            return str(Path(new) / v) if v != "." else new
         if isinstance(v, dict):
-            return {k: rebase(x) for k, x in v.items()}
+            return {k: rebase(x, k) for k, x in v.items()}
         if isinstance(v, list):
-            return [rebase(x) for x in v]
+            return [rebase(x, key) for x in v]
         return v
 
     return rebase(summary)

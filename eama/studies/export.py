@@ -1,20 +1,27 @@
 """Copy what the report and cross-play need into a folder meant for git, for `python -m eama.results`
-(eama/results.py): per finished run its config, metrics, summary, provenance, curves and episode
-strip, and its final team weights without the optimiser states;
-per study its study.json. Unfinished runs are listed, not copied; a run exported before is exported
-again over its old copy (a run's folder is its identity), and one whose summary.json changed (it was
-trained again) is listed as replaced (git keeps the old one).
+(eama/results.py): per finished run its config, metrics (wide and gzip'd, eama/storage/metrics_compact.py),
+summary, provenance, curves and episode strip (as 256-colour PNGs, eama/utils/images.py), and, for the
+runs `weights` names, its final team weights without the optimiser states; per study its study.json;
+the attribution outputs under <root>/attribution/. Unfinished runs are listed, not copied; a run exported
+before is exported again over its old copy (a run's folder is its identity), and one whose summary.json
+changed (it was trained again) is listed as replaced (git keeps the old one). Every path an exported
+file names is relative to its folder, and names only what was exported (eama/studies/portable.py).
 
-`--unfinished` also copies each unfinished run that has a checkpoint, whole (its checkpoint keeps the
+`weights`: "none" (the default: a 33-run campaign stays a few MB, docs/results.md), "all", or run names
+(`mat-cur_vs_mat-cur-s0`, in every scenario's pool, or `runs/3a2b/mat-cur_vs_mat-cur-s0`): the runs
+that docs or tests re-evaluate. An export that keeps no weights of a run removes the weights an earlier
+export left there (listed as "weights_removed"; git keeps them).
+
+`unfinished` also copies each unfinished run that has a checkpoint, whole (its checkpoint keeps the
 optimiser states: it is resume state), so that a campaign on a machine that does not last (a session,
 a preemptible node) goes on elsewhere: copy the exported runs back into a pool and re-run the sweep
-command, which resumes them. Exported again once finished, the run's copy is replaced by its results
-(weights only). An unfinished run never overwrites a finished export, nor an unfinished one at a
-later epoch (resumed elsewhere and exported from there).
-
+command, which resumes them. Exported again once finished, the run's copy is replaced by its results.
+An unfinished run never overwrites a finished export, nor an unfinished one at a later epoch (resumed
+elsewhere and exported from there).
 """
 from __future__ import annotations
 
+import json
 import shutil
 import sys
 import tempfile
@@ -25,21 +32,20 @@ import torch
 from eama.storage.checkpoint import read_file
 from eama.storage.metrics_log import COMPACT, read_metrics, write_compact
 from eama.studies.folders import is_finished
+from eama.studies.portable import portable_json, relative_to_folder, run_bases
+from eama.utils.images import small_png
 
-RUN_FILES = ("config.json", "metrics.csv", "summary.json", "provenance.json", "curves.png", "episode_strip.png")
+FIGURES = ("curves.png", "episode_strip.png")
+JSON_FILES = ("config.json", "provenance.json", "summary.json")  # last: their paths name what was exported
 DROPPED = ("optimizer_state",)  # resume state, not results; the rest of a team entry is kept
+CHECKPOINT = Path("checkpoints") / "last.pt"
 
 
 def finished(run: Path) -> bool:
-    return is_finished(run) and (run / "checkpoints" / "last.pt").is_file()
+    return is_finished(run) and (run / CHECKPOINT).is_file()
 
 
-def export_weights(src: Path, dest: Path) -> None:
-    """The checkpoint without optimiser states (it still loads for evaluate / cross-play / attribution)."""
-    ck = read_file(src)
-    for entry in ck.get("teams", {}).values():
-        for key in DROPPED:
-            entry.pop(key, None)
+def _save(ck: dict, dest: Path) -> None:
     dest.parent.mkdir(parents=True, exist_ok=True)
     # Through a path named as the target, not atomic_file's handle: torch names the archive inside after the
     # file ("last/"), so an export of unchanged weights stays byte-identical to the committed one. A temp
@@ -52,76 +58,185 @@ def export_weights(src: Path, dest: Path) -> None:
         shutil.rmtree(tmp_dir, ignore_errors=True)
 
 
+def portable_checkpoint(ck: dict, run: Path, target: Path) -> dict:
+    """The checkpoint's recorded run folder (its run_dir and its config's) relative to the exported run
+    folder `target`: "." (resuming takes the folder from where the file lies, never from these)."""
+    bases = run_bases(run, ck) + run_bases(run, ck.get("config") or {})
+    out = dict(ck)
+    out["config"] = relative_to_folder(ck.get("config") or {}, bases, target)
+    if "run_dir" in ck:
+        out["run_dir"] = relative_to_folder(ck["run_dir"], bases, target)
+    return out
+
+
+def export_weights(src: Path, dest: Path, run: Path | None = None) -> None:
+    """The checkpoint without optimiser states (it still loads for evaluate / cross-play / attribution),
+    its paths relative to the exported run folder (dest's run folder)."""
+    ck = read_file(src)
+    for entry in ck.get("teams", {}).values():
+        for key in DROPPED:
+            entry.pop(key, None)
+    _save(portable_checkpoint(ck, run or src.parent.parent, dest.parent.parent), dest)
+
+
+def export_resume_state(src: Path, dest: Path, run: Path) -> None:
+    """The whole checkpoint of an unfinished run (optimiser states, counters, RNG: what resuming needs),
+    only its recorded paths made relative (portable_checkpoint)."""
+    _save(portable_checkpoint(read_file(src), run, dest.parent.parent), dest)
+
+
 def checkpoint_epoch(path: Path) -> int:
     return int(read_file(path)["counters"]["epoch"])
 
 
 def copy_run_files(run: Path, target: Path, compact: bool = False) -> None:
     """The run's files; with `compact` (a finished run) metrics.csv goes as metrics.csv.gz (an unfinished
-    one keeps its metrics.csv: resuming appends to it)."""
+    one keeps its metrics.csv: resuming appends to it) and figures as palette PNGs. The JSON files last,
+    their paths made relative to `target` once what they name is there."""
     target.mkdir(parents=True, exist_ok=True)
-    for name in RUN_FILES:
-        if not (run / name).is_file():
-            continue
-        if compact and name == "metrics.csv":
-            write_compact(run / name, target / COMPACT)
-            (target / name).unlink(missing_ok=True)  # an earlier export's raw file: one format per run
+    if (run / "metrics.csv").is_file():
+        if compact:
+            write_compact(run / "metrics.csv", target / COMPACT)
+            (target / "metrics.csv").unlink(missing_ok=True)  # an earlier export's raw file: one format per run
         else:
-            shutil.copy2(run / name, target / name)
+            shutil.copy2(run / "metrics.csv", target / "metrics.csv")
+    for name in FIGURES:
+        if (run / name).is_file():
+            small_png(run / name, target / name) if compact else shutil.copy2(run / name, target / name)
+    recorded = _recorded(run)
+    for name in JSON_FILES:
+        if (run / name).is_file():
+            portable_json(run / name, target / name, run, recorded)
 
 
-def export(root: str | Path, dest: str | Path, unfinished: bool = False) -> dict[str, list[str]]:
-    """Copy the finished runs of every scenario pool under `root` (root/runs/<scenario>/<run>) and every
-    study's study.json to `dest`, keeping the layout; with `unfinished`, also each unfinished run that has
-    a checkpoint, whole. Returns {"exported", "unfinished", "replaced", "in_flight"}: lists of run paths
-    relative to `root` ("in_flight": the unfinished runs copied; "behind": unfinished runs not copied
-    because `dest` holds a later checkpoint of them, e.g. exported from the machine that resumed them;
-    "broken": finished runs not exported because their metrics.csv holds a damaged row, named on stderr)."""
-    root, dest = Path(root), Path(dest)
-    if dest.resolve() == root.resolve() or root.resolve() in dest.resolve().parents:
-        raise ValueError(f"exporting {str(root)!r} into {str(dest)!r} would write into its own source; pick a "
-                         "destination outside it (e.g. results/<campaign>)")
+def _recorded(run: Path) -> dict:
+    """The run folder as the run recorded it (summary.json's run_dir, else config.json's)."""
+    for name in ("summary.json", "config.json"):
+        try:
+            doc = json.loads((run / name).read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(doc, dict) and isinstance(doc.get("run_dir"), str):
+            return doc
+    return {}
+
+
+def weights_wanted(weights: list[str] | str, runs: list[str]) -> set[str]:
+    """The runs (paths relative to the root, runs/<scenario>/<name>) whose weights are exported; ValueError
+    naming a given name that is no run."""
+    items = [weights] if isinstance(weights, str) else list(weights)
+    if items in ([], ["none"]):
+        return set()
+    if items == ["all"]:
+        return set(runs)
+    keep = {r for r in runs if any(w in (r, Path(r).name, str(Path(*Path(r).parts[1:]))) for w in items)}
+    unknown = [w for w in items if not any(w in (r, Path(r).name, str(Path(*Path(r).parts[1:]))) for r in runs)]
+    if unknown:
+        raise ValueError(f"weights={','.join(items)}: {unknown} name no run of this root; give none, all, or run names "
+                         f"(e.g. {Path(runs[0]).name if runs else 'mat-cur_vs_mat-cur-s0'})")
+    return keep
+
+
+def _identity(summary_file: Path) -> object:
+    """What a finished training produced, paths aside (they differ between a run and its export): a run
+    trained again has other counters (wall time) or evaluations."""
+    try:
+        doc = json.loads(summary_file.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(doc, dict):
+        return doc
+    phases = doc.get("phases")
+    if isinstance(phases, list):
+        phases = [(p.get("name"), p.get("eval")) if isinstance(p, dict) else p for p in phases]
+    return doc.get("counters"), doc.get("code"), phases
+
+
+def _set_weights(run: Path, target: Path, rel: str, keep: bool, out: dict[str, list[str]]) -> None:
+    """The exported weights of a finished run: written when `keep`, else removed where an earlier export
+    (or an in-flight copy) left them."""
+    there = target / CHECKPOINT
+    if keep:
+        export_weights(run / CHECKPOINT, there, run)
+    elif there.is_file():
+        there.unlink()
+        out["weights_removed"].append(rel)
+        if not any(there.parent.iterdir()):
+            there.parent.rmdir()
+
+
+def _export_finished(run: Path, target: Path, rel: str, keep: bool, out: dict[str, list[str]]) -> None:
+    try:  # a damaged row is named here as status and resume name it, and the run is not exported
+        read_metrics(run)
+    except (OSError, ValueError) as err:
+        print(f"eama.results: not exported: {err}", file=sys.stderr)
+        out["broken"].append(rel)
+        return
+    if (target / "summary.json").is_file() and _identity(target / "summary.json") != _identity(run / "summary.json"):
+        out["replaced"].append(rel)
+    target.mkdir(parents=True, exist_ok=True)
+    _set_weights(run, target, rel, keep, out)  # before summary.json, which names them if they are there
+    copy_run_files(run, target, compact=True)
+    out["exported"].append(rel)
+
+
+def _export_unfinished(run: Path, target: Path, rel: str, out: dict[str, list[str]]) -> None:
+    """An unfinished run with a checkpoint, whole, unless `target` holds its results or a later checkpoint."""
+    ckpt = run / CHECKPOINT
+    if not ckpt.is_file() or (target / "summary.json").is_file():
+        return
+    there = target / CHECKPOINT
+    if there.is_file() and checkpoint_epoch(there) > checkpoint_epoch(ckpt):
+        out["behind"].append(rel)  # resumed elsewhere and exported from there: keep that
+        return
+    ck = portable_checkpoint(read_file(ckpt), run, target)  # read first: the metrics copied after it
+    # cannot end short of its epoch (the resume drops rows past the checkpoint, it cannot restore missing ones)
+    copy_run_files(run, target)
+    _save(ck, there)
+    out["in_flight"].append(rel)
+
+
+def pool_runs(root: Path) -> list[Path]:
+    """The run folders of every scenario pool under `root` (root/runs/<scenario>/<run>)."""
     pools = sorted(p for p in (root / "runs").glob("*") if p.is_dir()) if (root / "runs").is_dir() else []
     if not pools:
         raise SystemExit(f"eama.results: {str(root)!r} holds no run pool (expected {root}/runs/<scenario>/<run>/)")
-    out: dict[str, list[str]] = {"exported": [], "unfinished": [], "replaced": [], "in_flight": [], "behind": [],
-                                 "broken": []}
-    for pool in pools:
-        for run in sorted(p for p in pool.iterdir() if p.is_dir() and not p.name.startswith(".")):
-            rel = run.relative_to(root)
-            target = dest / rel
-            if not finished(run):
-                out["unfinished"].append(str(rel))
-                ckpt = run / "checkpoints" / "last.pt"
-                if unfinished and ckpt.is_file() and not (target / "summary.json").is_file():
-                    there = target / "checkpoints" / "last.pt"
-                    if there.is_file() and checkpoint_epoch(there) > checkpoint_epoch(ckpt):
-                        out["behind"].append(str(rel))  # resumed elsewhere and exported from there: keep that
-                        continue
-                    (target / "checkpoints").mkdir(parents=True, exist_ok=True)
-                    tmp = target / "checkpoints" / ".last.pt.tmp"
-                    shutil.copy2(ckpt, tmp)  # whole: the optimiser states are what resuming needs
-                    # The metrics after the checkpoint: copied before it, they could end short of its epoch
-                    # (the resume drops rows past the checkpoint, it cannot restore missing ones).
-                    copy_run_files(run, target)
-                    tmp.replace(there)
-                    out["in_flight"].append(str(rel))
-                continue
-            try:  # a damaged row is named here as status and resume name it, and the run is not exported
-                read_metrics(run)
-            except (OSError, ValueError) as err:
-                print(f"eama.results: not exported: {err}", file=sys.stderr)
-                out["broken"].append(str(rel))
-                continue
-            if (target / "summary.json").is_file() and (target / "summary.json").read_bytes() != (run / "summary.json").read_bytes():
-                out["replaced"].append(str(rel))
-            copy_run_files(run, target, compact=True)
-            export_weights(run / "checkpoints" / "last.pt", target / "checkpoints" / "last.pt")
-            out["exported"].append(str(rel))
+    return [run for pool in pools for run in sorted(p for p in pool.iterdir() if p.is_dir() and not p.name.startswith("."))]
+
+
+def export(root: str | Path, dest: str | Path, unfinished: bool = False,
+           weights: list[str] | str = "none") -> dict[str, list[str]]:
+    """Copy the finished runs of every scenario pool under `root` (root/runs/<scenario>/<run>), every
+    study's study.json and the attribution outputs to `dest`, keeping the layout; `weights` of the runs
+    it names (module doc); with `unfinished`, also each unfinished run that has a checkpoint, whole.
+    Returns lists of run paths relative to `root`: "exported", "unfinished", "replaced", "in_flight" (the
+    unfinished runs copied), "behind" (unfinished runs not copied because `dest` holds a later checkpoint
+    of them, e.g. exported from the machine that resumed them), "broken" (finished runs not exported
+    because their metrics.csv holds a damaged row, named on stderr), "weights_removed" (weights an
+    earlier export left, removed as `weights` names them no more) and "attribution" (the output folders)."""
+    root, dest = Path(root), Path(dest)
+    if dest.resolve() == root.resolve() or root.resolve() in dest.resolve().parents:
+        raise ValueError(f"exporting {str(root)!r} into {str(dest)!r} would write into its own source; pick a "
+                         "destination outside it (e.g. experiments/<campaign>)")
+    runs = pool_runs(root)
+    keep = weights_wanted(weights, [str(r.relative_to(root)) for r in runs])
+    out: dict[str, list[str]] = {k: [] for k in ("exported", "unfinished", "replaced", "in_flight", "behind", "broken",
+                                                 "weights_removed", "attribution")}
+    for run in runs:
+        rel = str(run.relative_to(root))
+        if finished(run):
+            _export_finished(run, dest / rel, rel, rel in keep, out)
+            continue
+        out["unfinished"].append(rel)
+        if unfinished:
+            _export_unfinished(run, dest / rel, rel, out)
     for study in sorted(root.glob("*/*/study.json")):
         rel = study.relative_to(root)
-        if rel.parts[0] in ("runs", ".hydra"):
+        if rel.parts[0] in ("runs", ".hydra", "attribution"):
             continue
         (dest / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(study, dest / rel)
+    from eama.studies.attribution_export import export_attribution
+
+    out["attribution"] = export_attribution(root, dest)
     return out

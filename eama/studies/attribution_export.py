@@ -1,0 +1,82 @@
+"""The attribution outputs of a study root (<root>/attribution/<run>/<mode>/, from `python -m eama.attribute`)
+copied into an export (eama/studies/export.py), as portable as its runs.
+
+`eama.attribute` records its output folder and the checkpoint it read (meta.json, and the same meta inside
+the .npz). In the export the output folder is "." and the checkpoint is the path, relative to the output
+folder, of the attributed run's exported weights, or null when its weights were not exported (the run is
+the folder's name, attribution/<run>/); figures go as palette PNGs (eama/utils/images.py). The arrays are
+copied as they are.
+"""
+from __future__ import annotations
+
+import io
+import json
+import os
+import shutil
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from eama.studies.portable import relative_to_folder
+from eama.utils.images import small_png
+
+ZIP_TIME = (1980, 1, 1, 0, 0, 0)  # a fixed timestamp: an unchanged output exports to the same bytes
+
+
+def portable_meta(meta: dict[str, Any], src: Path, target: Path, dest: Path) -> dict[str, Any]:
+    """`meta` with its output folder "." and its checkpoint the exported run's weights (or null)."""
+    cfg = dict(meta.get("config") or {})
+    bases = [cfg.get("out"), str(src), str(src.resolve())]
+    out = relative_to_folder(meta, [b for b in bases if isinstance(b, str)], target)
+    run = src.parent.name
+    weights = sorted(dest.glob(f"runs/*/{run}/checkpoints/last.pt"))
+    checkpoint = os.path.relpath(weights[0], target) if len(weights) == 1 else None
+    out["checkpoint_path"] = checkpoint
+    out["config"] = {**(out.get("config") or {}), "checkpoint": checkpoint, "out": "."}
+    return out
+
+
+def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """An .npz (compressed) of `arrays`, reproducible: entries in the given order, one fixed timestamp."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z:
+        for key, arr in arrays.items():
+            buf = io.BytesIO()
+            np.lib.format.write_array(buf, np.asanyarray(arr), allow_pickle=False)
+            info = zipfile.ZipInfo(f"{key}.npy", date_time=ZIP_TIME)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            z.writestr(info, buf.getvalue())
+    tmp.replace(path)
+
+
+def export_output(src: Path, target: Path, dest: Path) -> None:
+    """One output folder `src` to `target` (under the export `dest`)."""
+    target.mkdir(parents=True, exist_ok=True)
+    meta = portable_meta(json.loads((src / "meta.json").read_text()), src, target, dest)
+    for f in sorted(p for p in src.iterdir() if p.is_file() and not p.name.startswith(".")):
+        if f.suffix == ".png":
+            small_png(f, target / f.name)
+        elif f.suffix == ".npz":
+            with np.load(f, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+            if "meta" in arrays:  # the copy eama.attribute keeps inside (eama/attribution/runner.py save_npz)
+                arrays["meta"] = np.array(json.dumps(portable_meta(json.loads(str(arrays["meta"])), src, target, dest)))
+            write_npz(target / f.name, arrays)
+        elif f.name != "meta.json":
+            shutil.copy2(f, target / f.name)
+    (target / "meta.json").write_text(json.dumps(meta, indent=1))
+
+
+def export_attribution(root: Path, dest: Path) -> list[str]:
+    """Every <root>/attribution/<run>/<mode>/ holding a meta.json, exported; their paths relative to `root`."""
+    out = []
+    for meta in sorted(Path(root).glob("attribution/*/*/meta.json")):
+        rel = meta.parent.relative_to(root)
+        export_output(meta.parent, Path(dest) / rel, Path(dest))
+        out.append(str(rel))
+    return out
+
+
+__all__ = ["export_attribution", "export_output", "portable_meta", "write_npz"]

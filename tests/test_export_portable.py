@@ -1,0 +1,219 @@
+"""Exports carry no machine's paths and name only files they hold (eama/studies/export.py, portable.py):
+checked on a hand-built study root, and on every results file this repository tracks."""
+import gzip
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from eama.schema.config import Config
+from eama.studies.portable import absolute_paths, is_absolute_path
+
+ROOT = Path(__file__).resolve().parent.parent
+# A file name as a path entry names one (summary.json's checkpoint, metrics, curves, video; meta.json's checkpoint).
+NAMES_A_FILE = re.compile(r"(^\.$|\.(pt|csv|gz|png|mp4|gif|npz)$)")
+# An absolute path inside text (report.md, summary.txt, crossplay.csv, a metrics file): a POSIX root folder or a drive.
+TEXT_ABSOLUTE = re.compile(r"(?:^|[\s\"'(=\[`,:;])(/(?:work|home|tmp|root|Users|mnt|scratch|data|opt|srv|var|media)/"
+                           r"|[A-Za-z]:[\\/][\w.-])", re.M)
+
+
+def absolute_in_file(path: Path) -> list[str]:
+    """Where `path` (a results file of any kind this project writes) holds an absolute path."""
+    suffix = path.suffix
+    if suffix == ".png":
+        return []
+    if suffix == ".pt":
+        from eama.storage.checkpoint import read_file
+
+        return absolute_paths(read_file(path))
+    if suffix == ".npz":
+        with np.load(path, allow_pickle=False) as z:
+            return absolute_paths(json.loads(str(z["meta"]))) if "meta" in z.files else []
+    text = gzip.decompress(path.read_bytes()).decode() if suffix == ".gz" else path.read_text(errors="replace")
+    if suffix == ".json":
+        return absolute_paths(json.loads(text))
+    return [m.group(0).strip() for m in TEXT_ABSOLUTE.finditer(text)]
+
+
+def named_files(folder: Path) -> list[tuple[Path, str]]:
+    """(JSON file, value) for every string in the JSON files under `folder` that names a file or folder."""
+    out = []
+
+    def walk(v, f):
+        if isinstance(v, dict):
+            [walk(x, f) for x in v.values()]
+        elif isinstance(v, list):
+            [walk(x, f) for x in v]
+        elif isinstance(v, str) and NAMES_A_FILE.search(v):
+            out.append((f, v))
+
+    for f in sorted(folder.rglob("*.json")):
+        walk(json.loads(f.read_text()), f)
+    return out
+
+
+# ------------------------------------------------------------------ a hand-built study root
+def _figure(path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(3, 2), dpi=80)
+    x = np.linspace(0, 6, 200)
+    for k in range(4):
+        ax.plot(x, np.sin(x + k), label=f"curve {k}")
+    ax.legend(fontsize=6)
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _checkpoint(run: Path, cfg: Config) -> None:
+    team = {"arch": "mlp", "model_kwargs": {}, "model_state": {"w": torch.arange(3.0)},
+            "init_model_state": {"w": torch.zeros(3)}, "optimizer_state": {"state": {}, "param_groups": [{"lr": 1e-3}]}}
+    ck = {"format": "eama-checkpoint-v1", "scenario": "3a2b", "num_ants": 3, "num_bugs": 2, "config": cfg.to_dict(),
+          "teams": {"ants": dict(team), "bugs": dict(team)}, "counters": {"epoch": 4, "frames": 256},
+          "rng": {"torch": torch.zeros(4, dtype=torch.uint8)}, "run_dir": str(run)}
+    torch.save(ck, run / "checkpoints" / "last.pt")
+
+
+def make_run(root: Path, name: str, finished: bool = True) -> Path:
+    """A run as a study trains it: every recorded path absolute, under the pool folder."""
+    run = root / "runs" / "3a2b" / name
+    (run / "checkpoints").mkdir(parents=True)
+    cfg = Config()
+    cfg.run_dir = str(run)
+    (run / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1))
+    (run / "provenance.json").write_text(json.dumps({"sessions": [{"commit": "abc", "host": "vm", "cores": 2}]}))
+    rows = ["epoch,frames,phase,name,value"] + [f"{e},{64 * e},stage1,collection/ants_win_rate,{e / 10}" for e in (1, 2)]
+    (run / "metrics.csv").write_text("\r\n".join(rows) + "\r\n")
+    _checkpoint(run, cfg)
+    if finished:
+        _figure(run / "curves.png")
+        _figure(run / "episode_strip.png")
+        ck = run / "checkpoints"
+        (run / "summary.json").write_text(json.dumps({
+            "run_dir": str(run), "phases": [{"name": p, "checkpoint": str(ck / f"{p}.pt"), "eval": {"eval/episodes": 2}}
+                                            for p in ("stage1", "stage2")],
+            "checkpoint": str(ck / "last.pt"), "metrics": str(run / "metrics.csv"), "counters": {"epoch": 4},
+            "curves": str(run / "curves.png"),
+            "video": {"strip": str(run / "episode_strip.png"), "video": str(run / "episode.mp4")},
+            "code": {"commit": "abc", "dirty": True, "changes": ["?? chain.log"]}}, indent=1))
+    return run
+
+
+def make_attribution(root: Path, run: Path) -> Path:
+    out = root / "attribution" / run.name / "aggregate"
+    out.mkdir(parents=True)
+    meta = {"config": {"checkpoint": str(run / "checkpoints" / "last.pt"), "mode": "aggregate", "out": str(out)},
+            "checkpoint_path": str(run / "checkpoints" / "last.pt"), "scenario": "3a2b", "num_ants": 3, "num_bugs": 2}
+    (out / "meta.json").write_text(json.dumps(meta))
+    np.savez_compressed(out / "attribution_aggregate.npz", stage1=np.arange(6.0).reshape(2, 3),
+                        meta=np.array(json.dumps(meta)))
+    (out / "summary.txt").write_text("Ant0: Stage 1 top w_11\n")
+    _figure(out / "stage1.png")
+    return out
+
+
+@pytest.fixture
+def root(tmp_path):
+    root = tmp_path / "studies"
+    done = make_run(root, "mat-cur_vs_mat-cur-s0")
+    make_run(root, "mlp-cur_vs_mat-cur-s0")
+    make_run(root, "mat-cur_vs_mat-cur-s1", finished=False)
+    make_attribution(root, done)
+    return root
+
+
+def test_an_export_names_only_files_it_holds_and_no_machines_folder(root, tmp_path):
+    from eama.studies.export import export
+
+    dest = tmp_path / "export"
+    out = export(root, dest, unfinished=True, weights=["mat-cur_vs_mat-cur-s0"])
+    assert out["exported"] == ["runs/3a2b/mat-cur_vs_mat-cur-s0", "runs/3a2b/mlp-cur_vs_mat-cur-s0"]
+    assert out["in_flight"] == ["runs/3a2b/mat-cur_vs_mat-cur-s1"] and out["attribution"] == [
+        "attribution/mat-cur_vs_mat-cur-s0/aggregate"]
+    files = sorted(p for p in dest.rglob("*") if p.is_file())
+    assert [str(p.relative_to(dest)) for p in files if absolute_in_file(p)] == []
+    assert named_files(dest) and [(str(f.relative_to(dest)), v) for f, v in named_files(dest)
+                                  if not (f.parent / v).exists()] == []
+    kept, plain = dest / out["exported"][0], dest / out["exported"][1]
+    s = json.loads((kept / "summary.json").read_text())
+    # by hand: the folder itself ".", what was exported by its relative path, what was not (the stage
+    # checkpoints, the video) null; the training's own record (its dirty tree's changes) as it was
+    assert (s["run_dir"], s["checkpoint"], s["metrics"], s["curves"]) == (".", "checkpoints/last.pt", "metrics.csv.gz",
+                                                                          "curves.png")
+    assert s["video"] == {"strip": "episode_strip.png", "video": None} and [p["checkpoint"] for p in s["phases"]] == [None, None]
+    assert s["code"]["changes"] == ["?? chain.log"] and s["phases"][0]["eval"] == {"eval/episodes": 2}
+    assert json.loads((plain / "summary.json").read_text())["checkpoint"] is None and not (plain / "checkpoints").exists()
+    assert json.loads((kept / "config.json").read_text())["run_dir"] == "."
+    ck = torch.load(kept / "checkpoints" / "last.pt", weights_only=True)
+    assert ck["run_dir"] == ck["config"]["run_dir"] == "." and all("optimizer_state" not in e for e in ck["teams"].values())
+    whole = torch.load(dest / out["in_flight"][0] / "checkpoints" / "last.pt", weights_only=True)
+    assert whole["run_dir"] == "." and all("optimizer_state" in e for e in whole["teams"].values())  # resume state
+    assert (dest / out["in_flight"][0] / "metrics.csv").read_bytes() == (root / out["in_flight"][0] / "metrics.csv").read_bytes()
+    # the attribution: its folder ".", the checkpoint the exported weights, relative to it; the arrays as they were
+    att = dest / out["attribution"][0]
+    meta = json.loads((att / "meta.json").read_text())
+    assert meta["config"]["out"] == "." and meta["checkpoint_path"] == meta["config"]["checkpoint"] == \
+        "../../../runs/3a2b/mat-cur_vs_mat-cur-s0/checkpoints/last.pt"
+    with np.load(att / "attribution_aggregate.npz") as z:
+        assert np.array_equal(z["stage1"], np.arange(6.0).reshape(2, 3)) and json.loads(str(z["meta"])) == meta
+    from eama.analysis.attribution_claims import find_outputs
+
+    assert find_outputs(dest) == {("3a2b", "mat-cur_vs_mat-cur-s0", "aggregate"): att}
+
+
+def test_export_figures_are_palette_pngs_that_look_the_same(root, tmp_path):
+    from PIL import Image
+
+    from eama.studies.export import export
+
+    export(root, tmp_path / "export")
+    src = root / "runs" / "3a2b" / "mat-cur_vs_mat-cur-s0" / "curves.png"
+    there = tmp_path / "export" / "runs" / "3a2b" / "mat-cur_vs_mat-cur-s0" / "curves.png"
+    assert there.stat().st_size < src.stat().st_size
+    with Image.open(src) as a, Image.open(there) as b:
+        assert b.mode == "P" and a.size == b.size
+        diff = np.abs(np.asarray(a.convert("RGB"), dtype=float) - np.asarray(b.convert("RGB"), dtype=float))
+    assert diff.mean() < 2.0  # of 255: no visible change
+    first = there.read_bytes()
+    export(root, tmp_path / "export")
+    assert there.read_bytes() == first  # the same source, the same bytes: git sees no change
+
+
+def test_weights_go_only_where_asked_and_an_earlier_exports_weights_are_removed_and_listed(root, tmp_path):
+    from eama.studies.export import export
+
+    dest = tmp_path / "export"
+    assert export(root, dest)["weights_removed"] == []  # default: none
+    assert not list(dest.glob("runs/*/*/checkpoints/last.pt"))
+    out = export(root, dest, weights="all")
+    assert sorted(p.parts[-3] for p in dest.glob("runs/*/*/checkpoints/last.pt")) == [
+        "mat-cur_vs_mat-cur-s0", "mlp-cur_vs_mat-cur-s0"] and out["weights_removed"] == []
+    out = export(root, dest, weights=["runs/3a2b/mlp-cur_vs_mat-cur-s0"])
+    assert out["weights_removed"] == ["runs/3a2b/mat-cur_vs_mat-cur-s0"]
+    assert json.loads((dest / "runs/3a2b/mat-cur_vs_mat-cur-s0/summary.json").read_text())["checkpoint"] is None
+    with pytest.raises(ValueError, match=r"weights=mat-cur_vs_mlp-cur-s9: \['mat-cur_vs_mlp-cur-s9'\] name no run"):
+        export(root, dest, weights=["mat-cur_vs_mlp-cur-s9"])
+
+
+def test_an_export_copied_back_reads_its_paths_from_where_it_lies(root, tmp_path):
+    """A finished export copied into a study root (to continue a campaign): the summary it hands on names
+    the files where they lie now."""
+    from eama.storage.run_folder import relocate_summary
+    from eama.studies.export import export
+
+    export(root, tmp_path / "export", weights="all")
+    run = tmp_path / "export" / "runs" / "3a2b" / "mat-cur_vs_mat-cur-s0"
+    s = relocate_summary(json.loads((run / "summary.json").read_text()), run)
+    assert s["run_dir"] == str(run) and s["checkpoint"] == str(run / "checkpoints" / "last.pt")
+    assert s["video"] == {"strip": str(run / "episode_strip.png"), "video": None}
+
+
+def test_is_absolute_path_knows_posix_roots_drives_and_shares():
+    assert all(is_absolute_path(s) for s in ("/work/x", "/tmp", "C:\\runs\\x", "d:/x", "\\\\host\\share"))
+    assert not any(is_absolute_path(s) for s in (".", "runs/x", "checkpoints/last.pt", "collection/ants/reward", "/ ", ""))

@@ -3,6 +3,7 @@ checked on a hand-built study root, and on every results file this repository tr
 import gzip
 import json
 import re
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -155,13 +156,15 @@ def test_an_export_names_only_files_it_holds_and_no_machines_folder(root, tmp_pa
     whole = torch.load(dest / out["in_flight"][0] / "checkpoints" / "last.pt", weights_only=True)
     assert whole["run_dir"] == "." and all("optimizer_state" in e for e in whole["teams"].values())  # resume state
     assert (dest / out["in_flight"][0] / "metrics.csv").read_bytes() == (root / out["in_flight"][0] / "metrics.csv").read_bytes()
-    # the attribution: its folder ".", the checkpoint the exported weights, relative to it; the arrays as they were
+    # the attribution: its folder ".", the checkpoint the exported weights, relative to it; the arrays' values
+    # as they were, stored as float32 (and said)
     att = dest / out["attribution"][0]
     meta = json.loads((att / "meta.json").read_text())
     assert meta["config"]["out"] == "." and meta["checkpoint_path"] == meta["config"]["checkpoint"] == \
         "../../../runs/3a2b/mat-cur_vs_mat-cur-s0/checkpoints/last.pt"
     with np.load(att / "attribution_aggregate.npz") as z:
         assert np.array_equal(z["stage1"], np.arange(6.0).reshape(2, 3)) and json.loads(str(z["meta"])) == meta
+        assert z["stage1"].dtype == np.float32 and meta["stored_dtype"] == "float32"
     from eama.analysis.attribution_claims import find_outputs
 
     assert find_outputs(dest) == {("3a2b", "mat-cur_vs_mat-cur-s0", "aggregate"): att}
@@ -217,3 +220,28 @@ def test_an_export_copied_back_reads_its_paths_from_where_it_lies(root, tmp_path
 def test_is_absolute_path_knows_posix_roots_drives_and_shares():
     assert all(is_absolute_path(s) for s in ("/work/x", "/tmp", "C:\\runs\\x", "d:/x", "\\\\host\\share"))
     assert not any(is_absolute_path(s) for s in (".", "runs/x", "checkpoints/last.pt", "collection/ants/reward", "/ ", ""))
+
+
+# ------------------------------------------------------------------ what this repository tracks
+def _tracked(prefixes: tuple[str, ...]) -> list[Path]:
+    try:
+        out = subprocess.run(["git", "ls-files", "-z", *prefixes], cwd=ROOT, capture_output=True, check=True).stdout
+        return [ROOT / p for p in out.decode().split("\0") if p]
+    except (OSError, subprocess.CalledProcessError):  # not a git checkout: every file under them
+        return sorted(p for pre in prefixes for p in (ROOT / pre).rglob("*") if p.is_file())
+
+
+def test_no_committed_result_holds_an_absolute_path():
+    files = [p for p in _tracked(("experiments", "docs/results", "docs/results.md")) if p.is_file()]
+    assert files
+    bad = {str(p.relative_to(ROOT)): hits[:2] for p in files if (hits := absolute_in_file(p))}
+    shown = dict(list(bad.items())[:5])
+    assert bad == {}, f"{len(bad)} committed file(s) hold absolute paths (export them with eama.results), e.g. {shown}"
+
+
+def test_every_committed_export_names_only_files_it_holds():
+    tracked = set(_tracked(("experiments",)))
+    named = [(f, v) for f, v in named_files(ROOT / "experiments") if f in tracked]
+    assert named  # summaries name their metrics and figures
+    missing = [(str(f.relative_to(ROOT)), v) for f, v in named if not (f.parent / v).exists()]
+    assert missing == [], f"{len(missing)} path(s) name files that are not there, e.g. {missing[:5]}"

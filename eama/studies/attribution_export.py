@@ -4,8 +4,10 @@ copied into an export (eama/studies/export.py), as portable as its runs.
 `eama.attribute` records its output folder and the checkpoint it read (meta.json, and the same meta inside
 the .npz). In the export the output folder is "." and the checkpoint is the path, relative to the output
 folder, of the attributed run's exported weights, or null when its weights were not exported (the run is
-the folder's name, attribution/<run>/); figures go as palette PNGs (eama/utils/images.py). The arrays are
-copied as they are.
+the folder's name, attribution/<run>/); figures go as palette PNGs (eama/utils/images.py). Float arrays
+are stored as float32 (eama.attribute accumulates and writes float64): seven significant digits keep every
+ranking the claims read (eama/analysis/attribution_claims.py) and every figure, at three quarters of the
+bytes (the revision-1 campaign's four outputs: 4.9 -> 3.7 MB); meta says so ("stored_dtype").
 """
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ from eama.studies.portable import relative_to_folder
 from eama.utils.images import small_png
 
 ZIP_TIME = (1980, 1, 1, 0, 0, 0)  # a fixed timestamp: an unchanged output exports to the same bytes
+STORED = np.float32
 
 
 def portable_meta(meta: dict[str, Any], src: Path, target: Path, dest: Path) -> dict[str, Any]:
@@ -35,6 +38,7 @@ def portable_meta(meta: dict[str, Any], src: Path, target: Path, dest: Path) -> 
     checkpoint = os.path.relpath(weights[0], target) if len(weights) == 1 else None
     out["checkpoint_path"] = checkpoint
     out["config"] = {**(out.get("config") or {}), "checkpoint": checkpoint, "out": "."}
+    out["stored_dtype"] = np.dtype(STORED).name
     return out
 
 
@@ -60,7 +64,7 @@ def export_output(src: Path, target: Path, dest: Path) -> None:
             small_png(f, target / f.name)
         elif f.suffix == ".npz":
             with np.load(f, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
+                arrays = {k: z[k].astype(STORED) if z[k].dtype.kind == "f" else z[k] for k in z.files}
             if "meta" in arrays:  # the copy eama.attribute keeps inside (eama/attribution/runner.py save_npz)
                 arrays["meta"] = np.array(json.dumps(portable_meta(json.loads(str(arrays["meta"])), src, target, dest)))
             write_npz(target / f.name, arrays)

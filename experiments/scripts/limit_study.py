@@ -4,8 +4,9 @@
 
 Each row is one arena setting (a revision of a profile plus make_env overrides, and for two probe-only
 rows a change of the compiled model: limit impedance, limit margin); each is played by uniform random
-actions and by trained 3 vs 2 policies (the revision-1 campaign's seed-0 MAT vs MAT and MLP vs MLP, whose
-weights git history keeps: RESTORE below brings them back; and the paper profile's MAT run), and measured
+actions and by trained 3 vs 2 policies (the revision-1 campaign's seed-0 MAT vs MAT and MLP vs MLP, and
+the paper profile's MAT run, all trained in revision 1; their weights left the tree and git history keeps
+them: RESTORE below brings them back), and measured
 with eama.envs.limits.limit_excess: degrees past the limit, the share of agent-steps past 5% / 10% of a
 joint's half-range, the speed at which joints hit their
 limits, the deepest contact penetration, physics resets and env-steps/s (all settings in one process,
@@ -31,8 +32,9 @@ ROOT = Path(__file__).resolve().parents[2]
 TRAINED = {"MAT": ROOT / "experiments/laptop-r1/runs/3a2b/mat-cur_vs_mat-cur-s0/checkpoints/last.pt",
            "MLP": ROOT / "experiments/laptop-r1/runs/3a2b/mlp-cur_vs_mlp-cur-s0/checkpoints/last.pt"}
 PAPER_TRAINED = {"MAT": ROOT / "experiments/laptop-3a2b-paper/mat-cur_vs_mat-cur-s0/checkpoints/last.pt"}
-# The revision-1 campaign's weights left the tree (docs/results.md); from the repository root this brings them back.
-RESTORE = "git archive 6adfc39~1 results/laptop/runs | tar -x --strip-components=2 -C experiments/laptop-r1"
+# Their weights left the tree (docs/results.md); from the repository root this brings them back (untracked).
+RESTORE = "git restore --source=5656222 -- " + " ".join(str(p.relative_to(ROOT)) for p in (*TRAINED.values(),
+                                                                                           *PAPER_TRAINED.values()))
 
 
 def rate(dt: float, n: int) -> dict:

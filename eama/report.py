@@ -2,6 +2,7 @@
 
     python -m eama.report paths=studies/laptop                    # every study and scenario under a root
     python -m eama.report paths=studies/laptop/arch_ablation/3a2b,studies/laptop/arch_robustness/3a2b out=reports/arch
+    python -m eama.report paths=experiments/laptop-r2 baseline=experiments/laptop-r1 trend=experiments/laptop-r2-4x
 
 Writes into out= (default reports/<name of the first folder>):
 
@@ -10,10 +11,12 @@ Writes into out= (default reports/<name of the first folder>):
     stage2_win_rate_<scenario>.png  Figure 6 / 13 / 15 layout: the ants' training win rate over the stage-2 epochs
     claims_<scenario>.png           the claims as a picture: the values the paper's number accepts, eama's mean,
                                     95% interval and seeds
-    report.md                       the claims table (paper vs eama, agree / disagree / not comparable, compute),
-                                    final numbers per condition with deterministic evaluation (Wilson 95%),
-                                    formation metrics (docs/formation.md), unfinished runs
-    report.json                     the same numbers, machine-readable
+    trend_<scenario>.png            with trend=: each claim's number against frames per run beside the paper's
+    report.md                       the claims table (paper vs eama, the verdict over the whole 95% interval,
+                                    baseline='s numbers and trend='s budgets beside them, compute), final numbers
+                                    per condition with deterministic evaluation (Wilson 95%), formation metrics
+                                    (docs/formation.md), unfinished runs
+    report.json                     the same numbers, machine-readable (paths relative to out=)
 
 The stage-1 quantity is the stage-1 reward per agent and episode measured for every team
 (eama/evaluation/probes.py), so curriculum and non-curriculum ants are on one scale, as in the paper's figures;
@@ -25,32 +28,37 @@ from __future__ import annotations
 import sys
 
 from eama.analysis.data import ReportError
+from eama.analysis.markdown import table_verdict
 from eama.analysis.report import report
 from eama.studies.folders import StudyError
 from eama.utils.cli import STRINGS, parse_overrides
 
-DEFAULTS = {"paths": [], "out": "", "smooth": 0, "judge_any_budget": False}
+DEFAULTS = {"paths": [], "out": "", "smooth": 0, "judge_any_budget": False, "baseline": "", "trend": []}
 HELP = {"paths": "study folders (<root>/<study>/<scenario>), a study, or a study root (comma-separated)",
+        "baseline": "an earlier campaign's report (its folder, report folder or report.json): its numbers beside these",
+        "trend": "the same studies at other budgets (study roots or folders, comma-separated): each claim against frames",
         "out": "output folder (empty: reports/<name of the first folder>)",
         "smooth": "moving-average window in epochs (0: 2% of a window)",
         "judge_any_budget": "give agree/disagree even for runs at another budget than the paper's"}
 
 
 def main(argv: list[str] | None = None) -> dict:
-    args = parse_overrides(list(sys.argv[1:] if argv is None else argv), DEFAULTS, {"paths": STRINGS}, prog="eama.report",
-                           helps=HELP, doc=__doc__.split("\n\n")[0])
+    args = parse_overrides(list(sys.argv[1:] if argv is None else argv), DEFAULTS, {"paths": STRINGS, "trend": STRINGS},
+                           prog="eama.report", helps=HELP, doc=__doc__.split("\n\n")[0])
     if not args["paths"]:
         raise SystemExit("eama.report: give paths=<study folders or a study root>, e.g. paths=studies/laptop")
     if args["smooth"] < 0:
         raise SystemExit(f"eama.report: smooth={args['smooth']} must be >= 0 (0: the default window)")
     try:
-        doc = report(args["paths"], args["out"] or None, args["judge_any_budget"], args["smooth"] or None)
+        doc = report(args["paths"], args["out"] or None, args["judge_any_budget"], args["smooth"] or None,
+                     baseline=args["baseline"] or None, trend=args["trend"])
     except (ReportError, StudyError) as err:
         raise SystemExit(f"eama.report: {err}") from None
     for k, v in doc["files"].items():
         print(f"{k:16s} {v}")
-    verdicts = [c["verdict"] for c in doc["claims"]]
-    print(f"claims: {len(verdicts)} ({', '.join(f'{v} {verdicts.count(v)}' for v in sorted(set(verdicts)))})")
+    verdicts = [table_verdict(c) for c in doc["claims"]]
+    print(f"claims: {len(verdicts)} ({', '.join(f'{v} {verdicts.count(v)}' for v in sorted(set(verdicts)))}; the verdict "
+          f"over the whole interval)" + (f"; {len(doc['unfinished'])} unfinished run(s) listed" if doc["unfinished"] else ""))
     return doc
 
 

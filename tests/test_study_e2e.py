@@ -421,8 +421,7 @@ def test_a_campaign_in_progress_reports_what_has_run(campaign, tmp_path):
     assert "## Studies with no finished run yet (left out)\n\n- curriculum_ablation/2a1b" in md
     cpu_h = sum(sum(v for _, v in read_metrics(r)["time/cpu_s"]) for r in root.glob("runs/2a1b/*-s0")
                 if r != old_run and (r / "summary.json").is_file())
-    assert "4 finished runs" in md and (f"{cpu_h:.0f} CPU-s: {cpu_h:.0f} CPU-s measured (process CPU time logged per epoch, "
-                                        "3 runs); 1 run(s) of unknown cores not counted.") in md
+    assert "4 finished runs" in md and f"{cpu_h:.0f} CPU-s measured (3 runs); 1 run(s) of unknown cores not counted." in md
     with pytest.raises(NoRunsYet, match="curriculum_ablation/2a1b' has no runs yet"):
         report([later], tmp_path / "rep2")
     # Its first run starts (logged to epoch 1, no summary.json): the study is still left out, not a failure
@@ -567,7 +566,7 @@ def test_status_shows_each_run_finished_running_stopped_or_not_started(campaign,
     assert len(main(["paths=" + str(root / "arch_ablation" / "2a1b")])) == 1
     # it answers at once: reading the folders imports no torch (eama.studies.folders, eama.storage.metrics_log)
     probe = subprocess.run([sys.executable, "-c", "import sys\nfrom eama.status import main\n"
-                            f"main([{str(root)!r}])\nprint('torch' in sys.modules)"],
+                            f"main([{'paths=' + str(root)!r}])\nprint('torch' in sys.modules)"],
                            cwd=ROOT, capture_output=True, text=True)
     assert probe.returncode == 0 and "2/%d stopped" % epochs in probe.stdout, probe.stderr
     assert probe.stdout.strip().splitlines()[-1] == "False"

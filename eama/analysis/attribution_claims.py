@@ -135,7 +135,7 @@ def find_outputs(root: Path) -> dict[tuple[str, str, str], Path]:
 def _attributed_run(run: Path) -> tuple[str | None, dict[str, Any]]:
     """(budget note as eama.analysis.claims words it, training compute) of the attributed run folder."""
     from eama.analysis.claims import budget_note
-    from eama.analysis.data import ReportError, load_run
+    from eama.analysis.data import ReportError, cpu_parts, cpu_text, load_run
 
     try:
         c = json.loads((run / "summary.json").read_text())["counters"]
@@ -146,7 +146,8 @@ def _attributed_run(run: Path) -> tuple[str | None, dict[str, Any]]:
         r = load_run(run)
     except (ReportError, OSError, ValueError, KeyError):  # no metrics to count CPU-hours from
         return note, {}
-    return note, {"frames": r.frames, "cpu_hours": r.cpu_hours, "runs": [r.name]}
+    return note, {"frames": r.frames, "frames_per_run": r.frames, "cpu_hours": r.cpu_hours, "cpu": cpu_parts([r]),
+                  "cpu_text": cpu_text([r]), "runs": [r.name]}
 
 
 def claim_rows(roots: list[Path], judge_any_budget: bool = False) -> list[dict[str, Any]]:
@@ -171,6 +172,7 @@ def claim_rows(roots: list[Path], judge_any_budget: bool = False) -> list[dict[s
                              "seeds": 1, "verdict": by_numbers if (note is None or judge_any_budget) else "not comparable",
                              "note": "; ".join(x for x in (got["shown"], note and f"{note}; by the numbers: {by_numbers}")
                                                if x),
+                             "shown": got["shown"], "budget_note": note, "by_numbers": by_numbers, "ci_verdict": "-",
                              "samples": int(meta.get("samples", 0)), "output": str(folder), **compute})
     return rows
 

@@ -3,9 +3,11 @@
 `load_run` reads one finished run (config.json, metrics.csv, summary.json, provenance) into a `RunData`:
 the ants' stage-1 reward over the stage-1 epochs (the probe of eama/evaluation/probes.py) and their training win
 rate over the stage-2 epochs, the last deterministic evaluation and formation metrics, frames and
-compute. `load_study` gathers a study folder's conditions (eama/studies/sweep.py); `mean_ci`, `diff_ci`,
-`smooth` and `aggregate` give means over seeds with 95% Student-t intervals. Figures, claims and the
-markdown report: eama/report.py.
+compute. `load_study` gathers a study folder's conditions (eama/studies/sweep.py); `aggregate` gives the
+curves' means over seeds with 95% Student-t intervals (the statistics: eama/analysis/stats.py). CPU-hours
+come in two kinds, never added without saying so (`cpu_text`): measured (the process CPU time every epoch
+logs, time/cpu_s) and an upper bound (training wall time x the cores the job had, for runs from before
+the measurement). Figures, claims and the markdown report: eama/analysis/report.py.
 """
 from __future__ import annotations
 
@@ -15,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from eama.analysis.stats import diff_ci, mean_ci, smooth, t975, t_cdf, welch_df, within  # noqa: F401 (re-exported)
 
 STAGE1 = "collection/ants/probe/stage1_episode_reward"
 STAGE1_FALLBACK = "collection/ants/episode_reward"  # equal to the probe while the ants are paid the stage-1 reward
@@ -35,90 +39,6 @@ class NoRunsYet(ReportError):
     def __init__(self, message: str, in_flight: list[tuple[str, str, str, Path]] | None = None):
         super().__init__(message)
         self.in_flight = list(in_flight or [])
-
-
-# ------------------------------------------------------------------ statistics
-def t_cdf(x: float, df: float) -> float:
-    """Student's t CDF at x >= 0 for real df > 0: 1/2 plus the density integrated over [0, x] (Simpson, 2000
-    intervals; the density is smooth there, so this is accurate to ~1e-9 for the quantiles used here)."""
-    k = np.arange(2001)
-    t = x * k / 2000
-    logc = math.lgamma((df + 1) / 2) - math.lgamma(df / 2) - 0.5 * math.log(df * math.pi)
-    f = np.exp(logc - (df + 1) / 2 * np.log1p(t * t / df))
-    w = np.where((k == 0) | (k == 2000), 1.0, np.where(k % 2 == 1, 4.0, 2.0))
-    return 0.5 + float((w * f).sum()) * (x / 2000) / 3
-
-
-def t975(df: float) -> float:
-    """The 0.975 quantile of Student's t for real df > 0 (Welch-Satterthwaite df are not integers): t_cdf
-    inverted by bisection. NaN for df < 1 or NaN df (fewer than two seeds)."""
-    if not df >= 1:
-        return float("nan")
-    df = min(df, 1e6)  # beyond, t is the normal's 1.95996 to 1e-6 (and lgamma would lose precision)
-    lo, hi = 1.959, 12.71  # the quantile for df = inf and df = 1 bracket every df >= 1
-    for _ in range(50):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if t_cdf(mid, df) < 0.975 else (lo, mid)
-    return 0.5 * (lo + hi)
-
-
-def _finite(values) -> np.ndarray:
-    return np.asarray([x for x in values if x is not None and not math.isnan(x)], dtype=np.float64)
-
-
-def within(lo, hi, bounds: tuple[float, float] | None):
-    """An interval (floats, or arrays of them pointwise) cut to the values its quantity can take (`bounds`,
-    None: unbounded); NaN stays NaN."""
-    if bounds is None:
-        return lo, hi
-    return np.clip(lo, *bounds), np.clip(hi, *bounds)
-
-
-def mean_ci(values, bounds: tuple[float, float] | None = None) -> tuple[float, float, float, int]:
-    """(mean, lo, hi, n): 95% Student-t interval over seeds, cut to `bounds`; NaN bounds for a single seed."""
-    v = _finite(values)
-    n = len(v)
-    if n == 0:
-        return float("nan"), float("nan"), float("nan"), 0
-    m = float(v.mean())
-    if n == 1:
-        return m, float("nan"), float("nan"), 1
-    half = t975(n - 1) * float(v.std(ddof=1)) / math.sqrt(n)
-    return (m, *within(m - half, m + half, bounds), n)
-
-
-def welch_df(va: float, na: int, vb: float, nb: int) -> float:
-    """Welch-Satterthwaite degrees of freedom of a difference of two means (sample variances va, vb)."""
-    qa, qb = va / na, vb / nb
-    if qa + qb == 0:
-        return float("inf")
-    return (qa + qb) ** 2 / (qa * qa / (na - 1) + qb * qb / (nb - 1))
-
-
-def diff_ci(a, b, bounds: tuple[float, float] | None = None) -> tuple[float, float, float, int]:
-    """Difference of two independent means, 95% Welch interval (Welch-Satterthwaite df) cut to `bounds`;
-    n = min(n_a, n_b)."""
-    a, b = _finite(a), _finite(b)
-    na, nb = len(a), len(b)
-    if na == 0 or nb == 0:
-        return float("nan"), float("nan"), float("nan"), 0
-    m = float(a.mean() - b.mean())
-    if na < 2 or nb < 2:
-        return m, float("nan"), float("nan"), min(na, nb)
-    va, vb = float(a.var(ddof=1)), float(b.var(ddof=1))
-    se = math.sqrt(va / na + vb / nb)
-    half = 0.0 if se == 0 else t975(welch_df(va, na, vb, nb)) * se
-    return (m, *within(m - half, m + half, bounds), min(na, nb))
-
-
-def smooth(ys: np.ndarray, window: int) -> np.ndarray:
-    """Trailing moving average (the first points average what exists so far)."""
-    if window <= 1 or len(ys) == 0:
-        return ys
-    c = np.cumsum(np.insert(ys, 0, 0.0))
-    idx = np.arange(1, len(ys) + 1)
-    lo = np.maximum(idx - window, 0)
-    return (c[idx] - c[lo]) / (idx - lo)
 
 
 # ------------------------------------------------------------------ one run
@@ -217,48 +137,48 @@ def _series(metrics: dict, name: str, lo: int, hi: int) -> tuple[np.ndarray, np.
     return (np.array([e for e, _ in pts], dtype=np.int64), np.array([v for _, v in pts], dtype=np.float64))
 
 
-def load_run(run: Path) -> RunData:
+def _read_run(run: Path) -> tuple[dict, object, dict, list[dict]]:
+    """(config dict, Config, metrics, provenance sessions) of a finished run folder; ReportError naming
+    the file that is missing or unreadable."""
     from eama.schema.config import from_dict
-    from eama.storage.metrics_log import read_metrics
+    from eama.storage.metrics_log import metrics_path, read_metrics
     from eama.storage.provenance import read_provenance
-
-    run = Path(run)
-    from eama.storage.metrics_log import metrics_path
 
     for f in ("config.json", metrics_path(run).name, "summary.json"):
         if not (run / f).is_file():
             raise ReportError(f"run {str(run)!r} has no {f}")
     try:  # a hand-edited or conflicted file, a config key this code does not know
         cfg_d = json.loads((run / "config.json").read_text())
-        cfg = from_dict(cfg_d)
-        m = read_metrics(run)
-        sessions = read_provenance(run).get("sessions") or []
+        return cfg_d, from_dict(cfg_d), read_metrics(run), read_provenance(run).get("sessions") or []
     except ValueError as err:
         raise ReportError(f"run {str(run)!r}: {err}") from None
-    E = cfg.train.epochs
-    n1 = max(1, int(round(E * cfg.curriculum.stage1_fraction)))
+
+
+def _stage1_series(run: Path, cfg, m: dict, n1: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ants' stage-1 reward over epochs 1..n1: the probe, else (curriculum ants, from before the probe)
+    their stage-1 episode reward; ReportError saying why neither is there."""
+    from eama.storage.metrics_log import read_metrics
+
     s1 = _series(m, STAGE1, 1, n1)
-    if not len(s1[0]):
-        ants_on_stage1 = cfg.teams.ants.curriculum and cfg.curriculum.name == "two_stage"
-        if ants_on_stage1:
-            s1 = _series(read_metrics(run, "stage1"), STAGE1_FALLBACK, 1, n1)
-        if not len(s1[0]):
-            finished = [v for e, v in m.get("collection/episodes_finished", []) if e <= n1]
-            why = ("no episode finished in any of them (collection/episodes_finished is 0 throughout): "
-                   "give stage 1 more epochs or shorter episodes" if finished and not any(finished)
-                   else "runs from before eama/evaluation/probes.py lack it: rerun them")
-            raise ReportError(f"run {str(run)!r} has no {STAGE1} in epochs 1-{n1} of its metrics.csv"
-                              + ("" if ants_on_stage1 else f" (nor, off the curriculum, a stage-1 {STAGE1_FALLBACK})")
-                              + f"; {why}")
-    e2, w2 = _series(m, WIN, n1 + 1, E) if E > n1 else _series(m, WIN, 1, E)
-    if not len(e2):
-        raise ReportError(f"run {str(run)!r} has no {WIN} in epochs {n1 + 1}-{E} of its metrics.csv")
-    s2 = (e2 - n1 if E > n1 else e2, w2)
-    summary = json.loads((run / "summary.json").read_text())
-    counters = summary.get("counters") or {}
-    data = RunData(path=run, name=run.name, seed=cfg.seed, config=cfg_d, stage1_epochs=n1, epochs=E, stage1=s1,
-                   stage2=s2, frames=int(counters.get("frames", 0)), wall_s=float(counters.get("wall_time_s", 0.0)),
-                   code=summary.get("code") or {})
+    if len(s1[0]):
+        return s1
+    ants_on_stage1 = cfg.teams.ants.curriculum and cfg.curriculum.name == "two_stage"
+    if ants_on_stage1:
+        s1 = _series(read_metrics(run, "stage1"), STAGE1_FALLBACK, 1, n1)
+        if len(s1[0]):
+            return s1
+    finished = [v for e, v in m.get("collection/episodes_finished", []) if e <= n1]
+    why = ("no episode finished in any of them (collection/episodes_finished is 0 throughout): "
+           "give stage 1 more epochs or shorter episodes" if finished and not any(finished)
+           else "runs from before eama/evaluation/probes.py lack it: rerun them")
+    raise ReportError(f"run {str(run)!r} has no {STAGE1} in epochs 1-{n1} of its metrics.csv"
+                      + ("" if ants_on_stage1 else f" (nor, off the curriculum, a stage-1 {STAGE1_FALLBACK})")
+                      + f"; {why}")
+
+
+def _set_compute(data: RunData, m: dict, sessions: list[dict]) -> None:
+    """Cores and CPU-seconds: measured where every trained epoch logged time/cpu_s, else each session's
+    epochs at its cores when they differ, else (the cpu_hours property) wall time x the last cores."""
     if sessions and all(s.get("cores") for s in sessions):  # one of unknown cores: CPU-hours unknown, not
         data.cores = int(sessions[-1]["cores"])               # its epochs priced at another session's cores
     cpu = dict(m.get("time/cpu_s", []))  # measured in every trained epoch (one collector process): used as is
@@ -266,20 +186,69 @@ def load_run(run: Path) -> RunData:
         data.cpu_s, data.cpu_measured = float(sum(cpu.values())), True
     elif len({s.get("cores") for s in sessions}) > 1:  # resumed on other hardware: price each session's epochs
         data.cpu_s = session_cpu_seconds(sessions, m)
+
+
+def _set_evaluation(data: RunData, m: dict) -> None:
+    """The last deterministic evaluation's wins and episodes, and its formation metrics."""
     ev = m.get("eval/ants_win_rate", [])
-    if ev:
-        last = max(e for e, _ in ev)
-        rate = [v for e, v in ev if e == last][-1]
-        n_ep = [v for e, v in m.get("eval/episodes", []) if e == last]
-        if n_ep:
-            data.eval_episodes = int(n_ep[-1])
-            data.eval_wins = int(round(rate * data.eval_episodes))
-        for name, pts in m.items():
-            if name.startswith("eval/formation/"):
-                vals = [v for e, v in pts if e == last]
-                if vals:
-                    data.formation[name.split("/", 2)[2]] = vals[-1]
+    if not ev:
+        return
+    last = max(e for e, _ in ev)
+    rate = [v for e, v in ev if e == last][-1]
+    n_ep = [v for e, v in m.get("eval/episodes", []) if e == last]
+    if n_ep:
+        data.eval_episodes = int(n_ep[-1])
+        data.eval_wins = int(round(rate * data.eval_episodes))
+    for name, pts in m.items():
+        if name.startswith("eval/formation/"):
+            vals = [v for e, v in pts if e == last]
+            if vals:
+                data.formation[name.split("/", 2)[2]] = vals[-1]
+
+
+def load_run(run: Path) -> RunData:
+    run = Path(run)
+    cfg_d, cfg, m, sessions = _read_run(run)
+    E = cfg.train.epochs
+    n1 = max(1, int(round(E * cfg.curriculum.stage1_fraction)))
+    s1 = _stage1_series(run, cfg, m, n1)
+    e2, w2 = _series(m, WIN, n1 + 1, E) if E > n1 else _series(m, WIN, 1, E)
+    if not len(e2):
+        raise ReportError(f"run {str(run)!r} has no {WIN} in epochs {n1 + 1}-{E} of its metrics.csv")
+    summary = json.loads((run / "summary.json").read_text())
+    counters = summary.get("counters") or {}
+    data = RunData(path=run, name=run.name, seed=cfg.seed, config=cfg_d, stage1_epochs=n1, epochs=E, stage1=s1,
+                   stage2=(e2 - n1 if E > n1 else e2, w2), frames=int(counters.get("frames", 0)),
+                   wall_s=float(counters.get("wall_time_s", 0.0)), code=summary.get("code") or {})
+    _set_compute(data, m, sessions)
+    _set_evaluation(data, m)
     return data
+
+
+def cpu_parts(runs: list[RunData]) -> dict[str, float | int]:
+    """CPU-hours of `runs` by kind: "measured" (process CPU time), "bound" (wall time x cores: an upper
+    bound), and "unknown" (how many runs of unknown cores, counted in neither)."""
+    measured = [r.cpu_hours for r in runs if r.cpu_measured]
+    bound = [r.cpu_hours for r in runs if not r.cpu_measured and r.cpu_hours is not None]
+    return {"measured": sum(measured), "bound": sum(bound), "n_measured": len(measured), "n_bound": len(bound),
+            "unknown": sum(r.cpu_hours is None for r in runs)}
+
+
+def _hours(h: float) -> str:
+    return f"{h:.2f}" if h >= 0.01 else f"{h * 3600:.0f} CPU-s"
+
+
+def cpu_text(runs: list[RunData]) -> str:
+    """CPU-hours of `runs` labelled by kind, the one wording of every table: "1.23 measured", "<= 2.34
+    (wall x cores)", both joined by " + " when the runs mix them, "?" with a run of unknown cores."""
+    if not runs:
+        return "-"
+    p = cpu_parts(runs)
+    if p["unknown"]:
+        return "?"
+    parts = ([f"{_hours(p['measured'])} measured"] if p["n_measured"] else []) + (
+        [f"<= {_hours(p['bound'])} (wall x cores)"] if p["n_bound"] else [])
+    return " + ".join(parts)
 
 
 # ------------------------------------------------------------------ studies

@@ -57,8 +57,9 @@ def main(argv: list[str] | None = None) -> dict:
     for k, v in doc["files"].items():
         print(f"{k:16s} {v}")
     verdicts = [table_verdict(c) for c in doc["claims"]]
-    print(f"claims: {len(verdicts)} ({', '.join(f'{v} {verdicts.count(v)}' for v in sorted(set(verdicts)))}; the verdict "
-          f"over the whole interval)" + (f"; {len(doc['unfinished'])} unfinished run(s) listed" if doc["unfinished"] else ""))
+    counts = ", ".join(f"{v} {verdicts.count(v)}" for v in sorted(set(verdicts)))
+    print((f"claims: {len(verdicts)} ({counts}; the verdict over the whole interval)" if verdicts else "claims: none yet")
+          + (f"; {len(doc['unfinished'])} unfinished run(s) listed" if doc["unfinished"] else ""))
     return doc
 
 

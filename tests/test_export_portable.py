@@ -126,6 +126,12 @@ def root(tmp_path):
     make_run(root, "mlp-cur_vs_mat-cur-s0")
     make_run(root, "mat-cur_vs_mat-cur-s1", finished=False)
     make_attribution(root, done)
+    study = root / "arch_robustness" / "3a2b"
+    study.mkdir(parents=True)
+    (study / "study.json").write_text(json.dumps({
+        "format": "eama-study-v1", "study": "arch_robustness", "title": "t", "opponent": "o", "scenario": "3a2b",
+        "conditions": {"mat-cur_vs_mat-cur": "MAT ants", "mlp-cur_vs_mat-cur": "MLP ants"}, "experiment": "laptop",
+        "pool": "../../runs/3a2b"}))
     return root
 
 
@@ -168,6 +174,15 @@ def test_an_export_names_only_files_it_holds_and_no_machines_folder(root, tmp_pa
     from eama.analysis.attribution_claims import find_outputs
 
     assert find_outputs(dest) == {("3a2b", "mat-cur_vs_mat-cur-s0", "aggregate"): att}
+    # status reads the export (its wide metrics, the study.json copied beside the runs) as it reads the root
+    from eama.studies.progress import campaign_status
+
+    def states(where):
+        (entry,) = campaign_status([where])
+        return {(r["matchup"], seed): st["state"] for r in entry["rows"] for seed, st in r["runs"].items()}
+
+    assert states(dest) == states(root) == {("mat-cur_vs_mat-cur", 0): "finished", ("mat-cur_vs_mat-cur", 1): "stopped",
+                                            ("mlp-cur_vs_mat-cur", 0): "finished", ("mlp-cur_vs_mat-cur", 1): "missing"}
 
 
 def test_export_figures_are_palette_pngs_that_look_the_same(root, tmp_path):

@@ -47,6 +47,64 @@ class Played:
     info: dict = field(default_factory=dict)
 
 
+class _Tally:
+    """Per world: the running episode's returns and length, and the episodes counted towards the
+    world's quota `need[i]` (physics resets and outcome-less ends skipped)."""
+
+    def __init__(self, env, need: list[int]) -> None:
+        self.teams, self.need = list(env.team_sizes), need
+        B = len(need)
+        self.ret = {t: torch.zeros(B, env.team_sizes[t]) for t in self.teams}
+        self.length = torch.zeros(B, dtype=torch.long)
+        self.counted: list[list[dict]] = [[] for _ in range(B)]
+        self.skipped = 0
+
+    def add(self, nxt: TensorDictBase, done: torch.Tensor, bar) -> None:
+        """One env step's result `nxt` (td["next"]); `done` [B]: the worlds whose episode ended in it."""
+        B = len(self.need)
+        for t in self.teams:
+            self.ret[t] += nxt[t, "reward"][..., 0].cpu()
+        self.length += 1
+        if not done.any():
+            return
+        outcome = nxt["outcome"].reshape(B).cpu()
+        physics_reset = nxt.get("physics_reset", torch.zeros(B, dtype=torch.bool)).reshape(B).cpu()
+        for i in done.nonzero().flatten().tolist():
+            if len(self.counted[i]) < self.need[i]:
+                if bool(physics_reset[i]) or int(outcome[i]) == 0:
+                    self.skipped += 1
+                else:
+                    if bar is not None:
+                        bar.update(1)
+                    self.counted[i].append(self._result(nxt, i, int(outcome[i])))
+            for t in self.teams:
+                self.ret[t][i] = 0
+            self.length[i] = 0
+
+    def _result(self, nxt: TensorDictBase, i: int, outcome: int) -> dict[str, Any]:
+        return {"outcome": outcome, "length": int(self.length[i]),
+                **{f"{t}_return": float(self.ret[t][i].mean()) for t in self.teams},
+                **{f"{t}_rank": float(nxt[t, "info", "rank"][i].float().mean()) for t in self.teams},
+                "env": i, "episode": len(self.counted[i])}
+
+    def complete(self) -> bool:
+        return all(len(c) >= n for c, n in zip(self.counted, self.need))
+
+    def results(self) -> list[dict[str, Any]]:
+        """The counted episodes, round-major (every world's k-th before any world's (k+1)-th)."""
+        B = len(self.need)
+        return [self.counted[i][k] for k in range(max(self.need)) for i in range(B) if k < len(self.counted[i])]
+
+
+def _progress_bar(label: str | None, episodes: int):
+    if label is None:
+        return None
+    from tqdm import tqdm
+
+    # over the episodes counted: the step bound is far above what most batches need
+    return tqdm(total=episodes, desc=label, unit="episode", leave=False, file=sys.stderr)
+
+
 @torch.no_grad()
 def play(env, policy: Policy, episodes: int | None = None, *, max_steps: int | None = None, reset: bool = True,
          exploration: ExplorationType | None = None, on_reset: Callable[[TensorDictBase], None] | None = None,
@@ -55,31 +113,22 @@ def play(env, policy: Policy, episodes: int | None = None, *, max_steps: int | N
     (default: enough for every quota), or `on_step` asks to stop. `exploration`: the TorchRL
     exploration type to act under (e.g. DETERMINISTIC; None: as set outside). `progress`: the label
     of a progress bar over the episodes counted, with the env step beside it (none when None)."""
-    teams = list(env.team_sizes)
     B = env.batch_size[0]
     if episodes is None:
         episodes = B
     if not reset and episodes > B:
         raise ValueError(f"reset=False plays one episode per world: episodes={episodes} > {B} worlds")
     rounds, rem = divmod(episodes, B)
-    need = [rounds + (i < rem) for i in range(B)]  # per-world quota: round-major, last round in world order
-    per_env = max(need)
-    max_steps = max_steps or (env.cfg.arena.episode_steps + 1) * (per_env + 2)
-    ret = {t: torch.zeros(B, env.team_sizes[t]) for t in teams}
-    length = torch.zeros(B, dtype=torch.long)
-    counted: list[list[dict]] = [[] for _ in range(B)]
+    tally = _Tally(env, [rounds + (i < rem) for i in range(B)])  # quotas: round-major, last round in world order
+    max_steps = max_steps or (env.cfg.arena.episode_steps + 1) * (max(tally.need) + 2)
     finished = torch.zeros(B, dtype=torch.bool)  # reset=False: worlds whose one episode ended
-    skipped = steps_done = 0
+    steps_done = 0
     context = set_exploration_type(exploration) if exploration is not None else contextlib.nullcontext()
     with context:
         td = env.reset()
         if on_reset is not None:
             on_reset(td)
-        bar = None
-        if progress is not None:  # over the episodes counted: the step bound is far above what most batches need
-            from tqdm import tqdm
-
-            bar = tqdm(total=episodes, desc=progress, unit="episode", leave=False, file=sys.stderr)
+        bar = _progress_bar(progress, episodes)
         for k in range(1, max_steps + 1):
             td = policy(td)
             if reset:
@@ -88,42 +137,20 @@ def play(env, policy: Policy, episodes: int | None = None, *, max_steps: int | N
                 td = env.step(td)
                 td_next = td["next"]
             steps_done = k
-            nxt = td["next"]
-            for t in teams:
-                ret[t] += nxt[t, "reward"][..., 0].cpu()
-            length += 1
-            done = nxt["done"].reshape(B).cpu()
+            done = td["next"]["done"].reshape(B).cpu()
             if not reset:
                 done = done & ~finished
-            if done.any():
-                outcome = nxt["outcome"].reshape(B).cpu()
-                physics_reset = nxt.get("physics_reset", torch.zeros(B, dtype=torch.bool)).reshape(B).cpu()
-                for i in done.nonzero().flatten().tolist():
-                    if len(counted[i]) < need[i]:
-                        if bool(physics_reset[i]) or int(outcome[i]) == 0:
-                            skipped += 1
-                        else:
-                            if bar is not None:
-                                bar.update(1)
-                            counted[i].append({
-                                "outcome": int(outcome[i]), "length": int(length[i]),
-                                **{f"{t}_return": float(ret[t][i].mean()) for t in teams},
-                                **{f"{t}_rank": float(nxt[t, "info", "rank"][i].float().mean()) for t in teams},
-                                "env": i, "episode": len(counted[i])})
-                    for t in teams:
-                        ret[t][i] = 0
-                    length[i] = 0
-                finished |= done
+            tally.add(td["next"], done, bar)
+            finished |= done
             if bar is not None and k % 50 == 0:
                 bar.set_postfix(step=k, refresh=False)
             stop = on_step(td, k) if on_step is not None else False
             td = td_next
-            if stop or (finished.all() if not reset else all(len(c) >= n for c, n in zip(counted, need))):
+            if stop or (finished.all() if not reset else tally.complete()):
                 break
         if bar is not None:
             bar.close()
-    results = [counted[i][k] for k in range(per_env) for i in range(B) if k < len(counted[i])]
-    return Played(results, skipped, steps_done)
+    return Played(tally.results(), tally.skipped, steps_done)
 
 
 __all__ = ["play", "Played", "Policy"]

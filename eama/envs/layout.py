@@ -21,6 +21,8 @@ from functools import lru_cache
 JOINTS = {"ants": 8, "bugs": 12}  # actuated DOF per agent type
 TEAM_OF_NAME = {"ants": "Ant", "bugs": "Bug"}
 CATEGORIES = ("self", "teammate", "opponent", "rule")
+QUAT_AXES = ("qw", "qx", "qy", "qz")  # w first
+Row = tuple[str, str, str, tuple]  # an ObsEntry without its index: (name, category, agent, source)
 
 
 @dataclass(frozen=True)
@@ -41,12 +43,7 @@ def observation_size(num_ants: int, num_bugs: int) -> int:
     return 5 + 27 * num_ants + 35 * num_bugs
 
 
-@lru_cache(maxsize=None)
-def observation_layout(num_ants: int, num_bugs: int, team: str, agent: int = 0) -> tuple[ObsEntry, ...]:
-    """Name, category and source of every observation index of `team`'s agent `agent`.
-
-    The paper's tables (A.7) are the layouts of agent 0 of the ants.
-    """
+def _check_request(num_ants: int, num_bugs: int, team: str, agent: int) -> None:
     if team not in JOINTS:
         raise ValueError(f"unknown team {team!r}; expected one of {sorted(JOINTS)}")
     for label, value in (("num_ants", num_ants), ("num_bugs", num_bugs)):
@@ -56,57 +53,53 @@ def observation_layout(num_ants: int, num_bugs: int, team: str, agent: int = 0) 
     if not 0 <= agent < team_size:
         raise ValueError(f"agent index {agent} out of range for {team_size} {team}")
 
+
+def _joint_rows(label: str, category: str, owner: str, g: int, team: str) -> list[Row]:
+    """Joint positions, then joint velocities, of agent `g` (global index) of `team`."""
+    return ([(f"{label} joint pos {k}", category, owner, ("jpos", g, k)) for k in range(JOINTS[team])]
+            + [(f"{label} joint vel {k}", category, owner, ("jvel", g, k)) for k in range(JOINTS[team])])
+
+
+def _self_block(me: int, me_name: str, team: str) -> list[Row]:
+    """The observer's own block: pose, velocities (world frame), joints, then its rule entries."""
+    rows: list[Row] = []
+    for quantity, axes in (("pos", "xyz"), ("quat", QUAT_AXES), ("linvel", ("vx", "vy", "vz")),
+                           ("angvel", ("wx", "wy", "wz"))):
+        rows += [(f"Self.{axis}", "self", me_name, (quantity, me, c)) for c, axis in enumerate(axes)]
+    rows += _joint_rows("Self", "self", me_name, me, team)
+    return rows + [("Self distance to border", "rule", me_name, ("dist", me, 0)),
+                   ("Current border radius", "rule", "arena", ("radius", 0, 0)),
+                   ("Self below termination height", "rule", me_name, ("flag", me, 0))]
+
+
+def _other_block(me: int, g: int, other: str, other_team: str, category: str) -> list[Row]:
+    """Another agent's block as the observer `me` sees it: pose, the xy offset, joints, rule entries."""
+    rows: list[Row] = [(f"{other}.{axis}", category, other, ("pos", g, c)) for c, axis in enumerate("xyz")]
+    rows += [(f"{other}.{axis}", category, other, ("quat", g, c)) for c, axis in enumerate(QUAT_AXES)]
+    rows += [(f"Self.{axis} - {other}.{axis}", category, other, ("rel", me, g, c)) for c, axis in enumerate("xy")]
+    rows += _joint_rows(other, category, other, g, other_team)
+    return rows + [(f"{other} distance to border", "rule", other, ("dist", g, 0)),
+                   (f"{other} below termination height", "rule", other, ("flag", g, 0))]
+
+
+@lru_cache(maxsize=None)
+def observation_layout(num_ants: int, num_bugs: int, team: str, agent: int = 0) -> tuple[ObsEntry, ...]:
+    """Name, category and source of every observation index of `team`'s agent `agent`.
+
+    The paper's tables (A.7) are the layouts of agent 0 of the ants.
+    """
+    _check_request(num_ants, num_bugs, team, agent)
     order = agent_order(num_ants, num_bugs)
     me = order.index((team, agent))
-    entries: list[tuple[str, str, str, tuple]] = []
-
-    def add(name, category, owner, source):
-        entries.append((name, category, owner, source))
-
-    def name_of(g: int) -> str:
-        t, i = order[g]
-        return f"{TEAM_OF_NAME[t]}{i}"
-
-    # Self block
-    me_name = name_of(me)
-    for c, axis in enumerate("xyz"):
-        add(f"Self.{axis}", "self", me_name, ("pos", me, c))
-    for c, axis in enumerate(("qw", "qx", "qy", "qz")):
-        add(f"Self.{axis}", "self", me_name, ("quat", me, c))
-    for c, axis in enumerate(("vx", "vy", "vz")):
-        add(f"Self.{axis}", "self", me_name, ("linvel", me, c))
-    for c, axis in enumerate(("wx", "wy", "wz")):
-        add(f"Self.{axis}", "self", me_name, ("angvel", me, c))
-    for k in range(JOINTS[team]):
-        add(f"Self joint pos {k}", "self", me_name, ("jpos", me, k))
-    for k in range(JOINTS[team]):
-        add(f"Self joint vel {k}", "self", me_name, ("jvel", me, k))
-    add("Self distance to border", "rule", me_name, ("dist", me, 0))
-    add("Current border radius", "rule", "arena", ("radius", 0, 0))
-    add("Self below termination height", "rule", me_name, ("flag", me, 0))
-
-    # One block per other agent, in global order
-    for g, (other_team, _) in enumerate(order):
-        if g == me:
-            continue
-        other = name_of(g)
-        category = "teammate" if other_team == team else "opponent"
-        for c, axis in enumerate("xyz"):
-            add(f"{other}.{axis}", category, other, ("pos", g, c))
-        for c, axis in enumerate(("qw", "qx", "qy", "qz")):
-            add(f"{other}.{axis}", category, other, ("quat", g, c))
-        for c, axis in enumerate("xy"):
-            add(f"Self.{axis} - {other}.{axis}", category, other, ("rel", me, g, c))
-        for k in range(JOINTS[other_team]):
-            add(f"{other} joint pos {k}", category, other, ("jpos", g, k))
-        for k in range(JOINTS[other_team]):
-            add(f"{other} joint vel {k}", category, other, ("jvel", g, k))
-        add(f"{other} distance to border", "rule", other, ("dist", g, 0))
-        add(f"{other} below termination height", "rule", other, ("flag", g, 0))
-
+    names = [f"{TEAM_OF_NAME[t]}{i}" for t, i in order]
+    entries = _self_block(me, names[me], team)
+    for g, (other_team, _) in enumerate(order):  # one block per other agent, in global order
+        if g != me:
+            entries += _other_block(me, g, names[g], other_team, "teammate" if other_team == team else "opponent")
     layout = tuple(ObsEntry(i, *e) for i, e in enumerate(entries))
     assert len(layout) == observation_size(num_ants, num_bugs)
     return layout
+
 
 
 def quaternion_groups(num_ants: int, num_bugs: int, team: str, agent: int = 0) -> list[list[int]]:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from typing import Callable, Optional
 
 import mujoco
@@ -59,6 +60,59 @@ def _quantile(x: torch.Tensor, q: float) -> float:
     return float(torch.quantile(x, q)) if x.numel() else 0.0
 
 
+@dataclass
+class _Joints:
+    """The env's actuated joints: their limits, where their state lies, and whose they are."""
+    lo: torch.Tensor
+    hi: torch.Tensor
+    qpos: torch.Tensor  # state indices of the joint positions
+    qvel: torch.Tensor  # ... and velocities
+    owner: torch.Tensor  # [J] global agent index
+    agent_team: torch.Tensor  # [A] team index (TEAMS order)
+
+    @classmethod
+    def of(cls, env) -> _Joints:
+        agent_team = torch.cat([torch.full((env.team_sizes[t],), i) for i, t in enumerate(TEAMS)])
+        return cls(env._joint_lo, env._joint_hi, env.obs_builder.joint_qpos, env.obs_builder.joint_qvel,
+                   env._joint_owner, agent_team)
+
+    def hit_speeds(self, env, q_before: torch.Tensor, alive_before: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Per team, |joint velocity| at each physics step of the last control step in which a joint of
+        an agent in play crossed its limit from inside."""
+        lo, hi, B = self.lo, self.hi, env.num_envs
+        sub = torch.from_numpy(env.sim._out_state)  # [B, substeps, nstate]: every physics step of this control step
+        qs, vs = sub[..., self.qpos], sub[..., self.qvel]
+        inside = (qs >= lo) & (qs <= hi)
+        was_inside = torch.cat([((q_before >= lo) & (q_before <= hi))[:, None], inside[:, :-1]], 1)
+        crossing = was_inside & ~inside
+        crossing &= alive_before.gather(1, self.owner.expand(B, -1))[:, None]  # only agents in play
+        speed, team_of = vs.abs()[crossing], self.agent_team[self.owner].expand_as(crossing)[crossing]
+        return {team: speed[team_of == i] for i, team in enumerate(TEAMS)}
+
+    def worst_excess(self, q: torch.Tensor, num_agents: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """[B, A] how far each agent's worst joint is past its limit at positions `q`: as a share of
+        that joint's half-range, and in radians (0 inside the range)."""
+        B, owner = q.shape[0], self.owner.expand(q.shape[0], -1)
+        rad = torch.clamp(torch.maximum(q - self.hi, self.lo - q), min=0)
+        share = torch.zeros(B, num_agents, dtype=rad.dtype).scatter_reduce(1, owner, rad / ((self.hi - self.lo) / 2), "amax")
+        return share, torch.zeros(B, num_agents, dtype=rad.dtype).scatter_reduce(1, owner, rad, "amax")
+
+
+def _team_summary(share: torch.Tensor, rad: torch.Tensor, hits: list[torch.Tensor]) -> dict:
+    """One team's statistics from its [T, B, a] excess shares and radians (NaN: not a live agent-step)."""
+    s, r = share.flatten(), rad.flatten()
+    keep = ~torch.isnan(s)
+    s, deg = s[keep], torch.rad2deg(r[keep])
+    h = torch.cat(hits) if hits else torch.zeros(0, dtype=torch.float64)
+    return {"agent_steps": int(s.numel()),
+            "excess_deg_p50": _quantile(deg, 0.5), "excess_deg_p99": _quantile(deg, 0.99),
+            "excess_deg_max": float(deg.max()) if deg.numel() else 0.0,
+            "excess_share_p99": _quantile(s, 0.99), "excess_share_max": float(s.max()) if s.numel() else 0.0,
+            "past_5pct": float((s > 0.05).double().mean()) if s.numel() else 0.0,
+            "past_10pct": float((s > 0.10).double().mean()) if s.numel() else 0.0,
+            "hit_speed_p50": _quantile(h, 0.5), "hit_speed_p99": _quantile(h, 0.99)}
+
+
 def limit_excess(env, steps: int = 300, act: Optional[Act] = None, seed: int = 0, penetration_every: int = 50) -> dict:
     """Play `steps` control steps of `env` (finished worlds respawn, as in training) and measure how
     far joints pass their limits (module docstring). Returns {"ants": {...}, "bugs": {...},
@@ -66,13 +120,8 @@ def limit_excess(env, steps: int = 300, act: Optional[Act] = None, seed: int = 0
     if not isinstance(steps, int) or steps < 1:
         raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
     act = act or random_actions(env, seed)
-    lo, hi = env._joint_lo, env._joint_hi
-    half = (hi - lo) / 2
-    jq, jv = env.obs_builder.joint_qpos, env.obs_builder.joint_qvel
-    owner = env._joint_owner
-    B, A = env.num_envs, env.num_agents
-    agent_team = torch.cat([torch.full((env.team_sizes[t],), i) for i, t in enumerate(TEAMS)])
-    joint_team = agent_team[owner]
+    joints = _Joints.of(env)
+    B = env.num_envs
     excess_share, excess_rad, hits = [], [], {t: [] for t in TEAMS}
     deepest = 0.0
     data = mujoco.MjData(env.world.model)
@@ -82,23 +131,13 @@ def limit_excess(env, steps: int = 300, act: Optional[Act] = None, seed: int = 0
     for t in range(steps):
         td = act(td)
         before = env.alive.clone()
-        q_before = env.sim.state_t[:, jq].clone()
+        q_before = env.sim.state_t[:, joints.qpos].clone()
         td, _ = env.step_and_maybe_reset(td)
         td = env.step_mdp(td)
-        sub = torch.from_numpy(env.sim._out_state)  # [B, substeps, nstate]: every physics step of this control step
-        qs, vs = sub[..., jq], sub[..., jv]
-        inside = (qs >= lo) & (qs <= hi)
-        was_inside = torch.cat([((q_before >= lo) & (q_before <= hi))[:, None], inside[:, :-1]], 1)
-        crossing = was_inside & ~inside
-        crossing &= before.gather(1, owner.expand(B, -1))[:, None]  # only agents in play
-        speed, team_of = vs.abs()[crossing], joint_team.expand_as(crossing)[crossing]
-        for i, team in enumerate(TEAMS):
-            hits[team].append(speed[team_of == i])
+        for team, speed in joints.hit_speeds(env, q_before, before).items():
+            hits[team].append(speed)
         # The control step's end state; an agent eliminated in it is parked, so only agents in play after it count.
-        q = env.sim.state_t[:, jq]
-        rad = torch.clamp(torch.maximum(q - hi, lo - q), min=0)
-        worst = torch.zeros(B, A, dtype=rad.dtype).scatter_reduce(1, owner.expand(B, -1), rad / half, "amax")
-        worst_rad = torch.zeros(B, A, dtype=rad.dtype).scatter_reduce(1, owner.expand(B, -1), rad, "amax")
+        worst, worst_rad = joints.worst_excess(env.sim.state_t[:, joints.qpos], env.num_agents)
         live = before & env.alive & ~td.get("physics_reset", torch.zeros(B, 1, dtype=torch.bool)).reshape(B, 1)
         excess_share.append(torch.where(live, worst, math.nan))
         excess_rad.append(torch.where(live, worst_rad, math.nan))
@@ -109,17 +148,8 @@ def limit_excess(env, steps: int = 300, act: Optional[Act] = None, seed: int = 0
     out: dict = {"physics_resets": env.physics_resets_total - resets0, "env_steps_per_s": rate,
                  "deepest_penetration_mm": 1000.0 * deepest}
     for i, team in enumerate(TEAMS):
-        s, r = share[..., agent_team == i].flatten(), rad[..., agent_team == i].flatten()
-        keep = ~torch.isnan(s)
-        s, deg = s[keep], torch.rad2deg(r[keep])
-        h = torch.cat(hits[team]) if hits[team] else torch.zeros(0, dtype=torch.float64)
-        out[team] = {"agent_steps": int(s.numel()),
-                     "excess_deg_p50": _quantile(deg, 0.5), "excess_deg_p99": _quantile(deg, 0.99),
-                     "excess_deg_max": float(deg.max()) if deg.numel() else 0.0,
-                     "excess_share_p99": _quantile(s, 0.99), "excess_share_max": float(s.max()) if s.numel() else 0.0,
-                     "past_5pct": float((s > 0.05).double().mean()) if s.numel() else 0.0,
-                     "past_10pct": float((s > 0.10).double().mean()) if s.numel() else 0.0,
-                     "hit_speed_p50": _quantile(h, 0.5), "hit_speed_p99": _quantile(h, 0.99)}
+        mine = joints.agent_team == i
+        out[team] = _team_summary(share[..., mine], rad[..., mine], hits[team])
     return out
 
 

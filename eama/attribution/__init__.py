@@ -5,8 +5,9 @@ observation tensors; layout: observation index names and quaternion groups; roll
 observations from the environment for the single / case / aggregate modes; figures, summary:
 heatmaps and the paper-style text; synthetic: tiny checkpoints for tests and notebooks.
 runner: the stage registry (Stage, register_stage, STAGES) and batched aggregation; pipeline:
-the library entry point (AttributionConfig, run, single / case_study / aggregate), outputs: the
-summary text and figures it writes. eama.attribute is the key=value CLI over pipeline.
+the library entry point (run, single / case_study / aggregate) over options (AttributionConfig)
+and samples (the rows each mode draws); outputs: the summary text and figures it writes.
+eama.attribute is the key=value CLI over pipeline.
 """
 from eama.attribution.ig import endpoint_gap, integrated_gradients, path_chunks
 from eama.attribution.paths import LinearPath, SlerpPath

@@ -95,6 +95,36 @@ class Stage3Result:
         return self.via_q + self.via_k
 
 
+def _check_stage3(model: MultiAgentTransformer, obs: torch.Tensor, baseline_obs: torch.Tensor, reduce: str,
+                  query_weight: torch.Tensor | None) -> None:
+    _check_obs(model, obs)
+    _check_obs(model, baseline_obs, "baseline_obs")
+    if reduce not in ("mean", "sum", "none"):
+        raise ValueError(f"reduce must be 'mean', 'sum' or 'none', got {reduce!r}")
+    N = obs.shape[0]
+    if query_weight is not None and query_weight.shape != (N, model.n_agents):
+        raise ValueError(f"query_weight must be [N={N}, n_agents={model.n_agents}], got {tuple(query_weight.shape)}")
+
+
+def _qk_along_path(model: MultiAgentTransformer, ch, Wq: torch.Tensor, Wk: torch.Tensor, dtype: torch.dtype):
+    """For one chunk of path points: q, k [m, h, n, dk] of block 0 and their derivatives along the
+    path per observation feature, gq, gk [m, h, n, dk, F] (through the block-0 input's Jacobian)."""
+    att, d = model.enc_blocks[0].attn, model.d_model
+    pts = ch.gamma.detach().requires_grad_(True)
+    with torch.enable_grad():
+        x = model.attention_input(pts)  # [m, n, d]; row (m, a) depends on pts[m, a] only
+        jx = torch.stack([torch.autograd.grad(x[..., e].sum(), pts, retain_graph=e < d - 1)[0]
+                          for e in range(d)], dim=-2)  # [m, n, d, F] = dx_a / dobs_a
+    x = x.detach()
+    q = att.split_heads(att.q_proj(x)).detach().to(dtype)  # [m, h, n, dk]
+    k = att.split_heads(att.k_proj(x)).detach().to(dtype)
+    # directional derivative per feature along the path, pushed through the projections
+    jd = jx * ch.dgamma.unsqueeze(-2)  # [m, n, d, F]
+    gq = torch.einsum("hkd,madf->mhakf", Wq, jd)  # [m, h, n, dk, F]
+    gk = torch.einsum("hkd,madf->mhakf", Wk, jd)
+    return q, k, gq, gk
+
+
 def stage3(model: MultiAgentTransformer, obs: torch.Tensor, baseline_obs: torch.Tensor, *,
            quat_groups: Sequence[Sequence[int]] | None = None, steps: int = 50, rule: str = "riemann_right",
            chunk_size: int | None = 512, reduce: str = "mean",
@@ -109,15 +139,9 @@ def stage3(model: MultiAgentTransformer, obs: torch.Tensor, baseline_obs: torch.
     query_weight: optional [N, n] weights of sample m for query agent i's rows (e.g. alive
     flags); "mean" then divides row i by the sum of its weights.
     """
-    _check_obs(model, obs)
-    _check_obs(model, baseline_obs, "baseline_obs")
-    if reduce not in ("mean", "sum", "none"):
-        raise ValueError(f"reduce must be 'mean', 'sum' or 'none', got {reduce!r}")
-    N = obs.shape[0]
-    if query_weight is not None and query_weight.shape != (N, model.n_agents):
-        raise ValueError(f"query_weight must be [N={N}, n_agents={model.n_agents}], got {tuple(query_weight.shape)}")
+    _check_stage3(model, obs, baseline_obs, reduce, query_weight)
     att = model.enc_blocks[0].attn
-    h, n, dk, F, d = model.n_heads, model.n_agents, model.d_k, model.obs_dim, model.d_model
+    N, h, n, dk, F, d = obs.shape[0], model.n_heads, model.n_agents, model.d_k, model.obs_dim, model.d_model
     dtype = obs.dtype
     qw = None if query_weight is None else query_weight.to(dtype)
     shape = (h, n, n, dk, F)
@@ -128,18 +152,7 @@ def stage3(model: MultiAgentTransformer, obs: torch.Tensor, baseline_obs: torch.
     path = SlerpPath(quat_groups) if quat_groups else LinearPath()
     scale = 1.0 / math.sqrt(dk)
     for ch in path_chunks(obs, baseline_obs, path, rule, steps, chunk_size):
-        pts = ch.gamma.detach().requires_grad_(True)
-        with torch.enable_grad():
-            x = model.attention_input(pts)  # [m, n, d]; row (m, a) depends on pts[m, a] only
-            jx = torch.stack([torch.autograd.grad(x[..., e].sum(), pts, retain_graph=e < d - 1)[0]
-                              for e in range(d)], dim=-2)  # [m, n, d, F] = dx_a / dobs_a
-        x = x.detach()
-        q = att.split_heads(att.q_proj(x)).detach().to(dtype)  # [m, h, n, dk]
-        k = att.split_heads(att.k_proj(x)).detach().to(dtype)
-        # directional derivative per feature along the path, pushed through the projections
-        jd = jx * ch.dgamma.unsqueeze(-2)  # [m, n, d, F]
-        gq = torch.einsum("hkd,madf->mhakf", Wq, jd)  # [m, h, n, dk, F]
-        gk = torch.einsum("hkd,madf->mhakf", Wk, jd)
+        q, k, gq, gk = _qk_along_path(model, ch, Wq, Wk, dtype)
         wk = k * (ch.weight * scale).reshape(-1, 1, 1, 1)
         wq = q * (ch.weight * scale).reshape(-1, 1, 1, 1)
         if qw is not None:  # weight rows of query agent i (the i index of both terms)

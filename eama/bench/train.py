@@ -71,15 +71,8 @@ def main(overrides: list[str]) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _run(args: dict, tmp: str, num_ants: int, num_bugs: int) -> None:
-    from torchrl.collectors import Collector
-    from torchrl.envs.utils import RandomPolicy
-
-    from eama.algo.ppo import ppo_step
-    from eama.training.collection import make_env_fn
-    from eama.training.experiment import Experiment
-
-    # any {m}a{n}b, not only the conf/scenario files
+def _overrides(args: dict, tmp: str, num_ants: int, num_bugs: int) -> list[str]:
+    """The training config of the benchmark: any {m}a{n}b, not only the conf/scenario files."""
     over = [f"scenario.num_ants={num_ants}", f"scenario.num_bugs={num_bugs}", f"arch={args['arch']}",
             f"collector.num_envs={args['num_envs']}",
             f"collector.num_workers={args['num_workers']}", f"algo.horizon={args['horizon']}",
@@ -88,23 +81,31 @@ def _run(args: dict, tmp: str, num_ants: int, num_bugs: int) -> None:
             f"run_dir={tmp}/run", f"train.torch_threads={args['threads']}"]
     if args["bugs_arch"]:
         over.append(f"teams.bugs.arch={args['bugs_arch']}")
-    exp = Experiment.from_overrides(over)
-    stages = exp.phases[0]["stages"]
-    print(f"bench train: {exp.scenario} ants={exp.cfg.teams.ants.arch} bugs={exp.cfg.teams.bugs.arch} "
-          f"{args['num_envs']} envs x {args['horizon']} steps, {args['epochs']} timed epochs")
+    return over
 
-    # Simulation alone: same env, same collector class, random actions.
+
+def _simulation_rate(exp, stages, args: dict) -> float:
+    """Frames per second of the same envs in the same collector class, with random actions."""
+    from torchrl.collectors import Collector
+    from torchrl.envs.utils import RandomPolicy
+
+    from eama.training.collection import make_env_fn
+
     env = make_env_fn(exp.cfg, stages, args["num_envs"], 0)()
     col = Collector(env, RandomPolicy(env.full_action_spec), frames_per_batch=exp.cfg.frames_per_batch,
                     total_frames=-1, auto_register_policy_transforms=False)
     t_env, f_env = _timed_batches(col, args["epochs"], args["warmup"])
     col.shutdown()
-    env_fps = f_env / t_env
+    return f_env / t_env
 
-    # Training: real policies + PPO for both teams on every batch.
+
+def _training_run(exp, stages, args: dict) -> tuple[float, int, list[dict]]:
+    """Collection with the real policies + PPO for both teams on every batch: (seconds, frames of
+    the timed batches, seconds by part per batch)."""
+    from eama.algo.ppo import ppo_step
+
     col = exp.make_collector(stages)
     exp.stats.reset(args["num_envs"])
-
     marks, parts = [time.perf_counter()], []  # per epoch: collection end/learning end, and seconds by part
 
     def learn(data):
@@ -121,33 +122,53 @@ def _run(args: dict, tmp: str, num_ants: int, num_bugs: int) -> None:
 
     t_train, f_train = _timed_batches(col, args["epochs"], args["warmup"], learn)
     col.shutdown()
-    train_fps = f_train / t_train
-    # Where an epoch's time goes (timed epochs only): simulation alone (from the random-action
-    # run), the policy's share of collection, advantages, each team's update, everything else.
-    timed = parts[args["warmup"]:]
+    return t_train, f_train, parts[args["warmup"]:]
+
+
+def _epoch_seconds(timed: list[dict], t_train: float, f_train: int, env_fps: float) -> tuple[dict, float]:
+    """Where an epoch's time goes (timed epochs only): simulation alone (from the random-action
+    run), the policy's share of collection, advantages, each team's update, everything else; and
+    the best ratio learning could reach if rollout inference and all overheads were free."""
     epoch = {key: sum(p[key] for p in timed) / len(timed) for key in timed[0]}
     sim = f_train / len(timed) / env_fps  # this epoch's frames at the random-action rate
     update = sum(v for key, v in epoch.items() if key.startswith("update_"))
     epoch_s = {"total": t_train / len(timed), "simulate": sim, "policy_in_collection": epoch["collect"] - sim,
                **{key: v for key, v in epoch.items() if key != "collect"}}
     epoch_s["other"] = epoch_s["total"] - epoch["collect"] - epoch["advantages"] - update
-    # The best ratio learning could reach if rollout inference and all overheads were free.
-    ratio_bound = sim / (sim + update + epoch["advantages"])
+    return epoch_s, sim / (sim + update + epoch["advantages"])
 
-    # Decoding cost per team on a rollout-sized batch [num_envs, n, obs].
+
+@torch.no_grad()
+def _decode_costs(exp, num_envs: int) -> dict:
+    """Milliseconds per call of each team's rollout (`act`) and loss (`dist`) passes on a
+    rollout-sized batch [num_envs, n, obs]; MAT's encoder alone too."""
     decode = {}
-    with torch.no_grad():
-        for team, pol in exp.policies.items():
-            model = pol.model
-            n, d = pol.model_kwargs["n_agents"], pol.model_kwargs["obs_dim"]
-            obs = torch.randn(args["num_envs"], n, d)
-            act = torch.randn(args["num_envs"], n, pol.model_kwargs["act_dim"])
-            entry = {"arch": pol.arch, "n_agents": n, "act_ms": _ms(lambda: model.act(obs)),
-                     "dist_ms": _ms(lambda: model.dist(obs, act))}
-            if pol.arch == "mat":
-                entry["encode_ms"] = _ms(lambda: model.encode(obs))
-                entry["autoregressive_over_teacher_forced"] = entry["act_ms"] / entry["dist_ms"]
-            decode[team] = entry
+    for team, pol in exp.policies.items():
+        model = pol.model
+        n, d = pol.model_kwargs["n_agents"], pol.model_kwargs["obs_dim"]
+        obs = torch.randn(num_envs, n, d)
+        act = torch.randn(num_envs, n, pol.model_kwargs["act_dim"])
+        entry = {"arch": pol.arch, "n_agents": n, "act_ms": _ms(lambda: model.act(obs)),
+                 "dist_ms": _ms(lambda: model.dist(obs, act))}
+        if pol.arch == "mat":
+            entry["encode_ms"] = _ms(lambda: model.encode(obs))
+            entry["autoregressive_over_teacher_forced"] = entry["act_ms"] / entry["dist_ms"]
+        decode[team] = entry
+    return decode
+
+
+def _run(args: dict, tmp: str, num_ants: int, num_bugs: int) -> None:
+    from eama.training.experiment import Experiment
+
+    exp = Experiment.from_overrides(_overrides(args, tmp, num_ants, num_bugs))
+    stages = exp.phases[0]["stages"]
+    print(f"bench train: {exp.scenario} ants={exp.cfg.teams.ants.arch} bugs={exp.cfg.teams.bugs.arch} "
+          f"{args['num_envs']} envs x {args['horizon']} steps, {args['epochs']} timed epochs")
+    env_fps = _simulation_rate(exp, stages, args)
+    t_train, f_train, timed = _training_run(exp, stages, args)
+    train_fps = f_train / t_train
+    epoch_s, ratio_bound = _epoch_seconds(timed, t_train, f_train, env_fps)
+    decode = _decode_costs(exp, args["num_envs"])
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     result = {"benchmark": "train", "scenario": exp.scenario, "ants_arch": exp.cfg.teams.ants.arch,
               "bugs_arch": exp.cfg.teams.bugs.arch, "num_envs": args["num_envs"], "horizon": args["horizon"],

@@ -50,7 +50,6 @@ class EpisodeStats:
         World-steps cut short by a physics reset are counted (collection/physics_resets) and left out
         of the per-step rewards and of every episode statistic (returns, lengths, ranks, outcomes),
         as evaluation does: a reset is no game result."""
-        m: dict[str, float] = {}
         nxt = data["next"]
         B, T = data.batch_size[:2]
         done = nxt["done"].reshape(B, T)
@@ -59,46 +58,13 @@ class EpisodeStats:
         # without an outcome is one too
         reset = nxt.get("physics_reset", torch.zeros(B, T, dtype=torch.bool)).reshape(B, T).bool()
         reset = reset | (done.bool() & (outcome == 0))
-        m["collection/physics_resets"] = float(reset.sum())
-        for t in TEAMS:
-            alive = data[t, "info", "alive"].bool()
-            live = alive & ~reset[:, :, None, None]
-            r = nxt[t, "reward"]
-            m[f"collection/{t}/reward"] = float(r[live].mean()) if live.any() else 0.0
-            for name, term in reward_terms(nxt, t).items():  # (t, "info", "reward_<name>")
-                m[f"collection/{t}/reward/{name}"] = float(term[live].mean()) if live.any() else 0.0
-            m[f"collection/{t}/alive_fraction"] = float(alive.float().mean())
+        m = {"collection/physics_resets": float(reset.sum()), **self._step_rewards(data, reset)}
         finished = collections.defaultdict(list)
         for s in range(T):
-            for t in TEAMS:
-                self._ret[t] += nxt[t, "reward"][:, s, :, 0]
-            self._len += 1
-            for t in TEAMS:
-                out = (data[t, "info", "alive"][:, s].bool() & ~nxt[t, "info", "alive"][:, s].bool()).flatten(1).any(1).cpu()
-                first = out & (self._first_out[t] == 0)
-                self._first_out[t][first] = self._len[first]
+            self._advance(data, s)
             d = done[:, s]
             if d.any():
-                idx = d.nonzero().flatten()
-                real = idx[~reset[idx, s]]  # episodes with a game result
-                for t in TEAMS:
-                    finished[f"{t}/episode_reward"] += self._ret[t][real].mean(-1).tolist()
-                    finished[f"{t}/rank"] += nxt[t, "info", "rank"][real, s].float().mean((-1, -2)).tolist()
-                    self._ret[t][idx] = 0
-                finished["episode_length"] += self._len[real].tolist()
-                self._len[idx] = 0
-                for i, o in zip(real.tolist(), outcome[real, s].tolist()):
-                    self.recent.append(o)
-                    finished["outcome"].append(o)
-                    first = {t: int(self._first_out[t][i]) for t in TEAMS}
-                    earliest = min((v for v in first.values() if v > 0), default=0)
-                    for t in TEAMS:
-                        finished[f"first_out_{t}"].append(float(earliest > 0 and first[t] == earliest))
-                        if first[t] > 0:
-                            finished[f"{t}/first_elimination_step"].append(first[t])
-                    finished["first_out_none"].append(float(earliest == 0))
-                for t in TEAMS:
-                    self._first_out[t][idx] = 0
+                self._finish(nxt, s, d.nonzero().flatten(), reset, outcome, finished)
         for k, v in finished.items():
             if k != "outcome" and v:
                 m[f"collection/{k}"] = sum(v) / len(v)
@@ -110,6 +76,57 @@ class EpisodeStats:
             m["collection/draw_rate"] = sum(o == 3 for o in self.recent) / n
         m.update(self._probe(data))  # collection/<team>/probe/stage1_* (eama/evaluation/probes.py)
         return m
+
+    @staticmethod
+    def _step_rewards(data: TensorDictBase, reset: torch.Tensor) -> dict[str, float]:
+        """Per team: the mean reward and reward terms over live agent-steps (physics resets left
+        out), and the fraction of agent-steps alive."""
+        m: dict[str, float] = {}
+        nxt = data["next"]
+        for t in TEAMS:
+            alive = data[t, "info", "alive"].bool()
+            live = alive & ~reset[:, :, None, None]
+            r = nxt[t, "reward"]
+            m[f"collection/{t}/reward"] = float(r[live].mean()) if live.any() else 0.0
+            for name, term in reward_terms(nxt, t).items():  # (t, "info", "reward_<name>")
+                m[f"collection/{t}/reward/{name}"] = float(term[live].mean()) if live.any() else 0.0
+            m[f"collection/{t}/alive_fraction"] = float(alive.float().mean())
+        return m
+
+    def _advance(self, data: TensorDictBase, s: int) -> None:
+        """Step s of the batch into the running episodes: returns, lengths, first eliminations."""
+        nxt = data["next"]
+        for t in TEAMS:
+            self._ret[t] += nxt[t, "reward"][:, s, :, 0]
+        self._len += 1
+        for t in TEAMS:
+            out = (data[t, "info", "alive"][:, s].bool() & ~nxt[t, "info", "alive"][:, s].bool()).flatten(1).any(1).cpu()
+            first = out & (self._first_out[t] == 0)
+            self._first_out[t][first] = self._len[first]
+
+    def _finish(self, nxt: TensorDictBase, s: int, idx: torch.Tensor, reset: torch.Tensor, outcome: torch.Tensor,
+                finished: dict[str, list]) -> None:
+        """The episodes of worlds `idx` ended at step s: record those with a game result in
+        `finished` (and the recent window), then start every one afresh."""
+        real = idx[~reset[idx, s]]  # episodes with a game result
+        for t in TEAMS:
+            finished[f"{t}/episode_reward"] += self._ret[t][real].mean(-1).tolist()
+            finished[f"{t}/rank"] += nxt[t, "info", "rank"][real, s].float().mean((-1, -2)).tolist()
+            self._ret[t][idx] = 0
+        finished["episode_length"] += self._len[real].tolist()
+        self._len[idx] = 0
+        for i, o in zip(real.tolist(), outcome[real, s].tolist()):
+            self.recent.append(o)
+            finished["outcome"].append(o)
+            first = {t: int(self._first_out[t][i]) for t in TEAMS}
+            earliest = min((v for v in first.values() if v > 0), default=0)
+            for t in TEAMS:
+                finished[f"first_out_{t}"].append(float(earliest > 0 and first[t] == earliest))
+                if first[t] > 0:
+                    finished[f"{t}/first_elimination_step"].append(first[t])
+            finished["first_out_none"].append(float(earliest == 0))
+        for t in TEAMS:
+            self._first_out[t][idx] = 0
 
 
 __all__ = ["RECENT", "EpisodeStats"]

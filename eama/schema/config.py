@@ -3,166 +3,42 @@
 Hydra composes the YAML; `to_config` merges it onto these dataclasses (OmegaConf structured
 config: an unknown key or a wrongly typed value raises) and `Config.validate()` checks the
 values (unknown scenario/arch/stage, num_envs < 1, minibatch larger than the batch, ...)
-before any work starts. docs/training.md explains each choice.
+before any work starts. The sections (ScenarioConfig, AlgoConfig, ...) and their own checks are
+in eama.schema.sections; this module holds the whole (Config), the checks that span sections,
+and the way in from Hydra and from stored dicts. docs/training.md explains each choice.
 """
 from __future__ import annotations
 
 import dataclasses
 import importlib.resources
-import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, Optional
 
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from eama.envs.config import EnvConfig, parse_scenario
+from eama.envs.config import EnvConfig
 from eama.envs.profiles import PROFILES
-from eama.envs.settings import REWARD_PRESETS, TEAMS
-from eama.models.registry import UnknownModelError, model_spec, registered_models
+from eama.envs.settings import TEAMS
+from eama.models.registry import model_spec, registered_models
 from eama.schema.compat import flat_env_overrides, upgrade_config_dict
+from eama.schema.sections import (
+    AlgoConfig,
+    CollectorConfig,
+    ConfigError,
+    CurriculumConfig,
+    EvalConfig,
+    LoggerConfig,
+    ScenarioConfig,
+    StudyConfig,
+    TeamConfig,
+    TeamsConfig,
+    TrainConfig,
+)
 
 # The top-level conf/ folder, shipped as the package eama.conf (the one source of defaults)
 CONF_DIR = Path(str(importlib.resources.files("eama.conf")))
-
-REWARDS = tuple(REWARD_PRESETS)  # stage1, stage2, composite: the reward presets a team trains on
-CURRICULA = ("none", "two_stage")
-MAX_LR = 1.0  # the largest learning rate accepted (Table 1: 3e-4; the adaptive rule stays within lr_max)
-
-
-class ConfigError(ValueError):
-    """A configuration value is invalid (raised before any work starts)."""
-
-
-@dataclass
-class ScenarioConfig:
-    name: Optional[str] = None  # "{m}a{n}b"; derived from the counts when None
-    num_ants: int = 2
-    num_bugs: int = 1
-
-    @property
-    def label(self) -> str:
-        return f"{self.num_ants}a{self.num_bugs}b"
-
-
-def default_model_options() -> Dict[str, Any]:
-    """{arch: options dataclass with its defaults} for every registered arch (eama.models.registry)."""
-    return {arch: model_spec(arch).default_options() for arch in registered_models()}
-
-
-@dataclass
-class TeamConfig:
-    """One team's settings. Each registered arch has an options block, teams.<team>.<arch>.<option>
-    (read as `tc.mat`, `tc.mlp`, ...; stored in `options`, written flat by Config.to_dict)."""
-
-    arch: str = "mat"
-    reward: str = "composite"  # reward preset when this team does not follow the curriculum
-    curriculum: bool = True  # follow the curriculum's phases (stage1 -> stage2)
-    frozen: bool = False  # no updates (observation statistics frozen too)
-    init_from: Optional[str] = None  # checkpoint path; this team's weights are loaded from it
-    lr: Optional[float] = None  # per-team learning rate (None: algo.lr)
-    options: Dict[str, Any] = field(default_factory=default_model_options)  # arch -> its options dataclass
-
-    def __getattr__(self, name: str):  # tc.<arch>: that arch's options block
-        opts = self.__dict__.get("options")
-        if not name.startswith("__") and opts is not None and name in opts:
-            return opts[name]
-        raise AttributeError(f"{type(self).__name__!s} has no attribute {name!r}")
-
-    def model_kwargs(self) -> dict:
-        """The options of this team's architecture (ConfigError naming the registered archs if unknown)."""
-        try:
-            spec = model_spec(self.arch)
-        except UnknownModelError:
-            raise ConfigError(f"teams.*.arch={self.arch!r} has no options block: no model is registered under that "
-                              f"name; expected one of {list(registered_models())}") from None
-        return dict(asdict(self.options.get(self.arch) or spec.default_options()))
-
-
-@dataclass
-class TeamsConfig:
-    ants: TeamConfig = field(default_factory=TeamConfig)
-    bugs: TeamConfig = field(default_factory=TeamConfig)
-
-
-@dataclass
-class AlgoConfig:
-    name: str = "ppo"
-    lr: float = 3e-4
-    gamma: float = 0.99
-    lmbda: float = 0.95
-    clip_epsilon: float = 0.2
-    entropy_coeff: float = 0.0
-    critic_coeff: float = 2.0
-    max_grad_norm: float = 1.0
-    horizon: int = 64
-    mini_epochs: int = 4
-    minibatch_size: int = 1024
-    kl_threshold: float = 0.008
-    lr_schedule: str = "adaptive"
-    lr_min: float = 1e-6
-    lr_max: float = 1e-2
-    normalize_advantage: bool = True
-    value_norm: bool = True
-    clip_value: bool = True
-    loss_critic_type: str = "l2"
-    reward_scale: float = 1.0  # rewards x this before GAE (rl_games reward_shaper.scale_value; the authors' 0.01)
-
-
-@dataclass
-class CollectorConfig:
-    num_envs: int = 64
-    num_workers: int = 1
-    check_memory: bool = True  # refuse a batch that cannot fit in this machine's memory (eama.training.guards)
-
-
-@dataclass
-class CurriculumConfig:
-    name: str = "two_stage"
-    stage1_fraction: float = 0.5
-    reset_optimizer: bool = True
-
-
-@dataclass
-class TrainConfig:
-    epochs: int = 800
-    checkpoint_every: int = 25
-    torch_threads: int = 1
-    update_threads: int = 2
-    max_physics_reset_fraction: float = 0.5  # stop when more of an epoch's world-steps diverge than this
-
-
-@dataclass
-class EvalConfig:
-    episodes: int = 16
-    num_envs: int = 16
-    every: int = 0
-    video: bool = True
-    formation: bool = True  # formation metrics (eama.evaluation.formation) of the evaluation episodes, logged as eval/formation/*
-
-
-@dataclass
-class LoggerConfig:
-    csv: bool = True
-    wandb: bool = True
-    wandb_mode: str = "offline"
-    project: str = "eama"
-    progress_bar: bool = True
-    print_every: int = 0
-
-
-@dataclass
-class StudyConfig:
-    """Set by `+study=<name>` (conf/study/, eama/studies/sweep.py): where a study's runs live and which
-    team configurations (matchups, `+matchup=<name>`) belong to it. name=None: an ordinary run."""
-
-    name: Optional[str] = None
-    root: Optional[str] = None  # None: studies/<experiment> (conf/config.yaml: studies/${experiment}; Config.__post_init__)
-    title: str = ""
-    opponent: str = ""  # the bugs every condition of the study faces, in words
-    conditions: Dict[str, str] = field(default_factory=dict)  # matchup name -> label in figures and tables
-    parts: List[str] = field(default_factory=list)  # a combined study: the studies whose folders it fills
 
 
 @dataclass
@@ -250,18 +126,25 @@ class Config:
         return []
 
     def validate(self) -> "Config":
-        errs: list[str] = []
-        s = self.scenario
-        if s.num_ants < 1 or s.num_bugs < 1:
-            errs.append(f"scenario needs >= 1 ant and >= 1 bug, got num_ants={s.num_ants}, num_bugs={s.num_bugs}")
-        if s.name is not None:
-            try:
-                counts = parse_scenario(s.name)
-            except ValueError as err:
-                errs.append(str(err))
-            else:
-                if counts != (s.num_ants, s.num_bugs):
-                    errs.append(f"scenario.name={s.name!r} disagrees with num_ants={s.num_ants}, num_bugs={s.num_bugs}")
+        """Every problem of every section, in one ConfigError line; the config itself when there is none."""
+        errs = [*self.scenario.errors(), *self._run_errors()]
+        for t in TEAMS:
+            errs += self.team(t).errors(f"teams.{t}")
+        errs += self._env_errors()
+        errs += self.curriculum.errors() + self.collector.errors()
+        errs += self.algo.errors(self.collector.num_envs, {f"teams.{t}.lr": self.team(t).lr for t in TEAMS})
+        errs += self.train.errors()
+        if self.train.checkpoint_every < 0 or self.eval.every < 0:
+            errs.append(f"train.checkpoint_every and eval.every must be >= 0 (0: off), got "
+                        f"{self.train.checkpoint_every}, {self.eval.every}")
+        errs += self.eval.errors() + self.logger.errors()
+        if errs:  # one line, every problem named
+            raise ConfigError("invalid configuration: " + "; ".join(errs))
+        return self
+
+    def _run_errors(self) -> list[str]:
+        """The run's own fields: seed, arena profile and revision, device."""
+        errs = []
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2 ** 32:
             errs.append(f"seed={self.seed!r}: expected an integer in [0, 2**32 - 1] (numpy's seed range)")
         if self.profile not in PROFILES:
@@ -271,90 +154,10 @@ class Config:
                 PROFILES[self.profile].check_revision(self.arena_revision)
             except ValueError as err:
                 errs.append(f"arena_revision={self.arena_revision!r}: {err}")
-        for t in TEAMS:
-            tc = self.team(t)
-            if tc.arch not in registered_models():
-                errs.append(f"teams.{t}.arch={tc.arch!r} unknown; expected one of {list(registered_models())}")
-            if tc.reward not in REWARDS:
-                errs.append(f"teams.{t}.reward={tc.reward!r} unknown; expected one of {list(REWARDS)}")
-            if tc.lr is not None and not 0 < tc.lr <= MAX_LR:  # also catches NaN and inf
-                errs.append(f"teams.{t}.lr must be a finite number in (0, {MAX_LR:g}], got {tc.lr}")
-            for arch, opts in tc.options.items():
-                if hasattr(opts, "validate"):
-                    errs.extend(opts.validate(f"teams.{t}.{arch}"))
-        errs.extend(self._env_errors())
-        if self.curriculum.name not in CURRICULA:
-            errs.append(f"curriculum={self.curriculum.name!r} unknown; expected one of {list(CURRICULA)}")
-        if not 0.0 < self.curriculum.stage1_fraction <= 1.0:
-            errs.append(f"curriculum.stage1_fraction must be in (0, 1], got {self.curriculum.stage1_fraction}")
-        a = self.algo
-        if a.name != "ppo":
-            errs.append(f"algo={a.name!r} unknown; expected 'ppo'")
-        if self.collector.num_envs < 1:
-            errs.append(f"collector.num_envs must be >= 1, got {self.collector.num_envs}")
-        if self.collector.num_workers < 1:
-            errs.append(f"collector.num_workers must be >= 1, got {self.collector.num_workers}")
-        elif self.collector.num_envs % self.collector.num_workers:
-            errs.append(f"collector.num_envs={self.collector.num_envs} must divide into num_workers={self.collector.num_workers}")
-        if a.horizon < 1:
-            errs.append(f"algo.horizon must be >= 1, got {a.horizon}")
-        if a.mini_epochs < 1:
-            errs.append(f"algo.mini_epochs must be >= 1, got {a.mini_epochs}")
-        if a.minibatch_size < 1:
-            errs.append(f"algo.minibatch_size must be >= 1, got {a.minibatch_size}")
-        elif self.collector.num_envs >= 1 and a.minibatch_size > self.frames_per_batch:
-            errs.append(
-                f"algo.minibatch_size={a.minibatch_size} is larger than the batch "
-                f"(collector.num_envs x algo.horizon = {self.collector.num_envs} x {a.horizon} = {self.frames_per_batch})"
-            )
-        for k in ("lr", "lr_min", "lr_max"):  # Adam with lr = inf or 1e6 turns every weight into NaN
-            if not 0 < getattr(a, k) <= MAX_LR:  # also catches NaN and inf
-                errs.append(f"algo.{k} must be a finite number in (0, {MAX_LR:g}], got {getattr(a, k)}")
-        for k in ("clip_epsilon", "kl_threshold", "max_grad_norm", "reward_scale"):
-            if not getattr(a, k) > 0:  # also catches NaN
-                errs.append(f"algo.{k} must be > 0, got {getattr(a, k)}")
-        for k in ("gamma", "lmbda"):
-            if not 0 < getattr(a, k) <= 1:
-                errs.append(f"algo.{k} must be in (0, 1], got {getattr(a, k)}")
-        for k in ("critic_coeff", "entropy_coeff"):
-            if not 0 <= getattr(a, k) < float("inf"):
-                errs.append(f"algo.{k} must be >= 0 and finite, got {getattr(a, k)}")
-        if not math.isfinite(a.reward_scale):
-            errs.append(f"algo.reward_scale must be a finite number > 0, got {a.reward_scale}")
-        if a.lr_min > a.lr_max:
-            errs.append(f"algo.lr_min={a.lr_min} must not exceed algo.lr_max={a.lr_max}")
-        elif a.lr_schedule == "adaptive":  # the adaptive rule keeps lr in [lr_min, lr_max]: it must start there
-            for name, lr in [("algo.lr", a.lr)] + [(f"teams.{t}.lr", self.team(t).lr) for t in TEAMS]:
-                if lr is not None and 0 < lr <= MAX_LR and not a.lr_min <= lr <= a.lr_max:
-                    errs.append(f"{name}={lr} lies outside [algo.lr_min, algo.lr_max] = [{a.lr_min}, {a.lr_max}], "
-                                "where the adaptive schedule keeps it; widen them or use algo.lr_schedule=fixed")
-        if self.logger.print_every < 0:
-            errs.append(f"logger.print_every must be >= 0 (0: off), got {self.logger.print_every}")
-        if self.train.checkpoint_every < 0 or self.eval.every < 0:
-            errs.append(f"train.checkpoint_every and eval.every must be >= 0 (0: off), got "
-                        f"{self.train.checkpoint_every}, {self.eval.every}")
         if self.device != "cpu":
             errs.append(f"device={self.device!r}: models, learner and arena run on the CPU in this version "
                         "(no GPU path is built or tested); use device=cpu")
-        if a.lr_schedule not in ("adaptive", "fixed"):
-            errs.append(f"algo.lr_schedule={a.lr_schedule!r} unknown; expected 'adaptive' or 'fixed'")
-        if a.loss_critic_type not in ("l2", "l1", "smooth_l1"):
-            errs.append(f"algo.loss_critic_type={a.loss_critic_type!r} unknown; expected l2, l1 or smooth_l1")
-        if self.train.torch_threads < 1 or self.train.update_threads < 1:
-            errs.append(f"train.torch_threads and train.update_threads must be >= 1, got "
-                        f"{self.train.torch_threads}, {self.train.update_threads}")
-        if not 0 <= self.train.max_physics_reset_fraction <= 1:
-            errs.append(f"train.max_physics_reset_fraction must be in [0, 1] (1: never stop), got "
-                        f"{self.train.max_physics_reset_fraction}")
-        if self.train.epochs < 1:
-            errs.append(f"train.epochs must be >= 1, got {self.train.epochs}")
-        if self.eval.episodes < 0 or self.eval.num_envs < 1:
-            errs.append(f"eval.episodes must be >= 0 and eval.num_envs >= 1, got {self.eval.episodes}, {self.eval.num_envs}")
-        if self.logger.wandb_mode not in ("offline", "online", "disabled"):
-            errs.append(f"logger.wandb_mode={self.logger.wandb_mode!r} unknown; expected offline, online or disabled")
-        if errs:  # one line, every problem named
-            raise ConfigError("invalid configuration: " + "; ".join(errs))
-        return self
+        return errs
 
 
 def _model_options(arch: str, block: Any, where: str) -> Any:
@@ -368,7 +171,6 @@ def _model_options(arch: str, block: Any, where: str) -> Any:
 
 ENV_SECTIONS = tuple(f.name for f in dataclasses.fields(EnvConfig)
                      if f.name not in ("num_ants", "num_bugs", "profile", "revision"))
-
 
 
 def to_config(cfg: DictConfig | dict) -> Config:
@@ -415,7 +217,6 @@ def store_hydra_model_defaults() -> None:
     from hydra.core.config_store import ConfigStore
 
     ConfigStore.instance().store(name="team_models", node=hydra_model_defaults())
-
 
 
 def from_dict(d: dict) -> Config:

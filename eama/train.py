@@ -21,7 +21,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from eama.schema.config import ConfigError, store_hydra_model_defaults, to_config
+from eama.schema.config import store_hydra_model_defaults, to_config
 from eama.storage.checkpoint import CheckpointError
 
 store_hydra_model_defaults()  # the node `team_models` of conf/config.yaml's defaults: every arch's options
@@ -76,69 +76,33 @@ def _remove_empty_output(path: str) -> None:
 def main(cfg: DictConfig) -> float:
     from hydra.core.hydra_config import HydraConfig
 
-    from eama.storage.locks import RunDirError
-    from eama.storage.run_folder import check_resume_overrides
-    from eama.studies.sweep import StudyError, prepare_run, run_prepared
-    from eama.training.experiment import Experiment, TrainingError
+    from eama.studies.launch import RUN_ERRORS, SETUP_ERRORS, Job, objective, summary_lines
+    from eama.utils import signals
 
-    errors = (ConfigError, CheckpointError, RunDirError, StudyError)
     out = HydraConfig.get().runtime.output_dir
     try:
-        check_resume_overrides(list(HydraConfig.get().overrides.task))
-        config = to_config(cfg)
-        if not (config.study.name or config.resume or config.run_dir):
-            config.run_dir = out  # Hydra's output directory is the run folder
-        # +study=...: the run lives in the study's pool and is skipped, resumed or started (eama/studies/sweep.py)
-        plan = prepare_run(config) if config.study.name else None
-        exp = Experiment(config) if plan is None else None
-    except errors as err:
+        job = Job.prepare(cfg, HydraConfig.get().overrides.task, out)
+    except SETUP_ERRORS as err:
         _remove_empty_output(out)
         sys.exit(f"eama.train: {err}")
     except ValueError as err:  # a model or env setting the config checks could not see
         _remove_empty_output(out)
         sys.exit(f"eama.train: invalid setting: {err}")
     try:
-        summary = run_prepared(plan) if plan is not None else exp.run()
-    except errors + (TrainingError,) as err:  # stopped cleanly; the last good checkpoint stays
+        summary = job.run()
+    except RUN_ERRORS as err:  # stopped cleanly; the last good checkpoint stays
         sys.exit(f"eama.train: {err}")
     except KeyboardInterrupt:  # a second Ctrl-C: at once, without the epoch; the last checkpoint stays
-        where = plan.run_dir if plan is not None else exp.run_dir
-        print(f"eama.train: interrupted at once; resume={where} continues from its last checkpoint", file=sys.stderr)
+        print(f"eama.train: interrupted at once; resume={job.run_dir} continues from its last checkpoint", file=sys.stderr)
         sys.exit(128 + 2)
-    from eama.utils import signals
-
-    if summary.get("stopped"):
-        print(f"\nrun folder : {summary['run_dir']} (stopped at epoch {summary['counters']['epoch']}: "
-              f"{summary['stopped']}; last.pt written)")
+    if summary.get("stopped"):  # said before a signal's exit: where the run stopped
+        print("\n".join(summary_lines(summary)))
     if signals.received() is not None:  # SIGTERM / SIGUSR1 / Ctrl-C: this command ends here, a sweep too
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # stopped already: a second Ctrl-C has nothing left to stop
         sys.exit(signals.exit_code(signals.received()))
-    if summary.get("stopped"):
-        return float("nan")
-    if summary.get("skipped"):
-        print(f"\nrun folder : {summary['run_dir']} (skipped: {summary['skipped']})")
-        last = summary["phases"][-1].get("eval", {}) if summary.get("phases") else {}
-        return float(last.get("eval/ants_win_rate", float("nan")))
-    print(f"\nrun folder : {summary['run_dir']}")
-    print(f"curves     : {summary.get('curves')}")
-    print(f"metrics    : {summary['metrics']}")
-    print(f"checkpoint : {summary['checkpoint']}")
-    video = summary.get("video") or {}
-    print(f"video      : {video.get('video') or '(none: rendering unavailable or eval.video=false)'}")
-    print(f"snapshots  : {video.get('strip') or '(none)'}")
-    for ph in summary["phases"]:
-        ev = ph.get("eval", {})
-        if ev:
-            def f(key):  # a rate is absent (ci95 null) when no episode was counted
-                v = ev.get(key)
-                return "n/a" if v is None else f"{v:.2f}"
-            lo, hi = (f"{v:.2f}" if v is not None else "n/a" for v in (ev.get("eval/ants_win_ci95") or [None, None]))
-            print(f"eval after {ph['name']}: ants win {f('eval/ants_win_rate')} (95% CI {lo}-{hi}), "
-                  f"bugs win {f('eval/bugs_win_rate')}, draw {f('eval/draw_rate')} over {ev.get('eval/episodes')} episodes")
-    # Multirun sweepers (e.g. Optuna) can optimise the returned value: the final ants win rate.
-    last = summary["phases"][-1].get("eval", {}) if summary["phases"] else {}
-    rate = last.get("eval/ants_win_rate")
-    return float("nan") if rate is None else float(rate)
+    if not summary.get("stopped"):
+        print("\n".join(summary_lines(summary)))
+    return objective(summary)  # multirun sweepers (e.g. Optuna) can optimise it
 
 
 if __name__ == "__main__":

@@ -5,8 +5,8 @@ import pytest
 from hydra.errors import ConfigCompositionException, MissingConfigException
 
 from eama.models.registry import registered_models
+from eama.schema.compose import compose_config
 from eama.schema.config import ConfigError
-from eama.training.experiment import compose_config
 
 # Every override form documented in docs/training.md and conf/ comments.
 DOCUMENTED = [
@@ -194,7 +194,7 @@ def test_the_4x_budget_arm_is_the_laptop_job_with_four_times_its_epochs():
     """experiment=laptop4x (the campaign's budget arm) changes the epochs and the name only."""
     import dataclasses
 
-    from eama.training.experiment import compose_config
+    from eama.schema.compose import compose_config
 
     one, four = (dataclasses.asdict(compose_config([f"experiment={e}", "scenario=3a2b"])) for e in ("laptop", "laptop4x"))
     assert four["train"]["epochs"] == 4 * one["train"]["epochs"] and four["experiment"] == "laptop4x"

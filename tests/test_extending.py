@@ -13,10 +13,11 @@ from pathlib import Path
 import torch
 
 from eama.envs import make_env
+from eama.schema.compose import compose_config
 from eama.storage.checkpoint import load_checkpoint
 from eama.storage.metrics_log import read_metrics
 from eama.training.collection import arena_overrides
-from eama.training.experiment import Experiment, compose_config
+from eama.training.experiment import Experiment
 from tests.test_config import uncommented_keys
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -203,7 +203,7 @@ def test_divergence_in_most_worlds_stops_the_run_clearly(tmp_path, monkeypatch):
 
 
 def test_a_batch_too_big_for_the_machine_is_refused_before_anything_is_built(tmp_path):
-    from eama.training.experiment import compose_config
+    from eama.schema.compose import compose_config
     from eama.training.guards import check_batch_memory
 
     # By hand: 100000 worlds x 64 steps x 5 agents x 156 observation floats x 12 bytes = 55.8 GiB.

@@ -16,8 +16,9 @@ from eama.algo.registry import (
     register_learner,
     registered_learners,
 )
+from eama.schema.compose import compose_config
 from eama.schema.config import ConfigError
-from eama.training.experiment import Experiment, compose_config
+from eama.training.experiment import Experiment
 
 LEARNERS = list(registered_learners())
 RUN = ["experiment=smoke", "arch=mlp", "teams.ants.mlp.hidden=[16]", "teams.bugs.mlp.hidden=[16]"]

@@ -9,9 +9,10 @@ from pathlib import Path
 import pytest
 import torch
 
+from eama.schema.compose import compose_config
 from eama.schema.config import ConfigError
 from eama.storage.checkpoint import load_checkpoint, team_model
-from eama.training.experiment import Experiment, compose_config
+from eama.training.experiment import Experiment
 from eama.utils import plugins
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -8,6 +8,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from eama.analysis.claims import CLAIMS
+from eama.schema.compose import compose_config
 from eama.schema.config import CONF_DIR
 from eama.studies.sweep import (
     StudyError,
@@ -19,7 +20,6 @@ from eama.studies.sweep import (
     prepare_run,
     run_lock,
 )
-from eama.training.experiment import compose_config
 
 ROOT = Path(__file__).resolve().parent.parent
 SINGLE = ["curriculum_ablation", "curriculum_robustness", "arch_ablation", "arch_robustness"]

@@ -29,8 +29,8 @@ def campaign(tmp_path_factory):
                "hydra/launcher=submitit_local", *SMALL)
     assert r.returncode == 0, r.stderr[-3000:]
     # 2. Another study whose sweep is killed: one of its jobs dies in epoch 3 (after its epoch-2 checkpoint) ...
+    from eama.schema.compose import compose_config
     from eama.studies.sweep import run_study_job
-    from eama.training.experiment import compose_config
 
     robust = ["+study=arch_robustness", "experiment=smoke", "scenario=2a1b", "seed=0", f"study.root={root}",
               "train.epochs=4", *SMALL]
@@ -119,8 +119,8 @@ def test_sweep_places_every_run_once_and_records_its_code(campaign):
 
 
 def test_killed_sweep_resumes_and_nothing_runs_twice(campaign):
+    from eama.schema.compose import compose_config
     from eama.studies.sweep import run_study_job
-    from eama.training.experiment import compose_config
 
     root = campaign["root"]
     killed = root / "runs" / "2a1b" / "mat-cur_vs_mat-cur-s0"
@@ -446,8 +446,8 @@ def test_a_campaign_in_progress_reports_what_has_run(campaign, tmp_path):
 def test_a_moved_study_names_where_its_runs_are_now(campaign, tmp_path):
     """summary.json stores absolute paths; a copied pool (results/ into a new worktree) is skipped as
     finished and reports its own folder, not the one it was trained in."""
+    from eama.schema.compose import compose_config
     from eama.studies.sweep import run_study_job
-    from eama.training.experiment import compose_config
 
     moved = tmp_path / "moved"
     shutil.copytree(campaign["root"], moved, symlinks=True)
@@ -584,9 +584,9 @@ def test_runs_in_flight_are_exported_whole_and_resume_from_the_export(campaign, 
     import torch
 
     from eama.results import main as results_main
+    from eama.schema.compose import compose_config
     from eama.studies.export import export
     from eama.studies.sweep import prepare_run, run_prepared
-    from eama.training.experiment import compose_config
 
     root = tmp_path / "studies"
     shutil.copytree(campaign["root"], root, symlinks=True)

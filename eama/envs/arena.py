@@ -33,6 +33,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import EnvBase
 
 from eama.envs.config import EnvConfig
+from eama.envs.indices import IndexTables
 from eama.envs.observations import ObservationBuilder, Quantities
 from eama.envs.rewards import TeamFrame, compute_terms
 from eama.envs.settings import TEAMS
@@ -41,10 +42,9 @@ from eama.envs.specs import arena_specs, observation_td, reward_term_key, team_a
 from eama.envs.world import build_world
 
 OUTCOME_ONGOING, OUTCOME_ANTS, OUTCOME_BUGS, OUTCOME_DRAW = 0, 1, 2, 3
-PARK_RADIUS = 40.0  # [m] where eliminated agents are parked (further for rings wider than 15 m)
 
 
-class SumoEnv(EnvBase):
+class SumoEnv(IndexTables, EnvBase):
     """m Ants vs n Bugs. Keys per team: observation, action, reward, done, terminated, and the
     extras under (team, "info"): alive, rank, reward_<term>; root: done, terminated, truncated,
     outcome, episode_step, physics_reset. `group_map`: {"ants": ["ants_0", ..], "bugs": [..]}."""
@@ -87,72 +87,6 @@ class SumoEnv(EnvBase):
         self._reset_worlds(torch.ones(B, dtype=torch.bool, device=dev))
 
     # ------------------------------------------------------------------ setup
-    def _init_indices(self) -> None:
-        known = set(vars(self))
-        world, A = self.world, self.num_agents
-        qo, vo = world.qpos_offset, world.qvel_offset
-        ctrl = np.concatenate([a.ctrl for a in world.agents])
-        if not np.array_equal(ctrl, np.arange(world.model.nu)):
-            raise RuntimeError("actuators must follow the agents' joint order")
-        # Which agent owns each state entry (-1: time and anything not an agent's qpos/qvel).
-        owner = np.full(world.nstate, -1)
-        for g, a in enumerate(world.agents):
-            owner[qo + a.qpos] = g
-            owner[vo + a.qvel] = g
-        self._state_owner = torch.as_tensor(owner)
-        self._agent_state = self._state_owner >= 0
-        ranges = np.concatenate([a.joint_range for a in world.agents])
-        self._joint_lo = torch.as_tensor(ranges[:, 0])
-        self._joint_hi = torch.as_tensor(ranges[:, 1])
-        # Action -1..1 -> these targets, affine; MuJoCo then saturates them at the actuators' ctrlrange.
-        action_ranges = np.concatenate([a.action_range for a in world.agents])
-        self._ctrl_lo = torch.as_tensor(action_ranges[:, 0])
-        self._ctrl_span = torch.as_tensor(action_ranges[:, 1] - action_ranges[:, 0])
-        joints_of = [len(a.ctrl) for a in world.agents]
-        self._joint_owner = torch.as_tensor(np.repeat(np.arange(A), joints_of))
-        # Team slices in global agent order and in the global joint vector.
-        self._team_agents, self._team_joints, start, jstart = {}, {}, 0, 0
-        for team in TEAMS:
-            n = self.team_sizes[team]
-            nj = len(world.team_agents(team)[0].ctrl)
-            self._team_agents[team] = slice(start, start + n)
-            self._team_joints[team] = (slice(jstart, jstart + n * nj), nj)
-            start, jstart = start + n, jstart + n * nj
-        self.act_dims = {t: self._team_joints[t][1] for t in TEAMS}
-        # Sensor i is the actuator force of actuator i (same order in both MJCF files).
-        sens = [world.model.sensor(world.model.actuator(i).name).adr[0] for i in range(world.model.nu)]
-        self._torque_sensor = torch.as_tensor(sens)
-        self._qpos_idx = torch.as_tensor(np.concatenate([qo + a.qpos for a in world.agents]))
-        self._qvel_idx = torch.as_tensor(np.concatenate([vo + a.qvel for a in world.agents]))
-        self._root_qpos = torch.as_tensor(np.stack([qo + a.qpos[:7] for a in world.agents]))  # [A, 7]
-        self._qpos_owner = self._state_owner[self._qpos_idx]
-        self._qvel_owner = self._state_owner[self._qvel_idx]
-        # Neutral pose (mid joint range, or 0 clamped to the range) and the parking pose of every
-        # agent, well outside the ring.
-        self.park_radius = max(PARK_RADIUS, 2.0 * self.cfg.arena.radius + 10.0)
-        park, neutral = [], []
-        for g, a in enumerate(world.agents):
-            if self.cfg.agent_config(a.team).neutral == "mid":
-                mid = a.joint_range.mean(1)
-            else:
-                mid = np.clip(0.0, a.joint_range[:, 0], a.joint_range[:, 1])
-            angle = 2 * math.pi * g / A
-            park.append(np.concatenate([[self.park_radius * math.cos(angle), self.park_radius * math.sin(angle),
-                                         self.cfg.agent_config(a.team).spawn_height, 1, 0, 0, 0], mid]))
-            neutral.append(mid)
-        self._park_qpos = torch.as_tensor(np.concatenate(park))
-        self._neutral_joints = torch.as_tensor(np.concatenate(neutral))
-        self._spawn_height = torch.tensor([self.cfg.agent_config(a.team).spawn_height for a in world.agents],
-                                          dtype=torch.float64)
-        self._joint_noise = torch.tensor([self.cfg.agent_config(a.team).joint_noise for a in world.agents],
-                                         dtype=torch.float64)[self._joint_owner]
-        self._joint_vel_noise = torch.tensor([self.cfg.agent_config(a.team).joint_vel_noise for a in world.agents],
-                                             dtype=torch.float64)[self._joint_owner]
-        self._has_vel_noise = bool((self._joint_vel_noise > 0).any())
-        for name in set(vars(self)) - known:  # every index and constant made here, onto the game's device
-            if isinstance(getattr(self, name), torch.Tensor):
-                setattr(self, name, getattr(self, name).to(self._dev))
-
     def _make_specs(self) -> None:
         self.observation_spec, self.action_spec, self.reward_spec, self.done_spec = arena_specs(
             self.num_envs, self.obs_builder.obs_dim, self.team_sizes, self.act_dims, self.reward_scales)
@@ -250,15 +184,7 @@ class SumoEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         ctrl = self._actions_to_ctrl(tensordict)
         ended = self.ended.clone()  # done before this step and not reset since: they stay as they are
-        expected_time = self.sim.state_t[:, 0] + self.cfg.physics.substeps * self.cfg.physics.timestep
-        self.sim.set_control(ctrl)
-        self.sim.advance()
-        diverged = (self._diverged(self.sim.next_state_t, expected_time) | self.sim.overflow()) & ~ended
-        self.sim.commit(~diverged & ~ended)  # diverged worlds keep their pre-step state ...
-        if diverged.any():
-            self.physics_resets_total += int(diverged.sum())
-            corrupt = diverged & ~torch.isfinite(self.sim.state_t).all(1)
-            self._reset_worlds(corrupt)  # ... unless that was not finite either (a corrupted input)
+        diverged = self._simulate(ctrl, ended)
 
         playing = ~diverged & ~ended
         self.step_count += (~ended).long()
@@ -291,6 +217,40 @@ class SumoEnv(EnvBase):
         rewards, terms = self._rewards(q, alive_before & playing[:, None], finished)
         self.prev_xy = q.xy.clone()
 
+        outcome, terminated, truncated, agent_term, done, cut = self._end_flags(
+            outcome, over, timed_out, diverged, ended, alive_before, alive_after)
+
+        out = self._observation_td(q, radius, physics_reset=diverged)
+        out["outcome"] = outcome[:, None]
+        out.update({"done": done[:, None], "terminated": terminated[:, None], "truncated": truncated[:, None]})
+        for team in TEAMS:
+            sl = self._team_agents[team]
+            out[team, "reward"] = rewards[team][..., None].to(torch.float32)
+            for name, value in terms[team].items():
+                out[reward_term_key(team, name)] = value[..., None].to(torch.float32)
+            out[team, "terminated"] = agent_term[:, sl, None]
+            out[team, "done"] = (agent_term[:, sl] | (diverged | cut | ended)[:, None])[..., None]
+        return self._hand_out(out)
+
+    # ------------------------------------------------------------------ step pieces
+    def _simulate(self, ctrl: torch.Tensor, ended: torch.Tensor) -> torch.Tensor:
+        """One control step of physics for the worlds still playing; the worlds that diverged (or
+        overflowed the simulator's buffers) keep their pre-step state and are returned."""
+        expected_time = self.sim.state_t[:, 0] + self.cfg.physics.substeps * self.cfg.physics.timestep
+        self.sim.set_control(ctrl)
+        self.sim.advance()
+        diverged = (self._diverged(self.sim.next_state_t, expected_time) | self.sim.overflow()) & ~ended
+        self.sim.commit(~diverged & ~ended)  # diverged worlds keep their pre-step state ...
+        if diverged.any():
+            self.physics_resets_total += int(diverged.sum())
+            corrupt = diverged & ~torch.isfinite(self.sim.state_t).all(1)
+            self._reset_worlds(corrupt)  # ... unless that was not finite either (a corrupted input)
+        return diverged
+
+    def _end_flags(self, outcome, over, timed_out, diverged, ended, alive_before, alive_after):
+        """(outcome, terminated, truncated, per-agent terminated, done, cut by time) of this step;
+        the worlds that end now record them, the ones that had ended report theirs again."""
+        arena = self.cfg.arena
         # Running out of time bootstraps the value when arena.timeout is "truncated" (the authors'
         # runs), for every agent still in play before this step.
         cut = timed_out & (arena.timeout == "truncated")
@@ -308,20 +268,8 @@ class SumoEnv(EnvBase):
         self.final_flags[newly] = torch.stack([outcome, terminated.long(), truncated.long(),
                                                diverged.long()], 1)[newly]
         self.final_agent_term[newly] = agent_term[newly]
+        return outcome, terminated, truncated, agent_term, done, cut
 
-        out = self._observation_td(q, radius, physics_reset=diverged)
-        out["outcome"] = outcome[:, None]
-        out.update({"done": done[:, None], "terminated": terminated[:, None], "truncated": truncated[:, None]})
-        for team in TEAMS:
-            sl = self._team_agents[team]
-            out[team, "reward"] = rewards[team][..., None].to(torch.float32)
-            for name, value in terms[team].items():
-                out[reward_term_key(team, name)] = value[..., None].to(torch.float32)
-            out[team, "terminated"] = agent_term[:, sl, None]
-            out[team, "done"] = (agent_term[:, sl] | (diverged | cut | ended)[:, None])[..., None]
-        return self._hand_out(out)
-
-    # ------------------------------------------------------------------ step pieces
     def _diverged(self, state: torch.Tensor, expected_time: torch.Tensor) -> torch.Tensor:
         """[B] worlds whose physics blew up: non-finite, too fast, or reset by MuJoCo itself."""
         qvel = state[:, self._qvel_idx]

@@ -66,13 +66,30 @@ def _base(env):
     return env
 
 
-def _build():
-    Task, TaskClass = _benchmarl()
-    from torchrl.data import Composite
+def _transforms(config: dict, groups: dict) -> list:
+    """The task's transforms: rewards x reward_scale (when not 1), then the elimination mask."""
     from torchrl.envs import RewardScaling
 
-    from eama.envs import make_env
     from eama.envs.marl import EliminationMask
+
+    scale = float(config.get("reward_scale", 1.0))
+    if not math.isfinite(scale) or scale <= 0:
+        raise ValueError(f"sumo_task: reward_scale must be a positive finite number, got {scale!r}")
+    scaling = [] if scale == 1.0 else [RewardScaling(loc=0.0, scale=scale, in_keys=[(g, "reward") for g in groups])]
+    return [*scaling, EliminationMask(groups)]
+
+
+def _group_specs(env, groups, observation: bool):
+    """Per group, its observation alone (observation=True) or every other per-agent entry (info)."""
+    from torchrl.data import Composite
+
+    spec = env.full_observation_spec_unbatched.clone()
+    return Composite({g: Composite({k: v for k, v in spec[g].items() if (k == "observation") == observation},
+                                   shape=spec[g].shape) for g in groups})
+
+
+def _task_class(TaskClass):
+    from eama.envs import make_env
 
     class SumoTaskClass(TaskClass):
         """Config: scenario ("2a1b", ...), profile ("authors" | "paper"), and any make_env override
@@ -100,14 +117,10 @@ def _build():
             return _base(env).group_map
 
         def observation_spec(self, env):
-            spec = env.full_observation_spec_unbatched
-            return Composite({g: Composite(observation=spec[g, "observation"].clone(), shape=spec[g].shape)
-                              for g in self.group_map(env)})
+            return _group_specs(env, self.group_map(env), observation=True)
 
         def info_spec(self, env):
-            spec = env.full_observation_spec_unbatched.clone()
-            return Composite({g: Composite({k: v for k, v in spec[g].items() if k != "observation"}, shape=spec[g].shape)
-                              for g in self.group_map(env)})
+            return _group_specs(env, self.group_map(env), observation=False)
 
         def state_spec(self, env):
             return None
@@ -119,16 +132,18 @@ def _build():
             return None
 
         def get_env_transforms(self, env):
-            groups = self.group_map(env)
-            scale = float(self.config.get("reward_scale", 1.0))
-            if not math.isfinite(scale) or scale <= 0:
-                raise ValueError(f"sumo_task: reward_scale must be a positive finite number, got {scale!r}")
-            scaling = [] if scale == 1.0 else [RewardScaling(loc=0.0, scale=scale, in_keys=[(g, "reward") for g in groups])]
-            return [*scaling, EliminationMask(groups)]
+            return _transforms(self.config, self.group_map(env))
 
         @staticmethod
         def env_name() -> str:
             return "eama"
+
+    return SumoTaskClass
+
+
+def _build():
+    Task, TaskClass = _benchmarl()
+    SumoTaskClass = _task_class(TaskClass)
 
     class SumoTask(Task):
         """The arena's scenarios as BenchMARL task names (configs given to get_task(config=...))."""

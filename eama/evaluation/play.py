@@ -5,6 +5,7 @@ win rates with Wilson intervals, and the episode video / snapshot strip through 
 """
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -15,6 +16,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from eama.envs.episodes import play
 from eama.envs.settings import ARENA_IGNORED, TEAMS
+from eama.utils.cli import json_safe
 from eama.utils.stats import wilson_interval
 
 OUTCOMES = {1: "ants_win", 2: "bugs_win", 3: "draw"}
@@ -38,6 +40,26 @@ def play_episodes(env, policy, episodes: int, max_steps: int | None = None, prog
 
 
 NOT_AVERAGED = ("outcome", "env", "episode")
+
+
+def evaluation_metrics(env, policy, episodes: int, formation: bool = False, progress: str | None = None) -> dict[str, Any]:
+    """A training run's eval/* metrics: `episodes` deterministic episodes of `policy` in `env` (its
+    rates, lengths and returns; with `formation`, the formation metrics of the same episodes)."""
+    recorder = None
+    if formation:  # eama/evaluation/formation.py
+        from eama.evaluation.formation import FormationRecorder
+
+        recorder = FormationRecorder(env)
+    s = play_episodes(recorder or env, policy, episodes, progress=progress)
+    out = {"eval/episodes": s["episodes"]}
+    for k in ("ants_win_rate", "bugs_win_rate", "draw_rate", "mean_length", "mean_ants_return", "mean_bugs_return"):
+        if k in s and math.isfinite(s[k]):  # no rates over 0 counted episodes
+            out[f"eval/{k.replace('mean_', '')}"] = s[k]
+    out["eval/physics_resets_skipped"] = s["physics_resets_skipped"]
+    out["eval/ants_win_ci95"] = json_safe(s.get("ants_win_ci95"))
+    if recorder is not None:
+        out.update(recorder.summary(s["results"]))
+    return out
 
 
 def summarize(results: list[dict]) -> dict[str, Any]:

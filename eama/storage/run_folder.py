@@ -188,6 +188,16 @@ def read_summary(run_dir: Path, phases: list[dict]) -> dict | None:
     return relocate_summary(done, run_dir) if names == [p["name"] for p in phases] else None
 
 
+def run_summary(run_dir: Path, phase_results: list[dict], counters: dict, csv: bool) -> dict[str, Any]:
+    """A finished run's summary.json before its curves, video and code version: each phase's
+    checkpoint and evaluation, the last checkpoint, the metrics file and the counters."""
+    ckdir = Path(run_dir) / "checkpoints"
+    phases = [{"name": r["name"], "stages": r["stages"], "checkpoint": str(ckdir / f"{r['name']}.pt"),
+               **({"eval": r["eval"]} if "eval" in r else {})} for r in phase_results]
+    return {"run_dir": str(run_dir), "phases": phases, "checkpoint": str(ckdir / "last.pt"),
+            "metrics": str(Path(run_dir) / "metrics.csv") if csv else None, "counters": dict(counters)}
+
+
 def write_summary(run_dir: Path, summary: dict) -> dict:
     """summary.json, atomically and without NaN (json_safe); returns what was written."""
     summary = json_safe(summary)
@@ -230,4 +240,4 @@ def phase_results_from_metrics(run_dir: Path, phases: list[dict], counters: dict
 
 __all__ = ["SUMMARY", "check_resume_overrides", "load_resumable",
            "make_run_dir", "phase_results_from_metrics", "planned_run_dir", "read_summary", "resume_run_dir",
-           "relocate_summary", "remove_temp_files", "run_name", "write_atomic", "write_summary"]
+           "relocate_summary", "remove_temp_files", "run_name", "run_summary", "write_atomic", "write_summary"]

@@ -34,7 +34,8 @@ from tensordict.nn import TensorDictSequential
 
 from eama.algo.registry import learner_state, learner_step, make_learner
 from eama.models import TeamPolicy, make_team_policy
-from eama.schema.config import CONF_DIR, TEAMS, Config, from_dict
+from eama.schema.compose import compose_config
+from eama.schema.config import TEAMS, Config, from_dict
 from eama.storage.checkpoint import (
     FORMAT,
     CheckpointError,
@@ -53,6 +54,7 @@ from eama.storage.run_folder import (
     phase_results_from_metrics,
     planned_run_dir,
     read_summary,
+    run_summary,
     write_summary,
 )
 from eama.training.callbacks import Callback, Callbacks, PrintMetrics, ProgressBar
@@ -61,28 +63,6 @@ from eama.training.curves import plot_curves
 from eama.training.episode_stats import EpisodeStats
 from eama.training.guards import TrainingError, check_batch_memory, check_finite_weights, check_physics
 from eama.utils import faults
-from eama.utils.cli import json_safe
-
-
-def compose_config(overrides: list[str] | None = None) -> Config:
-    """Compose conf/ with Hydra's compose API (as `python -m eama.train` would) and validate it."""
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    from eama.schema.config import ConfigError, store_hydra_model_defaults
-    from eama.utils.plugins import PluginError, load_plugins, plugins_from_argv
-
-    try:  # plugins=[...] first, as the command line does: their archs' options blocks are then composed
-        load_plugins(plugins_from_argv(list(overrides or [])))
-    except PluginError as err:
-        raise ConfigError(f"invalid configuration: {err}") from None
-    store_hydra_model_defaults()  # the registered archs' options blocks, registered since import included
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        cfg = compose("config", overrides=list(overrides or []))
-    from eama.schema.config import to_config
-
-    return to_config(cfg)
 
 
 class Experiment:
@@ -238,29 +218,15 @@ class Experiment:
     # ------------------------------------------------------------------ evaluation
     def evaluate(self, stages: dict[str, str], episodes: int | None = None) -> dict[str, Any]:
         """Deterministic episodes of the current policies on the phase's rewards (eval/* metrics)."""
-        from eama.evaluation.play import play_episodes
+        from eama.evaluation.play import evaluation_metrics
 
-        episodes = self.cfg.eval.episodes if episodes is None else episodes
         env = make_env_fn(self.cfg, stages, self.cfg.eval.num_envs, self.cfg.seed + 99991)()
-        recorder = None
-        if self.cfg.eval.formation:  # formation metrics of the same episodes (eama/evaluation/formation.py)
-            from eama.evaluation.formation import FormationRecorder
-
-            recorder = FormationRecorder(env)
+        label = f"evaluation ({', '.join(sorted(set(stages.values())))})" if self.cfg.logger.progress_bar else None
         try:
-            label = f"evaluation ({', '.join(sorted(set(stages.values())))})" if self.cfg.logger.progress_bar else None
-            s = play_episodes(recorder or env, self.policy, episodes, progress=label)
+            return evaluation_metrics(env, self.policy, self.cfg.eval.episodes if episodes is None else episodes,
+                                      formation=self.cfg.eval.formation, progress=label)
         finally:
             env.close()
-        out = {"eval/episodes": s["episodes"]}
-        for k in ("ants_win_rate", "bugs_win_rate", "draw_rate", "mean_length", "mean_ants_return", "mean_bugs_return"):
-            if k in s and np.isfinite(s[k]):  # no rates over 0 counted episodes
-                out[f"eval/{k.replace('mean_', '')}"] = s[k]
-        out["eval/physics_resets_skipped"] = s["physics_resets_skipped"]
-        out["eval/ants_win_ci95"] = json_safe(s.get("ants_win_ci95"))
-        if recorder is not None:
-            out.update(recorder.summary(s["results"]))
-        return out
 
     # ------------------------------------------------------------------ loop
     def run(self) -> dict[str, Any]:
@@ -414,16 +380,8 @@ class Experiment:
                 and [r["name"] for r in self.phase_results] == [p["name"] for p in self.phases])
 
     def _finish_run(self) -> dict[str, Any]:
-        cfg, c = self.cfg, self.counters
-        ckdir = self.run_dir / "checkpoints"
-        summary: dict[str, Any] = {"run_dir": str(self.run_dir),
-                                   "phases": [{"name": r["name"], "stages": r["stages"],
-                                               "checkpoint": str(ckdir / f"{r['name']}.pt"),
-                                               **({"eval": r["eval"]} if "eval" in r else {})}
-                                              for r in self.phase_results]}
-        summary["checkpoint"] = str(ckdir / "last.pt")
-        summary["metrics"] = str(self.run_dir / "metrics.csv") if cfg.logger.csv else None
-        summary["counters"] = dict(c)
+        cfg = self.cfg
+        summary = run_summary(self.run_dir, self.phase_results, self.counters, cfg.logger.csv)
         summary["curves"] = plot_curves(self.run_dir) if cfg.logger.csv else None
         if cfg.eval.video:
             from eama.evaluation.play import render_episode
@@ -438,4 +396,4 @@ class Experiment:
         return summary
 
 
-__all__ = ["Experiment", "TrainingError", "compose_config"]
+__all__ = ["Experiment", "TrainingError"]

@@ -22,7 +22,7 @@ device: cpu                  # cpu | cuda | cuda:N: where policies, PPO and coll
 run_dir: null                # run folder; null = Hydra's output dir (hydra.run.dir below; from Python: <runs_root>/<name>); an existing non-empty folder is refused
 runs_root: runs              # parent of auto-named run folders
 resume: null                 # path of a run folder or checkpoint to continue (counters, weights, optimisers, RNG)
-plugins: []                  # modules to import first, registering outside archs, learners, reward terms: plugins=[my_pkg.my_arch] (eama/plugins.py)
+plugins: []                  # modules to import first, registering outside archs, learners, reward terms: plugins=[my_pkg.my_arch] (eama/utils/plugins.py)
 
 teams:                       # per-team settings; team names are the env's ("ants", "bugs")
   ants:                      # the ants team

@@ -22,10 +22,10 @@ import sys
 
 from eama.analysis.crossplay import CrossplayError, crossplay
 from eama.studies.folders import StudyError
-from eama.utils.cli import STRINGS, parse_overrides, require
+from eama.utils.cli import STRINGS, parse_overrides, require, signature_defaults
 
-DEFAULTS = {"paths": [], "out": "reports/crossplay", "episodes": 32, "envs_per_pairing": 8, "max_worlds": 2048, "seed": 0,
-            "sampled": False, "scenario": "", "formation": False, "bootstrap": 200, "fresh": False}
+# the library's defaults (eama.analysis.crossplay.crossplay), n_boot spelt as the option `bootstrap`
+DEFAULTS = {"paths": [], **signature_defaults(crossplay, {"n_boot": "bootstrap"}, skip=("progress", "log"))}
 HELP = {"paths": "run folders, study folders (<root>/<study>/<scenario>) or a study root (comma-separated)",
         "out": "output folder", "episodes": "episodes per pairing",
         "envs_per_pairing": "worlds per pairing (a divisor of episodes)", "max_worlds": "worlds per batched env",

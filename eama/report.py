@@ -31,26 +31,27 @@ from eama.analysis.data import ReportError
 from eama.analysis.markdown import table_verdict
 from eama.analysis.report import report
 from eama.studies.folders import StudyError
-from eama.utils.cli import STRINGS, parse_overrides
+from eama.utils.cli import STRINGS, parse_overrides, signature_defaults
 
-DEFAULTS = {"paths": [], "out": "", "smooth": 0, "judge_any_budget": False, "baseline": "", "trend": []}
+# the library's defaults (eama.analysis.report.report; None shown as empty), smooth_window spelt `smooth`
+DEFAULTS = {"paths": [], **signature_defaults(report, {"smooth_window": "smooth"})}
 HELP = {"paths": "study folders (<root>/<study>/<scenario>), a study, or a study root (comma-separated)",
         "baseline": "an earlier campaign's report (its folder, report folder or report.json): its numbers beside these",
         "trend": "the same studies at other budgets (study roots or folders, comma-separated): each claim against frames",
         "out": "output folder (empty: reports/<name of the first folder>)",
-        "smooth": "moving-average window in epochs (0: 2% of a window)",
+        "smooth": "moving-average window in epochs (empty: 2% of a window)",
         "judge_any_budget": "give agree/disagree even for runs at another budget than the paper's"}
 
 
 def main(argv: list[str] | None = None) -> dict:
-    args = parse_overrides(list(sys.argv[1:] if argv is None else argv), DEFAULTS, {"paths": STRINGS, "trend": STRINGS},
+    args = parse_overrides(list(sys.argv[1:] if argv is None else argv), DEFAULTS, {"paths": STRINGS, "trend": STRINGS, "smooth": int},
                            prog="eama.report", helps=HELP, doc=__doc__.split("\n\n")[0])
     if not args["paths"]:
         raise SystemExit("eama.report: give paths=<study folders or a study root>, e.g. paths=studies/laptop")
-    if args["smooth"] < 0:
-        raise SystemExit(f"eama.report: smooth={args['smooth']} must be >= 0 (0: the default window)")
+    if args["smooth"] != "" and args["smooth"] < 1:
+        raise SystemExit(f"eama.report: smooth={args['smooth']} must be >= 1 (left out: 2% of a window)")
     try:
-        doc = report(args["paths"], args["out"] or None, args["judge_any_budget"], args["smooth"] or None,
+        doc = report(args["paths"], args["out"] or None, args["judge_any_budget"], args["smooth"] if args["smooth"] != "" else None,
                      baseline=args["baseline"] or None, trend=args["trend"])
     except (ReportError, StudyError) as err:
         raise SystemExit(f"eama.report: {err}") from None

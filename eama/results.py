@@ -16,9 +16,10 @@ import json
 import sys
 
 from eama.studies.export import export
-from eama.utils.cli import STRINGS, parse_overrides
+from eama.utils.cli import STRINGS, parse_overrides, signature_defaults
 
-DEFAULTS = {"root": "", "dest": "", "unfinished": False, "weights": ["none"]}
+# the library's defaults (eama.studies.export.export)
+DEFAULTS = {"root": "", "dest": "", **signature_defaults(export)}
 HELP = {"root": "a study root (studies/laptop)", "dest": "where to copy (experiments/<campaign>)",
         "unfinished": "also copy unfinished runs with a checkpoint, whole, to resume them elsewhere",
         "weights": "whose final weights to copy: none, all, or run names (mat-cur_vs_mat-cur-s0, runs/3a2b/<run>)"}
@@ -27,10 +28,11 @@ HELP = {"root": "a study root (studies/laptop)", "dest": "where to copy (experim
 def main(argv: list[str] | None = None) -> dict:
     args = parse_overrides(list(sys.argv[1:] if argv is None else argv), DEFAULTS, {"weights": STRINGS},
                            prog="eama.results", helps=HELP, doc=__doc__.split("\n\n")[0])
+    weights = [args["weights"]] if isinstance(args["weights"], str) else args["weights"]  # the library's "none"
     if not args["root"] or not args["dest"]:
         raise SystemExit("eama.results: give root=<study root> dest=<folder>, e.g. root=studies/laptop dest=experiments/laptop")
     try:
-        out = export(args["root"], args["dest"], unfinished=args["unfinished"], weights=args["weights"])
+        out = export(args["root"], args["dest"], unfinished=args["unfinished"], weights=weights)
     except ValueError as err:
         raise SystemExit(f"eama.results: {err}") from None
     left = [r for r in out["unfinished"] if r not in out["in_flight"]]
@@ -42,7 +44,7 @@ def main(argv: list[str] | None = None) -> dict:
     if out["replaced"]:
         print(f"replaced earlier exports of runs trained again: {out['replaced']}", file=sys.stderr)
     if out["weights_removed"]:
-        print(f"removed the weights earlier exports left of {out['weights_removed']} (weights={','.join(args['weights'])}; "
+        print(f"removed the weights earlier exports left of {out['weights_removed']} (weights={','.join(weights)}; "
               "git history keeps them)", file=sys.stderr)
     if out["broken"]:
         print(f"not exported, their metrics damaged (the line is named above): {out['broken']}", file=sys.stderr)

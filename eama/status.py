@@ -15,9 +15,10 @@ import sys
 
 from eama.studies.folders import StudyError
 from eama.studies.progress import campaign_status, format_status
-from eama.utils.cli import STRINGS, parse_overrides
+from eama.utils.cli import STRINGS, parse_overrides, signature_defaults
 
-DEFAULTS = {"paths": [], "seeds": []}
+# the library's defaults (eama.studies.progress.campaign_status)
+DEFAULTS = {"paths": [], **signature_defaults(campaign_status)}
 HELP = {"paths": "a study root (studies/laptop), study folders, or a study (comma-separated)",
         "seeds": "seeds the campaign will run, e.g. 0,1,2 (columns even before a run starts)"}
 

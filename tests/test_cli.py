@@ -64,3 +64,18 @@ def test_parse_overrides_by_hand(capsys):
     text = usage("eama.x", {"episodes": 32, "fast": False, "seeds": [0, 1]}, {"episodes": "per pairing"}, "Does x.")
     assert text.splitlines() == ["usage: python -m eama.x [key=value ...]", "", "Does x.", "", "options (key=default):",
                                  "  episodes=32  per pairing", "  fast=false", "  seeds=0,1"]
+
+
+def test_a_commands_defaults_are_its_library_functions():
+    """signature_defaults reads keyword defaults (renamed, skipped, None as empty), so a command's
+    defaults and the library's cannot drift apart: the crossplay command's are the function's."""
+    from eama.utils.cli import signature_defaults
+
+    def toy(paths, out="x", n_boot=200, scenario=None, log=None):
+        return paths
+
+    assert signature_defaults(toy, {"n_boot": "bootstrap"}, skip=("log",)) == {"out": "x", "bootstrap": 200, "scenario": ""}
+    import eama.analysis.crossplay as lib
+    import eama.crossplay as cmd
+
+    assert cmd.DEFAULTS["episodes"] == 32 == __import__("inspect").signature(lib.crossplay).parameters["episodes"].default

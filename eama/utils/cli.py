@@ -6,8 +6,9 @@ A list option takes `key=a,b` or `key=[a,b]`; a boolean `key=true|false`.
 """
 from __future__ import annotations
 
+import inspect
 import math
-from typing import Any
+from typing import Any, Callable
 
 STRINGS = "strings"  # the type of a list-of-strings option (paths, names); `list` means integers
 
@@ -22,6 +23,16 @@ def _convert(kind, value: str):
     if kind in (list, tuple):
         return [int(v) for v in value.strip("[]").split(",") if v]
     return kind(value)
+
+
+def signature_defaults(fn: Callable, names: dict[str, str] | None = None, skip: tuple[str, ...] = ()) -> dict:
+    """{option: default} of `fn`'s keyword parameters, renamed by `names` ({parameter: option}): a
+    command's defaults read from the library function it calls, so each default lives in one place.
+    A default of None is shown and given as the empty string (the command maps "" back to None)."""
+    names = names or {}
+    return {names.get(n, n): ("" if p.default is None else p.default)
+            for n, p in inspect.signature(fn).parameters.items()
+            if p.default is not inspect.Parameter.empty and n not in skip}
 
 
 def _shown(value) -> str:

@@ -207,3 +207,13 @@ def test_a_campaign_in_flight_lists_its_runs_and_no_claims(tmp_path):
     saved = json.loads((tmp_path / "rep" / "report.json").read_text())
     assert saved["unfinished"][0]["folder"] == "../r2/runs/3a2b/mat-cur_vs_mat-cur-s0"
     assert saved["files"] == {"report": "report.md", "json": "report.json"}
+
+
+def test_a_baseline_cell_without_a_new_number_says_so():
+    """A claim the new campaign has no runs for yet shows the old number, not a change of nan."""
+    from eama.analysis.markdown import _baseline_cell
+
+    base = {"value": 0.46, "lo": 0.36, "hi": 0.55, "ci_verdict": "disagree"}
+    assert _baseline_cell({"baseline": {**base, "change": float("nan")}}).endswith("disagree (no new number yet)")
+    assert _baseline_cell({"baseline": {**base, "change": -0.05}}).endswith("disagree (change -0.05)")
+    assert _baseline_cell({}) == "-"

@@ -86,7 +86,9 @@ def _baseline_cell(c: dict[str, Any]) -> str:
     b = c.get("baseline")
     if not b:
         return "-"
-    return f"{fmt(b['value'], b['lo'], b['hi'])} {b.get('ci_verdict') or '-'} (change {b['change']:+.2f})"
+    change = b.get("change")
+    shown = f"change {change:+.2f}" if change is not None and math.isfinite(change) else "no new number yet"
+    return f"{fmt(b['value'], b['lo'], b['hi'])} {b.get('ci_verdict') or '-'} ({shown})"
 
 
 def _trend_cell(c: dict[str, Any]) -> str:

@@ -86,3 +86,14 @@ def test_gpu_extra_is_pinned_and_pulls_no_cuda_libraries():
         pytest.skip(f"the gpu extra is not installed ({err})")
     assert not [n for n in seen if n.startswith(("nvidia", "cuda", "jax", "torch"))], sorted(seen)
     assert {"mujoco-warp", "warp-lang"} <= seen
+
+
+def test_the_package_list_names_every_package_folder():
+    """pyproject.toml lists its packages (find() cannot map the top-level conf/ as eama.conf): every
+    folder of eama/ with an __init__.py, plus eama.conf, and nothing else."""
+    import re
+
+    listed = re.search(r"^packages = \[(.*?)\]", (ROOT / "pyproject.toml").read_text(), re.M | re.S).group(1)
+    listed = set(re.findall(r'"([\w.]+)"', listed))
+    folders = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "eama").rglob("__init__.py")}
+    assert listed == folders | {"eama.conf"}, (sorted(listed ^ (folders | {"eama.conf"})))

@@ -30,7 +30,8 @@ def hydra_compose():
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
-    from eama.schema.config import CONF_DIR, store_hydra_model_defaults
+    from eama.schema.config import store_hydra_model_defaults
+    from eama.schema.defaults import CONF_DIR
 
     store_hydra_model_defaults()
     GlobalHydra.instance().clear()

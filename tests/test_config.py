@@ -201,3 +201,45 @@ def test_the_4x_budget_arm_is_the_laptop_job_with_four_times_its_epochs():
     four["train"]["epochs"], four["experiment"] = one["train"]["epochs"], one["experiment"]
     four["study"], one["study"] = None, None  # the default study root follows the experiment's name
     assert four == one
+
+
+def test_every_default_of_the_typed_config_is_read_from_conf():
+    """YAML is the one source of defaults: every field of eama/schema's dataclasses takes its default
+    from conf/ (eama.schema.defaults), a nested section, or, for the model options, the options
+    dataclass beside each model; no literal default is written twice."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "eama" / "schema"
+    literal = []
+    for path in (root / "sections.py", root / "config.py"):
+        for cls in ast.parse(path.read_text()).body:
+            if not (isinstance(cls, ast.ClassDef) and any(getattr(d, "id", "") == "dataclass" for d in cls.decorator_list)):
+                continue
+            for f in cls.body:
+                if not isinstance(f, ast.AnnAssign) or f.value is None:
+                    continue
+                v = f.value
+                call = v.func.id if isinstance(v, ast.Call) and isinstance(v.func, ast.Name) else None
+                factory = next((k.value for k in getattr(v, "keywords", []) if k.arg == "default_factory"), None)
+                ok = call == "default" or (call == "field" and factory is not None and (
+                    (isinstance(factory, ast.Call) and getattr(factory.func, "id", "") == "defaults_of")
+                    or (isinstance(factory, ast.Name) and factory.id.endswith("Config"))
+                    or (isinstance(factory, ast.Name) and factory.id == "default_model_options")))
+                if not ok:
+                    literal.append(f"{path.name}:{f.lineno} {cls.name}.{f.target.id}")
+    assert literal == [], literal
+
+
+def test_the_defaults_loader_reads_conf_as_hydra_composes_it(hydra_compose):
+    """eama.schema.defaults merges conf/config.yaml and its group files itself (no Hydra at import);
+    Hydra's own composition without the profile and experiment presets gives the same values."""
+    from omegaconf import OmegaConf
+
+    from eama.schema.defaults import base_defaults
+
+    composed = OmegaConf.to_container(hydra_compose("config", overrides=["~profile", "~experiment"]), resolve=False)
+    composed.pop("hydra", None)
+    for team in ("ants", "bugs"):  # the generated team_models blocks (each arch's options dataclass)
+        composed["teams"][team] = {k: v for k, v in composed["teams"][team].items() if not isinstance(v, dict)}
+    assert composed == base_defaults()

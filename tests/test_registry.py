@@ -17,7 +17,8 @@ from torch.distributions import Independent, Normal
 from eama.models.normalization import RunningNorm
 from eama.models.registry import register_model, registered_models
 from eama.schema.compose import compose_config
-from eama.schema.config import CONF_DIR, Config, ConfigError, TeamConfig, from_dict
+from eama.schema.config import Config, ConfigError, TeamConfig, from_dict
+from eama.schema.defaults import CONF_DIR
 from eama.training.experiment import Experiment
 
 ROOT = Path(__file__).resolve().parent.parent

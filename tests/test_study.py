@@ -9,7 +9,7 @@ from omegaconf import OmegaConf
 
 from eama.analysis.claims import CLAIMS
 from eama.schema.compose import compose_config
-from eama.schema.config import CONF_DIR
+from eama.schema.defaults import CONF_DIR
 from eama.studies.sweep import (
     StudyError,
     config_differences,

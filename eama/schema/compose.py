@@ -2,7 +2,8 @@
 conf/, plugins first, then the typed Config (eama.schema.config)."""
 from __future__ import annotations
 
-from eama.schema.config import CONF_DIR, Config
+from eama.schema.config import Config
+from eama.schema.defaults import CONF_DIR
 
 
 def compose_config(overrides: list[str] | None = None) -> Config:

@@ -10,9 +10,7 @@ and the way in from Hydra and from stored dicts. docs/training.md explains each 
 from __future__ import annotations
 
 import dataclasses
-import importlib.resources
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any, Dict, List, Optional
 
 from omegaconf import DictConfig, OmegaConf
@@ -23,6 +21,7 @@ from eama.envs.profiles import PROFILES
 from eama.envs.settings import TEAMS
 from eama.models.registry import model_spec, registered_models
 from eama.schema.compat import flat_env_overrides, upgrade_config_dict
+from eama.schema.defaults import default, defaults_of
 from eama.schema.sections import (
     AlgoConfig,
     CollectorConfig,
@@ -38,21 +37,18 @@ from eama.schema.sections import (
 )
 from eama.utils.plugins import PluginError, load_plugins
 
-# The top-level conf/ folder, shipped as the package eama.conf (the one source of defaults)
-CONF_DIR = Path(str(importlib.resources.files("eama.conf")))
-
 
 @dataclass
 class Config:
-    experiment: str = "laptop"
-    seed: int = 0
-    profile: str = "authors"  # arena profile (eama.envs.profiles): authors | paper
-    arena_revision: Optional[int] = None  # the profile's revision (None: its latest, recorded as a number when the run starts)
-    device: str = "cpu"
-    run_dir: Optional[str] = None
-    runs_root: str = "runs"
-    resume: Optional[str] = None
-    plugins: List[str] = field(default_factory=list)  # modules imported before the rest is read (eama/utils/plugins.py)
+    experiment: str = default('experiment')
+    seed: int = default('seed')
+    profile: str = default('profile')  # arena profile (eama.envs.profiles): authors | paper
+    arena_revision: Optional[int] = default('arena_revision')  # None: the profile's latest, recorded as a number
+    device: str = default('device')
+    run_dir: Optional[str] = default('run_dir')
+    runs_root: str = default('runs_root')
+    resume: Optional[str] = default('resume')
+    plugins: List[str] = field(default_factory=defaults_of('plugins'))  # modules imported before the rest is read (eama/utils/plugins.py)
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     teams: TeamsConfig = field(default_factory=TeamsConfig)
     algo: AlgoConfig = field(default_factory=AlgoConfig)
@@ -65,7 +61,7 @@ class Config:
     # The arena's settings that differ from its profile: {section: {field: value}}, sections and
     # fields those of eama.envs.config.EnvConfig (env.arena.episode_steps=16, env.physics.substeps=2,
     # env.ants_reward.scales.center=0.5); given to make_env as arena__episode_steps=16, ...
-    env: Dict[str, Any] = field(default_factory=dict)
+    env: Dict[str, Any] = field(default_factory=defaults_of('env'))
 
     def __post_init__(self) -> None:
         if self.study.root is None:  # the YAML's studies/${experiment}, for a Config built in Python

@@ -11,6 +11,7 @@ from eama.algo.registry import registered_learners
 from eama.envs.config import parse_scenario
 from eama.envs.settings import REWARD_PRESETS
 from eama.models.registry import UnknownModelError, model_spec, registered_models
+from eama.schema.defaults import default, defaults_of
 
 REWARDS = tuple(REWARD_PRESETS)  # stage1, stage2, composite: the reward presets a team trains on
 CURRICULA = ("none", "two_stage")
@@ -27,9 +28,9 @@ def _bad_lr(lr: float) -> bool:
 
 @dataclass
 class ScenarioConfig:
-    name: Optional[str] = None  # "{m}a{n}b"; derived from the counts when None
-    num_ants: int = 2
-    num_bugs: int = 1
+    name: Optional[str] = default('scenario.name')  # "{m}a{n}b"; derived from the counts when None
+    num_ants: int = default('scenario.num_ants')
+    num_bugs: int = default('scenario.num_bugs')
 
     @property
     def label(self) -> str:
@@ -61,12 +62,12 @@ class TeamConfig:
     """One team's settings. Each registered arch has an options block, teams.<team>.<arch>.<option>
     (read as `tc.mat`, `tc.mlp`, ...; stored in `options`, written flat by Config.to_dict)."""
 
-    arch: str = "mat"
-    reward: str = "composite"  # reward preset when this team does not follow the curriculum
-    curriculum: bool = True  # follow the curriculum's phases (stage1 -> stage2)
-    frozen: bool = False  # no updates (observation statistics frozen too)
-    init_from: Optional[str] = None  # checkpoint path; this team's weights are loaded from it
-    lr: Optional[float] = None  # per-team learning rate (None: algo.lr)
+    arch: str = default('teams.ants.arch')
+    reward: str = default('teams.ants.reward')  # reward preset when this team does not follow the curriculum
+    curriculum: bool = default('teams.ants.curriculum')  # follow the curriculum's phases (stage1 -> stage2)
+    frozen: bool = default('teams.ants.frozen')  # no updates (observation statistics frozen too)
+    init_from: Optional[str] = default('teams.ants.init_from')  # checkpoint path; this team's weights are loaded from it
+    lr: Optional[float] = default('teams.ants.lr')  # per-team learning rate (None: algo.lr)
     options: Dict[str, Any] = field(default_factory=default_model_options)  # arch -> its options dataclass
 
     def __getattr__(self, name: str):  # tc.<arch>: that arch's options block
@@ -107,26 +108,26 @@ class TeamsConfig:
 
 @dataclass
 class AlgoConfig:
-    name: str = "ppo"
-    lr: float = 3e-4
-    gamma: float = 0.99
-    lmbda: float = 0.95
-    clip_epsilon: float = 0.2
-    entropy_coeff: float = 0.0
-    critic_coeff: float = 2.0
-    max_grad_norm: float = 1.0
-    horizon: int = 64
-    mini_epochs: int = 4
-    minibatch_size: int = 1024
-    kl_threshold: float = 0.008
-    lr_schedule: str = "adaptive"
-    lr_min: float = 1e-6
-    lr_max: float = 1e-2
-    normalize_advantage: bool = True
-    value_norm: bool = True
-    clip_value: bool = True
-    loss_critic_type: str = "l2"
-    reward_scale: float = 1.0  # rewards x this before GAE (rl_games reward_shaper.scale_value; the authors' 0.01)
+    name: str = default('algo.name')
+    lr: float = default('algo.lr')
+    gamma: float = default('algo.gamma')
+    lmbda: float = default('algo.lmbda')
+    clip_epsilon: float = default('algo.clip_epsilon')
+    entropy_coeff: float = default('algo.entropy_coeff')
+    critic_coeff: float = default('algo.critic_coeff')
+    max_grad_norm: float = default('algo.max_grad_norm')
+    horizon: int = default('algo.horizon')
+    mini_epochs: int = default('algo.mini_epochs')
+    minibatch_size: int = default('algo.minibatch_size')
+    kl_threshold: float = default('algo.kl_threshold')
+    lr_schedule: str = default('algo.lr_schedule')
+    lr_min: float = default('algo.lr_min')
+    lr_max: float = default('algo.lr_max')
+    normalize_advantage: bool = default('algo.normalize_advantage')
+    value_norm: bool = default('algo.value_norm')
+    clip_value: bool = default('algo.clip_value')
+    loss_critic_type: str = default('algo.loss_critic_type')
+    reward_scale: float = default('algo.reward_scale')  # rewards x this before GAE (rl_games reward_shaper.scale_value; the authors' 0.01)
 
     def errors(self, num_envs: int, team_lrs: dict[str, Optional[float]]) -> list[str]:
         """The learner's settings, checked against the batch it splits (`num_envs` x horizon frames)
@@ -182,9 +183,9 @@ class AlgoConfig:
 
 @dataclass
 class CollectorConfig:
-    num_envs: int = 64
-    num_workers: int = 1
-    check_memory: bool = True  # refuse a batch that cannot fit in this machine's memory (eama.training.guards)
+    num_envs: int = default('collector.num_envs')
+    num_workers: int = default('collector.num_workers')
+    check_memory: bool = default('collector.check_memory')  # refuse a batch that cannot fit in this machine's memory (eama.training.guards)
 
     def errors(self) -> list[str]:
         errs = []
@@ -199,9 +200,9 @@ class CollectorConfig:
 
 @dataclass
 class CurriculumConfig:
-    name: str = "two_stage"
-    stage1_fraction: float = 0.5
-    reset_optimizer: bool = True
+    name: str = default('curriculum.name')
+    stage1_fraction: float = default('curriculum.stage1_fraction')
+    reset_optimizer: bool = default('curriculum.reset_optimizer')
 
     def errors(self) -> list[str]:
         errs = []
@@ -214,11 +215,11 @@ class CurriculumConfig:
 
 @dataclass
 class TrainConfig:
-    epochs: int = 800
-    checkpoint_every: int = 25
-    torch_threads: int = 1
-    update_threads: int = 2
-    max_physics_reset_fraction: float = 0.5  # stop when more of an epoch's world-steps diverge than this
+    epochs: int = default('train.epochs')
+    checkpoint_every: int = default('train.checkpoint_every')
+    torch_threads: int = default('train.torch_threads')
+    update_threads: int = default('train.update_threads')
+    max_physics_reset_fraction: float = default('train.max_physics_reset_fraction')  # stop above this share of diverged world-steps
 
     def errors(self) -> list[str]:  # checkpoint_every: checked with eval.every (Config.validate)
         errs = []
@@ -235,11 +236,11 @@ class TrainConfig:
 
 @dataclass
 class EvalConfig:
-    episodes: int = 16
-    num_envs: int = 16
-    every: int = 0
-    video: bool = True
-    formation: bool = True  # formation metrics (eama.evaluation.formation) of the evaluation episodes, logged as eval/formation/*
+    episodes: int = default('eval.episodes')
+    num_envs: int = default('eval.num_envs')
+    every: int = default('eval.every')
+    video: bool = default('eval.video')
+    formation: bool = default('eval.formation')  # formation metrics of the evaluation episodes (eval/formation/*)
 
     def errors(self) -> list[str]:  # every: checked with train.checkpoint_every (Config.validate)
         if self.episodes < 0 or self.num_envs < 1:
@@ -249,12 +250,12 @@ class EvalConfig:
 
 @dataclass
 class LoggerConfig:
-    csv: bool = True
-    wandb: bool = True
-    wandb_mode: str = "offline"
-    project: str = "eama"
-    progress_bar: bool = True
-    print_every: int = 0
+    csv: bool = default('logger.csv')
+    wandb: bool = default('logger.wandb')
+    wandb_mode: str = default('logger.wandb_mode')
+    project: str = default('logger.project')
+    progress_bar: bool = default('logger.progress_bar')
+    print_every: int = default('logger.print_every')
 
     def errors(self) -> list[str]:
         errs = []
@@ -270,9 +271,9 @@ class StudyConfig:
     """Set by `+study=<name>` (conf/study/, eama/studies/sweep.py): where a study's runs live and which
     team configurations (matchups, `+matchup=<name>`) belong to it. name=None: an ordinary run."""
 
-    name: Optional[str] = None
-    root: Optional[str] = None  # None: studies/<experiment> (conf/config.yaml: studies/${experiment}; Config.__post_init__)
-    title: str = ""
-    opponent: str = ""  # the bugs every condition of the study faces, in words
-    conditions: Dict[str, str] = field(default_factory=dict)  # matchup name -> label in figures and tables
-    parts: List[str] = field(default_factory=list)  # a combined study: the studies whose folders it fills
+    name: Optional[str] = default('study.name')
+    root: Optional[str] = default('study.root')  # None: studies/<experiment> (Config.__post_init__)
+    title: str = default('study.title')
+    opponent: str = default('study.opponent')  # the bugs every condition of the study faces, in words
+    conditions: Dict[str, str] = field(default_factory=defaults_of('study.conditions'))  # matchup name -> label in figures and tables
+    parts: List[str] = field(default_factory=defaults_of('study.parts'))  # a combined study: the studies whose folders it fills

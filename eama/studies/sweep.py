@@ -35,7 +35,8 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from eama.envs.settings import ARENA_IGNORED
-from eama.schema.config import CONF_DIR, TEAMS, Config, ConfigError, from_dict
+from eama.schema.config import TEAMS, Config, ConfigError, from_dict
+from eama.schema.defaults import CONF_DIR
 from eama.storage.locks import ProcessLock, RunLockedError
 from eama.storage.run_folder import relocate_summary
 from eama.studies.folders import STUDY_FILE, StudyError, find_study_folders, is_finished, read_study, study_runs

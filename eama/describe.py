@@ -13,10 +13,10 @@ from pathlib import Path
 
 from eama.envs import DEFAULT_PROFILE, EnvConfig
 from eama.envs.describe import describe
-from eama.utils.cli import parse_overrides, usage
+from eama.utils.cli import parse_overrides, signature_defaults, usage
 
-DEFAULTS = {"profile": DEFAULT_PROFILE, "revision": 0, "out": "outputs/agents.png", "episodes": 16, "seed": 0,
-            "balance": True, "limits": True, "json": ""}
+# the library's defaults (eama.envs.describe.describe), plus the arena's profile and revision and a JSON copy
+DEFAULTS = {"profile": DEFAULT_PROFILE, "revision": 0, **signature_defaults(describe, skip=("cfg", "overrides")), "json": ""}
 HELP = {"profile": "arena profile (authors, paper)", "revision": "the profile's revision (0: its latest)",
         "out": "where to save the Figure-1 chart (PNG)", "episodes": "arena episodes per balance scenario",
         "seed": "seed of the arena episodes", "balance": "run the balance contests",

@@ -12,15 +12,15 @@ import sys
 from pathlib import Path
 
 from eama.evaluation.play import evaluate_checkpoints, format_summary
-from eama.utils.cli import json_safe
+from eama.utils.cli import json_safe, parse_overrides, signature_defaults
+
+# the library's defaults (eama.evaluation.play.evaluate_checkpoints; None shown as empty), plus the command's own
+DEFAULTS = {"checkpoint": "", "ants": "", "bugs": "",
+            **signature_defaults(evaluate_checkpoints, skip=("env_overrides", "progress")), "json": ""}
 
 
 def main(argv: list[str] | None = None) -> None:
-    from eama.utils.cli import parse_overrides
-
-    defaults = {"checkpoint": "", "ants": "", "bugs": "", "episodes": 32, "num_envs": 16, "seed": 0,
-                "reward": "composite", "video": True, "out": "", "json": "", "arena": "", "profile": ""}
-    args = parse_overrides(list(sys.argv[1:] if argv is None else argv), defaults, prog="eama.evaluate",
+    args = parse_overrides(list(sys.argv[1:] if argv is None else argv), DEFAULTS, prog="eama.evaluate",
                            doc=__doc__.split("\n\n")[0])
     ants = args["ants"] or args["checkpoint"]
     bugs = args["bugs"] or args["checkpoint"]

@@ -15,12 +15,16 @@ from pathlib import Path
 import torch
 
 from eama.envs.render import POLICIES, make_policy, render_episode, write_outputs
-from eama.utils.cli import parse_overrides
+from eama.utils.cli import parse_overrides, signature_defaults
 
 _ARGS = {"scenario": str, "steps": int, "policy": str, "seed": int, "out": str, "fps": int, "every": int,
          "width": int, "height": int, "frames": int, "format": str, "elevation": float, "profile": str}
-_DEFAULTS = {"scenario": "3a2b", "steps": None, "policy": "scripted", "seed": 0, "out": None, "fps": 15, "every": 4,
-             "width": 480, "height": 360, "frames": 6, "format": "mp4", "elevation": -60.0, "profile": "authors"}
+# The command's own options, then the library's defaults of the image and video options (one place each)
+_IMAGE = signature_defaults(render_episode)
+_VIDEO = signature_defaults(write_outputs, {"strip_frames": "frames", "video_format": "format"})
+_DEFAULTS = {"scenario": "3a2b", "steps": None, "policy": "scripted", "seed": 0, "out": None,
+             "fps": _VIDEO["fps"], "every": 4, "width": _IMAGE["width"], "height": _IMAGE["height"],
+             "frames": _VIDEO["frames"], "format": _VIDEO["format"], "elevation": _IMAGE["elevation"], "profile": "authors"}
 
 
 def parse_args(argv: list[str]) -> dict:

@@ -91,7 +91,7 @@ def registries_restored():
     from eama.models import registry as models
 
     models.registered_models(), learners.registered_learners()  # discovered first: a restore keeps the built-ins
-    tables = [models._REGISTRY, learners._REGISTRY, rewards.TERMS, runner.STAGES]
+    tables = [models.MODELS.entries, learners.LEARNERS.entries, rewards.TERMS, runner.STAGES]
     saved = [dict(t) for t in tables]
     try:
         yield

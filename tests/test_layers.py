@@ -2,8 +2,9 @@
 
 Every `import eama...` in the package, at module level or inside a function, is checked against
 the layer of the importing module: a module may import its own layer and the layers below, never
-above. Two packages are closed: `eama.envs` imports nothing of eama outside itself (it knows no
-policy, evaluation or CLI), and `eama.models` is a leaf (it knows no checkpoint or trainer)."""
+above. Three packages are closed: `eama.utils`, the toolbox, imports nothing of eama outside itself;
+`eama.envs` imports nothing outside itself and the toolbox (it knows no policy, evaluation or CLI),
+and `eama.models` is a leaf the same way (it knows no checkpoint or trainer)."""
 import ast
 from pathlib import Path
 
@@ -26,7 +27,10 @@ LAYERS = [
     ("eama.crossplay", 8), ("eama.report", 8), ("eama.status", 8), ("eama.results", 8), ("eama.describe", 8),
     ("eama", 0),  # the package root (eama/__init__.py) imports nothing of eama
 ]
-CLOSED = {"eama.envs": "the arena knows no policy, evaluation or CLI", "eama.models": "models are a leaf"}
+# closed package -> (why, what outside it it may import)
+CLOSED = {"eama.envs": ("the arena knows no policy, evaluation or CLI", ("eama.utils",)),
+          "eama.models": ("models are a leaf", ("eama.utils",)),
+          "eama.utils": ("the toolbox depends on nothing of eama", ())}
 COMMANDS = tuple(m for m, layer in LAYERS if layer == 8)  # command lines: nothing below imports them
 
 
@@ -73,8 +77,9 @@ def test_imports_run_downward(path):
     for line, target in _eama_imports(path):
         if target == me or target.startswith(me + "."):
             continue
-        for pkg, why in CLOSED.items():
-            if (me == pkg or me.startswith(pkg + ".")) and not (target == pkg or target.startswith(pkg + ".")):
+        for pkg, (why, allowed) in CLOSED.items():
+            if (me == pkg or me.startswith(pkg + ".")) and not any(target == p or target.startswith(p + ".")
+                                                                   for p in (pkg, *allowed)):
                 bad.append(f"line {line}: {target} ({pkg} is closed: {why})")
         if target != "eama" and any(target == c or target.startswith(c + ".") for c in COMMANDS) \
                 and not any(me == c or me.startswith(c + ".") for c in COMMANDS):

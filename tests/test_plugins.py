@@ -18,45 +18,12 @@ from eama.utils import plugins
 ROOT = Path(__file__).resolve().parent.parent
 
 TOY = '''
-import math
-from dataclasses import dataclass
-
-import torch
-from torch import nn
-from torch.distributions import Independent, Normal
-
 from eama.algo.ppo import TeamPPO
 from eama.algo.registry import register_learner
-from eama.models.normalization import RunningNorm
 from eama.models.registry import register_model
+from tests.toys import ToyModel, ToyOptions
 
-
-@dataclass
-class Options:
-    hidden: int = 8
-
-
-@register_model("{arch}", options=Options)
-class Model(nn.Module):
-    def __init__(self, obs_dim, act_dim, n_agents, hidden=Options.hidden):
-        super().__init__()
-        self.obs_norm = RunningNorm(obs_dim)
-        self.trunk = nn.Sequential(nn.Linear(obs_dim, hidden), nn.Tanh())
-        self.mu, self.v = nn.Linear(hidden, act_dim), nn.Linear(hidden, 1)
-        self.log_std = nn.Parameter(torch.full((act_dim,), math.log(0.5)))
-
-    def value(self, obs):
-        return self.v(self.trunk(self.obs_norm(obs)))
-
-    def dist(self, obs, actions=None):
-        h = self.trunk(self.obs_norm(obs))
-        mean = self.mu(h)
-        return Independent(Normal(mean, self.log_std.exp().expand_as(mean)), 1), self.v(h)
-
-    def act(self, obs, deterministic=False):
-        d, v = self.dist(obs)
-        a = d.mean if deterministic else d.sample()
-        return a, d.log_prob(a), v
+register_model("{arch}", options=ToyOptions, cls=ToyModel)
 
 
 @register_learner("{learner}")
@@ -92,7 +59,7 @@ def test_a_plugin_named_on_the_command_line_trains_resumes_and_evaluates(plugin_
     # This process has not imported the plugin: the checkpoint's config names it, and that is enough.
     assert "toy_cli_plugin" not in sys.modules
     model, arch = team_model(ck, "ants")
-    assert arch == "toy_cli_arch" and type(model).__module__ == "toy_cli_plugin"
+    assert arch == "toy_cli_arch" and "toy_cli_plugin" in sys.modules and type(model).__name__ == "ToyModel"
     assert torch.equal(model.state_dict()["mu.weight"], ck["teams"]["ants"]["model_state"]["mu.weight"])
     resumed = Experiment.from_overrides([f"resume={run}"])
     try:
@@ -112,7 +79,7 @@ def test_an_installed_entry_point_registers_without_naming_it(plugin_dir, monkey
         compose_config(["teams.ants.arch=toy_ep_arch"])
     monkeypatch.setattr(plugins, "_ENTRY_POINTS_LOADED", False)  # a process started after the install
     cfg = compose_config(["teams.ants.arch=toy_ep_arch", "teams.ants.toy_ep_arch.hidden=4", "algo.name=toy_ep_ppo"])
-    assert cfg.teams.ants.model_kwargs() == {"hidden": 4} and cfg.plugins == []
+    assert cfg.teams.ants.model_kwargs() == {"hidden": 4, "std_init": 0.5} and cfg.plugins == []
     assert "toy_ep_plugin" in sys.modules
 
 

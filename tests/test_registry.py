@@ -4,54 +4,21 @@ configs of older versions load (eama.schema.compat.upgrade_config_dict)."""
 import ast
 import dataclasses
 import json
-import math
 import re
 from pathlib import Path
 
 import pytest
 import torch
 import yaml
-from torch import nn
-from torch.distributions import Independent, Normal
 
-from eama.models.normalization import RunningNorm
 from eama.models.registry import register_model, registered_models
 from eama.schema.compose import compose_config
 from eama.schema.config import Config, ConfigError, TeamConfig, from_dict
 from eama.schema.defaults import CONF_DIR
 from eama.training.experiment import Experiment
+from tests.toys import ToyModel, ToyOptions
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-@dataclasses.dataclass
-class ToyOptions:
-    hidden: int = 8
-    std_init: float = 0.5
-
-
-class ToyModel(nn.Module):
-    """The smallest feed-forward team model keeping the contract of eama/models/registry.py."""
-
-    def __init__(self, obs_dim, act_dim, n_agents, hidden=ToyOptions.hidden, std_init=ToyOptions.std_init):
-        super().__init__()
-        self.obs_norm = RunningNorm(obs_dim)
-        self.trunk = nn.Sequential(nn.Linear(obs_dim, hidden), nn.Tanh())
-        self.mu, self.v = nn.Linear(hidden, act_dim), nn.Linear(hidden, 1)
-        self.log_std = nn.Parameter(torch.full((act_dim,), math.log(std_init)))
-
-    def value(self, obs):
-        return self.v(self.trunk(self.obs_norm(obs)))
-
-    def dist(self, obs, actions=None):
-        h = self.trunk(self.obs_norm(obs))
-        mean = self.mu(h)
-        return Independent(Normal(mean, self.log_std.exp().expand_as(mean)), 1), self.v(h)
-
-    def act(self, obs, deterministic=False):
-        d, v = self.dist(obs)
-        a = d.mean if deterministic else d.sample()
-        return a, d.log_prob(a), v
 
 
 @pytest.fixture
@@ -89,13 +56,14 @@ def test_an_unknown_arch_names_the_registered_ones():
 
 
 def test_models_is_a_leaf():
-    """eama.models imports nothing from eama outside eama.models (the checkpoint format is eama.storage.checkpoint's)."""
+    """eama.models imports nothing from eama outside eama.models but the toolbox eama.utils (the
+    checkpoint format is eama.storage.checkpoint's)."""
     for f in sorted((ROOT / "eama" / "models").glob("*.py")):
         for node in ast.walk(ast.parse(f.read_text())):
             names = ([a.name for a in node.names] if isinstance(node, ast.Import)
                      else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
             for n in names:
-                assert not (n == "eama" or n.startswith("eama.")) or n.startswith("eama.models"), (f.name, n)
+                assert not (n == "eama" or n.startswith("eama.")) or n.startswith(("eama.models", "eama.utils")), (f.name, n)
 
 
 # ------------------------------------------------------------------ one source of defaults
@@ -222,7 +190,7 @@ def test_registrations_inside_registries_restored_are_undone_exactly():
 
     def tables():
         models.registered_models(), learners.registered_learners()
-        return [list(t.items()) for t in (models._REGISTRY, learners._REGISTRY, rewards.TERMS, runner.STAGES)]
+        return [list(t.items()) for t in (models.MODELS.entries, learners.LEARNERS.entries, rewards.TERMS, runner.STAGES)]
 
     before = tables()
     with registries_restored():

@@ -41,13 +41,13 @@ registered learner):
 """
 from __future__ import annotations
 
-import importlib
-import pkgutil
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Callable
 
 from eama.utils import faults
+from eama.utils.registry import Registry
 
 ENTRY_KEYS = frozenset({"arch", "model_kwargs", "model_state", "init_model_state", "frozen", "stage"})
 
@@ -62,8 +62,7 @@ class LearnerSpec:
     cls: type
 
 
-_REGISTRY: dict[str, LearnerSpec] = {}
-_DISCOVERED = False
+LEARNERS = Registry("learner", __name__.rpartition(".")[0], Path(__file__).parent, UnknownLearnerError, key="algo.name=")
 
 
 def register_learner(name: str, cls: type | None = None) -> Callable | type:
@@ -71,10 +70,7 @@ def register_learner(name: str, cls: type | None = None) -> Callable | type:
     (``register_learner("ppo", TeamPPO)``)."""
 
     def add(c: type) -> type:
-        old = _REGISTRY.get(name)
-        if old is not None and (old.cls.__module__, old.cls.__qualname__) != (c.__module__, c.__qualname__):
-            raise ValueError(f"learner {name!r} is already registered to {old.cls.__module__}.{old.cls.__qualname__}")
-        _REGISTRY[name] = LearnerSpec(name, c)
+        LEARNERS.add(name, LearnerSpec(name, c))
         return c
 
     return add if cls is None else add(cls)
@@ -82,33 +78,17 @@ def register_learner(name: str, cls: type | None = None) -> Callable | type:
 
 def unregister_learner(name: str) -> None:
     """Remove a registration."""
-    _REGISTRY.pop(name, None)
-
-
-def _discover() -> None:
-    """Import every module of eama.algo once, so each registers its learner."""
-    global _DISCOVERED
-    if _DISCOVERED:
-        return
-    _DISCOVERED = True
-    import eama.algo as pkg
-
-    for mod in pkgutil.iter_modules(pkg.__path__):
-        importlib.import_module(f"eama.algo.{mod.name}")
+    LEARNERS.remove(name)
 
 
 def registered_learners() -> tuple[str, ...]:
     """The registered learner names, in alphabetical order."""
-    _discover()
-    return tuple(sorted(_REGISTRY))
+    return LEARNERS.names()
 
 
 def learner_class(name: str) -> type:
     """The class of learner `name`; UnknownLearnerError naming the registered ones otherwise."""
-    _discover()
-    if name not in _REGISTRY:
-        raise UnknownLearnerError(f"unknown learner algo.name={name!r}; expected one of {list(registered_learners())}")
-    return _REGISTRY[name].cls
+    return LEARNERS.get(name).cls
 
 
 def make_learner(name: str, policy: Any, algo: Any, lr: float | None = None, frozen: bool = False) -> Any:
@@ -148,5 +128,5 @@ def learner_step(learners: dict[str, Any], data: Any) -> dict[str, Any]:
     return metrics
 
 
-__all__ = ["ENTRY_KEYS", "LearnerSpec", "UnknownLearnerError", "learner_class", "learner_state", "learner_step", "make_learner",
+__all__ = ["ENTRY_KEYS", "LEARNERS", "LearnerSpec", "UnknownLearnerError", "learner_class", "learner_state", "learner_step", "make_learner",
            "register_learner", "registered_learners", "unregister_learner"]

@@ -1,6 +1,6 @@
 """Team policies: `make_team_policy(arch, team, env_or_specs, **kwargs)` builds a registered model from specs.
 
-eama.models is a leaf: it imports nothing from eama outside eama.models. The architectures are
+eama.models is a leaf: it imports nothing from eama outside eama.models but the toolbox eama.utils. The architectures are
 registered in eama.models.registry (the team-model contract is written there).
 """
 from __future__ import annotations

@@ -40,13 +40,13 @@ starting with ``prefix``, e.g. "teams.ants.mlp"); eama.schema.config.Config.vali
 from __future__ import annotations
 
 import dataclasses
-import importlib
-import pkgutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
 from torch import nn
+
+from eama.utils.registry import Registry
 
 
 class UnknownModelError(ValueError):
@@ -63,8 +63,7 @@ class ModelSpec:
         return self.options()
 
 
-_REGISTRY: dict[str, ModelSpec] = {}
-_DISCOVERED = False
+MODELS = Registry("arch", __name__.rpartition(".")[0], Path(__file__).parent, UnknownModelError)
 
 
 def register_model(name: str, options: type, cls: type[nn.Module] | None = None,
@@ -78,10 +77,7 @@ def register_model(name: str, options: type, cls: type[nn.Module] | None = None,
         raise TypeError(f"register_model({name!r}): options must be a dataclass type, got {options!r}")
 
     def add(c: type[nn.Module]) -> type[nn.Module]:
-        old = _REGISTRY.get(name)
-        if old is not None and (old.cls.__module__, old.cls.__qualname__) != (c.__module__, c.__qualname__):
-            raise ValueError(f"arch {name!r} is already registered to {old.cls.__module__}.{old.cls.__qualname__}")
-        _REGISTRY[name] = ModelSpec(name, c, options)
+        MODELS.add(name, ModelSpec(name, c, options))
         return c
 
     return add if cls is None else add(cls)
@@ -89,32 +85,17 @@ def register_model(name: str, options: type, cls: type[nn.Module] | None = None,
 
 def unregister_model(name: str) -> None:
     """Remove a registration (tests that register a toy model clean up with this)."""
-    _REGISTRY.pop(name, None)
-
-
-def _discover() -> None:
-    """Import every module of eama.models once, so each registers its model."""
-    global _DISCOVERED
-    if _DISCOVERED:
-        return
-    _DISCOVERED = True
-    # by folder, not `import eama.models`: the package imports this module (no import cycle)
-    for mod in pkgutil.iter_modules([str(Path(__file__).parent)]):
-        importlib.import_module(f"eama.models.{mod.name}")
+    MODELS.remove(name)
 
 
 def registered_models() -> tuple[str, ...]:
     """The registered arch names, in alphabetical order (whichever module registered them, and when)."""
-    _discover()
-    return tuple(sorted(_REGISTRY))
+    return MODELS.names()
 
 
 def model_spec(name: str) -> ModelSpec:
     """The registration of arch `name`; UnknownModelError naming the registered archs otherwise."""
-    _discover()
-    if name not in _REGISTRY:
-        raise UnknownModelError(f"unknown arch {name!r}; expected one of {list(registered_models())}")
-    return _REGISTRY[name]
+    return MODELS.get(name)
 
 
 def get_model(name: str) -> type[nn.Module]:

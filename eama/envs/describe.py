@@ -48,7 +48,8 @@ TYPE_NAMES = {"ants": "Ant", "bugs": "Bug"}
 
 
 # ---------------------------------------------------------------------------- chart
-def plot_figure1(metrics: dict[str, dict], out: str | Path, profile: str | None = None) -> Path:
+def plot_figure1(metrics: dict[str, dict], out: str | Path, profile: str | None = None,
+                 overrides: dict | None = None) -> Path:
     """Figure 1: horizontal bars of the raw metrics (left), radar of the max-normalised ones (right)."""
     import matplotlib
 
@@ -84,7 +85,9 @@ def plot_figure1(metrics: dict[str, dict], out: str | Path, profile: str | None 
     ax.set_yticks([0.25, 0.5, 0.75, 1.0], ["", "", "", "1"], fontsize=7)
     ax.legend(loc="upper right", bbox_to_anchor=(1.3, 1.12), fontsize=8)
     where = f", {profile} profile" if profile else ""
-    fig.suptitle(f"Ant vs Bug, measured in simulation{where} (radar: each metric / the larger of the two)", fontsize=10)
+    where += "".join(f", {k.replace('__', '.')}={v}" for k, v in (overrides or {}).items())  # the chart says its arena
+    title = f"Ant vs Bug, measured in simulation{where} (radar: each metric / the larger of the two)"
+    fig.suptitle(title, fontsize=10 if len(title) < 100 else 8.5)
     fig.tight_layout()
     fig.savefig(out)
     plt.close(fig)
@@ -121,7 +124,7 @@ def describe(out: str | Path = "outputs/agents.png", episodes: int = 16, balance
         a, b = metrics["ants"][key], metrics["bugs"][key]
         print(f"{label:<22}{a:>10.3f}{b:>10.3f}{b / a:>9.2f}")
     print(f"gait settings of the top speed: ant {metrics['ants']['gait']}, bug {metrics['bugs']['gait']}")
-    path = plot_figure1(metrics, out, profile=cfg.profile)
+    path = plot_figure1(metrics, out, profile=cfg.profile, overrides=overrides)
     result["chart"] = str(path)
     print(f"chart: {path}")
     if limits:

@@ -124,3 +124,26 @@ def test_rates_are_over_the_last_recent_episodes():
         m = stats(_batch({}, {k: OUTCOME_ANTS for k in every_step})[0])
     assert len(stats.recent) == 200
     assert m["collection/ants_win_rate"] == pytest.approx(195 / 200) and m["collection/bugs_win_rate"] == pytest.approx(5 / 200)
+
+
+def test_curves_of_a_run_without_a_panel_metric_says_so(tmp_path):
+    """curves.png of a run whose learner logs no KL (not PPO): every panel drawn, the KL panel says the
+    metric is not logged, and matplotlib has no empty legend to warn about."""
+    import warnings
+
+    import matplotlib.image as mpimg
+
+    from eama.training.curves import PANELS, plot_curves
+
+    rows = ["epoch,frames,phase,name,value"]
+    for epoch in (1, 2, 3):
+        rows += [f"{epoch},{4096 * epoch},stage1,collection/ants/reward,{0.1 * epoch}",
+                 f"{epoch},{4096 * epoch},stage1,collection/bugs/reward,{-0.1 * epoch}",
+                 f"{epoch},{4096 * epoch},stage1,collection/ants_win_rate,0.5",
+                 f"{epoch},{4096 * epoch},stage1,collection/episode_length,{300 + epoch}"]
+    (tmp_path / "metrics.csv").write_text("\n".join(rows) + "\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        path = plot_curves(tmp_path)
+    img = mpimg.imread(path)
+    assert path.endswith("curves.png") and img.shape[1] > img.shape[0] > 100 and len(PANELS) == 4

@@ -32,7 +32,10 @@ def plot_curves(run_dir: str | os.PathLike, out: str | os.PathLike | None = None
                 ax.plot(xs, ys, label=team or name.split("/")[-1])
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("epoch")
-        ax.legend(fontsize=7)
+        if ax.lines:
+            ax.legend(fontsize=7)
+        else:  # a metric this run does not log (a learner without PPO's KL): say so, not an empty axis
+            ax.text(0.5, 0.5, "not logged by this run", ha="center", va="center", transform=ax.transAxes, fontsize=8)
     fig.tight_layout()
     path = Path(out) if out else Path(run_dir) / "curves.png"
     fig.savefig(path, dpi=110)

@@ -121,8 +121,8 @@ def test_the_old_campaigns_numbers_stand_beside_the_new_ones(campaigns, tmp_path
     assert c["6d"]["baseline"]["change"] == pytest.approx(0.90 - 0.60) and c["5f"]["baseline"] is None
     md = (tmp_path / "rep" / "report.md").read_text()
     assert "| r1 [95% CI], verdict |" in md
-    assert "| 0.60 [0.48, 0.71] straddles (change +0.30) |" in next(ln for ln in md.splitlines() if ln.startswith("| 6d:"))
-    assert "| 0.46 - (change -0.01) |" in next(ln for ln in md.splitlines() if ln.startswith("| 6f:"))
+    assert "| 0.60 [0.48, 0.71] straddles (3 seeds; change +0.30) |" in next(ln for ln in md.splitlines() if ln.startswith("| 6d:"))
+    assert "| 0.46 - (1 seed; change -0.01) |" in next(ln for ln in md.splitlines() if ln.startswith("| 6f:"))
     with pytest.raises(SystemExit, match=r"baseline='.*nowhere' holds no report.json"):
         main([f"paths={one}", f"out={tmp_path / 'rep2'}", f"baseline={tmp_path / 'nowhere'}"])
 
@@ -217,3 +217,53 @@ def test_a_baseline_cell_without_a_new_number_says_so():
     assert _baseline_cell({"baseline": {**base, "change": float("nan")}}).endswith("disagree (no new number yet)")
     assert _baseline_cell({"baseline": {**base, "change": -0.05}}).endswith("disagree (change -0.05)")
     assert _baseline_cell({}) == "-"
+
+
+def _point(values, other=()):
+    return {"values": list(values), "value": sum(values) / len(values), "other_values": list(other)}
+
+
+def test_the_trend_words_at_the_edges():
+    """Edge cases of eama/analysis/trend.py movement, each worked by hand against the claim's accepted values."""
+    from eama.analysis.claims import CLAIMS
+    from eama.analysis.trend import movement
+
+    claim = {c.id: c for c in CLAIMS}
+    # 6d accepts [0.45, 0.65]: 0.20 -> 0.95 moves up, but past all of them (0.30 beyond, 0.25 before)
+    words, change = movement(claim["6d"], _point([0.19, 0.21, 0.20]), _point([0.94, 0.95, 0.96]))
+    assert words == "overshoots the paper's values" and change[0] == pytest.approx(0.75)
+    # ... and 0.20 -> 0.55 moves up into them
+    assert movement(claim["6d"], _point([0.19, 0.21, 0.20]), _point([0.54, 0.55, 0.56]))[0] == "towards the paper's number"
+    # 5f (> 0): a first mean of exactly 0 is not accepted, and the accepted values lie above it
+    words, change = movement(claim["5f"], _point([-1.0, 1.0, 0.0]), _point([4.0, 5.0, 6.0]))
+    assert words == "towards the paper's number" and change[0] == pytest.approx(5.0)
+    # one seed at each budget, no change: no move, by the means
+    words, change = movement(claim["6d"], _point([0.2]), _point([0.2]))
+    assert words == "no clear move (means only)" and change[0] == 0.0 and math.isnan(change[1])
+    assert movement(claim["6d"], _point([0.2]), _point([0.3]))[0] == "towards the paper's number (means only)"
+
+
+def test_a_mean_on_a_closed_bound_agrees():
+    """6d is ~0.55 (+-0.1) and 6e ~0.35 (+-0.1): 0.45 is on both closed bounds, where float sums miss by 1e-17."""
+    from eama.analysis.claims import CLAIMS, accepted, judge, judge_interval
+
+    claim = {c.id: c for c in CLAIMS}
+    assert accepted(claim["6d"])[:2] == (0.45, 0.65) and accepted(claim["6e"])[:2] == (0.25, 0.45)
+    assert judge(claim["6d"], 0.45) == judge(claim["6e"], 0.45) == "agree"
+    assert judge(claim["6d"], 0.4499) == "disagree" and judge_interval(claim["6d"], 0.45, 0.65) == "agree"
+
+
+def test_one_study_in_two_folders_at_one_budget_is_an_error(campaigns, tmp_path):
+    """Which would the table show? Said in one line, naming both; the same folder twice counts once."""
+    import shutil
+
+    from eama.analysis.data import ReportError
+    from eama.analysis.report import report
+
+    one, _, _ = campaigns
+    twin = tmp_path / "twin"
+    shutil.copytree(one, twin)
+    with pytest.raises(ReportError, match=r"study arch_robustness/3a2b is given twice at one budget \(1,000 frames per run\)"):
+        report([one, twin], tmp_path / "rep")
+    doc = report([one, one], tmp_path / "rep1")
+    assert sum(r["id"] == "6d" and r.get("seeds") == 3 for r in doc["claims"]) == 1

@@ -146,7 +146,7 @@ def _attributed_run(run: Path) -> tuple[str | None, dict[str, Any]]:
         r = load_run(run)
     except (ReportError, OSError, ValueError, KeyError):  # no metrics to count CPU-hours from
         return note, {}
-    return note, {"frames": r.frames, "frames_per_run": r.frames, "cpu_hours": r.cpu_hours, "cpu": cpu_parts([r]),
+    return note, {"frames": r.frames, "frames_per_run": r.frames, "cpu": cpu_parts([r]),
                   "cpu_text": cpu_text([r]), "runs": [r.name]}
 
 

@@ -136,16 +136,18 @@ def budget_note(budgets: list[tuple[int, int]]) -> str | None:
 
 
 def accepted(claim: Claim) -> tuple[float, float, bool]:
-    """(a, b, open): the values the claim accepts, [a, b], or (a, b) when open (below / above)."""
+    """(a, b, open): the values the claim accepts, [a, b], or (a, b) when open (below / above). Closed
+    bounds are rounded to 12 decimals: 0.55 - 0.1 is 0.45, not 0.45000000000000007, so a mean of exactly
+    0.45 agrees as the claim says."""
     tol = claim.tolerance()
     if claim.kind in ("approx", "diff_approx"):
-        return claim.value - tol, claim.value + tol, False
+        return round(claim.value - tol, 12), round(claim.value + tol, 12), False
     if claim.kind == "below":
         return -math.inf, claim.value, True
     if claim.kind == "above":
         return claim.value, math.inf, True
     if claim.kind in ("range", "diff_range"):
-        return claim.lo - tol, claim.hi + tol, False
+        return round(claim.lo - tol, 12), round(claim.hi + tol, 12), False
     raise ValueError(f"unknown claim kind {claim.kind!r}")
 
 

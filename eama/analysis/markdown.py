@@ -10,6 +10,8 @@ import math
 from pathlib import Path
 from typing import Any
 
+from eama.training.episode_stats import RECENT
+
 CPU_WORDS = ("CPU-hours: 'measured' is the process CPU time every epoch logs (time/cpu_s); '<= ... (wall x cores)' "
              "is training wall time x the cores the job had, for runs from before the measurement: an upper bound, a "
              "job may use fewer cores than it has; the two are added only where a cell says both.")
@@ -88,7 +90,9 @@ def _baseline_cell(c: dict[str, Any]) -> str:
         return "-"
     change = b.get("change")
     shown = f"change {change:+.2f}" if change is not None and math.isfinite(change) else "no new number yet"
-    return f"{fmt(b['value'], b['lo'], b['hi'])} {b.get('ci_verdict') or '-'} ({shown})"
+    seeds = b.get("seeds")  # the two campaigns' seed counts may differ: the change compares such means
+    seeds = f"{seeds} seed{'s' * (seeds != 1)}; " if seeds else ""
+    return f"{fmt(b['value'], b['lo'], b['hi'])} {b.get('ci_verdict') or '-'} ({seeds}{shown})"
 
 
 def _trend_cell(c: dict[str, Any]) -> str:
@@ -112,7 +116,8 @@ def claims_table(doc: dict[str, Any]) -> list[str]:
     lines = ["## The paper's claims", "",
              "eama's number: mean over seeds with a 95% Student-t interval (differences: Welch, Welch-Satterthwaite df); "
              "stage-1 reward = last 10% of the stage-1 epochs, stage1_peak = highest mean over any 10% of consecutive "
-             "stage-1 epochs, win rate = last 10% of the stage-2 epochs (training episodes). The verdict judges the "
+             "stage-1 epochs, win rate = last 10% of the stage-2 epochs (training episodes; each epoch logs the rate "
+             f"over the last {RECENT} episodes, so the mean reaches back that many episodes before them). The verdict judges the "
              "whole 95% interval: agree / disagree when all of it does, straddles when it crosses the claim's boundary "
              "(one seed: the mean's, said). Verdict rules: docs/studies.md. " + CPU_WORDS, ""]
     if shared:

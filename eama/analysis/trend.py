@@ -11,6 +11,7 @@ towards the values the paper's number accepts (eama/analysis/claims.py accepted)
 - "towards the paper's number": the whole interval of the change points that way;
 - "away from the paper's number": the whole interval points the other way;
 - "no clear move (the change's interval holds 0)";
+- "overshoots the paper's values": the change points that way but carries the mean past all of them;
 - with one seed at a budget (no interval), the same words by the means, "(means only)";
 - a number the paper's accepts at the smallest budget: "agrees at both" or "leaves the paper's values".
 """
@@ -85,16 +86,23 @@ def study_budget(study: Study) -> float:
 
 def split_by_budget(studies: list[Study]) -> tuple[list[Study], list[Study]]:
     """(main, others): where one study of one scenario was given at several budgets, the smallest budget's
-    stays in the main table and the others feed the trend; every other study is main."""
+    stays in the main table and the others feed the trend; every other study is main. The same study of
+    one scenario in two folders at one budget is an error (which would the table show?); one folder
+    given twice counts once."""
     main: dict[tuple[str, str], Study] = {}
     others = []
     for s in sorted(studies, key=study_budget):
         key = (s.scenario, s.name)
-        if key in main and study_budget(main[key]) != study_budget(s):
+        if key not in main:
+            main[key] = s
+        elif study_budget(main[key]) != study_budget(s):
             others.append(s)
-        else:
-            main.setdefault(key, s)
-    return [s for s in studies if s in main.values()], others
+        elif Path(main[key].folder).resolve() != Path(s.folder).resolve():
+            raise ReportError(f"study {s.name}/{s.scenario} is given twice at one budget "
+                              f"({study_budget(s):,.0f} frames per run): {main[key].folder} and {s.folder}; "
+                              "give one of them (or merge their runs into one study root)")
+    kept = {id(m) for m in main.values()}
+    return [s for s in studies if id(s) in kept], others
 
 
 def _point(row: dict[str, Any]) -> dict[str, Any]:
@@ -102,22 +110,29 @@ def _point(row: dict[str, Any]) -> dict[str, Any]:
 
 
 def movement(claim, first: dict[str, Any], last: dict[str, Any]) -> tuple[str, list[float]]:
-    """(words, [change, lo, hi]) of a claim's number from the `first` budget's point to the `last` one's."""
+    """(words, [change, lo, hi]) of a claim's number from the `first` budget's point to the `last` one's.
+
+    The side the accepted values lie on is judged from the first mean (at an open claim's bound, which
+    that claim does not accept, they lie beyond it). A change that carries the mean past every accepted
+    value, to the other side, is no move towards them: "overshoots the paper's values"."""
     groups = [(1.0, last["values"]), (-1.0, first["values"])]
     if claim.other:
         groups += [(-1.0, last["other_values"]), (1.0, first["other_values"])]
     ch, lo, hi, _ = linear_ci(groups)
     if judge(claim, first["value"]) == "agree":
         return ("agrees at both" if judge(claim, last["value"]) == "agree" else "leaves the paper's values"), [ch, lo, hi]
-    a, _, _ = accepted(claim)
-    side = 1.0 if first["value"] < a else -1.0  # where the accepted values lie: above or below
-    if math.isnan(lo):
-        return ("towards" if side * ch > 0 else "away from") + " the paper's number (means only)", [ch, lo, hi]
-    if side * lo > 0 and side * hi > 0:
-        return "towards the paper's number", [ch, lo, hi]
-    if side * lo < 0 and side * hi < 0:
-        return "away from the paper's number", [ch, lo, hi]
-    return "no clear move (the change's interval holds 0)", [ch, lo, hi]
+    a, b, _ = accepted(claim)
+    side = 1.0 if first["value"] <= a else -1.0  # the accepted values lie above (+1) or below (-1)
+    past = last["value"] > b if side > 0 else last["value"] < a  # beyond all of them, on the other side
+    means_only = math.isnan(lo)  # one seed at a budget: the words by the change of the means alone
+    low, high = (ch, ch) if means_only else (lo, hi)
+    if side * low > 0 and side * high > 0:
+        words = "overshoots the paper's values" if past else "towards the paper's number"
+    elif side * low < 0 and side * high < 0:
+        words = "away from the paper's number"
+    else:
+        words = "no clear move" + ("" if means_only else " (the change's interval holds 0)")
+    return words + (" (means only)" if means_only else ""), [ch, lo, hi]
 
 
 def attach_trend(rows: list[dict[str, Any]], other_rows: list[dict[str, Any]]) -> list[dict[str, Any]]:

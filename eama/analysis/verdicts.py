@@ -52,7 +52,6 @@ def evaluate_claims(studies: list[Study], judge_any_budget: bool = False) -> lis
         row["ci_verdict"] = judge_interval(c, lo, hi)
         note = budget_note([(r.frames, r.epochs) for r in runs])
         verdict = by_numbers if (note is None or judge_any_budget) else "not comparable"
-        cpu = [r.cpu_hours for r in runs]
         if c.metric == "stage2_win_rate":  # the deterministic evaluation beside the training-time rate
             row["eval"] = eval_text(subj.runs) + (f" vs {eval_text(oth.runs)}" if oth is not None else "")
         row["values"] = a  # per seed, for the claims figure (a difference's seeds are not paired: its mean only)
@@ -60,7 +59,7 @@ def evaluate_claims(studies: list[Study], judge_any_budget: bool = False) -> lis
         row.update(value=m, lo=lo, hi=hi, seeds=n, verdict=verdict,
                    note=(f"{note}; by the numbers: {by_numbers}" if note else ""), budget_note=note,
                    frames=sum(r.frames for r in runs), frames_per_run=sum(r.frames for r in runs) / len(runs),
-                   cpu_hours=None if None in cpu else sum(cpu), cpu=cpu_parts(runs), cpu_text=cpu_text(runs),
+                   cpu=cpu_parts(runs), cpu_text=cpu_text(runs),  # measured and wall-x-cores hours apart
                    runs=[r.name for r in runs])
         rows.append(row)
     return rows

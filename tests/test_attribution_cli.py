@@ -294,3 +294,22 @@ def test_stage3_figure_panels_are_stage3_map():
     expect = [vq[0, 0, 0] + vk[0, 0, 0], vq[0, 0, 1], vk[0, 0, 1]]
     assert len(seen) == 3 and all(np.array_equal(a, b) for a, b in zip(seen, expect))
     assert np.array_equal(stage3_map(vq, vk, 0, 0, 1, "key"), vk[0, 0, 1])
+
+
+@pytest.mark.parametrize("name", ["attribution.ipynb", "case_study.ipynb"])
+def test_notebooks_default_to_a_committed_mat_run_of_the_fixed_arena(name, monkeypatch):
+    """With EAMA_CHECKPOINT unset, a fresh clone's notebook opens a checkpoint that is in the tree: MAT ants
+    (what the attribution reads) of a 3 vs 2 run recorded on the current revision of the authors' arena."""
+    from eama.envs.profiles import get_profile
+    from eama.storage.checkpoint import load_checkpoint
+
+    monkeypatch.delenv("EAMA_CHECKPOINT", raising=False)
+    nb = nbformat.read(ROOT / "notebooks" / name, as_version=4)
+    first = next(c.source for c in nb.cells if c.cell_type == "code" and "CHECKPOINT =" in c.source)
+    space: dict = {}
+    monkeypatch.chdir(ROOT / "notebooks")
+    exec(compile(first, name, "exec"), space)  # the parameters cell: paths only, nothing run
+    ck = load_checkpoint(space["CHECKPOINT"])
+    assert ck["teams"]["ants"]["arch"] == "mat" and (ck["num_ants"], ck["num_bugs"]) == (3, 2)
+    cfg = ck["config"]
+    assert cfg["profile"] == "authors" and cfg["arena_revision"] == get_profile("authors").revision == 2

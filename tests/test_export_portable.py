@@ -87,6 +87,7 @@ def make_run(root: Path, name: str, finished: bool = True) -> Path:
     (run / "checkpoints").mkdir(parents=True)
     cfg = Config()
     cfg.run_dir = str(run)
+    cfg.study.root = str(root)  # as a sweep records study.root=/abs/path given on its command line
     (run / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1))
     (run / "provenance.json").write_text(json.dumps({"sessions": [{"commit": "abc", "host": "vm", "cores": 2}]}))
     rows = ["epoch,frames,phase,name,value"] + [f"{e},{64 * e},stage1,collection/ants_win_rate,{e / 10}" for e in (1, 2)]
@@ -156,8 +157,10 @@ def test_an_export_names_only_files_it_holds_and_no_machines_folder(root, tmp_pa
     assert s["video"] == {"strip": "episode_strip.png", "video": None} and [p["checkpoint"] for p in s["phases"]] == [None, None]
     assert s["code"]["changes"] == ["?? chain.log"] and s["phases"][0]["eval"] == {"eval/episodes": 2}
     assert json.loads((plain / "summary.json").read_text())["checkpoint"] is None and not (plain / "checkpoints").exists()
-    assert json.loads((kept / "config.json").read_text())["run_dir"] == "."
+    cfg = json.loads((kept / "config.json").read_text())
+    assert cfg["run_dir"] == "." and cfg["study"]["root"] == "../../.."  # the export's root, above runs/3a2b/<run>
     ck = torch.load(kept / "checkpoints" / "last.pt", weights_only=True)
+    assert ck["config"]["study"]["root"] == "../../.."
     assert ck["run_dir"] == ck["config"]["run_dir"] == "." and all("optimizer_state" not in e for e in ck["teams"].values())
     whole = torch.load(dest / out["in_flight"][0] / "checkpoints" / "last.pt", weights_only=True)
     assert whole["run_dir"] == "." and all("optimizer_state" in e for e in whole["teams"].values())  # resume state

@@ -1,10 +1,11 @@
 """Exported files name no machine's folders, and only files that are there (for eama/studies/export.py).
 
 A training records where it ran: config.json's and the checkpoint's `run_dir`, summary.json's paths of
-its checkpoints, metrics, curves and video, an attribution's checkpoint and output folder. In an export
-each such path becomes the path relative to the folder of the file that names it ("." for that folder
-itself) when the file it names was exported, and null when it was not (stage1.pt, episode.mp4, weights
-left out): a clone on another machine reads the same files, and nothing points at what is not there.
+its checkpoints, metrics, curves and video, the config's `study.root`, an attribution's checkpoint and
+output folder. In an export each such path becomes the path relative to the folder of the file that
+names it ("." for that folder itself, "../../.." for the study root above a run) when the file it names
+was exported, and null when it was not (stage1.pt, episode.mp4, weights left out): a clone on another
+machine reads the same files, and nothing points at what is not there.
 """
 from __future__ import annotations
 
@@ -32,14 +33,23 @@ def absolute_paths(obj: Any, where: str = "") -> list[str]:
     return [f"{where}: {obj}"] if is_absolute_path(obj) else []
 
 
+UP = 3  # a run folder's ancestors an export holds too: <root>/runs/<scenario>/<run> (study.root is <root>)
+
+
 def _under(value: str, base: str) -> str | None:
-    """`value` relative to `base` (both as recorded, POSIX or not) when it lies under it, else None."""
+    """`value` relative to `base` (both as recorded, POSIX or not) when it lies under it, or when it is one
+    of base's UP nearest ancestors ("../..": a study root is the export's root), else None."""
     v, b = value.replace("\\", "/").rstrip("/"), base.replace("\\", "/").rstrip("/")
     if not b or b == ".":
         return None
     if v == b:
         return "."
-    return v[len(b) + 1:] if v.startswith(b + "/") else None
+    if v.startswith(b + "/"):
+        return v[len(b) + 1:]
+    if v and b.startswith(v + "/"):
+        depth = b[len(v) + 1:].count("/") + 1
+        return "/".join([".."] * depth) if depth <= UP else None
+    return None
 
 
 def _exported_name(rel: str) -> str | None:

@@ -29,7 +29,7 @@ DEFAULTS = {"paths": [], **signature_defaults(crossplay, {"n_boot": "bootstrap"}
 HELP = {"paths": "run folders, study folders (<root>/<study>/<scenario>) or a study root (comma-separated)",
         "out": "output folder", "episodes": "episodes per pairing",
         "envs_per_pairing": "worlds per pairing (a divisor of episodes)", "max_worlds": "worlds per batched env",
-        "seed": "seed of the first batch", "sampled": "sample actions instead of playing the means",
+        "seed": "base seed (each batch is seeded from it and its pairings)", "sampled": "sample actions instead of playing the means",
         "scenario": "keep only the runs of this scenario (empty: all, which must be one)",
         "formation": "also measure formations (slower: contacts per step)",
         "bootstrap": "bootstrap resamples for the rating intervals",

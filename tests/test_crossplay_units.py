@@ -90,3 +90,30 @@ def test_kept_pairings_keeps_only_records_played_with_the_same_settings(tmp_path
     path.write_text(json.dumps({"settings": settings, "pairings": [rec, {**rec, "ants_digest": ""}, "junk"]}))
     n = len(said)
     assert kept_pairings(tmp_path, settings, said.append) == {("a-s0", "x", "b-s0", "y"): rec} and len(said) == n
+
+
+def test_a_cell_with_no_counted_episode_says_so():
+    """Every episode of a pairing cut short by a physics reset: no rate, no division by zero."""
+    text = robustness([_record("mat-cur", "mat-cur", False, 0, 0), _record("mlp-cur", "mat-cur", False, 3, 4)])
+    assert "| mat-cur | mat-cur | never met | - | no episode counted | 0 |" in text
+    assert "- mat-cur ants: - (no episode counted, 0 episodes)" in text and "- mlp-cur ants: 0.75" in text
+
+
+def test_the_matrix_outlines_every_co_trained_pair_at_any_size(tmp_path, monkeypatch):
+    """21 x 21 runs (441 cells: too many for the numbers): the 21 co-trained cells are still marked."""
+    from types import SimpleNamespace
+
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    from eama.analysis.crossplay_outputs import plot_matrix
+
+    runs = [SimpleNamespace(run=f"r{k}", run_name=f"r{k}", config="mat-cur") for k in range(21)]
+    records = [{"ants_run": a.run_name, "bugs_run": b.run_name, "ants_win_rate": 0.5} for a in runs for b in runs]
+    figures = []
+    monkeypatch.setattr(plt, "close", figures.append)
+    plot_matrix(records, runs, runs, tmp_path / "m.png", "t")
+    ax = figures[0].axes[0]
+    boxes = [(p.get_x(), p.get_y()) for p in ax.patches if isinstance(p, Rectangle)]
+    assert sorted(boxes) == [(k - 0.5, k - 0.5) for k in range(21)] and not ax.texts
+    assert "outlined: co-trained pair" in ax.get_title()

@@ -168,7 +168,9 @@ def play_settings(scenario: str, arena: dict, episodes: int, envs_per_pairing: i
                   deterministic: bool, formation: bool) -> dict[str, Any]:
     """What decides a pairing's episodes: the game as this code resolves it (the whole EnvConfig, not
     only the overrides, so a changed default is another game; physics.nthread only changes speed)
-    and how it is played (not max_worlds: it only packs pairings into batches)."""
+    and how it is played. Not max_worlds: it packs pairings into batches, and a batch's worlds are seeded
+    from `seed` and the pairings it holds, so another packing (or an incremental run playing a pairing
+    with others) draws other episodes of the same game: the same distribution, not the same samples."""
     from eama.evaluation.play import resolved_game
     from eama.utils.cli import json_safe
 

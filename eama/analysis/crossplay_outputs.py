@@ -24,6 +24,7 @@ def plot_matrix(records, ants, bugs, path: Path, title: str) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
 
     M = _matrix(records, ants, bugs)
     A, B = M.shape
@@ -31,13 +32,13 @@ def plot_matrix(records, ants, bugs, path: Path, title: str) -> Path:
     im = ax.imshow(M, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
     ax.set_xticks(range(B), [f"{p.config} bugs\n({p.run_name})" for p in bugs], rotation=60, ha="right", fontsize=6)
     ax.set_yticks(range(A), [f"{p.config} ants ({p.run_name})" for p in ants], fontsize=6)
-    if A * B <= 400:
-        for i in range(A):
-            for j in range(B):
-                co = ants[i].run == bugs[j].run
-                ax.text(j, i, f"{M[i, j]:.2f}", ha="center", va="center", fontsize=5,
-                        fontweight="bold" if co else "normal")
-    ax.set_title(title + "\nants win rate (bold: co-trained pair)", fontsize=8)
+    for i in range(A):
+        for j in range(B):
+            if ants[i].run == bugs[j].run:  # outlined at any size (the numbers below are left out past 400 cells)
+                ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, edgecolor="black", lw=1.0))
+            if A * B <= 400:
+                ax.text(j, i, f"{M[i, j]:.2f}", ha="center", va="center", fontsize=5)
+    ax.set_title(title + "\nants win rate (outlined: co-trained pair)", fontsize=8)
     fig.colorbar(im, ax=ax, fraction=0.04)
     fig.tight_layout()
     fig.savefig(path, dpi=130, bbox_inches="tight")  # long run labels must not be cut off
@@ -61,7 +62,9 @@ def ratings_table(r, ants, bugs) -> str:
     side = f"{r.side:+.2f}" + (f" ({r.side_ci[0]:+.2f} to {r.side_ci[1]:+.2f})" if r.side_ci else "")
     out = ["# Ratings (Bradley-Terry with a side term, eama/analysis/ratings.py)", "",
            "P(ants i beat bugs j) = sigmoid(a_i - b_j + h); draws count half; each team's ratings centred at 0.",
-           f"Side term h (the ants' advantage) = {side} logits = {ELO_PER_LOGIT * r.side:+.0f} Elo points.", "",
+           f"Side term h (the ants' advantage) = {side} logits = {ELO_PER_LOGIT * r.side:+.0f} Elo points.",
+           "Intervals: 95% bootstrap over each pairing's episodes (win/draw/loss counts resampled): the noise of "
+           "these episodes for these policies, not the spread a new seed would add.", "",
            "| team | config | run | rating (logit) | 95% bootstrap | Elo |", "|---|---|---|---|---|---|"]
     for p, team, v, ci in rows:
         ci_s = f"{ci[0]:+.2f} to {ci[1]:+.2f}" if ci is not None else "-"
@@ -95,10 +98,19 @@ def plot_ratings(r, ants, bugs, path: Path) -> Path:
     return path
 
 
-def robustness(records) -> str:
-    """Co-trained vs never-met opponents, pooled over seeds, by ants config x bugs config."""
+def _rate_cells(w: int, n: int) -> tuple[str, str]:
+    """('rate', 'lo-hi') of w wins in n episodes; a cell with no counted episode (every one cut short by a
+    physics reset) says so."""
     from eama.utils.stats import wilson_interval
 
+    if n == 0:
+        return "-", "no episode counted"
+    lo, hi = wilson_interval(w, n)
+    return f"{w / n:.2f}", f"{lo:.2f}-{hi:.2f}"
+
+
+def robustness(records) -> str:
+    """Co-trained vs never-met opponents, pooled over seeds, by ants config x bugs config."""
     cells: dict[tuple[str, str, str], list[int]] = {}
     for r in records:
         kind = "co-trained" if r["co_trained"] else "never met"
@@ -106,12 +118,15 @@ def robustness(records) -> str:
         c[0] += r["wins"]
         c[1] += r["episodes"]
     lines = ["# Robustness: do ants beat bugs they never trained with?", "",
-             "Ants win rate pooled over the pairings of each kind (episodes in brackets), Wilson 95% interval. "
-             "'never met': the bugs of another run (another configuration or another seed).", "",
+             "Ants win rate pooled over the pairings of each kind (episodes in brackets), Wilson 95% interval over "
+             "the pooled episodes (they are counted as independent: the spread between seeds is not in it, so the "
+             "interval is narrower than one over runs). 'never met': the bugs of another run (another configuration "
+             "or another seed); its ants are every run of that ants configuration, whichever bugs they trained "
+             "against.", "",
              "| ants | bugs | opponents | ants win rate | 95% CI | episodes |", "|---|---|---|---|---|---|"]
     for (a, b, kind), (w, n) in sorted(cells.items()):
-        lo, hi = wilson_interval(w, n)
-        lines.append(f"| {a} | {b} | {kind} | {w / n:.2f} | {lo:.2f}-{hi:.2f} | {n} |")
+        shown, ci = _rate_cells(w, n)
+        lines.append(f"| {a} | {b} | {kind} | {shown} | {ci} | {n} |")
     unseen: dict[str, list[int]] = {}
     for r in records:
         if not r["co_trained"]:
@@ -119,10 +134,10 @@ def robustness(records) -> str:
             c[0] += r["wins"]
             c[1] += r["episodes"]
     if unseen:
-        lines += ["", "Against every bug they never met:", ""]
+        lines += ["", "Against every bug they never met (episodes pooled over every such bugs run):", ""]
         for a, (w, n) in sorted(unseen.items()):
-            lo, hi = wilson_interval(w, n)
-            lines.append(f"- {a} ants: {w / n:.2f} ({lo:.2f}-{hi:.2f}, {n} episodes)")
+            shown, ci = _rate_cells(w, n)
+            lines.append(f"- {a} ants: {shown} ({ci}, {n} episodes)")
     return "\n".join(lines) + "\n"
 
 

@@ -155,14 +155,26 @@ def test_root_done_ends_every_agents_trace():
     torch.testing.assert_close(data["ants", "advantage"][:, 2, 1], r[:, 2, 1] - v[:, 2, 1])
 
 
-def test_truncation_ends_the_trace_but_bootstraps_the_value():
-    # A truncated step (root done, not terminated: a diverged world) stops GAE but keeps
-    # gamma * V(s_{t+1}); a terminated one drops it.
+def test_truncation_ends_the_trace_and_bootstraps_the_value_before_the_cut():
+    # A truncated step (root done, not terminated: the ring's end under the authors' timeout, a diverged
+    # world) stops GAE and bootstraps gamma * V(s_t), the state before the cut, as rl_games' value_bootstrap
+    # adds gamma * values to the reward at time_outs: the state after it is out of the ring or a respawn.
     _, v, nv, r, adv = _raw_gae(dead_from=T, truncate_at=2)
-    d2 = r[:, 2, 1] + 0.9 * nv[:, 2, 1] - v[:, 2, 1]
-    torch.testing.assert_close(adv[:, 2, 1], d2)  # bootstrapped, nothing from t=3 on
-    d1 = r[:, 1, 1] + 0.9 * nv[:, 1, 1] - v[:, 1, 1]
+    d2 = r[:, 2, 1] + 0.9 * v[:, 2, 1] - v[:, 2, 1]
+    assert not torch.allclose(nv[:, 2, 1], v[:, 2, 1])  # the two bootstraps differ here
+    torch.testing.assert_close(adv[:, 2, 1], d2)  # nothing from t=3 on
+    d1 = r[:, 1, 1] + 0.9 * nv[:, 1, 1] - v[:, 1, 1]  # an ordinary step bootstraps V(s_{t+1})
     torch.testing.assert_close(adv[:, 1, 1], d1 + 0.9 * 0.8 * d2)
+    # agent 0, eliminated on the cut step itself (the arena reports it done, not terminated, at a
+    # truncating timeout): the same bootstrap, not one from its post-elimination state
+    pol = _policy("mlp")
+    tr = TeamPPO(pol, AlgoConfig(minibatch_size=4, value_norm=False, normalize_advantage=False, gamma=0.9, lmbda=0.8))
+    data = _batch(pol, dead_agent=0, dead_from=3)
+    data["next", "done"][:, 2] = True
+    data["next", "ants", "terminated"][:, 2, 0] = False
+    v, r = data["ants", "state_value"].clone(), data["next", "ants", "reward"]
+    tr.compute_advantages(data)
+    torch.testing.assert_close(data["ants", "advantage"][:, 2, 0], r[:, 2, 0] + 0.9 * v[:, 2, 0] - v[:, 2, 0])
 
 
 def test_advantage_normalised_over_live_steps_only():

@@ -298,3 +298,32 @@ def test_update_is_invariant_to_reward_scale():
     raw[0].compute_advantages(e1)
     raw[1].compute_advantages(e2)
     assert not torch.allclose(e1["ants", "value_target"], e2["ants", "value_target"], atol=1e-2)
+
+
+def test_truncation_bootstrap_after_is_torchrls_and_what_stored_configs_without_it_ran():
+    """algo.truncation_bootstrap=after: gamma V(s_t+1) at a cut (TorchRL's GAE, eama's until the option
+    existed); a stored config without the key (the revision-2 campaign's, 55c67cd) loads as 'after', a new
+    one defaults to 'before', and anything else is a one-line error naming both."""
+    import json
+    from pathlib import Path
+
+    from eama.schema.config import Config, ConfigError, from_dict
+
+    pol = _policy("mlp")
+    tr = TeamPPO(pol, AlgoConfig(minibatch_size=4, value_norm=False, normalize_advantage=False, gamma=0.9, lmbda=0.8,
+                                 truncation_bootstrap="after"))
+    data = _batch(pol, dead_agent=0, dead_from=T)
+    data["next", "done"][:, 2] = True
+    v, r = data["ants", "state_value"].clone(), data["next", "ants", "reward"]
+    with torch.no_grad():
+        nv = pol.model.value(data["next", "ants", "observation"])
+    tr.compute_advantages(data)
+    torch.testing.assert_close(data["ants", "advantage"][:, 2, 1], r[:, 2, 1] + 0.9 * nv[:, 2, 1] - v[:, 2, 1])
+    run = Path(__file__).resolve().parents[1] / "experiments/laptop-r2/runs/3a2b/mat-cur_vs_mat-cur-s0/config.json"
+    stored = json.loads(run.read_text())
+    assert "truncation_bootstrap" not in stored["algo"] and from_dict(stored).algo.truncation_bootstrap == "after"
+    assert Config().algo.truncation_bootstrap == "before"
+    cfg = Config()
+    cfg.algo.truncation_bootstrap = "next"
+    with pytest.raises(ConfigError, match=r"algo.truncation_bootstrap='next' unknown; expected 'before'"):
+        cfg.validate()

@@ -18,4 +18,5 @@ normalize_advantage: true    # standardise advantages over the whole batch's liv
 value_norm: true             # critic predicts returns standardised by running statistics
 clip_value: true             # PPO-style clipped value loss (in normalised units)
 loss_critic_type: l2         # l2 | l1 | smooth_l1
+truncation_bootstrap: before # value added at a truncated step (the ring's end in authors, a diverged world): before = gamma V(s_t) (rl_games value_bootstrap, what the authors ran), after = gamma V(s_t+1) (TorchRL's GAE; eama's until 2026-12-24, and what a stored config without this key ran)
 reward_scale: 1.0            # rewards x this before GAE (rl_games scale_value; the authors ran 0.01: no effect with value and advantage normalisation, docs/environment.md)

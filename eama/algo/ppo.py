@@ -181,8 +181,10 @@ class TeamPPO:
         next_value = self._denorm(model_value(self.policy.model, nxt.get(k["obs"])))
         # At a cut (done, not terminated: the ring's end under a truncating timeout, a diverged world) the state
         # after the step is out of the ring or a respawn, states the critic never learns: bootstrap from the
-        # value before the step, r + gamma V(s_t), as rl_games' value_bootstrap (what the authors ran) does.
-        next_value = torch.where(done & ~terminated, value, next_value)
+        # value before the step, r + gamma V(s_t), as rl_games' value_bootstrap (what the authors ran) does
+        # (algo.truncation_bootstrap=before, the default).
+        if self.algo.truncation_bootstrap == "before":  # "after": TorchRL's gamma V(s_t+1), eama's until 2026-12-24
+            next_value = torch.where(done & ~terminated, value, next_value)
         # GAE along time: move the agent dim before time ([B, n, T, 1], time_dim=-2).
         t = lambda x: x.transpose(1, 2)  # noqa: E731
         adv, target = generalized_advantage_estimate(

@@ -127,6 +127,7 @@ class AlgoConfig:
     value_norm: bool = default('algo.value_norm')
     clip_value: bool = default('algo.clip_value')
     loss_critic_type: str = default('algo.loss_critic_type')
+    truncation_bootstrap: str = default('algo.truncation_bootstrap')  # before: gamma V(s_t), after: gamma V(s_t+1)
     reward_scale: float = default('algo.reward_scale')  # rewards x this before GAE (rl_games reward_shaper.scale_value; the authors' 0.01)
 
     def errors(self, num_envs: int, team_lrs: dict[str, Optional[float]]) -> list[str]:
@@ -151,6 +152,9 @@ class AlgoConfig:
         if not math.isfinite(self.reward_scale):
             errs.append(f"algo.reward_scale must be a finite number > 0, got {self.reward_scale}")
         errs += self._schedule_errors(team_lrs)
+        if self.truncation_bootstrap not in ("before", "after"):
+            errs.append(f"algo.truncation_bootstrap={self.truncation_bootstrap!r} unknown; expected 'before' "
+                        "(gamma V(s_t), the authors' rl_games) or 'after' (gamma V(s_t+1))")
         if self.loss_critic_type not in ("l2", "l1", "smooth_l1"):
             errs.append(f"algo.loss_critic_type={self.loss_critic_type!r} unknown; expected l2, l1 or smooth_l1")
         return errs

@@ -118,7 +118,8 @@ def robustness(records) -> str:
         c[0] += r["wins"]
         c[1] += r["episodes"]
     lines = ["# Robustness: do ants beat bugs they never trained with?", "",
-             "Ants win rate pooled over the pairings of each kind (episodes in brackets), Wilson 95% interval over "
+             "Ants win rate (a draw is not a win; the ratings count it half) pooled over the pairings of each kind "
+             "(episodes in brackets), Wilson 95% interval over "
              "the pooled episodes (they are counted as independent: the spread between seeds is not in it, so the "
              "interval is narrower than one over runs). 'never met': the bugs of another run (another configuration "
              "or another seed); its ants are every run of that ants configuration, whichever bugs they trained "

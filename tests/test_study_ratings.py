@@ -101,3 +101,18 @@ def test_bootstrap_interval_is_the_fit_at_the_binomial_quantiles():
     assert (lo, hi) == (15, 25)  # by the CDF: P(K <= 14) = 0.024, P(K <= 15) = 0.052; P(K <= 24) = 0.954, P(K <= 25) = 0.981
     assert side(lo - 1) <= r.side_ci[0] <= side(lo + 1) and side(hi - 1) <= r.side_ci[1] <= side(hi + 1)
     assert side(lo - 1) < side(lo) < side(lo + 1)  # monotone, so the brackets are tight
+
+
+def test_the_side_term_has_an_interval_over_policies_worked_by_hand():
+    """Two ants policies against one bugs policy, 0.9 and 0.1 of 10,000 games each: resampling the two ants
+    policies gives {i0, i0} (h = logit 0.9 = +2.197) a quarter of the time, {i1, i1} (-2.197) a quarter and a
+    mix (0) half, so the 95% interval over policies is about [-2.197, +2.197], while the one over episodes
+    stays tight around the fitted h = 0."""
+    from eama.analysis.ratings import bootstrap_ratings
+
+    wins = np.array([[9000.0], [1000.0]])
+    r = bootstrap_ratings(wins, np.zeros_like(wins), np.full_like(wins, 10000.0), n_boot=400, seed=0, ridge=1e-6)
+    logit = math.log(0.9 / 0.1)
+    assert r.side == pytest.approx(0.0, abs=1e-6)
+    assert r.side_policy_ci == pytest.approx((-logit, logit), abs=1e-3)
+    assert r.side_ci[1] - r.side_ci[0] < 0.1

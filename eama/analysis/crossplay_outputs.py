@@ -59,12 +59,15 @@ def ratings_table(r, ants, bugs) -> str:
     rows = [(p, "ants", r.ants[i], None if r.ants_ci is None else r.ants_ci[i]) for i, p in enumerate(ants)]
     rows += [(p, "bugs", r.bugs[j], None if r.bugs_ci is None else r.bugs_ci[j]) for j, p in enumerate(bugs)]
     rows.sort(key=lambda x: (x[1], -x[2]))
-    side = f"{r.side:+.2f}" + (f" ({r.side_ci[0]:+.2f} to {r.side_ci[1]:+.2f})" if r.side_ci else "")
+    over = [f"{ci[0]:+.2f} to {ci[1]:+.2f} over {what}"
+            for ci, what in ((r.side_ci, "episodes"), (r.side_policy_ci, "policies")) if ci]
+    side = f"{r.side:+.2f}" + (f" ({'; '.join(over)})" if over else "")
     out = ["# Ratings (Bradley-Terry with a side term, eama/analysis/ratings.py)", "",
            "P(ants i beat bugs j) = sigmoid(a_i - b_j + h); draws count half; each team's ratings centred at 0.",
            f"Side term h (the ants' advantage) = {side} logits = {ELO_PER_LOGIT * r.side:+.0f} Elo points.",
            "Intervals: 95% bootstrap over each pairing's episodes (win/draw/loss counts resampled): the noise of "
-           "these episodes for these policies, not the spread a new seed would add.", "",
+           "these episodes for these policies, not the spread a new seed would add; h also over the policies "
+           "(ants and bugs runs resampled with replacement): how far other runs of the same conditions could move it.", "",
            "| team | config | run | rating (logit) | 95% bootstrap | Elo |", "|---|---|---|---|---|---|"]
     for p, team, v, ci in rows:
         ci_s = f"{ci[0]:+.2f} to {ci[1]:+.2f}" if ci is not None else "-"

@@ -14,7 +14,10 @@ then comparable within a team directly and across teams through h: ants i beats 
 probability sigmoid(a_i - b_j + h). `elo()` turns logits into Elo points (400 / ln 10 per logit).
 
 Fitted by Newton's method on the penalised log-likelihood (convex, a few dozen parameters);
-intervals by bootstrap over each pairing's episodes (resampled win/draw/loss counts). Why not a
+intervals by bootstrap over each pairing's episodes (resampled win/draw/loss counts): the noise of
+these episodes for these policies. The side term also gets an interval over the policies themselves
+(ants and bugs policies resampled with replacement, every one's games kept): how much h would move
+with other runs of the same conditions, the question a claim about "the ants' advantage" asks. Why not a
 library: choix (the maintained Luce-model package) has no side term and no fractional (draw) scores,
 and the whole fit is ~40 lines of numpy; tests/test_study_ratings.py checks it against hand
 computations.
@@ -37,6 +40,7 @@ class Ratings:
     ants_ci: np.ndarray | None = None  # [A, 2] bootstrap 95% interval
     bugs_ci: np.ndarray | None = None
     side_ci: tuple[float, float] | None = None
+    side_policy_ci: tuple[float, float] | None = None  # h over resampled policies (the spread of seeds)
     iterations: int = 0
 
     def p_ants_win(self, i: int, j: int) -> float:
@@ -132,7 +136,24 @@ def bootstrap_ratings(wins, draws, games, n_boot: int = 200, seed: int = 0, ridg
     fit.ants_ci = np.percentile(np.stack(samples_a), [lo, hi], axis=0).T
     fit.bugs_ci = np.percentile(np.stack(samples_b), [lo, hi], axis=0).T
     fit.side_ci = tuple(float(x) for x in np.percentile(samples_h, [lo, hi]))
+    fit.side_policy_ci = _policy_side_ci(w + 0.5 * d, n, n_boot, seed, ridge, (lo, hi))
     return fit
+
+
+def _policy_side_ci(scores, games, n_boot: int, seed: int, ridge: float, percentiles) -> tuple[float, float] | None:
+    """The side term's percentile interval over `n_boot` resamples of the policies (rows and columns drawn
+    with replacement); None with one policy a side and nothing to resample."""
+    A, B = games.shape
+    if A * B < 2:
+        return None
+    rng = np.random.default_rng([seed, 1])  # a stream of its own: the episode bootstrap's draws stay as they were
+    hs = []
+    for _ in range(n_boot):
+        ia, ib = rng.integers(0, A, A), rng.integers(0, B, B)
+        n = games[np.ix_(ia, ib)]
+        if n.sum():
+            hs.append(fit_bradley_terry(scores[np.ix_(ia, ib)], n, ridge=ridge).side)
+    return tuple(float(x) for x in np.percentile(hs, list(percentiles))) if hs else None
 
 
 def elo(logits, base: float = 1500.0):

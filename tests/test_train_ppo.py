@@ -327,3 +327,44 @@ def test_truncation_bootstrap_after_is_torchrls_and_what_stored_configs_without_
     cfg.algo.truncation_bootstrap = "next"
     with pytest.raises(ConfigError, match=r"algo.truncation_bootstrap='next' unknown; expected 'before'"):
         cfg.validate()
+
+
+def test_logged_entropy_and_clip_fraction_are_over_live_agent_steps():
+    """Dead agents' stored actions and log-probabilities (garbage: the collector acts for them too) change
+    nothing that is logged: entropy, clip fraction and KL are means over live agent-steps. By hand: the
+    first minibatch's clip fraction is the share of live rows whose log-ratio leaves the clip bounds."""
+    import copy
+    import math
+
+    def run(junk):
+        pol = _policy("mlp")
+        torch.manual_seed(0)
+        for p in pol.model.parameters():
+            torch.nn.init.normal_(p, std=0.3)
+        tr = TeamPPO(pol, AlgoConfig(minibatch_size=B * T, mini_epochs=1, normalize_advantage=False))
+        torch.manual_seed(1)
+        data = _batch(pol, dead_agent=1, dead_from=3)
+        data["ants", "action_log_prob"] += 0.3 * torch.randn_like(data["ants", "action_log_prob"])  # some clipped
+        if junk:
+            data["ants", "action_log_prob"][:, 3:, 1] -= 50.0  # log-ratio +50 on dead rows: all clipped
+        tr.compute_advantages(data)
+        before = copy.deepcopy(data)
+        stats = tr.update(data, generator=torch.Generator().manual_seed(0))
+        return stats, before, tr
+
+    clean, data, tr = run(False)
+    dirty, _, _ = run(True)
+    for key in ("policy_entropy", "clip_fraction", "kl"):
+        assert dirty[key] == pytest.approx(clean[key], rel=1e-6), key
+    # the clip fraction by hand, on a fresh copy of the same learner before its step
+    pol = _policy("mlp")
+    torch.manual_seed(0)
+    for p in pol.model.parameters():
+        torch.nn.init.normal_(p, std=0.3)
+    with torch.no_grad():
+        d, _ = pol.model.dist(data["ants", "observation"], data["ants", "action"])
+        lw = d.log_prob(data["ants", "action"]) - data["ants", "action_log_prob"]
+    live = data["ants", "info", "alive"].squeeze(-1)
+    out = (lw > math.log(1.2)) | (lw < math.log(0.8))  # outside the ratio's clip [0.8, 1.2]
+    assert 0 < float(out[live].float().mean()) < 1
+    assert clean["clip_fraction"] == pytest.approx(float(out[live].float().mean()), abs=1e-6)

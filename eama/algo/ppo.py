@@ -37,21 +37,27 @@ from eama.models.policy import model_value
 
 
 class _ClipPPOLoss(ClipPPOLoss):
-    """ClipPPOLoss that keeps the last log-ratio, for a non-negative, live-masked KL estimate."""
+    """ClipPPOLoss that keeps the last log-ratio and entropy per agent-step, for the live-masked KL,
+    entropy and clip fraction that are logged (the library's own average every row, dead agents' too)."""
 
     def _log_weight(self, tensordict, adv_shape):
         log_weight, dist, kl_approx, log_is_weight = super()._log_weight(tensordict, adv_shape)
         self.last_log_weight = log_weight.detach()
-        self.last_entropy = dist.entropy().detach().mean()  # analytic for the Gaussian heads; logged
+        self.last_entropy = dist.entropy().detach()  # analytic for the Gaussian heads
         return log_weight, dist, kl_approx, log_is_weight
+
+
+def masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """The mean of `x` over the live agent-steps (`mask` True), any trailing singleton dims aside."""
+    x = x.reshape(mask.shape[:x.dim()]) if x.dim() < mask.dim() else x
+    mask = mask.reshape(x.shape).to(x.dtype)
+    return (x * mask).sum() / mask.sum().clamp_min(1)
 
 
 def masked_kl(log_weight: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """KL(old || new) estimate (r - 1) - log r, r = pi_new / pi_old (Schulman's k3: >= 0, unbiased),
     averaged over live agent-steps."""
-    k3 = torch.expm1(log_weight) - log_weight
-    mask = mask.reshape(k3.shape)
-    return (k3 * mask).sum() / mask.sum().clamp_min(1)
+    return masked_mean(torch.expm1(log_weight) - log_weight, mask)
 
 
 def _std(norm: RunningNorm) -> torch.Tensor:
@@ -242,11 +248,15 @@ class TeamPPO:
                     self.optimizer.step()
                 else:  # never apply a non-finite step: the weights (and checkpoints) stay finite
                     skipped += 1
-                kl = float(masked_kl(self.loss.last_log_weight, batch.get(k["mask"])))
+                live = batch.get(k["mask"])
+                lw = self.loss.last_log_weight
+                kl = float(masked_kl(lw, live))
                 kls.append(kl)
                 stats.setdefault("kl", []).append(kl)
-                stats.setdefault("policy_entropy", []).append(float(self.loss.last_entropy))
-                for key in ("loss_objective", "loss_critic", "loss_entropy", "entropy", "clip_fraction", "kl_approx"):
+                stats.setdefault("policy_entropy", []).append(float(masked_mean(self.loss.last_entropy, live)))
+                clipped = (lw.clamp(*self.loss._clip_bounds) != lw).to(lw.dtype)
+                stats.setdefault("clip_fraction", []).append(float(masked_mean(clipped, live)))
+                for key in ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx"):
                     if key in out.keys():
                         stats.setdefault(key, []).append(float(out[key].detach()))
                 stats.setdefault("loss_total", []).append(float(total.detach()))

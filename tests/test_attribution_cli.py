@@ -100,12 +100,13 @@ def test_cli_single_and_case(ckpt_path, tmp_path):
     assert d["stage3_completeness_max_abs_err_of_mean"] < 1e-4 * d["stage3_max_abs_gap_of_mean"]
     arrays, meta, out = run({"checkpoint": str(ckpt_path), "mode": "case", "max_steps": 12, "steps": 3,
                              "out": str(tmp_path / "c"), "progress": False, "render": True})
-    # six snapshots uniformly over the episode's steps 0..11 (max_steps=12): round(linspace(0, 11, 6))
-    assert meta["steps"] == [round(x) for x in np.linspace(0, 11, 6)] and arrays["stage1"].shape[0] == 6
+    # six snapshots uniformly over the episode's steps 1..11 (max_steps=12; step 0 is Stage 3's baseline):
+    # 1 + round(linspace(0, 10, 6)) = 1, 3, 5, 7, 9, 11
+    assert meta["steps"] == [1, 3, 5, 7, 9, 11] and arrays["stage1"].shape[0] == 6
     # rendering needs MUJOCO_GL=egl before mujoco's first import (the notebook test checks the frames in a
     # fresh process); in-process it may fall back to schematics, and must then say why
     assert meta["rendered"] or "OpenGL" in meta["render_error"]
-    assert np.abs(arrays["stage3_via_q"][0]).max() == 0  # t = 0 is the baseline itself
+    assert all(np.abs(arrays["stage3_via_q"][k]).max() > 0 for k in range(6))  # every snapshot has a Stage 3
     assert (out / "case_stage3_Ant1.png").exists()
     from eama.attribution.outputs import result_files
     assert sorted(p.name for p in out.iterdir()) == sorted(result_files(meta))
@@ -147,7 +148,7 @@ def test_summary_reads_the_arrays():
     labels = [ObsLabels([f"a{a}f{i}" for i in range(F)], ["self"] * F) for a in range(n)]
     text = summarize({"stage1": st1, "stage2": st2, "stage3_via_q": vq, "stage3_via_k": vk}, ["Ant0", "Ant1"],
                      labels, n_dims=3, n_obs=2)
-    assert "Ant0: Stage 1 top w_12 (mean |IG| over action dims 1)" in text
+    assert "Ant0: Stage 1 top w_12 (|mean IG| summed over action dims 1)" in text
     assert "Stage 2 features 2, 0, 3 of c_12 (largest mean c; by |mean c|: 1, 2, 0)" in text
     assert "feature 2 of w_12 -> obs^1 via q_1 {4, 3} (4: a0f4, 3: a0f3)" in text
     assert "feature 2 of w_12 -> obs^2 via k_2 {0," in text and "0: a1f0" in text
@@ -313,3 +314,21 @@ def test_notebooks_default_to_a_committed_mat_run_of_the_fixed_arena(name, monke
     assert ck["teams"]["ants"]["arch"] == "mat" and (ck["num_ants"], ck["num_bugs"]) == (3, 2)
     cfg = ck["config"]
     assert cfg["profile"] == "authors" and cfg["arena_revision"] == get_profile("authors").revision == 2
+
+
+def test_summary_says_when_a_query_agent_has_no_stage3_sample():
+    """Stage-3 maps of an agent never alive away from its baseline are zeros: no 'top obs' ranking of them."""
+    from eama.attribution.layout import ObsLabels
+    from eama.attribution.summary import summarize
+    n, A, dk, F = 2, 2, 3, 4
+    st1 = np.zeros((n, A, 1, n, n))
+    st1[0, :, 0, 0, 0] = 1.0
+    st1[1, :, 0, 1, 1] = 1.0
+    vq = np.zeros((1, n, n, dk, F))
+    vq[0, 0, 0, 0] = [0, 3, 0, 1]  # agent 0 has Stage-3 samples; agent 1 none (count 0): its maps stay 0
+    arrays = {"stage1": st1, "stage2": np.ones((1, n, n, dk)), "stage3_via_q": vq, "stage3_via_k": np.zeros_like(vq),
+              "count_stage3": np.array([5.0, 0.0])}
+    labels = [ObsLabels([f"a{a}f{i}" for i in range(F)], ["self"] * F) for a in range(n)]
+    text = summarize(arrays, ["Ant0", "Ant1"], labels, n_dims=1, n_obs=2)
+    assert "feature 0 of w_11 -> obs^1 {1, 3}" in text
+    assert "Stage 3 of w_22: no sample with agent 2 alive away from its baseline" in text and "of w_22 -> obs" not in text

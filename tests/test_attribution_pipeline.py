@@ -151,9 +151,9 @@ def test_a_registered_stage_runs_through_the_pipeline(ckpt_path, tmp_path, regis
     assert set(res.arrays) - set(plain.arrays) == {"toy_w2"}
     for k, v in plain.arrays.items():
         np.testing.assert_array_equal(res.arrays[k], v, err_msg=k)
-    # from env rollouts, case mode: one row per snapshot
+    # from env rollouts, case mode: one row per snapshot (six of steps 1..6: step 0 is Stage 3's baseline)
     register_stage(SquaredLogits)
-    case = run(AttributionConfig(checkpoint=ckpt_path, mode="case", max_steps=6, steps=2, progress=False,
+    case = run(AttributionConfig(checkpoint=ckpt_path, mode="case", max_steps=7, steps=2, progress=False,
                                  figures=False, out=tmp_path / "c"))
     assert case.arrays["toy_w2"].shape == (6, 1, 2, 2) and case.arrays["stage1"].shape[0] == 6
 

@@ -6,7 +6,7 @@ Outputs are read from `<results root>/attribution/<run>/<mode>/attribution_<mode
 mode=<mode> out=...`; docs/results.md). What each test computes:
 
 - self_logit (aggregate, Figure 8): for each ant a, the encoder logit w_ij with the largest Stage-1
-  mean |IG| summed over a's action dimensions; the paper: w_aa for every ant. eama's number: how many
+  |sample-mean IG| summed over a's action dimensions; the paper: w_aa for every ant. eama's number: how many
   ants' top logit is their own w_aa.
 - self_logit_snapshots (case, Section 5.4): the same per snapshot of the case episode; the paper:
   w_ii for all six snapshots and all three ants. eama's number: the fraction of (snapshot, live ant)
@@ -78,7 +78,7 @@ def load_output(folder: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
 
 
 def top_logit(stage1: np.ndarray) -> tuple[int, int, int]:
-    """(head, i, j) with the largest mean |IG| summed over action dims; stage1 is [act, h, n, n]."""
+    """(head, i, j) with the largest |sample-mean IG| summed over action dims; stage1 is [act, h, n, n]."""
     s = np.abs(stage1).sum(0)
     return tuple(int(v) for v in np.unravel_index(int(np.argmax(s)), s.shape))
 

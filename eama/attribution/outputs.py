@@ -79,9 +79,9 @@ def write_figures(arrays, meta, out: Path, labels, obs=None, frames=None):
         F.stage2_figure(arrays["stage2_abs"], absolute=True).savefig(out / name["stage2_abs"], dpi=120)
         if meta["config"]["stage3"]:
             for a in range(n):
-                _, i, j, _ = top_logits(arrays["stage1"], a, 1)[0]
+                hd, i, j, _ = top_logits(arrays["stage1"], a, 1)[0]  # the top logit's head: its maps, not head 0's
                 pairs = [(a, a)] + ([(i, j)] if (i, j) != (a, a) else [])
-                F.stage3_figure(arrays["stage3_via_q"], arrays["stage3_via_k"], pairs, labels, agents).savefig(
+                F.stage3_figure(arrays["stage3_via_q"], arrays["stage3_via_k"], pairs, labels, agents, head=hd).savefig(
                     out / name[f"stage3/{agents[a]}"], dpi=160)
     else:
         steps = meta["steps"]
@@ -102,6 +102,7 @@ def write_figures(arrays, meta, out: Path, labels, obs=None, frames=None):
                 out / name[f"case_stage2/{agents[a]}"], dpi=110)
             if meta["config"]["stage3"]:
                 m3 = [stage3_map(arrays["stage3_via_q"][s], arrays["stage3_via_k"][s], 0, a, a) for s in range(len(steps))]
-                F.case_figure(snaps, m3, f"Stage 3, {agents[a]}: c_{a + 1}{a + 1} dims x obs^{a + 1} (q- and k-terms)",
+                head0 = " (head 0)" if h > 1 else ""
+                F.case_figure(snaps, m3, f"Stage 3, {agents[a]}: c_{a + 1}{a + 1}{head0} dims x obs^{a + 1} (q- and k-terms)",
                               images=frames).savefig(out / name[f"case_stage3/{agents[a]}"], dpi=110)
     plt.close("all")

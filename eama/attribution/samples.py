@@ -64,14 +64,16 @@ def _single_step(cfg: AttributionConfig, ckpt: dict, env: dict) -> Samples:
 
 
 def _case_study(cfg: AttributionConfig, ckpt: dict, env: dict) -> Samples:
-    """Six snapshots uniformly over env `cfg.case_env`'s episode, rendered if asked (else schematics)."""
+    """Six snapshots uniformly over env `cfg.case_env`'s episode after its first step, rendered if asked
+    (else schematics)."""
     from eama.attribution.rollout import collect
     from eama.envs.render import strip_indices
     e = cfg.case_env
     ro = collect(ckpt, cfg.team, max(e + 1, 1), seed=cfg.seed, max_steps=cfg.max_steps or None, keep_every=1,
                  deterministic=cfg.deterministic, progress=cfg.progress, record_env=e, **env)
     length = int(ro.lengths[e])
-    snaps = strip_indices(length, min(6, length))
+    # from step 1 on: the observation at step 0 is Stage 3's baseline, so its attribution would be 0 by construction
+    snaps = [1 + s for s in strip_indices(length - 1, min(6, length - 1))] if length > 1 else [0]
     desc = f"case study: env {e} of seed {cfg.seed}, episode length {length}, snapshots at steps {snaps}"
     idx = torch.tensor(snaps)
     extra = {"steps": snaps, "length": length, "rendered": False}

@@ -1,7 +1,7 @@
 """Paper-style text summary: per agent, the top Stage-1 logit, its top Stage-2 feature dims and
 their top Stage-3 observation indices with semantic names.
 
-e.g. "Ant0: w_11 (mean |IG| 0.21) | features 46, 12 of c_11 | feature 46 of w_11 -> obs^1 {0: Self.x, ...}"
+e.g. "Ant0: w_11 (|mean IG| summed over action dims 0.21) | features 46, 12 of c_11 | feature 46 of w_11 -> obs^1 {0: Self.x, ...}"
 """
 from __future__ import annotations
 
@@ -13,7 +13,9 @@ from eama.attribution.layout import ObsLabels
 
 
 def top_logits(stage1: np.ndarray, agent: int, k: int = 1) -> list[tuple[int, int, int, float]]:
-    """(head, i, j, mean |IG| summed over action dims) of the k strongest logits for `agent`'s action."""
+    """(head, i, j, score) of the k strongest logits for `agent`'s action; score: the magnitude of the
+    sample-mean IG (signed, `stage1` holds means over samples), summed over the action dims. Attributions
+    of opposite signs in different samples cancel in it: it ranks the logits by their net effect."""
     s = np.abs(stage1[agent]).sum(0)  # [h, n, n]
     flat = np.argsort(-s.reshape(-1))[:k]
     return [(*map(int, np.unravel_index(f, s.shape)), float(s.reshape(-1)[f])) for f in flat]
@@ -43,11 +45,14 @@ def summarize(arrays: dict, agents: Sequence[str], labels_of_agent: Sequence[Obs
             # the paper ranks dims by their (signed) mean contribution to w_ij; |.| ranking shown beside it
             dims = np.argsort(-st2[h, i, j])[:n_dims]
             dims_abs = np.argsort(-np.abs(st2[h, i, j]))[:n_dims]
-            line = (f"{name}: Stage 1 top {w} (mean |IG| over action dims {score:.3g}); "
+            line = (f"{name}: Stage 1 top {w} (|mean IG| summed over action dims {score:.3g}); "
                     f"Stage 2 features {', '.join(str(int(d)) for d in dims)} of c_{i + 1}{j + 1} "
                     f"(largest mean c; by |mean c|: {', '.join(str(int(d)) for d in dims_abs)})")
             lines.append(line)
-            if has3:
+            c3 = arrays.get("count_stage3")
+            if has3 and c3 is not None and np.ndim(c3) == 1 and c3[i] == 0:  # its maps are zeros, not a ranking
+                lines.append(f"    Stage 3 of w_{i + 1}{j + 1}: no sample with agent {i + 1} alive away from its baseline")
+            elif has3:
                 for d in dims:
                     sides = ["query"] if i == j else ["query", "key"]
                     for side in sides:

@@ -265,3 +265,15 @@ def test_every_committed_export_names_only_files_it_holds():
     assert named  # summaries name their metrics and figures
     missing = [(str(f.relative_to(ROOT)), v) for f, v in named if not (f.parent / v).exists()]
     assert missing == [], f"{len(missing)} path(s) name files that are not there, e.g. {missing[:5]}"
+
+
+def test_only_an_absolute_folder_above_a_run_becomes_relative():
+    """A study root recorded as /abs/root above /abs/root/runs/3a2b/x is the export's root ("../../.."); a
+    relative setting that happens to spell an ancestor ("runs", the runs_root of a launch directory) is no
+    path in the export and stays; a folder further up than the export holds is left alone."""
+    from eama.studies.portable import _under
+
+    run = "/w/root/runs/3a2b/x"
+    assert _under("/w/root", run) == "../../.." and _under("/w/root/runs", run) == "../.."
+    assert _under("/w", run) is None and _under("runs", "runs/3a2b/x") is None and _under("runs/3a2b", "runs/3a2b/x") is None
+    assert _under("/w/root/runs/3a2b/x/checkpoints/last.pt", run) == "checkpoints/last.pt"

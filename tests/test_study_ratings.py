@@ -116,3 +116,18 @@ def test_the_side_term_has_an_interval_over_policies_worked_by_hand():
     assert r.side == pytest.approx(0.0, abs=1e-6)
     assert r.side_policy_ci == pytest.approx((-logit, logit), abs=1e-3)
     assert r.side_ci[1] - r.side_ci[0] < 0.1
+
+
+def test_the_interval_over_policies_resamples_within_each_configuration():
+    """The same two ants policies as two configurations of one run each: every resample keeps one of each,
+    so h never moves (an interval of one point at the fitted h); resampled across configurations it spans
+    +-logit 0.9, as worked above."""
+    from eama.analysis.ratings import bootstrap_ratings
+
+    wins = np.array([[9000.0], [1000.0]])
+    r = bootstrap_ratings(wins, np.zeros_like(wins), np.full_like(wins, 10000.0), n_boot=200, seed=0, ridge=1e-6,
+                          ants_groups=["mat-cur", "mlp-cur"], bugs_groups=["mat-cur"])
+    assert r.side_policy_ci == pytest.approx((r.side, r.side), abs=1e-9)
+    one = bootstrap_ratings(wins, np.zeros_like(wins), np.full_like(wins, 10000.0), n_boot=200, seed=0, ridge=1e-6,
+                            ants_groups=["mat-cur", "mat-cur"])
+    assert one.side_policy_ci[1] - one.side_policy_ci[0] > 4.0

@@ -142,8 +142,19 @@ def test_curves_of_a_run_without_a_panel_metric_says_so(tmp_path):
                  f"{epoch},{4096 * epoch},stage1,collection/ants_win_rate,0.5",
                  f"{epoch},{4096 * epoch},stage1,collection/episode_length,{300 + epoch}"]
     (tmp_path / "metrics.csv").write_text("\n".join(rows) + "\n")
+    import matplotlib.pyplot as plt
+
+    figures = []
+    close = plt.close
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        path = plot_curves(tmp_path)
+        plt.close = figures.append  # keep the figure to read it back
+        try:
+            path = plot_curves(tmp_path)
+        finally:
+            plt.close = close
     img = mpimg.imread(path)
     assert path.endswith("curves.png") and img.shape[1] > img.shape[0] > 100 and len(PANELS) == 4
+    axes = figures[0].axes
+    assert [len(ax.lines) for ax in axes] == [2, 1, 1, 0]  # both teams' rewards, the win rate, the length, no KL
+    assert [t.get_text() for t in axes[3].texts] == ["not logged by this run"] and axes[3].get_legend() is None

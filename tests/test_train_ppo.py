@@ -330,9 +330,14 @@ def test_truncation_bootstrap_after_is_torchrls_and_what_stored_configs_without_
 
 
 def test_logged_entropy_and_clip_fraction_are_over_live_agent_steps():
-    """Dead agents' stored actions and log-probabilities (garbage: the collector acts for them too) change
-    nothing that is logged: entropy, clip fraction and KL are means over live agent-steps. By hand: the
-    first minibatch's clip fraction is the share of live rows whose log-ratio leaves the clip bounds."""
+    """Dead agents' stored log-probabilities (garbage: the collector acts for them too) change nothing that
+    is logged: clip fraction and KL are means over live agent-steps. By hand: the first minibatch's clip
+    fraction is the share of live rows whose log-ratio leaves the clip bounds. (The built-in heads' entropy
+    does not depend on the row, so masking it is tested on masked_mean itself.)"""
+    from eama.algo.ppo import masked_mean
+
+    x = torch.tensor([[1.0, 5.0], [3.0, 7.0]])
+    assert float(masked_mean(x, torch.tensor([[[True], [False]], [[True], [True]]]))) == pytest.approx((1 + 3 + 7) / 3)
     import copy
     import math
 
@@ -354,7 +359,7 @@ def test_logged_entropy_and_clip_fraction_are_over_live_agent_steps():
 
     clean, data, tr = run(False)
     dirty, _, _ = run(True)
-    for key in ("policy_entropy", "clip_fraction", "kl"):
+    for key in ("clip_fraction", "kl"):
         assert dirty[key] == pytest.approx(clean[key], rel=1e-6), key
     # the clip fraction by hand, on a fresh copy of the same learner before its step
     pol = _policy("mlp")

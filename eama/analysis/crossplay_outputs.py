@@ -50,7 +50,8 @@ def rate(records, ants, bugs, n_boot: int = 200, seed: int = 0):
     from eama.analysis.ratings import bootstrap_ratings
 
     W, D, N = (_matrix(records, ants, bugs, k) for k in ("wins", "draws", "episodes"))
-    return bootstrap_ratings(np.nan_to_num(W), np.nan_to_num(D), np.nan_to_num(N), n_boot=n_boot, seed=seed)
+    return bootstrap_ratings(np.nan_to_num(W), np.nan_to_num(D), np.nan_to_num(N), n_boot=n_boot, seed=seed,
+                             ants_groups=[p.config for p in ants], bugs_groups=[p.config for p in bugs])
 
 
 def ratings_table(r, ants, bugs) -> str:
@@ -67,7 +68,8 @@ def ratings_table(r, ants, bugs) -> str:
            f"Side term h (the ants' advantage) = {side} logits = {ELO_PER_LOGIT * r.side:+.0f} Elo points.",
            "Intervals: 95% bootstrap over each pairing's episodes (win/draw/loss counts resampled): the noise of "
            "these episodes for these policies, not the spread a new seed would add; h also over the policies "
-           "(ants and bugs runs resampled with replacement): how far other runs of the same conditions could move it.", "",
+           "(each team's runs resampled with replacement within their configuration): how far other runs of the "
+           "same conditions could move it.", "",
            "| team | config | run | rating (logit) | 95% bootstrap | Elo |", "|---|---|---|---|---|---|"]
     for p, team, v, ci in rows:
         ci_s = f"{ci[0]:+.2f} to {ci[1]:+.2f}" if ci is not None else "-"

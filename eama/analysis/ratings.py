@@ -16,8 +16,9 @@ probability sigmoid(a_i - b_j + h). `elo()` turns logits into Elo points (400 / 
 Fitted by Newton's method on the penalised log-likelihood (convex, a few dozen parameters);
 intervals by bootstrap over each pairing's episodes (resampled win/draw/loss counts): the noise of
 these episodes for these policies. The side term also gets an interval over the policies themselves
-(ants and bugs policies resampled with replacement, every one's games kept): how much h would move
-with other runs of the same conditions, the question a claim about "the ants' advantage" asks. Why not a
+(each team's policies resampled with replacement within their configuration, e.g. the seeds of
+MAT-curriculum ants among themselves, every one's games kept): how much h would move with other
+runs of the same conditions, the question a claim about "the ants' advantage" asks. Why not a
 library: choix (the maintained Luce-model package) has no side term and no fractional (draw) scores,
 and the whole fit is ~40 lines of numpy; tests/test_study_ratings.py checks it against hand
 computations.
@@ -40,7 +41,7 @@ class Ratings:
     ants_ci: np.ndarray | None = None  # [A, 2] bootstrap 95% interval
     bugs_ci: np.ndarray | None = None
     side_ci: tuple[float, float] | None = None
-    side_policy_ci: tuple[float, float] | None = None  # h over resampled policies (the spread of seeds)
+    side_policy_ci: tuple[float, float] | None = None  # h over policies resampled within their configurations
     iterations: int = 0
 
     def p_ants_win(self, i: int, j: int) -> float:
@@ -112,9 +113,11 @@ def fit_bradley_terry(scores, games, ridge: float = 1e-2, tol: float = 1e-10, ma
 
 
 def bootstrap_ratings(wins, draws, games, n_boot: int = 200, seed: int = 0, ridge: float = 1e-2,
-                      level: float = 0.95) -> Ratings:
+                      level: float = 0.95, ants_groups=None, bugs_groups=None) -> Ratings:
     """Fit on the counts, then refit on `n_boot` resamples of each pairing's episodes (multinomial
-    win/draw/loss counts with the observed frequencies); percentile intervals at `level`."""
+    win/draw/loss counts with the observed frequencies); percentile intervals at `level`. The side
+    term's interval over policies resamples each team's rows within `ants_groups` / `bugs_groups`
+    (a label per policy, its configuration; None: one group)."""
     w, d, n = (np.asarray(x, dtype=np.float64) for x in (wins, draws, games))
     fit = fit_bradley_terry(w + 0.5 * d, n, ridge=ridge)
     if n_boot <= 0:
@@ -136,20 +139,28 @@ def bootstrap_ratings(wins, draws, games, n_boot: int = 200, seed: int = 0, ridg
     fit.ants_ci = np.percentile(np.stack(samples_a), [lo, hi], axis=0).T
     fit.bugs_ci = np.percentile(np.stack(samples_b), [lo, hi], axis=0).T
     fit.side_ci = tuple(float(x) for x in np.percentile(samples_h, [lo, hi]))
-    fit.side_policy_ci = _policy_side_ci(w + 0.5 * d, n, n_boot, seed, ridge, (lo, hi))
+    fit.side_policy_ci = _policy_side_ci(w + 0.5 * d, n, n_boot, seed, ridge, (lo, hi), ants_groups, bugs_groups)
     return fit
 
 
-def _policy_side_ci(scores, games, n_boot: int, seed: int, ridge: float, percentiles) -> tuple[float, float] | None:
+def _resample(groups: np.ndarray, rng) -> np.ndarray:
+    """Indices drawn with replacement within each group, as many from each as it holds."""
+    return np.concatenate([rng.choice(np.flatnonzero(groups == g), int((groups == g).sum())) for g in np.unique(groups)])
+
+
+def _policy_side_ci(scores, games, n_boot: int, seed: int, ridge: float, percentiles, ants_groups=None,
+                    bugs_groups=None) -> tuple[float, float] | None:
     """The side term's percentile interval over `n_boot` resamples of the policies (rows and columns drawn
-    with replacement); None with one policy a side and nothing to resample."""
+    with replacement within their groups); None with one policy a side and nothing to resample."""
     A, B = games.shape
     if A * B < 2:
         return None
+    ga = np.zeros(A, int) if ants_groups is None else np.unique(np.asarray(ants_groups), return_inverse=True)[1]
+    gb = np.zeros(B, int) if bugs_groups is None else np.unique(np.asarray(bugs_groups), return_inverse=True)[1]
     rng = np.random.default_rng([seed, 1])  # a stream of its own: the episode bootstrap's draws stay as they were
     hs = []
     for _ in range(n_boot):
-        ia, ib = rng.integers(0, A, A), rng.integers(0, B, B)
+        ia, ib = _resample(ga, rng), _resample(gb, rng)
         n = games[np.ix_(ia, ib)]
         if n.sum():
             hs.append(fit_bradley_terry(scores[np.ix_(ia, ib)], n, ridge=ridge).side)

@@ -37,8 +37,9 @@ UP = 3  # a run folder's ancestors an export holds too: <root>/runs/<scenario>/<
 
 
 def _under(value: str, base: str) -> str | None:
-    """`value` relative to `base` (both as recorded, POSIX or not) when it lies under it, or when it is one
-    of base's UP nearest ancestors ("../..": a study root is the export's root), else None."""
+    """`value` relative to `base` (both as recorded, POSIX or not) when it lies under it, or when it is an
+    absolute path naming one of base's UP nearest ancestors ("../..": a study root is the export's root),
+    else None."""
     v, b = value.replace("\\", "/").rstrip("/"), base.replace("\\", "/").rstrip("/")
     if not b or b == ".":
         return None
@@ -46,7 +47,8 @@ def _under(value: str, base: str) -> str | None:
         return "."
     if v.startswith(b + "/"):
         return v[len(b) + 1:]
-    if v and b.startswith(v + "/"):
+    if is_absolute_path(v) and b.startswith(v + "/"):  # a machine's folder above the run; a relative setting
+        # ("runs", "studies/x": where a launch directory keeps things) is not a path in the export
         depth = b[len(v) + 1:].count("/") + 1
         return "/".join([".."] * depth) if depth <= UP else None
     return None

@@ -3,8 +3,10 @@
 # every finished run, the attribution of the MAT-vs-MAT ants, the export, the report.
 #     experiments/scripts/campaign_outputs.sh ROOT DEST [REPORT_OPTIONS ...]
 # e.g. experiments/scripts/campaign_outputs.sh studies/laptop-r2 experiments/laptop-r2 baseline=experiments/laptop-r1
-# ROOT: the study root the campaign trained in (its runs keep their weights there; from a fresh clone, the
-#       campaign folder itself after experiments/scripts/restore_weights.sh DEST). DEST: the campaign folder.
+# ROOT: the study root the campaign trained in (its runs keep their weights there). From a fresh clone:
+#       experiments/scripts/restore_weights.sh DEST, then a copy of the campaign folder as the study root,
+#       e.g. cp -r experiments/laptop-r2 studies/laptop-r2 (ROOT and DEST must differ: an export never
+#       writes into its own source). DEST: the campaign folder.
 # 1. python -m eama.crossplay of ROOT's runs of $SCENARIO into DEST/crossplay_$SCENARIO (incremental: pairings
 #    it holds are kept, only new ones are played);
 # 2. python -m eama.attribute, mode=aggregate, of the ants of every finished mat-cur_vs_mat-cur-s* run, and
@@ -25,7 +27,7 @@ EPISODES=${EPISODES:-32}
 WEIGHTS=${WEIGHTS:-mat-cur_vs_mat-cur-s0}
 read -r -a AGGREGATE_OPTIONS <<< "${AGGREGATE:-}"
 read -r -a CASE_OPTIONS <<< "${CASE:-}"
-export MUJOCO_GL=egl OMP_WAIT_POLICY=PASSIVE
+export MUJOCO_GL=${MUJOCO_GL:-egl} OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
 "$PY" -m eama.crossplay paths="$ROOT" scenario="$SCENARIO" episodes="$EPISODES" out="$DEST/crossplay_$SCENARIO"
 for run in "$ROOT"/runs/"$SCENARIO"/mat-cur_vs_mat-cur-s*; do
   [ -f "$run/summary.json" ] || continue  # finished runs only

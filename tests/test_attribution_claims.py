@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from eama.analysis.attribution_claims import ATTRIBUTION_CLAIMS, check, claim_rows, top_logit, top_observations
+from eama.attribution.summary import top_logits
 from eama.envs import observation_layout
 
 M, N, D, OBS = 3, 2, 4, 156
@@ -33,9 +34,21 @@ def _claim(cid):
     return next(c for c in ATTRIBUTION_CLAIMS if c.id == cid)
 
 
+def test_tied_logits_go_to_the_first_in_head_i_j_order():
+    """w_02 and w_10 of head 0 tie for ant 0's top logit: both the claims and the printed summary give
+    w_02 (flat index 2, before 3), the first in (head, i, j) order. numpy's default argsort puts w_10
+    first on this very array (2 heads, 18 logits), so an unstable sort fails here."""
+    st1 = np.zeros((M, 8, 2, M, M))
+    st1[0, :, 0, 0, 2] = 0.25
+    st1[0, :, 0, 1, 0] = -0.25  # |IG| counts, not its sign
+    st1[0, :, 1, 2, 2] = 0.125  # third
+    assert top_logit(st1, 0) == (0, 0, 2)
+    assert [t[:3] for t in top_logits(st1, 0, 3)] == [(0, 0, 2), (0, 1, 0), (1, 2, 2)]
+
+
 def test_top_logit_and_observations_by_construction():
     arr = _arrays(top=((0, 1), (1, 1), (2, 0)), obs_top=[(5, 6, 7, 8, 9), (29, 154, 8, 67, 9), (1, 2, 3, 4, 5)])
-    assert [top_logit(arr["stage1"][a]) for a in range(M)] == [(0, 0, 1), (0, 1, 1), (0, 2, 0)]
+    assert [top_logit(arr["stage1"], a) for a in range(M)] == [(0, 0, 1), (0, 1, 1), (0, 2, 0)]
     assert top_observations(arr, 1) == [29, 154, 8, 67, 9]
     assert check(_claim("8a"), arr, META) == {"value": 1.0, "shown": "1 of 3 ants", "ok": False}
     got = check(_claim("10b"), arr, META)

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from eama.attribution.summary import top_logits
 from eama.envs import CATEGORIES, observation_layout
 
 
@@ -77,16 +78,17 @@ def load_output(folder: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     return arrays, json.loads((folder / "meta.json").read_text())
 
 
-def top_logit(stage1: np.ndarray) -> tuple[int, int, int]:
-    """(head, i, j) with the largest |sample-mean IG| summed over action dims; stage1 is [act, h, n, n]."""
-    s = np.abs(stage1).sum(0)
-    return tuple(int(v) for v in np.unravel_index(int(np.argmax(s)), s.shape))
+def top_logit(stage1: np.ndarray, agent: int) -> tuple[int, int, int]:
+    """(head, i, j) of `agent`'s strongest logit (eama.attribution.summary.top_logits, the ranking the
+    attribution summaries print); stage1 is [agents, act, h, n, n]."""
+    h, i, j, _ = top_logits(stage1, agent, 1)[0]
+    return h, i, j
 
 
 def top_observations(arrays: dict, agent: int, n_dims: int = 3, n_obs: int = 5) -> list[int]:
     """The agent's top logit, its n_dims features with the largest mean c, and the n_obs observation
     indices of the query agent with the largest summed |Stage-3| attribution over those features."""
-    h, i, j = top_logit(arrays["stage1"][agent])
+    h, i, j = top_logit(arrays["stage1"], agent)
     dims = np.argsort(-arrays["stage2"][h, i, j])[:n_dims]
     m = arrays["stage3_via_q"][h, i, j] + (arrays["stage3_via_k"][h, i, j] if i == j else 0)
     score = np.abs(m[dims]).sum(0)
@@ -97,14 +99,14 @@ def check(claim: AttributionClaim, arrays: dict, meta: dict) -> dict[str, Any]:
     """{value, shown, ok}: eama's number, a short text of what it found, and whether it agrees."""
     m, n = int(meta["num_ants"]), int(meta["num_bugs"])
     if claim.test == "self_logit":
-        own = [top_logit(arrays["stage1"][a])[1:] == (a, a) for a in range(m)]
+        own = [top_logit(arrays["stage1"], a)[1:] == (a, a) for a in range(m)]
         return {"value": float(sum(own)), "shown": f"{sum(own)} of {m} ants", "ok": all(own)}
     if claim.test == "self_logit_snapshots":
         st1 = arrays["stage1"]  # [snapshots, agents, act, h, n, n]
         counts = arrays.get("count_acting")
         pairs = [(s, a) for s in range(st1.shape[0]) for a in range(m)
                  if counts is None or np.ndim(counts) < 2 or counts[s][a] > 0]
-        own = [top_logit(st1[s, a])[1:] == (a, a) for s, a in pairs]
+        own = [top_logit(st1[s], a)[1:] == (a, a) for s, a in pairs]
         frac = sum(own) / len(own) if own else float("nan")
         return {"value": frac, "shown": f"{frac:.2f} ({sum(own)} of {len(own)} snapshot-ants)", "ok": frac == 1.0}
     layout = {a: observation_layout(m, n, "ants", a) for a in range(m)}

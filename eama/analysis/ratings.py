@@ -145,7 +145,8 @@ def bootstrap_ratings(wins, draws, games, n_boot: int = 200, seed: int = 0, ridg
 
 def _resample(groups: np.ndarray, rng) -> np.ndarray:
     """Indices drawn with replacement within each group, as many from each as it holds."""
-    return np.concatenate([rng.choice(np.flatnonzero(groups == g), int((groups == g).sum())) for g in np.unique(groups)])
+    members = [np.flatnonzero(groups == g) for g in np.unique(groups)]
+    return np.concatenate([rng.choice(m, m.size) for m in members])
 
 
 def _policy_side_ci(scores, games, n_boot: int, seed: int, ridge: float, percentiles, ants_groups=None,

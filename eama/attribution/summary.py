@@ -15,9 +15,10 @@ from eama.attribution.layout import ObsLabels
 def top_logits(stage1: np.ndarray, agent: int, k: int = 1) -> list[tuple[int, int, int, float]]:
     """(head, i, j, score) of the k strongest logits for `agent`'s action; score: the magnitude of the
     sample-mean IG (signed, `stage1` holds means over samples), summed over the action dims. Attributions
-    of opposite signs in different samples cancel in it: it ranks the logits by their net effect."""
+    of opposite signs in different samples cancel in it: it ranks the logits by their net effect. Ties go
+    to the first logit in (head, i, j) order (a stable sort), so one ranking holds everywhere it is read."""
     s = np.abs(stage1[agent]).sum(0)  # [h, n, n]
-    flat = np.argsort(-s.reshape(-1))[:k]
+    flat = np.argsort(-s.reshape(-1), kind="stable")[:k]
     return [(*map(int, np.unravel_index(f, s.shape)), float(s.reshape(-1)[f])) for f in flat]
 
 

@@ -173,8 +173,8 @@ def test_divergence_in_k_of_n_worlds_is_counted_and_survived(tmp_path, monkeypat
     exp = Experiment.from_overrides([*RUN, "train.epochs=4", f"run_dir={tmp_path / 'r'}"])
     summary = exp.run()  # k of 4 worlds diverging (<= 50%): the run goes on
     assert [p["name"] for p in summary["phases"]] == ["stage1", "stage2"] and len(batches) == 4
-    outcomes = []
-    for nxt, m in zip(batches, logged):
+    outcomes, stage2 = [], []  # train.epochs=4: stage 1 is epochs 1-2, stage 2 epochs 3-4
+    for epoch, (nxt, m) in enumerate(zip(batches, logged), start=1):
         reset, done = nxt["physics_reset"].squeeze(-1), nxt["done"].squeeze(-1)
         assert reset[:k].all() and not reset[k:].any()  # exactly the poisoned worlds, every step
         assert m["collection/physics_resets"] == k * 8  # k worlds x horizon 8
@@ -184,11 +184,14 @@ def test_divergence_in_k_of_n_worlds_is_counted_and_survived(tmp_path, monkeypat
         if real.any():
             length = nxt["episode_step"].squeeze(-1)[real].double().mean()
             assert m["collection/episode_length"] == pytest.approx(float(length))
-        outcomes += nxt["outcome"].squeeze(-1).T[real.T].tolist()  # in step order, as episodes end
-    assert 0 not in outcomes and list(exp.stats.recent) == outcomes  # no reset in the win-rate window
-    assert exp.counters["episodes"] == len(outcomes)
+        ended = nxt["outcome"].squeeze(-1).T[real.T].tolist()  # in step order, as episodes end
+        outcomes += ended
+        stage2 += ended if epoch > 2 else []
+    # No reset in the win-rate window, which holds stage 2's episodes only (stage 1's were emptied out).
+    assert 0 not in outcomes and stage2 and list(exp.stats.recent) == stage2
+    assert exp.counters["episodes"] == len(outcomes) > len(stage2)
     wins = dict(read_metrics(tmp_path / "r")["collection/ants_win_rate"])[4]
-    assert wins == pytest.approx(sum(o == 1 for o in outcomes) / len(outcomes), abs=1e-5)
+    assert wins == pytest.approx(sum(o == 1 for o in stage2) / len(stage2), abs=1e-5)
 
 
 def test_divergence_in_most_worlds_stops_the_run_clearly(tmp_path, monkeypatch):

@@ -39,7 +39,7 @@ def plot_panels(studies: list[Study], which: str, path: Path, smooth_window: int
                 ax.fill_between(x, lo, hi, color=color, alpha=0.2, lw=0)
         ax.set_title(f"{st.title}\nvs {st.opponent}" if st.opponent else st.title, fontsize=8)
         ax.set_xlabel("stage-1 epoch" if which == "stage1" else "stage-2 epoch", fontsize=8)
-        ax.set_ylabel("ants stage-1 reward per episode" if which == "stage1" else "ants win rate (last 200 episodes)",
+        ax.set_ylabel("ants stage-1 reward per episode" if which == "stage1" else "ants win rate (last 200 episodes of the stage)",
                       fontsize=8)
         if which == "stage2":
             ax.set_ylim(-0.02, 1.02)

@@ -8,7 +8,7 @@ from eama.envs.settings import TEAMS
 from eama.storage.metrics_log import read_metrics
 
 PANELS = [("collection/{team}/reward", "reward per live agent-step"),
-          ("collection/ants_win_rate", "ants win rate (last 200 episodes)"),
+          ("collection/ants_win_rate", "ants win rate (last 200 episodes of the stage)"),
           ("collection/episode_length", "episode length"),
           ("train/{team}/kl", "KL (live agent-steps; drives the lr)")]
 

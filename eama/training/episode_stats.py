@@ -1,6 +1,7 @@
 """Training-time statistics of collected batches: per-step rewards and reward terms, finished
 episodes' returns, lengths, ranks and outcomes, elimination order, and win/draw/loss rates over the
-most recent episodes (a window kept across batches and checkpoints)."""
+most recent episodes of the stage (a window kept across batches and checkpoints, emptied when a new
+curriculum stage starts: eama.training.experiment)."""
 from __future__ import annotations
 
 import collections

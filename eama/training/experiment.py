@@ -306,6 +306,8 @@ class Experiment:
         cfg, c = self.cfg, self.counters
         collector = self.make_collector(phase["stages"])
         self.stats.reset(cfg.collector.num_envs)
+        if c["phase_epoch"] == 0:  # a stage's win rate counts its own episodes (a resumed one keeps its window)
+            self.stats.recent.clear()
         try:
             t0, p0 = time.perf_counter(), time.process_time()
             for data in collector:

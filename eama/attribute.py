@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> None:
     from eama.storage.checkpoint import CheckpointError
     from eama.utils.cli import parse_overrides
     options = parse_overrides(list(sys.argv[1:] if argv is None else argv), DEFAULTS, TYPES, prog="eama.attribute",
-                              doc=__doc__.split("\n\n")[0])
+                              doc=__doc__.split("\n\n")[0], plugins=True)
     try:
         arrays, meta, out = run(options)
     except (CheckpointError, ValueError) as err:  # ValueError: a team that is not a MAT

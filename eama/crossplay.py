@@ -38,7 +38,7 @@ HELP = {"paths": "run folders, study folders (<root>/<study>/<scenario>) or a st
 
 def main(argv: list[str] | None = None) -> dict:
     args = parse_overrides(list(sys.argv[1:] if argv is None else argv), DEFAULTS, {"paths": STRINGS}, prog="eama.crossplay",
-                           helps=HELP, doc=__doc__.split("\n\n")[0])
+                           helps=HELP, doc=__doc__.split("\n\n")[0], plugins=True)
     if not args["paths"]:
         raise SystemExit("eama.crossplay: give paths=<runs, study folders or a study root>, e.g. paths=studies/laptop")
     require("eama.crossplay", args, minimum={"episodes": 1, "envs_per_pairing": 1, "max_worlds": 1, "bootstrap": 0})

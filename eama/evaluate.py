@@ -21,7 +21,7 @@ DEFAULTS = {"checkpoint": "", "ants": "", "bugs": "",
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_overrides(list(sys.argv[1:] if argv is None else argv), DEFAULTS, prog="eama.evaluate",
-                           doc=__doc__.split("\n\n")[0])
+                           doc=__doc__.split("\n\n")[0], plugins=True)
     ants = args["ants"] or args["checkpoint"]
     bugs = args["bugs"] or args["checkpoint"]
     if not ants or not bugs:

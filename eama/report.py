@@ -45,7 +45,7 @@ HELP = {"paths": "study folders (<root>/<study>/<scenario>), a study, or a study
 
 def main(argv: list[str] | None = None) -> dict:
     args = parse_overrides(list(sys.argv[1:] if argv is None else argv), DEFAULTS, {"paths": STRINGS, "trend": STRINGS, "smooth": int},
-                           prog="eama.report", helps=HELP, doc=__doc__.split("\n\n")[0])
+                           prog="eama.report", helps=HELP, doc=__doc__.split("\n\n")[0], plugins=True)
     if not args["paths"]:
         raise SystemExit("eama.report: give paths=<study folders or a study root>, e.g. paths=studies/laptop")
     if args["smooth"] != "" and args["smooth"] < 1:

@@ -1,7 +1,9 @@
 """Checkpoint files: they cannot run code (every .pt eama reads goes through weights_only loading; a
 planted payload is refused before it runs; old checkpoints, numpy RNG state arrays and all, still load),
 and what goes wrong with one (a full disk, hand-edited model settings) is one line naming the file."""
+import os
 import random
+import shlex
 from pathlib import Path
 
 import numpy as np
@@ -16,12 +18,15 @@ COMMITTED = ROOT / "experiments/laptop-2a1b/mat-authors-s0/checkpoints/last.pt"
 
 
 class _Planted:
-    """Pickles as a call of exec: unpickling it would write the marker file."""
+    """Pickles as a call of exec or of os.system: unpickling it would write the marker file. torch
+    words the two refusals differently (os is a module it blocks outright)."""
 
-    def __init__(self, marker: Path) -> None:
-        self.marker = marker
+    def __init__(self, marker: Path, call: str = "exec") -> None:
+        self.marker, self.call = marker, call
 
     def __reduce__(self):
+        if self.call == "system":
+            return os.system, (f"echo ran > {shlex.quote(str(self.marker))}",)
         return exec, (f"open({str(self.marker)!r}, 'w').write('ran')",)
 
 
@@ -29,16 +34,17 @@ def _minimal(**extra) -> dict:
     return {"format": FORMAT, "scenario": "2a1b", "num_ants": 2, "num_bugs": 1, "config": {}, "teams": {}, **extra}
 
 
-def test_a_planted_payload_is_refused_before_it_runs(tmp_path):
+@pytest.mark.parametrize("call, named", [("exec", r"(builtins\.)?exec"), ("system", r"(posix|os)\.system")])
+def test_a_planted_payload_is_refused_before_it_runs(tmp_path, call, named):
     marker = tmp_path / "ran.txt"
     path = tmp_path / "evil.pt"
-    torch.save(_minimal(counters={"epoch": 3}, extra=_Planted(marker)), path)
+    torch.save(_minimal(counters={"epoch": 3}, extra=_Planted(marker, call)), path)
     # The payload is real: an unrestricted load runs it.
     torch.load(path, weights_only=False)
-    assert marker.read_text() == "ran"
+    assert marker.read_text().strip() == "ran"
     marker.unlink()
     for load in (load_checkpoint, read_file, checkpoint_epoch):  # evaluate/attribute/cross-play/resume, and export
-        with pytest.raises(CheckpointError, match=r"holds code, not only data \(GLOBAL (builtins\.)?exec\); refused") as err:
+        with pytest.raises(CheckpointError, match=rf"holds code, not only data \(GLOBAL {named}\); refused") as err:
             load(path)
         assert "\n" not in str(err.value) and str(path) in str(err.value)
         assert not marker.exists()

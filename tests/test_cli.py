@@ -79,3 +79,25 @@ def test_a_commands_defaults_are_its_library_functions():
     import eama.crossplay as cmd
 
     assert cmd.DEFAULTS["episodes"] == 32 == __import__("inspect").signature(lib.crossplay).parameters["episodes"].default
+
+
+@pytest.mark.parametrize("name", ["evaluate", "attribute", "crossplay", "report"])
+def test_commands_that_read_runs_take_plugins(name, capsys):
+    assert "plugins" in _options(_help(capsys, lambda: _main(name)(["--help"])))
+
+
+def test_plugins_option_imports_before_anything_is_read(tmp_path, monkeypatch):
+    """plugins=[...] on a command that reads checkpoints or run configs imports the modules before
+    anything is read (a stored file only names them), and a bad one is a one-line error."""
+    import sys
+
+    (tmp_path / "toy_cli_marker_mod.py").write_text("LOADED = True\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "toy_cli_marker_mod", raising=False)
+    args = parse_overrides(["episodes=3", "plugins=[toy_cli_marker_mod]"], {"episodes": 1}, prog="eama.x", plugins=True)
+    assert args == {"episodes": 3} and sys.modules["toy_cli_marker_mod"].LOADED
+    with pytest.raises(SystemExit, match=r"^eama\.x: plugins=\['no_such_mod_x'\]: cannot import 'no_such_mod_x'") as err:
+        parse_overrides(["plugins=no_such_mod_x"], {"episodes": 1}, prog="eama.x", plugins=True)
+    assert "\n" not in str(err.value)
+    with pytest.raises(SystemExit, match=r"^eama\.x: unknown key 'plugins'"):
+        parse_overrides(["plugins=[toy_cli_marker_mod]"], {"episodes": 1}, prog="eama.x")  # a command without runs

@@ -1,6 +1,7 @@
 """Plugins (eama/utils/plugins.py): outside code on a temporary sys.path, named on the command line
 (`plugins=[...]`) or as an installed entry point, registers an architecture and a team learner
-that `python -m eama.train` trains with, and that a resume or an evaluation finds again."""
+that `python -m eama.train` trains with, and that a resume or an evaluation finds again once it is
+named; a checkpoint or config that names a module never imports it."""
 import os
 import subprocess
 import sys
@@ -11,7 +12,7 @@ import torch
 
 from eama.schema.compose import compose_config
 from eama.schema.config import ConfigError
-from eama.storage.checkpoint import load_checkpoint, team_model
+from eama.storage.checkpoint import CheckpointError, load_checkpoint, team_model
 from eama.training.experiment import Experiment
 from eama.utils import plugins
 
@@ -56,12 +57,28 @@ def test_a_plugin_named_on_the_command_line_trains_resumes_and_evaluates(plugin_
     ck = load_checkpoint(run)
     assert ck["config"]["plugins"] == ["toy_cli_plugin"] and ck["config"]["algo"]["name"] == "toy_cli_ppo"
     assert ck["teams"]["ants"]["arch"] == "toy_cli_arch" and ck["teams"]["ants"]["model_kwargs"]["hidden"] == 16
-    # This process has not imported the plugin: the checkpoint's config names it, and that is enough.
+    # This process has not imported the plugin, and a checkpoint naming it does not import it: it says so.
     assert "toy_cli_plugin" not in sys.modules
+    refusal = (r"checkpoint '.*last\.pt' was made with plugin module\(s\) toy_cli_plugin, not imported here \(a stored "
+               r"file never imports code\); pass plugins=\[toy_cli_plugin\] if you trust them")
+    with pytest.raises(CheckpointError, match=refusal):
+        team_model(ck, "ants")
+    with pytest.raises(ConfigError, match=refusal):
+        Experiment.from_overrides([f"resume={run}"])
+    assert "toy_cli_plugin" not in sys.modules
+    # The command line names it, and the evaluation plays (a subprocess: a fresh interpreter, as a user's).
+    r = subprocess.run([sys.executable, "-m", "eama.evaluate", f"checkpoint={run}", "episodes=2", "num_envs=2",
+                        "plugins=[toy_cli_plugin]"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0 and '"episodes": 2' in r.stdout, r.stderr[-2000:]
+    r = subprocess.run([sys.executable, "-m", "eama.evaluate", f"checkpoint={run}", "episodes=2", "num_envs=2"],
+                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 1 and "pass plugins=[toy_cli_plugin] if you trust them" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    plugins.load_plugins(["toy_cli_plugin"])  # what plugins=[...] does in a command
     model, arch = team_model(ck, "ants")
-    assert arch == "toy_cli_arch" and "toy_cli_plugin" in sys.modules and type(model).__name__ == "ToyModel"
+    assert arch == "toy_cli_arch" and type(model).__name__ == "ToyModel"
     assert torch.equal(model.state_dict()["mu.weight"], ck["teams"]["ants"]["model_state"]["mu.weight"])
-    resumed = Experiment.from_overrides([f"resume={run}"])
+    resumed = Experiment.from_overrides([f"resume={run}", "plugins=[toy_cli_plugin]"])
     try:
         assert {type(lr).__module__ for lr in resumed.trainers.values()} == {"toy_cli_plugin"}
     finally:
@@ -101,3 +118,19 @@ def test_a_bad_plugin_is_a_one_line_error(plugin_dir):
     assert r.stderr.strip() == ("eama.train: plugins=['no_such_plugin_mod']: cannot import 'no_such_plugin_mod' (No module "
                                 "named 'no_such_plugin_mod'); expected an importable module name (on sys.path, e.g. "
                                 "through PYTHONPATH, or installed)")
+
+
+def test_a_stored_file_naming_a_module_runs_none_of_its_code(plugin_dir, tmp_path):
+    """A checkpoint or config.json one is handed names a module with side effects on import (here: it
+    writes a file); reading the file, building its models or its config imports nothing."""
+    marker = tmp_path / "ran"
+    (plugin_dir / "toy_side_effect.py").write_text(f"open({str(marker)!r}, 'w').close()\n")
+    ck = {"_path": "handed.pt", "config": {"plugins": ["toy_side_effect"]},
+          "teams": {"ants": {"arch": "mlp", "model_kwargs": {}, "model_state": {}}}}
+    with pytest.raises(CheckpointError, match=r"checkpoint 'handed.pt' was made with plugin module\(s\) toy_side_effect"):
+        team_model(ck, "ants")
+    from eama.schema.config import from_dict
+
+    with pytest.raises(ConfigError, match=r"its config.json was made with plugin module\(s\) toy_side_effect, not imported"):
+        from_dict({"plugins": ["toy_side_effect"]}, "its config.json")
+    assert not marker.exists() and "toy_side_effect" not in sys.modules

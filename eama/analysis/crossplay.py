@@ -131,7 +131,7 @@ def load_policies(runs: list[Path], scenario: str | None = None) -> tuple[list[P
                                  f"{str(r)!r} differ in {shown}; cross-play needs one arena")
     ants, bugs = [], []
     for r, ck in cks.items():
-        cfg = from_dict(ck["config"])
+        cfg = from_dict(ck["config"], f"checkpoint {str(r / 'checkpoints' / 'last.pt')!r}")
         for team, bucket in (("ants", ants), ("bugs", bugs)):
             model, arch = team_model(ck, team)
             bucket.append(Policy(team=team, run=r, run_name=r.name, config=f"{arch}-{team_training(cfg, team)}",

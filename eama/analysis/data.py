@@ -149,7 +149,7 @@ def _read_run(run: Path) -> tuple[dict, object, dict, list[dict]]:
             raise ReportError(f"run {str(run)!r} has no {f}")
     try:  # a hand-edited or conflicted file, a config key this code does not know
         cfg_d = json.loads((run / "config.json").read_text())
-        return cfg_d, from_dict(cfg_d), read_metrics(run), read_provenance(run).get("sessions") or []
+        return cfg_d, from_dict(cfg_d, "its config.json"), read_metrics(run), read_provenance(run).get("sessions") or []
     except ValueError as err:
         raise ReportError(f"run {str(run)!r}: {err}") from None
 

@@ -35,7 +35,7 @@ from eama.schema.sections import (
     TeamsConfig,
     TrainConfig,
 )
-from eama.utils.plugins import PluginError, load_plugins
+from eama.utils.plugins import PluginError, load_plugins, require_imported
 
 
 @dataclass
@@ -243,7 +243,12 @@ def store_hydra_model_defaults() -> None:
     ConfigStore.instance().store(name="team_models", node=hydra_model_defaults())
 
 
-def from_dict(d: dict) -> Config:
+def from_dict(d: dict, source: str = "a stored configuration") -> Config:
     """Rebuild a Config from `Config.to_dict()` (checkpoints and config.json store the plain dict),
-    including dicts written by older versions (`upgrade_config_dict`)."""
+    including dicts written by older versions (`upgrade_config_dict`). The plugins it names must be
+    imported already (a stored file never imports code; eama.utils.plugins.require_imported)."""
+    try:
+        require_imported(d.get("plugins", []) if isinstance(d, dict) else [], source)
+    except PluginError as err:
+        raise ConfigError(str(err)) from None
     return to_config(upgrade_config_dict(d, stored=True))

@@ -22,6 +22,7 @@ from __future__ import annotations
 import os
 import pickle
 import random
+import re
 from pathlib import Path
 from typing import Any
 
@@ -79,7 +80,10 @@ def read_file(path: str | os.PathLike) -> Any:
             return torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as err:
         reason = _unpickler_reason(str(err))
-        if reason.startswith("Unsupported global: "):  # a function or class to call: code
+        blocked = re.search(r"unsupported GLOBAL (\S+) whose module \S+ is blocked", str(err))
+        if blocked:  # a function of a module torch refuses outright (os, subprocess, ...): code
+            what = f"GLOBAL {blocked.group(1)}"
+        elif reason.startswith("Unsupported global: "):  # a function or class to call: code
             what = reason.removeprefix("Unsupported global: ").split(" was not")[0]
         elif reason.startswith("Can only build") and "but got " in reason:  # an object of a class not allowed
             what = reason.split("but got ")[1]
@@ -263,14 +267,14 @@ def set_rng_state(state: dict[str, Any]) -> None:
 def team_model(ckpt: dict, team: str, which: str = "model_state") -> tuple[torch.nn.Module, str]:
     """(model with `which` weights loaded, arch) of `team`; `which` is model_state or init_model_state."""
     from eama.models import build_model
-    from eama.utils.plugins import PluginError, load_plugins
+    from eama.utils.plugins import PluginError, require_imported
 
     entry = ckpt["teams"][team]
     where = ckpt.get("_path", "<in memory>")
-    try:
-        load_plugins((ckpt.get("config") or {}).get("plugins", []))  # the run's outside archs (eama/utils/plugins.py)
+    try:  # the run's outside archs must be imported already: a checkpoint never imports code (eama/utils/plugins.py)
+        require_imported((ckpt.get("config") or {}).get("plugins", []), f"checkpoint {where!r}")
     except PluginError as err:
-        raise CheckpointError(f"checkpoint {where!r}: {err}") from None
+        raise CheckpointError(str(err)) from None
     try:
         model = build_model(entry["arch"], entry["model_kwargs"])
         model.load_state_dict(entry[which])

@@ -32,11 +32,12 @@ SUMMARY = "summary.json"
 
 def check_resume_overrides(overrides: list[str]) -> None:
     """`resume=` continues a run with the configuration saved in its checkpoint: any other
-    override would be ignored, so it is an error (ConfigError) rather than silently dropped."""
+    override would be ignored, so it is an error (ConfigError) rather than silently dropped. `plugins=`
+    is not ignored: it imports the run's outside modules, which its stored configuration only names."""
     keys = [o.split("=", 1)[0].lstrip("+") for o in overrides]
     values = [o.split("=", 1)[1] if "=" in o else "" for o in overrides]
     if any(k == "resume" and v not in ("", "null") for k, v in zip(keys, values)):
-        extra = [o for o, k in zip(overrides, keys) if k != "resume" and not k.startswith("hydra")]
+        extra = [o for o, k in zip(overrides, keys) if k not in ("resume", "plugins") and not k.startswith("hydra")]
         if extra:
             raise ConfigError(f"resume= continues a run with its saved configuration; these overrides would be "
                               f"ignored: {extra}. Drop them, or start a new run from the checkpoint with "
@@ -70,7 +71,7 @@ def load_resumable(path: str) -> dict:
                                   f"at epoch {ahead}: resuming would drop and overwrite the later results; resume "
                                   "the run folder itself, or start a new run from this checkpoint with init_from=")
     saved = ck.get("phases")
-    now = from_dict(ck["config"]).phases()
+    now = from_dict(ck["config"], f"checkpoint {ck['_path']!r}").phases()
     if saved is not None and saved != now:
         raise CheckpointError(f"resume={path!r}: the checkpoint's curriculum phases {saved} differ from the ones "
                               f"this version derives from its configuration {now}; start a new run with init_from=")

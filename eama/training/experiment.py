@@ -101,7 +101,7 @@ class Experiment:
         if cfg.resume:
             self.resume_ckpt = load_resumable(cfg.resume)
             resume_path = cfg.resume
-            cfg = from_dict(self.resume_ckpt["config"])
+            cfg = from_dict(self.resume_ckpt["config"], f"checkpoint {self.resume_ckpt['_path']!r}")
             cfg.resume = resume_path
         self.cfg = cfg.validate()
         check_batch_memory(cfg)  # before anything big is built

@@ -59,14 +59,23 @@ def usage(prog: str, defaults: dict, helps: dict[str, str] | None = None, doc: s
     return "\n".join(lines)
 
 
+PLUGINS_HELP = ("modules to import first: the outside archs or learners the runs read were made with "
+                "(a stored file never imports code)")
+
+
 def parse_overrides(overrides: list[str], defaults: dict, types: dict | None = None, prog: str = "eama",
-                    helps: dict[str, str] | None = None, doc: str = "") -> dict:
+                    helps: dict[str, str] | None = None, doc: str = "", plugins: bool = False) -> dict:
     """Parse `key=value` pairs against typed defaults; `--help` / `-h` prints `usage` and exits 0.
 
     A key's type is `types[key]` if given, else the type of its default (so a default of None
     needs an entry in `types`; `STRINGS` for a list of strings). Unknown keys, items without `=`,
     and values that do not convert fail with a message naming the valid keys or the expected type.
+    `plugins=True` (a command that reads runs or checkpoints) adds the option `plugins=[module, ...]`,
+    as eama.train has it, and imports those modules here (eama.utils.plugins); it is not returned.
     """
+    if plugins:
+        defaults, types = {**defaults, "plugins": []}, {**(types or {}), "plugins": STRINGS}
+        helps = {**(helps or {}), "plugins": PLUGINS_HELP}
     if "--help" in overrides or "-h" in overrides:
         print(usage(prog, defaults, helps, doc))
         raise SystemExit(0)
@@ -84,6 +93,13 @@ def parse_overrides(overrides: list[str], defaults: dict, types: dict | None = N
         except ValueError:
             name = "list of integers" if kind in (list, tuple) else getattr(kind, "__name__", str(kind))
             raise SystemExit(f"{prog}: {key}={value!r} is not a valid {name}") from None
+    if plugins:
+        from eama.utils.plugins import PluginError, load_plugins
+
+        try:
+            load_plugins(out.pop("plugins"))
+        except PluginError as err:
+            raise SystemExit(f"{prog}: {err}") from None
     return out
 
 

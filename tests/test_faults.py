@@ -184,6 +184,11 @@ def test_divergence_in_k_of_n_worlds_is_counted_and_survived(tmp_path, monkeypat
         if real.any():
             length = nxt["episode_step"].squeeze(-1)[real].double().mean()
             assert m["collection/episode_length"] == pytest.approx(float(length))
+        if epoch <= 2:  # stage 1: the probe is the paid reward, on the same live steps and games (no reset)
+            for key in ("reward", "episode_reward"):
+                if f"collection/ants/{key}" in m:
+                    probe = m[f"collection/ants/probe/stage1_{key}"]
+                    assert probe == pytest.approx(m[f"collection/ants/{key}"], rel=1e-3, abs=1e-5), (epoch, key)
         ended = nxt["outcome"].squeeze(-1).T[real.T].tolist()  # in step order, as episodes end
         outcomes += ended
         stage2 += ended if epoch > 2 else []

@@ -84,6 +84,37 @@ def test_a_corrupt_last_pt_does_not_block_resuming_an_intact_checkpoint_named_ex
     assert "last.pt' is unreadable (checkpoint " in err and "resuming from" in err and "stage2.pt' as asked" in err
 
 
+def test_a_resume_overtaken_while_it_started_is_refused_and_lets_go(smoke_run, tmp_path):
+    """The run's previous writer, stopping after a SIGTERM, saves a later last.pt after this resume read
+    its checkpoint and before it takes the lock: the resume stops (it would train those epochs again and
+    drop their rows), changes nothing and frees the lock."""
+    import shutil
+
+    import torch
+
+    from eama.storage.checkpoint import CheckpointError, read_file
+    from eama.storage.run_folder import load_resumable
+
+    src = Path(smoke_run("scenario=2a1b", "arch=mlp")["run_dir"])
+    run = tmp_path / "copy"
+    shutil.copytree(src, run)
+    ck = load_resumable(str(run))
+    later = read_file(run / "checkpoints" / "last.pt")  # what the stopping writer saves on its way out
+    later["counters"]["epoch"] = ck["counters"]["epoch"] + 1
+    torch.save(later, run / "checkpoints" / "last.pt")
+    before = sorted((f.relative_to(run), f.stat().st_mtime_ns) for f in run.rglob("*") if f.is_file())
+    cfg = Config()
+    with pytest.raises(CheckpointError, match=rf"resume: '.*last.pt' reached epoch {ck['counters']['epoch'] + 1} while "
+                                              rf"this process was starting from epoch {ck['counters']['epoch']} "):
+        make_run_dir(cfg, ck)
+    assert sorted((f.relative_to(run), f.stat().st_mtime_ns) for f in run.rglob("*") if f.is_file()
+                  if f.name != WRITER_LOCK) == [b for b in before if b[0].name != WRITER_LOCK]
+    probe = subprocess.run([sys.executable, "-c", HOLD.replace("time.sleep(120)", "pass"), str(run)], cwd=ROOT,
+                           capture_output=True, text=True)
+    assert probe.returncode == 0 and probe.stdout.strip() == "held"  # the lock was let go
+    make_run_dir(cfg, load_resumable(str(run)))[1].release()  # read again, the resume goes on
+
+
 def test_a_run_dir_that_is_a_file_and_an_export_onto_its_source_are_refused(tmp_path):
     from eama.storage.locks import RunDirError
     from eama.storage.run_folder import planned_run_dir

@@ -5,7 +5,8 @@ over the first 1000 epochs, but a team on the composite reward is never paid the
 the env does not compute it for that team. The stage-1 term needs only planar positions, which every
 agent observes about itself ("Self.x", "Self.y" of the observation layout), so it is recomputed here
 from each collected batch with the env's own term functions (eama.envs.rewards.TERMS) and the
-stage-1 preset's scales, on the same live agent-steps the env pays (alive at t, no physics reset):
+stage-1 preset's scales, on the same live agent-steps the env pays (alive at t, no physics reset),
+and over the episodes EpisodeStats counts (a reset, or an end without an outcome, is no game):
 
     collection/<team>/probe/stage1_reward          mean per live agent-step
     collection/<team>/probe/stage1_episode_reward  mean per-agent return of the episodes finished this epoch
@@ -58,31 +59,43 @@ class StageOneProbe:
         now = data["next", team, "observation"][..., idx].double()
         frame = SimpleNamespace(xy=now, prev_xy=prev)
         r = sum(scale * TERMS[name](frame) for name, scale in self.scales.items())
-        live = data[team, "info", "alive"][..., 0].bool()
-        reset = data.get(("next", "physics_reset"), None)
-        if reset is not None:
-            live = live & ~reset.reshape(*live.shape[:2], 1).bool()
-        return torch.where(live, r, torch.zeros_like(r))
+        return torch.where(self._live(data, team), r, torch.zeros_like(r))
+
+    @staticmethod
+    def _resets(data: TensorDictBase) -> torch.Tensor:
+        """[B, T] world-steps that are no game (a physics reset, or an episode end without an outcome),
+        left out of every probe statistic as EpisodeStats leaves them out of its own."""
+        B, T = data.batch_size[:2]
+        nxt = data["next"]
+        reset = nxt.get("physics_reset", torch.zeros(B, T, dtype=torch.bool)).reshape(B, T).bool()
+        if "outcome" in nxt.keys():
+            reset = reset | (nxt["done"].reshape(B, T).bool() & (nxt["outcome"].reshape(B, T) == 0))
+        return reset
+
+    def _live(self, data: TensorDictBase, team: str) -> torch.Tensor:
+        """[B, T, n] the agent-steps the env pays: alive at t, in a world-step that is a game."""
+        return data[team, "info", "alive"][..., 0].bool() & ~self._resets(data)[..., None]
 
     @torch.no_grad()
     def __call__(self, data: TensorDictBase) -> dict[str, float]:
         out: dict[str, float] = {}
         B, T = data.batch_size[:2]
-        done = data["next", "done"].reshape(B, T)
+        done = data["next", "done"].reshape(B, T).bool()
+        reset = self._resets(data)
         self.ret = {t: v.to(done.device) for t, v in self.ret.items()}  # beside the batches (a learner on a GPU)
         keys = set(data.keys(include_nested=True))
         for team in TEAMS:
             if (team, "observation") not in keys or ("next", team, "observation") not in keys:
                 continue  # a batch without observations (hand-built statistics tests): nothing to measure
             r = self.step_rewards(data, team)
-            live = data[team, "info", "alive"][..., 0].bool()
+            live = self._live(data, team)
             out[f"collection/{team}/probe/stage1_reward"] = float(r[live].mean()) if live.any() else 0.0
             finished: list[float] = []
             for s in range(T):
                 self.ret[team] += r[:, s]
                 d = done[:, s]
-                if d.any():
-                    finished += self.ret[team][d].mean(-1).tolist()
+                if d.any():  # an episode cut short by a reset is no game: not counted, started afresh
+                    finished += self.ret[team][d & ~reset[:, s]].mean(-1).tolist()
                     self.ret[team][d] = 0.0
             if finished:
                 out[f"collection/{team}/probe/stage1_episode_reward"] = sum(finished) / len(finished)

@@ -134,10 +134,35 @@ def make_run_dir(cfg: Config, resume_ckpt: dict | None) -> tuple[Path, WriterLoc
                 p, i = Path(f"{base}-{i}"), i + 1
     p.mkdir(parents=True, exist_ok=True)
     lock = WriterLock(p)  # before anything is written or removed there
+    if resume_ckpt is not None:
+        try:
+            check_not_overtaken(resume_ckpt)
+        except CheckpointError:
+            lock.release()
+            raise
     (p / "checkpoints").mkdir(parents=True, exist_ok=True)
     if resume_ckpt is not None:
         remove_temp_files(p)
     return p, lock
+
+
+def check_not_overtaken(resume_ckpt: dict) -> None:
+    """CheckpointError if the run moved on after `resume_ckpt` was read: a writer still stopping (after a
+    SIGTERM it ends its epoch, saves and only then lets go of the lock) may have saved a later epoch
+    while this process was building its models. Called with the writer lock held, so nothing moves now."""
+    p = Path(resume_ckpt["_path"])
+    have = resume_ckpt["counters"]["epoch"]
+    for f in dict.fromkeys([p, p.parent / "last.pt"]):
+        if not f.is_file():
+            continue
+        try:
+            now = load_checkpoint(f)["counters"]["epoch"]
+        except (CheckpointError, KeyError, TypeError):  # unreadable: load_resumable said so already
+            continue
+        if now > have:
+            raise CheckpointError(f"resume: {str(f)!r} reached epoch {now} while this process was starting from "
+                                  f"epoch {have} (the run's previous writer saved it on its way out); resume again "
+                                  "to continue from there, nothing was changed")
 
 
 def remove_temp_files(run_dir: Path) -> None:

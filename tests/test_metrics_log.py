@@ -117,3 +117,34 @@ def test_a_metrics_file_that_wide_would_not_read_back_alike_stays_long(tmp_path)
     assert not write_compact(raw / "metrics.csv", out / COMPACT)
     assert gzip.decompress((out / COMPACT).read_bytes()) == (raw / "metrics.csv").read_bytes()
     assert read_metrics(out) == read_metrics(raw) and read_metrics(out)["a"] == [(1, 1.5), (2, 2.5), (2, 2.75)]
+
+
+def test_a_damaged_row_of_a_compact_file_is_named_by_its_own_line(tmp_path):
+    """In the wide metrics.csv.gz one line holds every metric of an epoch: the error names that line of
+    the file (line 3 here, counted by hand), not the position among the long rows it expands to."""
+    import gzip
+
+    from eama.storage.metrics_log import COMPACT
+
+    text = "epoch,frames,phase,a,b\n1,64,stage1,1.5,0.25\n2,128,stage1,2.5\n3,192,stage2,3.5,1\n"
+    (tmp_path / COMPACT).write_bytes(gzip.compress(text.encode()))
+    with pytest.raises(ValueError, match=r"metrics.csv.gz, line 3: '2,128,stage1,2.5' is not a row of"):
+        read_metrics(tmp_path)
+
+
+def test_a_run_just_started_has_a_metrics_csv_with_no_rows_not_a_broken_one(tmp_path):
+    """The header is on disk as soon as the log opens (before the first epoch is logged), so status and
+    the readers see an empty log, not a broken file."""
+    from eama.schema.config import Config
+    from eama.storage.metrics_log import MetricsLog
+
+    cfg = Config()
+    cfg.logger.wandb = False
+    log = MetricsLog(tmp_path, cfg, {"epoch": 0, "frames": 0})
+    log.open()
+    try:
+        assert (tmp_path / "metrics.csv").read_text().splitlines() == [",".join(HEADER)]
+        assert read_metrics(tmp_path) == {}
+        assert run_state(tmp_path)["state"] not in ("broken", "finished")
+    finally:
+        log.close()

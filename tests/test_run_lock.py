@@ -146,3 +146,61 @@ def test_an_export_names_a_damaged_metrics_row_and_leaves_that_run_out(tmp_path,
     assert out["broken"] == ["runs/2a1b/x-s0"] and out["exported"] == []
     assert "metrics.csv, line 3: 'garbage' is not a row of epoch,frames" in capsys.readouterr().err
     assert not (tmp_path / "results" / "runs" / "2a1b" / "x-s0").exists()
+
+
+def test_an_export_names_a_json_file_that_is_not_json_and_goes_on_with_the_others(tmp_path, capsys):
+    """A truncated provenance.json in one run: that run is left out whole (nothing of it half-written),
+    the message names the file, and the next run is exported."""
+    from eama.studies.export import export
+
+    for name, provenance in (("x-s0", '{"sessions": [\n'), ("x-s1", '{"sessions": []}')):
+        run = tmp_path / "studies" / "runs" / "2a1b" / name
+        (run / "checkpoints").mkdir(parents=True)
+        (run / "checkpoints" / "last.pt").write_bytes(b"weights")
+        (run / "summary.json").write_text("{}")
+        (run / "config.json").write_text("{}")
+        (run / "provenance.json").write_text(provenance)
+        (run / "metrics.csv").write_text("epoch,frames,phase,name,value\r\n1,64,stage1,a,1.5\r\n")
+    out = export(tmp_path / "studies", tmp_path / "results", weights="none")
+    assert out["broken"] == ["runs/2a1b/x-s0"] and out["exported"] == ["runs/2a1b/x-s1"]
+    err = capsys.readouterr().err
+    assert f"{tmp_path / 'studies' / 'runs' / '2a1b' / 'x-s0' / 'provenance.json'}: not valid JSON (Expecting" in err
+    assert not (tmp_path / "results" / "runs" / "2a1b" / "x-s0").exists()
+    assert (tmp_path / "results" / "runs" / "2a1b" / "x-s1" / "provenance.json").is_file()
+
+
+def test_a_resume_removes_the_temp_folder_a_killed_export_left(tmp_path, capsys):
+    """An export killed mid-save leaves checkpoints/.last.pt.<random>.tmp/ (a folder: torch names the
+    archive after its file); a resume of that exported run removes it with the other temp files."""
+    from eama.storage.run_folder import remove_temp_files
+
+    run = tmp_path / "run"
+    left = run / "checkpoints" / ".last.pt.k3j2.tmp"
+    left.mkdir(parents=True)
+    (left / "last.pt").write_bytes(b"half an archive")
+    (run / "checkpoints" / ".stage1.pt.ab12.tmp").write_bytes(b"half a checkpoint")
+    (run / "checkpoints" / "last.pt").write_bytes(b"kept")
+    remove_temp_files(run)
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["last.pt"]
+    assert "removed 2 temp file(s)" in capsys.readouterr().err
+
+
+def test_a_second_lock_in_the_same_process_is_refused_and_probing_keeps_the_first(tmp_path):
+    """fcntl locks belong to the process: without a record of its own, a second WriterLock in one
+    process (two Experiments of a run in a notebook) would be granted, and releasing it, or a status
+    probe closing its descriptor, would free the first. Both are checked from another process."""
+    from eama.studies.progress import lock_held
+
+    run = tmp_path / "run"
+    run.mkdir()
+    first = WriterLock(run)
+    try:
+        with pytest.raises(RunLockedError, match=rf"run folder '{run}' is being trained by this process already \(pid "):
+            WriterLock(run)
+        assert lock_held(run)  # answered without opening (and closing) the lock file
+        probe = subprocess.run([sys.executable, "-c", HOLD.replace("time.sleep(120)", "pass"), str(run)], cwd=ROOT,
+                               capture_output=True, text=True)
+        assert probe.returncode != 0 and "is being trained by another process" in probe.stderr  # still held
+    finally:
+        first.release()
+    WriterLock(run).release()  # released: this process may take it again

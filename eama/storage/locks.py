@@ -17,15 +17,29 @@ class RunLockedError(RunDirError):
     """Another process is training this run folder (one writer per run)."""
 
 
+_HELD: set[str] = set()  # the lock files this process holds: fcntl locks belong to the process, not the handle
+
+
+def held_here(path: Path) -> bool:
+    """Whether this process holds the lock on `path` (a probe must not open it: closing any descriptor of
+    a file releases the process's fcntl lock on it)."""
+    return str(Path(path).resolve()) in _HELD
+
+
 class ProcessLock:
     """An exclusive fcntl lock on `path`, held until `release` (or the process ends: the kernel frees
     the lock of a dead process, so a stale lock file is simply taken over); the file names the holder.
-    RunLockedError, naming the holder, when another process holds it."""
+    RunLockedError, naming the holder, when another process holds it, or this one (two Experiments of
+    one run in a notebook: fcntl would grant the second, and its release would free the first's)."""
 
     def __init__(self, path: Path, run_dir: Path) -> None:
         import fcntl
 
-        self.path = Path(path)
+        self.path, self._file = Path(path), None
+        key = str(self.path.resolve())
+        if key in _HELD:
+            raise RunLockedError(f"run folder {str(run_dir)!r} is being trained by this process already (pid "
+                                 f"{os.getpid()}); one writer per run: close that one first (Experiment.close)")
         f = open(self.path, "a+")
         try:
             fcntl.lockf(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -40,7 +54,8 @@ class ProcessLock:
         f.truncate()
         f.write(f"host {os.uname().nodename} pid {os.getpid()} since {_dt.datetime.now().isoformat(timespec='seconds')}\n")
         f.flush()
-        self._file = f
+        self._file, self._key = f, key
+        _HELD.add(key)
 
     def release(self) -> None:
         import fcntl
@@ -49,6 +64,7 @@ class ProcessLock:
             fcntl.lockf(self._file, fcntl.LOCK_UN)
             self._file.close()
             self._file = None
+            _HELD.discard(self._key)
 
 
 def WriterLock(run_dir: Path) -> ProcessLock:  # noqa: N802 - reads as the lock it returns

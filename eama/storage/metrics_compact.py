@@ -27,14 +27,23 @@ def is_wide(header: list[str]) -> bool:
 def to_long(rows: list[list[str]]) -> list[list[str]]:
     """Wide rows (header first) as long ones (header first), each value's text kept; a row of another
     width is kept as it is, for the reader to name."""
-    header, out = rows[0], [list(HEADER)]
+    return to_long_lines(rows)[0]
+
+
+def to_long_lines(rows: list[list[str]]) -> tuple[list[list[str]], list[int]]:
+    """`to_long`, and the wide file's line (1-based) that each long row comes from, so that a reader
+    names the line of the file it was given."""
+    header, out, lines = rows[0], [list(HEADER)], [1]
     names = header[3:]
-    for r in rows[1:]:
+    for line, r in enumerate(rows[1:], start=2):
         if len(r) != len(header):
             out.append(r)
+            lines.append(line)
             continue
-        out += [[*r[:3], n, v] for n, v in zip(names, r[3:]) if v != ""]
-    return out
+        long = [[*r[:3], n, v] for n, v in zip(names, r[3:]) if v != ""]
+        out += long
+        lines += [line] * len(long)
+    return out, lines
 
 
 def to_wide(rows: list[list[str]]) -> list[list[str]] | None:
@@ -84,4 +93,4 @@ def write_compact(src: Path, dest: Path) -> bool:
     return wide is not None
 
 
-__all__ = ["HEADER", "KEYS", "is_wide", "to_long", "to_wide", "write_compact"]
+__all__ = ["HEADER", "KEYS", "is_wide", "to_long", "to_long_lines", "to_wide", "write_compact"]

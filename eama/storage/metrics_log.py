@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from eama.storage.metrics_compact import HEADER, is_wide, to_long, write_compact
+from eama.storage.metrics_compact import HEADER, is_wide, to_long_lines, write_compact
 from eama.utils.atomic import atomic_file, write_atomic
 
 if TYPE_CHECKING:  # a type only: the readers below stay importable without torch (eama.status)
@@ -54,6 +54,7 @@ class MetricsLog:
             self._csv = csv.writer(self._file)
             if new:
                 self._csv.writerow(HEADER)
+                self._file.flush()  # a reader (eama.status) sees a metrics.csv with no rows yet, not a broken one
         if cfg.logger.wandb and cfg.logger.wandb_mode != "disabled":
             import wandb
 
@@ -111,14 +112,18 @@ def _read_text(path: Path) -> str:
         return f.read()
 
 
-def _rows(csv_path: Path) -> tuple[list[list[str]], bool]:
-    """metrics.csv's rows without a torn last line, and whether there was one (no newline: a write
-    cut by a kill, whose fields may still parse, e.g. a value cut from 0.123 to 0.12)."""
+def _rows(csv_path: Path) -> tuple[list[list[str]], bool, list[int]]:
+    """metrics.csv's rows (long) without a torn last line, whether there was one (no newline: a write
+    cut by a kill, whose fields may still parse, e.g. a value cut from 0.123 to 0.12), and each row's
+    line in the file (a wide file's row holds many long ones)."""
     text = _read_text(csv_path)
     rows = list(csv.reader(text.splitlines()))
     torn = bool(text) and not text.endswith(("\n", "\r"))
     rows = rows[:-1] if torn else rows
-    return (to_long(rows) if rows and is_wide(rows[0]) else rows), torn
+    if rows and is_wide(rows[0]):
+        long, lines = to_long_lines(rows)
+        return long, torn, lines
+    return rows, torn, list(range(1, len(rows) + 1))
 
 
 def truncate_metrics(csv_path: Path, epoch: int, pending_eval: str | None = None) -> None:
@@ -126,9 +131,9 @@ def truncate_metrics(csv_path: Path, epoch: int, pending_eval: str | None = None
     a phase-end evaluation it had not finished (`pending_eval`: that phase's eval/* rows at
     `epoch`) and a torn last line: the resumed run logs them again. Rewritten atomically. Says so
     when the file ends before the checkpoint's epoch (rows lost with a copy made before it)."""
-    rows, torn = _rows(csv_path)
+    rows, torn, lines = _rows(csv_path)
     parsed = [parse_row(r) for r in rows[1:]]
-    for i, (r, row) in enumerate(zip(rows[1:], parsed), start=2):  # a kill tears only the last line
+    for i, r, row in zip(lines[1:], rows[1:], parsed):  # a kill tears only the last line
         if row is None:
             raise ValueError(f"{csv_path}, line {i}: {','.join(r)!r} is not a row of {','.join(HEADER)}; resume "
                              "drops nothing it cannot account for: fix or delete that line, then resume")
@@ -157,11 +162,11 @@ def read_metrics(run_dir: str | os.PathLike, phase: str | None = None) -> dict[s
     A torn last line (a run killed mid-write, or one being written) is left out; any other row that
     is not one is an error naming the file and line."""
     path = metrics_path(run_dir)
-    rows, _ = _rows(path)
+    rows, _, lines = _rows(path)
     if rows[:1] != [HEADER]:
         raise ValueError(f"{path}: not a metrics.csv (its first line should be {','.join(HEADER)})")
     out: dict[str, list[tuple[int, float]]] = collections.defaultdict(list)
-    for i, r in enumerate(rows[1:], start=2):
+    for i, r in zip(lines[1:], rows[1:]):
         row = parse_row(r)
         if row is None:
             raise ValueError(f"{path}, line {i}: {','.join(r)!r} is not a row of {','.join(HEADER)}")

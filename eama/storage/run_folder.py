@@ -17,6 +17,7 @@ import csv
 import datetime as _dt
 import json
 import os
+import shutil
 import sys
 from pathlib import Path
 from typing import Any
@@ -169,8 +170,8 @@ def remove_temp_files(run_dir: Path) -> None:
     """Remove the temp files a killed writer left (checkpoints, metrics.csv, summary.json, configs):
     they are never read, and only the process that made one could have finished it."""
     stale = sorted(run_dir.glob("checkpoints/.*.tmp")) + sorted(run_dir.glob(".*.tmp")) + sorted(run_dir.glob("*.csv.tmp"))
-    for f in stale:
-        f.unlink()
+    for f in stale:  # a killed export's temp is a folder (eama/studies/export.py _save)
+        shutil.rmtree(f) if f.is_dir() and not f.is_symlink() else f.unlink()
     if stale:
         print(f"eama: removed {len(stale)} temp file(s) left by an interrupted write: "
               f"{[str(f.relative_to(run_dir)) for f in stale]}", file=sys.stderr)

@@ -57,8 +57,12 @@ def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
 
 def export_output(src: Path, target: Path, dest: Path) -> None:
     """One output folder `src` to `target` (under the export `dest`)."""
+    try:  # before the folder is made: a damaged output is named, and nothing of it written
+        recorded = json.loads((src / "meta.json").read_text())
+    except ValueError as err:
+        raise ValueError(f"{src / 'meta.json'}: not valid JSON ({err})") from None
     target.mkdir(parents=True, exist_ok=True)
-    meta = portable_meta(json.loads((src / "meta.json").read_text()), src, target, dest)
+    meta = portable_meta(recorded, src, target, dest)
     for f in sorted(p for p in src.iterdir() if p.is_file() and not p.name.startswith(".")):
         if f.suffix == ".png":
             small_png(f, target / f.name)

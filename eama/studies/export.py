@@ -165,11 +165,26 @@ def _set_weights(run: Path, target: Path, rel: str, keep: bool, out: dict[str, l
             there.parent.rmdir()
 
 
-def _export_finished(run: Path, target: Path, rel: str, keep: bool, out: dict[str, list[str]]) -> None:
-    try:  # a damaged row is named here as status and resume name it, and the run is not exported
+def _damaged(run: Path) -> str | None:
+    """What makes `run` unfit to export, named with its file (a damaged metrics row, a JSON file that is
+    not JSON), or None: checked before anything is written, so no export stops halfway."""
+    try:  # a damaged row is named here as status and resume name it
         read_metrics(run)
     except (OSError, ValueError) as err:
-        print(f"eama.results: not exported: {err}", file=sys.stderr)
+        return str(err)
+    for name in JSON_FILES:
+        if (run / name).is_file():
+            try:
+                json.loads((run / name).read_text())
+            except (OSError, ValueError) as err:
+                return f"{run / name}: not valid JSON ({err})"
+    return None
+
+
+def _export_finished(run: Path, target: Path, rel: str, keep: bool, out: dict[str, list[str]]) -> None:
+    damage = _damaged(run)
+    if damage:  # the run is left out, said, and the export goes on with the others
+        print(f"eama.results: not exported: {damage}", file=sys.stderr)
         out["broken"].append(rel)
         return
     if (target / "summary.json").is_file() and _identity(target / "summary.json") != _identity(run / "summary.json"):
@@ -188,6 +203,11 @@ def _export_unfinished(run: Path, target: Path, rel: str, out: dict[str, list[st
     there = target / CHECKPOINT
     if there.is_file() and checkpoint_epoch(there) > checkpoint_epoch(ckpt):
         out["behind"].append(rel)  # resumed elsewhere and exported from there: keep that
+        return
+    damage = _damaged(run)
+    if damage:
+        print(f"eama.results: not exported: {damage}", file=sys.stderr)
+        out["broken"].append(rel)
         return
     ck = portable_checkpoint(read_file(ckpt), run, target)  # read first: the metrics copied after it
     # cannot end short of its epoch (the resume drops rows past the checkpoint, it cannot restore missing ones)
@@ -211,8 +231,8 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False,
     it names (module doc); with `unfinished`, also each unfinished run that has a checkpoint, whole.
     Returns lists of run paths relative to `root`: "exported", "unfinished", "replaced", "in_flight" (the
     unfinished runs copied), "behind" (unfinished runs not copied because `dest` holds a later checkpoint
-    of them, e.g. exported from the machine that resumed them), "broken" (finished runs not exported
-    because their metrics.csv holds a damaged row, named on stderr), "weights_removed" (weights an
+    of them, e.g. exported from the machine that resumed them), "broken" (runs not exported
+    because their metrics.csv holds a damaged row or a JSON file is not JSON, named on stderr), "weights_removed" (weights an
     earlier export left, removed as `weights` names them no more) and "attribution" (the output folders)."""
     root, dest = Path(root), Path(dest)
     if dest.resolve() == root.resolve() or root.resolve() in dest.resolve().parents:

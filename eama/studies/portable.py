@@ -93,7 +93,10 @@ def portable_json(src: Path, dest: Path, run: Path, recorded: dict | None = None
     made relative to that folder (relative_to_folder); the file's other bytes as they were when nothing
     changes."""
     text = src.read_text()
-    doc = json.loads(text)
+    try:
+        doc = json.loads(text)
+    except ValueError as err:
+        raise ValueError(f"{src}: not valid JSON ({err})") from None
     bases = run_bases(run, recorded if recorded is not None else (doc if isinstance(doc, dict) else {}))
     new = relative_to_folder(doc, bases, dest.parent)
     dest.write_text(text if new == doc else json.dumps(new, indent=1))  # indent 1: as the trainer writes them

@@ -22,15 +22,18 @@ FLOCK = "hhqqi4x"  # Linux's struct flock: l_type, l_whence, l_start, l_len, l_p
 
 
 def lock_held(run_dir: Path) -> bool:
-    """True when another process holds the run's sweep lock (eama.studies.sweep.run_lock) or its writer lock
-    (eama.storage.run_folder.WriterLock). Asked with F_GETLK, which
-    takes no lock: probing by taking it could make a job that starts at that moment skip its run. Call
-    it from a process that holds no run lock (POSIX: closing the probe's descriptor would release it)."""
-    from eama.storage.locks import WRITER_LOCK  # torch-free: status imports no torch
+    """True when a process (another, or this one) holds the run's sweep lock (eama.studies.sweep.run_lock)
+    or its writer lock (eama.storage.run_folder.WriterLock). Asked with F_GETLK, which takes no lock:
+    probing by taking it could make a job that starts at that moment skip its run. A lock this process
+    holds is answered without opening its file (eama.storage.locks.held_here): closing the probe's
+    descriptor would release it (POSIX)."""
+    from eama.storage.locks import WRITER_LOCK, held_here  # torch-free: status imports no torch
 
     for f in (run_dir.parent / ".locks" / f"{run_dir.name}.lock", run_dir / WRITER_LOCK):  # a sweep's, a run's own
         if not f.is_file():
             continue
+        if held_here(f):
+            return True
         probe = struct.pack(FLOCK, fcntl.F_WRLCK, 0, 0, 0, 0)  # the whole file, as lockf(LOCK_EX) locks it
         with open(f, "rb") as fh:
             try:

@@ -116,8 +116,11 @@ def claims_table(doc: dict[str, Any]) -> list[str]:
     lines = ["## The paper's claims", "",
              "eama's number: mean over seeds with a 95% Student-t interval (differences: Welch, Welch-Satterthwaite df); "
              "stage-1 reward = last 10% of the stage-1 epochs, stage1_peak = highest mean over any 10% of consecutive "
-             "stage-1 epochs, win rate = last 10% of the stage-2 epochs (training episodes; each epoch logs the rate "
-             f"over the last {RECENT} episodes, so the mean reaches back that many episodes before them). The verdict judges the "
+             "stage-1 epochs (per ant and episode, from spawn to elimination: the public code logs another sum, "
+             "about 0 for any unchanging policy, so the paper's stage-1 levels are not eama's; docs/environment.md, "
+             "row 28), win rate = last 10% of the stage-2 epochs (training episodes; each epoch logs the rate "
+             f"over the last {RECENT} episodes of the stage, so the mean reaches back that many episodes before them). "
+             "The verdict judges the "
              "whole 95% interval: agree / disagree when all of it does, straddles when it crosses the claim's boundary "
              "(one seed: the mean's, said). Verdict rules: docs/studies.md. " + CPU_WORDS, ""]
     if shared:

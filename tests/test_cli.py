@@ -101,3 +101,19 @@ def test_plugins_option_imports_before_anything_is_read(tmp_path, monkeypatch):
     assert "\n" not in str(err.value)
     with pytest.raises(SystemExit, match=r"^eama\.x: unknown key 'plugins'"):
         parse_overrides(["plugins=[toy_cli_marker_mod]"], {"episodes": 1}, prog="eama.x")  # a command without runs
+
+
+@pytest.mark.parametrize("args", [["gpu"], ["env", "device=cuda"], ["train", "device=cuda:1"], ["env", "device=tpu"]])
+def test_a_benchmark_on_a_device_this_torch_lacks_is_a_one_line_error(args):
+    """Before any work: a CPU-only torch (this machine's) gives the line, not torch's assertion traceback."""
+    import torch
+
+    from eama.bench.__main__ import main
+
+    if args[-1] != "device=tpu" and torch.cuda.device_count() > 1:
+        pytest.skip("this machine has the CUDA devices asked for")
+    with pytest.raises(SystemExit) as stop:
+        main(args)
+    msg = str(stop.value.code)
+    assert msg.startswith(f"eama.bench {args[0]}: device=") and "\n" not in msg
+    assert ("unknown; expected cpu, cuda or cuda:N" if args[-1] == "device=tpu" else "CUDA device(s); use device=cpu") in msg

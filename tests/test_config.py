@@ -243,3 +243,32 @@ def test_the_defaults_loader_reads_conf_as_hydra_composes_it(hydra_compose):
     for team in ("ants", "bugs"):  # the generated team_models blocks (each arch's options dataclass)
         composed["teams"][team] = {k: v for k, v in composed["teams"][team].items() if not isinstance(v, dict)}
     assert composed == base_defaults()
+
+
+def test_a_stored_gpu_run_reads_back_on_a_cpu_machine_but_does_not_run_here():
+    """from_dict (reports, cross-play, sweeps reading config.json) leaves out what only the machine decides;
+    a run built from it (Experiment validates again) is refused with the device line."""
+    import torch
+
+    from eama.schema.config import from_dict
+
+    stored = compose_config(["experiment=smoke"]).to_dict()
+    stored["device"] = "cuda"
+    cfg = from_dict(stored)
+    assert cfg.device == "cuda" and cfg.to_dict() == stored
+    if not torch.cuda.is_available():
+        with pytest.raises(ConfigError, match=r"^invalid configuration: device='cuda': torch .* sees 0 CUDA device"):
+            cfg.validate()
+    stored["device"] = "tpu"  # what no machine could run is still an error
+    with pytest.raises(ConfigError, match=r"device='tpu' unknown; expected cpu, cuda or cuda:N"):
+        from_dict(stored)
+
+
+@pytest.mark.parametrize("override, message", [
+    ("+env.physics=3", "invalid configuration: env.physics must be a mapping of its fields, got 3"),
+    ("teams.ants.mat.d_model=abc", "invalid configuration: teams.ants.mat: Value 'abc' of type 'str' could not be "
+                                   "converted to Integer (key teams.ants.mat.d_model)")])
+def test_bad_sections_and_model_options_are_one_line_errors(override, message):
+    with pytest.raises(ConfigError) as err:
+        compose_config([override])
+    assert str(err.value) == message

@@ -200,3 +200,21 @@ def test_smoke_training_on_the_warp_backend(tmp_path, monkeypatch):
     assert built.count(4) == 2 and 2 in built  # one collector of 4 worlds per phase, evaluation on 2
     ck = load_checkpoint(summary["checkpoint"])
     assert ck["config"]["env"]["physics"]["backend"] == "warp"
+
+
+def test_each_control_step_starts_the_solver_afresh():
+    """World 0 is given world 1's state and controls after stepping a history of its own: the two then
+    step bit for bit alike (the solver's warmstart is zeroed every control step, as C's rollout does;
+    carried over, world 0's first step depended on its past by ~3e-6)."""
+    env = warp_env(num_envs=2, seed=4)
+    env.reset()
+    g = torch.Generator().manual_seed(2)
+    for _ in range(6):  # bodies land and press on the floor: contact rows, a warmstart that matters
+        ctrl = env._ctrl_lo + torch.rand(2, env.world.model.nu, generator=g, dtype=torch.float64) * env._ctrl_span
+        env.sim.set_control(ctrl)
+        env.sim.step()
+    env.sim.state_t[0] = env.sim.state_t[1]
+    ctrl = env._ctrl_lo + torch.rand(1, env.world.model.nu, generator=g, dtype=torch.float64) * env._ctrl_span
+    env.sim.set_control(ctrl.expand(2, -1).contiguous())
+    env.sim.step()
+    assert torch.equal(env.sim.state_t[0], env.sim.state_t[1])

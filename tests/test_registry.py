@@ -134,6 +134,10 @@ def test_a_stored_old_config_json_loads():
     assert cfg.arena_revision == 1
     assert env_overrides({"config": old}) == {"profile": "authors", "revision": 1, "arena__episode_steps": 16,
                                               "physics__substeps": 2}
+    # How a run's worlds were stepped is not its game: a Warp-trained checkpoint plays on the C backend here.
+    warp = {**old, "scenario": {**old["scenario"], "env": {**old["scenario"]["env"], "physics__backend": "warp",
+                                                             "physics__nthread": 8}}}
+    assert env_overrides({"config": warp}) == env_overrides({"config": old})
     assert from_dict(cfg.to_dict()).to_dict() == cfg.to_dict()
 
 

@@ -28,7 +28,7 @@ import time
 
 import torch
 
-from eama.utils.cli import parse_overrides, require
+from eama.utils.cli import parse_overrides, require, require_device
 
 DEFAULTS = {"scenario": "3a2b", "num_envs": 1024, "steps": 40, "warmup": 5, "seed": 0, "nthread": 2,
             "baseline": True, "baseline_workers": 2, "baseline_steps": 200, "scaling": False,
@@ -132,6 +132,7 @@ def main(overrides: list[str]) -> None:
     args = parse_overrides(overrides, DEFAULTS, prog=prog, doc=__doc__.split("\n\n")[0])
     require(prog, args, minimum={"num_envs": 1, "steps": 5, "warmup": 0, "nthread": 1, "baseline_workers": 1,
                                  "baseline_steps": 1}, choices={"physics.backend": ["c", "warp"]})
+    require_device(prog, args["device"])
     from eama.envs import parse_scenario
 
     parse_scenario(args["scenario"])  # ValueError naming the expected form

@@ -21,7 +21,7 @@ import time
 
 import torch
 
-from eama.utils.cli import parse_overrides, require
+from eama.utils.cli import parse_overrides, require, require_device
 
 DEFAULTS = {"device": "cuda", "scenario": "3a2b", "sizes": [1024, 4096, 16384], "steps": 20, "parity_worlds": 4,
             "parity_steps": 5, "train_envs": 4096, "train_horizon": 16, "train_epochs": 2, "arch": "mat",
@@ -72,6 +72,7 @@ def main(overrides: list[str]) -> None:
     args = parse_overrides(overrides, DEFAULTS, prog=prog)
     require(prog, args, minimum={"steps": 5, "parity_worlds": 1, "parity_steps": 1, "train_envs": 1,
                                  "train_horizon": 1, "train_epochs": 1, "minibatch_size": 1})
+    require_device(prog, args["device"])
     if not args["sizes"] or min(args["sizes"]) < 1:
         raise SystemExit(f"{prog}: sizes={args['sizes']!r} must list world counts >= 1, e.g. sizes=[1024,4096]")
     report = {"machine": _machine(), "device": args["device"],
@@ -84,6 +85,8 @@ def main(overrides: list[str]) -> None:
     report["env"] = []
     for n in args["sizes"]:
         gc.collect()  # the last size's worlds freed before the next is built (its memory is read after)
+        if args["device"].startswith("cuda"):
+            torch.cuda.empty_cache()  # and torch's cache of their blocks handed back, or the next size's reading holds them
         t0 = time.perf_counter()
         row = measure(args["scenario"], n, args["steps"], warmup=3, seed=0, nthread=2, backend="warp",
                       device=args["device"])

@@ -25,7 +25,7 @@ import time
 
 import torch
 
-from eama.utils.cli import parse_overrides, require
+from eama.utils.cli import parse_overrides, require, require_device
 
 DEFAULTS = {"scenario": "3a2b", "arch": "mat", "bugs_arch": "", "num_envs": 64, "horizon": 64,
             "minibatch_size": 1024, "mini_epochs": 4, "epochs": 4, "warmup": 1, "threads": 1, "num_workers": 1,
@@ -76,6 +76,7 @@ def main(overrides: list[str]) -> None:
     require(prog, args, minimum={"num_envs": 1, "horizon": 1, "minibatch_size": 1, "mini_epochs": 1, "epochs": 1,
                                  "warmup": 1, "threads": 1, "num_workers": 1},
             choices={"arch": list(ARCHS), "bugs_arch": ["", *ARCHS], "physics.backend": ["c", "warp"]})
+    require_device(prog, args["device"])
     num_ants, num_bugs = parse_scenario(args["scenario"])  # ValueError naming the expected form
     torch.set_num_threads(args["threads"])
     tmp = tempfile.mkdtemp(prefix="eama-bench-")

@@ -38,7 +38,7 @@ FAILED = int(mjw.OverflowType.ALL & ~(mjw.OverflowType.ITERATIONS | mjw.Overflow
 @wp.kernel
 def _unpack(state: wp.array2d(dtype=wp.float64), qo: int, vo: int, nq: int,
             time: wp.array(dtype=float), qpos: wp.array2d(dtype=float), qvel: wp.array2d(dtype=float),
-            overflow: wp.array(dtype=int)):
+            overflow: wp.array(dtype=int), warmstart: wp.array2d(dtype=float)):
     w, j = wp.tid()
     if j == 0:
         time[w] = wp.float32(state[w, 0])
@@ -47,6 +47,9 @@ def _unpack(state: wp.array2d(dtype=wp.float64), qo: int, vo: int, nq: int,
         qpos[w, j - qo] = wp.float32(state[w, j])
     elif j >= vo:
         qvel[w, j - vo] = wp.float32(state[w, j])
+        # the solver starts each control step from zero, as C's rollout does: a respawned world's first step
+        # does not depend on its last episode, and a NaN warmstart (kept by MJWarp when the cost is NaN) cannot stick
+        warmstart[w, j - vo] = 0.0
 
 
 @wp.kernel
@@ -110,7 +113,6 @@ class WarpSimulator:
         if self.device.type == "cuda":
             torch.cuda.synchronize(self.device)  # torch's writes above land before Warp's stream reads them
         self._control_step()  # compiles (or loads) every kernel before a capture, from a valid state
-        self._d.qacc_warmstart.zero_()
         wp.synchronize_device(self._wdev)
         if graph:
             try:
@@ -125,7 +127,7 @@ class WarpSimulator:
         nq, nu, ns = self.model.nq, self.model.nu, self.model.nsensordata
         with wp.ScopedDevice(self._wdev):
             wp.launch(_unpack, dim=(B, nstate), inputs=[w["state_t"], self._qo, self._vo, nq],
-                      outputs=[d.time, d.qpos, d.qvel, d.overflow])
+                      outputs=[d.time, d.qpos, d.qvel, d.overflow, d.qacc_warmstart])
             for k in range(self.substeps):
                 wp.launch(_set_ctrl, dim=(B, nu), inputs=[w["ctrl_t"], k], outputs=[d.ctrl])
                 mjw.step(self._m, d)

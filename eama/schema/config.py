@@ -10,6 +10,7 @@ and the way in from Hydra and from stored dicts. docs/training.md explains each 
 from __future__ import annotations
 
 import dataclasses
+import re
 from dataclasses import asdict, dataclass, field
 from typing import Any, Dict, List, Optional
 
@@ -35,6 +36,7 @@ from eama.schema.sections import (
     TeamsConfig,
     TrainConfig,
 )
+from eama.utils.cli import device_problem
 from eama.utils.plugins import PluginError, load_plugins, require_imported
 
 
@@ -126,30 +128,26 @@ class Config:
     def _device_errors(self) -> list[str]:
         """device: cpu, or a CUDA device torch sees (policies, PPO and batches there); the warp backend's extra."""
         import importlib.util
-        import re
-
-        import torch
 
         errs = []
-        if isinstance(self.env, dict) and (self.env.get("physics") or {}).get("backend") == "warp" \
-                and importlib.util.find_spec("mujoco_warp") is None:
+        physics = self.env.get("physics") if isinstance(self.env, dict) else None  # a non-mapping: _env_errors says so
+        if isinstance(physics, dict) and physics.get("backend") == "warp" and importlib.util.find_spec("mujoco_warp") is None:
             errs.append("env.physics.backend=warp needs the gpu extra (pip install -c constraints.txt -e '.[gpu]')")
         if self.device == "cpu":
             return errs
-        if not re.fullmatch(r"cuda(:\d+)?", str(self.device)):
-            return errs + [f"device={self.device!r} unknown; expected cpu, cuda or cuda:N"]
-        index = int(self.device.split(":")[1]) if ":" in self.device else 0
-        if not torch.cuda.is_available() or index >= torch.cuda.device_count():
-            errs.append(f"device={self.device!r}: torch {torch.__version__} sees {torch.cuda.device_count()} CUDA "
-                        "device(s); use device=cpu or a device it sees")
+        problem = device_problem(self.device)
+        if problem:
+            errs.append(problem)
         if self.collector.num_workers > 1:
             errs.append(f"device={self.device!r} collects in one process (collector.num_workers=1), got "
                         f"collector.num_workers={self.collector.num_workers}")
         return errs
 
-    def validate(self) -> "Config":
-        """Every problem of every section, in one ConfigError line; the config itself when there is none."""
-        errs = [*self.scenario.errors(), *self._run_errors()]
+    def validate(self, machine: bool = True) -> "Config":
+        """Every problem of every section, in one ConfigError line; the config itself when there is none.
+        `machine=False` leaves out what only this machine decides (the device torch sees, the warp extra):
+        a stored run trained on a GPU is read back on a CPU-only machine (reports, cross-play, sweeps)."""
+        errs = [*self.scenario.errors(), *self._run_errors(machine)]
         for t in TEAMS:
             errs += self.team(t).errors(f"teams.{t}")
         errs += self._env_errors()
@@ -164,8 +162,8 @@ class Config:
             raise ConfigError("invalid configuration: " + "; ".join(errs))
         return self
 
-    def _run_errors(self) -> list[str]:
-        """The run's own fields: seed, arena profile and revision, device."""
+    def _run_errors(self, machine: bool = True) -> list[str]:
+        """The run's own fields: seed, arena profile and revision, device (with `machine`)."""
         errs = []
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2 ** 32:
             errs.append(f"seed={self.seed!r}: expected an integer in [0, 2**32 - 1] (numpy's seed range)")
@@ -176,7 +174,10 @@ class Config:
                 PROFILES[self.profile].check_revision(self.arena_revision)
             except ValueError as err:
                 errs.append(f"arena_revision={self.arena_revision!r}: {err}")
-        errs += self._device_errors()
+        if machine:
+            errs += self._device_errors()
+        elif not re.fullmatch(r"cpu|cuda(:\d+)?", str(self.device)):
+            errs.append(f"device={self.device!r} unknown; expected cpu, cuda or cuda:N")
         return errs
 
 
@@ -185,15 +186,17 @@ def _model_options(arch: str, block: Any, where: str) -> Any:
     try:
         merged = OmegaConf.merge(OmegaConf.structured(model_spec(arch).options), block or {})
         return OmegaConf.to_object(merged)
-    except OmegaConfBaseException as err:
-        raise ConfigError(f"invalid configuration: {where}: {err}".strip()) from None
+    except OmegaConfBaseException as err:  # one line: OmegaConf's message, then the key it is about
+        msg = str(getattr(err, "msg", None) or err).strip().splitlines()[0]
+        key = getattr(err, "full_key", None)
+        raise ConfigError(f"invalid configuration: {where}: {msg}" + (f" (key {where}.{key})" if key else "")) from None
 
 
 ENV_SECTIONS = tuple(f.name for f in dataclasses.fields(EnvConfig)
                      if f.name not in ("num_ants", "num_bugs", "profile", "revision"))
 
 
-def to_config(cfg: DictConfig | dict) -> Config:
+def to_config(cfg: DictConfig | dict, machine: bool = True) -> Config:
     """Merge a composed Hydra config onto `Config`; unknown keys / bad types raise ConfigError.
 
     Each team's options blocks (teams.<team>.<arch>, one per registered arch) are merged onto the
@@ -226,7 +229,7 @@ def to_config(cfg: DictConfig | dict) -> Config:
     for t in TEAMS:
         given = blocks.get(t, {})
         obj.team(t).options = {a: _model_options(a, given.get(a), f"teams.{t}.{a}") for a in archs}
-    return obj.validate()
+    return obj.validate(machine)
 
 
 def hydra_model_defaults() -> dict:
@@ -251,4 +254,4 @@ def from_dict(d: dict, source: str = "a stored configuration") -> Config:
         require_imported(d.get("plugins", []) if isinstance(d, dict) else [], source)
     except PluginError as err:
         raise ConfigError(str(err)) from None
-    return to_config(upgrade_config_dict(d, stored=True))
+    return to_config(upgrade_config_dict(d, stored=True), machine=False)  # a run made elsewhere reads back here

@@ -229,9 +229,13 @@ def check_profile(ckpt: dict, profile: str | None, what: str = "profile") -> Non
 
 def env_overrides(ckpt: dict) -> dict[str, Any]:
     """The `make_env` arguments of the arena the checkpoint was trained in: its profile, revision and its
-    config's env section (config.scenario.env in checkpoints written before it; eama.schema.compat.upgrade_config_dict)."""
+    config's env section (config.scenario.env in checkpoints written before it; eama.schema.compat.upgrade_config_dict),
+    without how its worlds were stepped (ARENA_IGNORED: the backend, the thread count): a run trained on
+    MuJoCo Warp plays on the C backend here unless the command asks for Warp."""
+    from eama.envs.settings import ARENA_IGNORED
 
     over = flat_env_overrides(upgrade_config_dict(ckpt.get("config") or {}).get("env") or {})
+    over = {k: v for k, v in over.items() if k.replace("__", ".") not in ARENA_IGNORED}
     profile = checkpoint_profile(ckpt)
     return over if profile is None else {"profile": profile, "revision": checkpoint_revision(ckpt), **over}
 

@@ -117,6 +117,31 @@ def require(prog: str, args: dict, minimum: dict[str, int] | None = None, choice
                              f"of {list(allowed)}")
 
 
+def device_problem(device: str) -> str | None:
+    """What is wrong with `device` on this machine (cpu, or a CUDA device this torch sees), or None."""
+    import re
+
+    import torch
+
+    if device == "cpu":
+        return None
+    if not re.fullmatch(r"cuda(:\d+)?", str(device)):
+        return f"device={device!r} unknown; expected cpu, cuda or cuda:N"
+    index = int(device.split(":")[1]) if ":" in device else 0
+    if not torch.cuda.is_available() or index >= torch.cuda.device_count():
+        return (f"device={device!r}: torch {torch.__version__} sees {torch.cuda.device_count()} CUDA device(s); "
+                "use device=cpu or a device it sees")
+    return None
+
+
+def require_device(prog: str, device: str) -> None:
+    """One-line SystemExit on a device_problem (a benchmark would otherwise end in torch's traceback,
+    e.g. "Torch not compiled with CUDA enabled")."""
+    problem = device_problem(device)
+    if problem:
+        raise SystemExit(f"{prog}: {problem}")
+
+
 def one_line(err: BaseException) -> str:
     """An exception's message on one line (multi-line library messages joined with '; ')."""
     lines = [ln.strip(" -\t") for ln in str(err).splitlines() if ln.strip()]

@@ -27,7 +27,11 @@ class EpisodeStats:
         self.recent: collections.deque = collections.deque(maxlen=RECENT)
         self.reset(1)
 
-    def reset(self, num_envs: int) -> None:
+    def reset(self, num_envs: int, new_stage: bool = False) -> None:
+        """Start `num_envs` running episodes afresh (a new collector); `new_stage`: a curriculum stage begins,
+        so the win/draw/loss window is emptied too (a stage's rates count its own episodes)."""
+        if new_stage:
+            self.recent.clear()
         self._ret = {t: torch.zeros(num_envs, n) for t, n in self.team_sizes.items()}
         self._len = torch.zeros(num_envs, dtype=torch.long)
         # episode step (1-based) of each team's first elimination in the running episode; 0: none yet

@@ -305,9 +305,7 @@ class Experiment:
     def _run_phase(self, phase: dict) -> None:
         cfg, c = self.cfg, self.counters
         collector = self.make_collector(phase["stages"])
-        self.stats.reset(cfg.collector.num_envs)
-        if c["phase_epoch"] == 0:  # a stage's win rate counts its own episodes (a resumed one keeps its window)
-            self.stats.recent.clear()
+        self.stats.reset(cfg.collector.num_envs, new_stage=c["phase_epoch"] == 0)  # a resumed stage keeps its window
         try:
             t0, p0 = time.perf_counter(), time.process_time()
             for data in collector:

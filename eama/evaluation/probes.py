@@ -10,6 +10,12 @@ and over the episodes EpisodeStats counts (a reset, or an end without an outcome
 
     collection/<team>/probe/stage1_reward          mean per live agent-step
     collection/<team>/probe/stage1_episode_reward  mean per-agent return of the episodes finished this epoch
+    collection/<team>/probe/stage1_episode_reward_public  the same episodes in the public code's accounting
+
+The public accounting (docs/environment.md, row 28) is the term between the previous episode's end
+positions and this one's, per agent (the public reward, paid after elimination and across a world's
+late reset, telescopes to it; eama parks an eliminated body, so nothing after its elimination is
+modelled): each world's first episode of a collector starts from its spawn, where the two agree.
 
 For a team that *is* on the stage-1 reward these equal collection/<team>/reward and
 collection/<team>/episode_reward (tests/test_study_probes.py checks it on a real batch).
@@ -49,16 +55,19 @@ class StageOneProbe:
         m, n = team_sizes["ants"], team_sizes["bugs"]
         self.xy_index = {t: self_xy_index(m, n, t) for t in TEAMS}
         self.ret = {t: torch.zeros(num_envs, team_sizes[t], dtype=torch.float64) for t in TEAMS}
+        self.prev_end: dict[str, torch.Tensor | None] = {t: None for t in TEAMS}  # [B, n, 2]: the last episode's end
+
+    def _reward(self, xy: torch.Tensor, prev_xy: torch.Tensor) -> torch.Tensor:
+        """The stage-1 reward of moving from `prev_xy` to `xy` ([..., 2] -> [...]), the env's own terms."""
+        from eama.envs.rewards import TERMS
+
+        frame = SimpleNamespace(xy=xy, prev_xy=prev_xy)
+        return sum(scale * TERMS[name](frame) for name, scale in self.scales.items())
 
     def step_rewards(self, data: TensorDictBase, team: str) -> torch.Tensor:
         """[B, T, n] stage-1 reward of every agent-step (0 where the env would pay nothing)."""
-        from eama.envs.rewards import TERMS
-
         idx = self.xy_index[team]
-        prev = data[team, "observation"][..., idx].double()
-        now = data["next", team, "observation"][..., idx].double()
-        frame = SimpleNamespace(xy=now, prev_xy=prev)
-        r = sum(scale * TERMS[name](frame) for name, scale in self.scales.items())
+        r = self._reward(data["next", team, "observation"][..., idx].double(), data[team, "observation"][..., idx].double())
         return torch.where(self._live(data, team), r, torch.zeros_like(r))
 
     @staticmethod
@@ -90,15 +99,25 @@ class StageOneProbe:
             r = self.step_rewards(data, team)
             live = self._live(data, team)
             out[f"collection/{team}/probe/stage1_reward"] = float(r[live].mean()) if live.any() else 0.0
+            idx = self.xy_index[team]
+            if self.prev_end[team] is None:  # a collector's first batch: its episodes began at these spawns
+                self.prev_end[team] = data[team, "observation"][:, 0][..., idx].double()
+            self.prev_end[team] = self.prev_end[team].to(done.device)
             finished: list[float] = []
+            public: list[float] = []
             for s in range(T):
                 self.ret[team] += r[:, s]
                 d = done[:, s]
                 if d.any():  # an episode cut short by a reset is no game: not counted, started afresh
-                    finished += self.ret[team][d & ~reset[:, s]].mean(-1).tolist()
+                    game = d & ~reset[:, s]
+                    end = data["next", team, "observation"][:, s][..., idx].double()  # frozen where an agent left
+                    finished += self.ret[team][game].mean(-1).tolist()
+                    public += self._reward(end[game], self.prev_end[team][game]).mean(-1).tolist()
                     self.ret[team][d] = 0.0
+                    self.prev_end[team][d] = end[d]
             if finished:
                 out[f"collection/{team}/probe/stage1_episode_reward"] = sum(finished) / len(finished)
+                out[f"collection/{team}/probe/stage1_episode_reward_public"] = sum(public) / len(public)
         return out
 
 

@@ -204,3 +204,31 @@ def test_a_second_lock_in_the_same_process_is_refused_and_probing_keeps_the_firs
     finally:
         first.release()
     WriterLock(run).release()  # released: this process may take it again
+
+
+def test_a_lock_dropped_without_release_frees_the_run_for_this_process_too(tmp_path):
+    """An Experiment built and dropped unclosed: collecting its lock closes the file (the kernel frees the fcntl
+    lock) and the process's record of it goes too, so the run can be taken again."""
+    import gc
+
+    run = tmp_path / "run"
+    run.mkdir()
+    lock = WriterLock(run)
+    del lock
+    gc.collect()
+    WriterLock(run).release()
+
+
+def test_collecting_a_released_lock_leaves_the_next_holders_record():
+    import gc
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        first = WriterLock(Path(d))
+        first.release()
+        second = WriterLock(Path(d))  # this process holds it again
+        del first
+        gc.collect()
+        with pytest.raises(RunLockedError, match="by this process already"):
+            WriterLock(Path(d))
+        second.release()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
+import weakref
 from pathlib import Path
 
 WRITER_LOCK = ".writer.lock"  # in a run folder: held by the one process training it (WriterLock)
@@ -56,6 +57,9 @@ class ProcessLock:
         f.flush()
         self._file, self._key = f, key
         _HELD.add(key)
+        # a lock dropped without release (an Experiment never closed): collecting it closes the file, which frees
+        # the fcntl lock, so the record goes with it
+        self._forget = weakref.finalize(self, _HELD.discard, key)
 
     def release(self) -> None:
         import fcntl
@@ -64,7 +68,7 @@ class ProcessLock:
             fcntl.lockf(self._file, fcntl.LOCK_UN)
             self._file.close()
             self._file = None
-            _HELD.discard(self._key)
+            self._forget()  # the record goes now, and not again when this object is collected (a new holder's)
 
 
 def WriterLock(run_dir: Path) -> ProcessLock:  # noqa: N802 - reads as the lock it returns

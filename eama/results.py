@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"removed the weights earlier exports left of {out['weights_removed']} (weights={','.join(weights)}; "
               "git history keeps them)", file=sys.stderr)
     if out["broken"]:
-        print(f"not exported, their metrics damaged (the line is named above): {out['broken']}", file=sys.stderr)
+        print(f"not exported, damaged (each file named above): {out['broken']}", file=sys.stderr)
     print(json.dumps(out))
     return out
 

@@ -106,12 +106,11 @@ def test_plugins_option_imports_before_anything_is_read(tmp_path, monkeypatch):
 @pytest.mark.parametrize("args", [["gpu"], ["env", "device=cuda"], ["train", "device=cuda:1"], ["env", "device=tpu"]])
 def test_a_benchmark_on_a_device_this_torch_lacks_is_a_one_line_error(args):
     """Before any work: a CPU-only torch (this machine's) gives the line, not torch's assertion traceback."""
-    import torch
-
     from eama.bench.__main__ import main
+    from eama.utils.cli import device_problem
 
-    if args[-1] != "device=tpu" and torch.cuda.device_count() > 1:
-        pytest.skip("this machine has the CUDA devices asked for")
+    if device_problem(args[-1].split("=")[1] if "=" in args[-1] else "cuda") is None:
+        pytest.skip("this machine has the CUDA device asked for")
     with pytest.raises(SystemExit) as stop:
         main(args)
     msg = str(stop.value.code)

@@ -74,6 +74,10 @@ def test_a_plugin_named_on_the_command_line_trains_resumes_and_evaluates(plugin_
                        cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 1 and "pass plugins=[toy_cli_plugin] if you trust them" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    from eama.analysis.crossplay import CrossplayError, load_policies  # cross-play says it the same way
+
+    with pytest.raises(CrossplayError, match=r"pass plugins=\[toy_cli_plugin\] if you trust them"):
+        load_policies([run])
     plugins.load_plugins(["toy_cli_plugin"])  # what plugins=[...] does in a command
     model, arch = team_model(ck, "ants")
     assert arch == "toy_cli_arch" and type(model).__name__ == "ToyModel"

@@ -81,6 +81,8 @@ def load_output(folder: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
 def top_logit(stage1: np.ndarray, agent: int) -> tuple[int, int, int]:
     """(head, i, j) of `agent`'s strongest logit (eama.attribution.summary.top_logits, the ranking the
     attribution summaries print); stage1 is [agents, act, h, n, n]."""
+    if np.ndim(stage1) != 5:  # the whole [agents, act, h, n, n] array, not one agent's slice
+        raise AttributionClaimError(f"top_logit takes stage1 as [agents, act, h, n, n], got shape {np.shape(stage1)}")
     h, i, j, _ = top_logits(stage1, agent, 1)[0]
     return h, i, j
 

@@ -98,7 +98,7 @@ def check_unique_names(runs: list[Path]) -> None:
 def load_policies(runs: list[Path], scenario: str | None = None) -> tuple[list[Policy], list[Policy], str, dict]:
     """(ants policies, bugs policies, scenario, arena overrides) from the runs' last checkpoints."""
     from eama.evaluation.play import arena_differences
-    from eama.schema.config import from_dict
+    from eama.schema.config import ConfigError, from_dict
     from eama.storage.checkpoint import CheckpointError, env_overrides, load_checkpoint, team_model
     from eama.studies.sweep import matchup_name, team_training
 
@@ -131,9 +131,13 @@ def load_policies(runs: list[Path], scenario: str | None = None) -> tuple[list[P
                                  f"{str(r)!r} differ in {shown}; cross-play needs one arena")
     ants, bugs = [], []
     for r, ck in cks.items():
-        cfg = from_dict(ck["config"], f"checkpoint {str(r / 'checkpoints' / 'last.pt')!r}")
+        try:  # e.g. a run made with a plugin this process has not imported: one line naming it
+            cfg = from_dict(ck["config"], f"checkpoint {str(r / 'checkpoints' / 'last.pt')!r}")
+            models = {team: team_model(ck, team) for team in TEAMS}
+        except (ConfigError, CheckpointError) as err:
+            raise CrossplayError(str(err)) from None
         for team, bucket in (("ants", ants), ("bugs", bugs)):
-            model, arch = team_model(ck, team)
+            model, arch = models[team]
             bucket.append(Policy(team=team, run=r, run_name=r.name, config=f"{arch}-{team_training(cfg, team)}",
                                  matchup=matchup_name(cfg), seed=cfg.seed, model=model.eval(),
                                  digest=weights_digest(model, _model_spec(ck["teams"][team]))))

@@ -15,6 +15,7 @@ import io
 import json
 import os
 import shutil
+import sys
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -82,7 +83,11 @@ def export_attribution(root: Path, dest: Path) -> list[str]:
     out = []
     for meta in sorted(Path(root).glob("attribution/*/*/meta.json")):
         rel = meta.parent.relative_to(root)
-        export_output(meta.parent, Path(dest) / rel, Path(dest))
+        try:
+            export_output(meta.parent, Path(dest) / rel, Path(dest))
+        except ValueError as err:  # a damaged meta.json: said, left out, the others exported
+            print(f"eama.results: not exported: {err}", file=sys.stderr)
+            continue
         out.append(str(rel))
     return out
 

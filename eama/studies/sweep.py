@@ -208,8 +208,10 @@ def _saved_config(run_dir: Path) -> dict | None:
 
         p, saved = ck, load_checkpoint(ck)["config"]
     try:
-        from_dict(saved)
+        from_dict(saved, f"{str(p)!r}")
     except ConfigError as err:
+        if "pass plugins=[" in str(err):  # readable, once the sweep names the plugin its run was made with
+            raise StudyError(str(err)) from None
         raise StudyError(f"{str(p)!r} is not a configuration this version can read ({err}); fix it or move the run "
                          "folder away") from None
     return saved

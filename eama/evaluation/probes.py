@@ -71,7 +71,7 @@ class StageOneProbe:
         return torch.where(self._live(data, team), r, torch.zeros_like(r))
 
     @staticmethod
-    def _resets(data: TensorDictBase) -> torch.Tensor:
+    def _no_game(data: TensorDictBase) -> torch.Tensor:
         """[B, T] world-steps that are no game (a physics reset, or an episode end without an outcome),
         left out of every probe statistic as EpisodeStats leaves them out of its own."""
         B, T = data.batch_size[:2]
@@ -83,14 +83,14 @@ class StageOneProbe:
 
     def _live(self, data: TensorDictBase, team: str) -> torch.Tensor:
         """[B, T, n] the agent-steps the env pays: alive at t, in a world-step that is a game."""
-        return data[team, "info", "alive"][..., 0].bool() & ~self._resets(data)[..., None]
+        return data[team, "info", "alive"][..., 0].bool() & ~self._no_game(data)[..., None]
 
     @torch.no_grad()
     def __call__(self, data: TensorDictBase) -> dict[str, float]:
         out: dict[str, float] = {}
         B, T = data.batch_size[:2]
         done = data["next", "done"].reshape(B, T).bool()
-        reset = self._resets(data)
+        no_game = self._no_game(data)
         self.ret = {t: v.to(done.device) for t, v in self.ret.items()}  # beside the batches (a learner on a GPU)
         keys = set(data.keys(include_nested=True))
         for team in TEAMS:
@@ -109,7 +109,7 @@ class StageOneProbe:
                 self.ret[team] += r[:, s]
                 d = done[:, s]
                 if d.any():  # an episode cut short by a reset is no game: not counted, started afresh
-                    game = d & ~reset[:, s]
+                    game = d & ~no_game[:, s]
                     end = data["next", team, "observation"][:, s][..., idx].double()  # frozen where an agent left
                     finished += self.ret[team][game].mean(-1).tolist()
                     public += self._reward(end[game], self.prev_end[team][game]).mean(-1).tolist()

@@ -26,7 +26,8 @@ DEFAULTS = {"scenario": "2a1b", "num_envs": 32, "steps": 2500, "seed": 7}
 def returns(scenario: str, num_envs: int, steps: int, seed: int) -> dict[str, list[float]]:
     """Per finished episode, the ants' mean stage-1 return in eama's accounting ("eama", the env's summed
     rewards), in the public one ("public", from positions) and whether it was its world's first ("first":
-    there the two agree, the previous episode's end being this one's spawn)."""
+    there the two agree, the previous episode's end being this one's spawn). An episode cut short by a
+    physics reset, or ended without an outcome, is no game and is left out (as the training probe does)."""
     env = make_env(scenario, num_envs=num_envs, seed=seed, ants_reward="stage1")
     td = env.reset()
     g = torch.Generator().manual_seed(seed)
@@ -42,9 +43,10 @@ def returns(scenario: str, num_envs: int, steps: int, seed: int) -> dict[str, li
         ret += n["ants", "reward"][..., 0].double()
         for i in n["done"].reshape(-1).nonzero().flatten().tolist():
             end = n["ants", "observation"][i, :, :2].double()  # own position, frozen at elimination
-            out["eama"].append(float(ret[i].mean()))
-            out["public"].append(float((10 * (prev_end[i].pow(2).sum(-1) - end.pow(2).sum(-1))).mean()))
-            out["first"].append(bool(first[i]))
+            if not bool(n["physics_reset"].reshape(-1)[i]) and int(n["outcome"].reshape(-1)[i]) != 0:
+                out["eama"].append(float(ret[i].mean()))
+                out["public"].append(float((10 * (prev_end[i].pow(2).sum(-1) - end.pow(2).sum(-1))).mean()))
+                out["first"].append(bool(first[i]))
             prev_end[i], ret[i], first[i] = end, 0.0, False
         td = nxt
         if (step + 1) % 500 == 0:

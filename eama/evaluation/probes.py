@@ -33,6 +33,17 @@ from eama.envs.settings import TEAMS
 POSITION_TERMS = ("center_progress", "center_progress_sq")  # terms computable from planar positions alone
 
 
+def no_game_steps(data: TensorDictBase) -> torch.Tensor:
+    """[B, T] world-steps that are no game (a physics reset, or an episode end without an outcome): left out
+    of every episode statistic, in training (EpisodeStats) and in the probe alike."""
+    B, T = data.batch_size[:2]
+    nxt = data["next"]
+    reset = nxt.get("physics_reset", torch.zeros(B, T, dtype=torch.bool)).reshape(B, T).bool()
+    if "outcome" in nxt.keys():
+        reset = reset | (nxt["done"].reshape(B, T).bool() & (nxt["outcome"].reshape(B, T) == 0))
+    return reset
+
+
 def self_xy_index(num_ants: int, num_bugs: int, team: str) -> list[int]:
     """Observation indices of the observer's own planar position (the same for every agent of a team)."""
     names = {e.name: e.index for e in observation_layout(num_ants, num_bugs, team, 0)}
@@ -64,40 +75,31 @@ class StageOneProbe:
         frame = SimpleNamespace(xy=xy, prev_xy=prev_xy)
         return sum(scale * TERMS[name](frame) for name, scale in self.scales.items())
 
-    def step_rewards(self, data: TensorDictBase, team: str) -> torch.Tensor:
+    def step_rewards(self, data: TensorDictBase, team: str, no_game: torch.Tensor | None = None) -> torch.Tensor:
         """[B, T, n] stage-1 reward of every agent-step (0 where the env would pay nothing)."""
+        no_game = no_game_steps(data) if no_game is None else no_game
         idx = self.xy_index[team]
         r = self._reward(data["next", team, "observation"][..., idx].double(), data[team, "observation"][..., idx].double())
-        return torch.where(self._live(data, team), r, torch.zeros_like(r))
+        return torch.where(self._live(data, team, no_game), r, torch.zeros_like(r))
 
-    @staticmethod
-    def _no_game(data: TensorDictBase) -> torch.Tensor:
-        """[B, T] world-steps that are no game (a physics reset, or an episode end without an outcome),
-        left out of every probe statistic as EpisodeStats leaves them out of its own."""
-        B, T = data.batch_size[:2]
-        nxt = data["next"]
-        reset = nxt.get("physics_reset", torch.zeros(B, T, dtype=torch.bool)).reshape(B, T).bool()
-        if "outcome" in nxt.keys():
-            reset = reset | (nxt["done"].reshape(B, T).bool() & (nxt["outcome"].reshape(B, T) == 0))
-        return reset
-
-    def _live(self, data: TensorDictBase, team: str) -> torch.Tensor:
+    def _live(self, data: TensorDictBase, team: str, no_game: torch.Tensor) -> torch.Tensor:
         """[B, T, n] the agent-steps the env pays: alive at t, in a world-step that is a game."""
-        return data[team, "info", "alive"][..., 0].bool() & ~self._no_game(data)[..., None]
+        return data[team, "info", "alive"][..., 0].bool() & ~no_game[..., None]
 
     @torch.no_grad()
-    def __call__(self, data: TensorDictBase) -> dict[str, float]:
+    def __call__(self, data: TensorDictBase, no_game: torch.Tensor | None = None) -> dict[str, float]:
+        """`no_game`: the batch's no_game_steps, where the caller has them already."""
         out: dict[str, float] = {}
         B, T = data.batch_size[:2]
         done = data["next", "done"].reshape(B, T).bool()
-        no_game = self._no_game(data)
+        no_game = no_game_steps(data) if no_game is None else no_game
         self.ret = {t: v.to(done.device) for t, v in self.ret.items()}  # beside the batches (a learner on a GPU)
         keys = set(data.keys(include_nested=True))
         for team in TEAMS:
             if (team, "observation") not in keys or ("next", team, "observation") not in keys:
                 continue  # a batch without observations (hand-built statistics tests): nothing to measure
-            r = self.step_rewards(data, team)
-            live = self._live(data, team)
+            r = self.step_rewards(data, team, no_game)
+            live = self._live(data, team, no_game)
             out[f"collection/{team}/probe/stage1_reward"] = float(r[live].mean()) if live.any() else 0.0
             idx = self.xy_index[team]
             if self.prev_end[team] is None:  # a collector's first batch: its episodes began at these spawns
@@ -121,4 +123,4 @@ class StageOneProbe:
         return out
 
 
-__all__ = ["StageOneProbe", "self_xy_index"]
+__all__ = ["StageOneProbe", "no_game_steps", "self_xy_index"]

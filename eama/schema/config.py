@@ -10,7 +10,6 @@ and the way in from Hydra and from stored dicts. docs/training.md explains each 
 from __future__ import annotations
 
 import dataclasses
-import re
 from dataclasses import asdict, dataclass, field
 from typing import Any, Dict, List, Optional
 
@@ -36,7 +35,7 @@ from eama.schema.sections import (
     TeamsConfig,
     TrainConfig,
 )
-from eama.utils.cli import device_problem
+from eama.utils.cli import device_problem, device_syntax_problem
 from eama.utils.plugins import PluginError, load_plugins, require_imported
 
 
@@ -176,8 +175,8 @@ class Config:
                 errs.append(f"arena_revision={self.arena_revision!r}: {err}")
         if machine:
             errs += self._device_errors()
-        elif not re.fullmatch(r"cpu|cuda(:\d+)?", str(self.device)):
-            errs.append(f"device={self.device!r} unknown; expected cpu, cuda or cuda:N")
+        elif (problem := device_syntax_problem(self.device)) is not None:
+            errs.append(problem)
         return errs
 
 

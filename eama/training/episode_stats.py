@@ -11,6 +11,7 @@ from tensordict import TensorDictBase
 
 from eama.envs.settings import TEAMS
 from eama.envs.specs import reward_terms
+from eama.evaluation.probes import StageOneProbe, no_game_steps
 
 RECENT = 200  # episodes in the logged win/draw/loss window (checkpointed as counters["recent_outcomes"])
 
@@ -36,9 +37,8 @@ class EpisodeStats:
         self._len = torch.zeros(num_envs, dtype=torch.long)
         # episode step (1-based) of each team's first elimination in the running episode; 0: none yet
         self._first_out = {t: torch.zeros(num_envs, dtype=torch.long) for t in self.team_sizes}
-        from eama.evaluation.probes import StageOneProbe  # stage-1 reward of every team, for the study figures
-
-        self._probe = StageOneProbe(self.team_sizes, num_envs, profile=self.profile)
+        self._probe = StageOneProbe(  # stage-1 reward of every team, for the study figures
+            self.team_sizes, num_envs, profile=self.profile)
 
     def _follow(self, device: torch.device) -> None:
         """Keep the per-world accumulators where the batches are (a learner on a GPU)."""
@@ -67,10 +67,7 @@ class EpisodeStats:
         self._follow(nxt["done"].device)
         done = nxt["done"].reshape(B, T)
         outcome = nxt["outcome"].reshape(B, T)
-        # world-steps cut short by a physics reset (zero rewards, no game result); an episode end
-        # without an outcome is one too
-        reset = nxt.get("physics_reset", torch.zeros(B, T, dtype=torch.bool)).reshape(B, T).bool()
-        reset = reset | (done.bool() & (outcome == 0))
+        reset = no_game_steps(data)  # a physics reset, or an episode end without an outcome: no game result
         m = {"collection/physics_resets": float(reset.sum()), **self._step_rewards(data, reset)}
         finished = collections.defaultdict(list)
         for s in range(T):
@@ -87,7 +84,7 @@ class EpisodeStats:
             m["collection/ants_win_rate"] = sum(o == 1 for o in self.recent) / n
             m["collection/bugs_win_rate"] = sum(o == 2 for o in self.recent) / n
             m["collection/draw_rate"] = sum(o == 3 for o in self.recent) / n
-        m.update(self._probe(data))  # collection/<team>/probe/stage1_* (eama/evaluation/probes.py)
+        m.update(self._probe(data, reset))  # collection/<team>/probe/stage1_* (eama/evaluation/probes.py)
         return m
 
     @staticmethod

@@ -117,16 +117,23 @@ def require(prog: str, args: dict, minimum: dict[str, int] | None = None, choice
                              f"of {list(allowed)}")
 
 
-def device_problem(device: str) -> str | None:
-    """What is wrong with `device` on this machine (cpu, or a CUDA device this torch sees), or None."""
+def device_syntax_problem(device: str) -> str | None:
+    """What is wrong with how `device` is spelled (cpu, cuda or cuda:N), or None; no machine is asked."""
     import re
 
+    if not re.fullmatch(r"cpu|cuda(:\d+)?", str(device)):
+        return f"device={device!r} unknown; expected cpu, cuda or cuda:N"
+    return None
+
+
+def device_problem(device: str) -> str | None:
+    """What is wrong with `device` on this machine (cpu, or a CUDA device this torch sees), or None."""
     import torch
 
     if device == "cpu":
         return None
-    if not re.fullmatch(r"cuda(:\d+)?", str(device)):
-        return f"device={device!r} unknown; expected cpu, cuda or cuda:N"
+    if (problem := device_syntax_problem(device)) is not None:
+        return problem
     index = int(device.split(":")[1]) if ":" in device else 0
     if not torch.cuda.is_available() or index >= torch.cuda.device_count():
         return (f"device={device!r}: torch {torch.__version__} sees {torch.cuda.device_count()} CUDA device(s); "

@@ -10,8 +10,16 @@ import numpy as np
 import pytest
 import torch
 
-from eama.storage.checkpoint import FORMAT, CheckpointError, load_checkpoint, read_file, rng_state, save_checkpoint, set_rng_state
-from eama.studies.export import checkpoint_epoch
+from eama.storage.checkpoint import (
+    FORMAT,
+    CheckpointError,
+    checkpoint_epoch,
+    load_checkpoint,
+    read_file,
+    rng_state,
+    save_checkpoint,
+    set_rng_state,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "experiments/laptop-2a1b/mat-authors-s0/checkpoints/last.pt"
@@ -48,6 +56,18 @@ def test_a_planted_payload_is_refused_before_it_runs(tmp_path, call, named):
             load(path)
         assert "\n" not in str(err.value) and str(path) in str(err.value)
         assert not marker.exists()
+
+
+def test_checkpoint_epoch_reads_the_counters_and_names_a_file_without_them(tmp_path):
+    """The epoch without reading the weights (mmap): the same number a whole load gives, for the committed
+    (older-format) checkpoint and a fresh one; a weights-only file is named, not a KeyError."""
+    assert checkpoint_epoch(COMMITTED) == int(load_checkpoint(COMMITTED)["counters"]["epoch"])
+    path = save_checkpoint(_minimal(counters={"epoch": 7}, w=torch.arange(6.0)), tmp_path / "run.pt")
+    assert checkpoint_epoch(path) == 7
+    weights = save_checkpoint(_minimal(w=torch.ones(2)), tmp_path / "weights.pt")
+    with pytest.raises(CheckpointError, match=r"weights.pt' has no counters.epoch: it holds weights") as err:
+        checkpoint_epoch(weights)
+    assert "\n" not in str(err.value)
 
 
 def test_a_file_that_is_not_a_checkpoint_is_named(tmp_path):

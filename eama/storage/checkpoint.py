@@ -72,12 +72,13 @@ def _unpickler_reason(detail: str) -> str:
     return lines[0] if lines else type(detail).__name__
 
 
-def read_file(path: str | os.PathLike) -> Any:
+def read_file(path: str | os.PathLike, mmap: bool = False) -> Any:
     """A .pt file's content, read without running any code it carries (module docstring);
-    CheckpointError naming the file when it cannot be read or holds anything but data."""
+    CheckpointError naming the file when it cannot be read or holds anything but data. `mmap`: tensors
+    are mapped, not read, until used (a look at the counters costs the pickle, not the weights)."""
     try:
         with torch.serialization.safe_globals(LEGACY_GLOBALS):
-            return torch.load(path, map_location="cpu", weights_only=True)
+            return torch.load(path, map_location="cpu", weights_only=True, mmap=mmap)
     except pickle.UnpicklingError as err:
         reason = _unpickler_reason(str(err))
         blocked = re.search(r"unsupported GLOBAL (\S+) whose module \S+ is blocked", str(err))
@@ -94,6 +95,17 @@ def read_file(path: str | os.PathLike) -> Any:
     except Exception as err:  # noqa: BLE001 - anything a torn or foreign file makes the reader raise
         raise CheckpointError(f"checkpoint {str(path)!r} is corrupt or not a torch file: "
                               f"{str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__}") from None
+
+
+def checkpoint_epoch(path: str | os.PathLike) -> int:
+    """The epoch a checkpoint was saved at, its weights left on disk; CheckpointError naming the file
+    when it cannot be read or has no counters (e.g. an export's weights-only file)."""
+    content = read_file(path, mmap=True)
+    try:
+        return int(content["counters"]["epoch"])
+    except (KeyError, TypeError, ValueError):
+        raise CheckpointError(f"checkpoint {str(path)!r} has no counters.epoch: it holds weights, not a training "
+                              "run's state") from None
 
 
 def run_label(path: str | Path) -> str:

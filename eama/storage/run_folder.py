@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from eama.schema.config import Config, ConfigError, from_dict
-from eama.storage.checkpoint import CheckpointError, load_checkpoint
+from eama.storage.checkpoint import CheckpointError, checkpoint_epoch, load_checkpoint
 from eama.storage.locks import RunDirError, WriterLock
 from eama.utils.atomic import write_atomic
 from eama.utils.cli import json_safe
@@ -62,8 +62,8 @@ def load_resumable(path: str) -> dict:
     last = p.parent / "last.pt"
     if last.exists() and last.resolve() != p:
         try:
-            ahead = load_checkpoint(last)["counters"]["epoch"]
-        except (CheckpointError, KeyError, TypeError) as err:  # unreadable: it holds nothing to protect
+            ahead = checkpoint_epoch(last)
+        except CheckpointError as err:  # unreadable: it holds nothing to protect
             ahead = -1
             print(f"eama: {str(last)!r} is unreadable ({err}); resuming from {str(p)!r} as asked (the run's next "
                   "checkpoint replaces it)", file=sys.stderr)
@@ -157,8 +157,8 @@ def check_not_overtaken(resume_ckpt: dict) -> None:
         if not f.is_file():
             continue
         try:
-            now = load_checkpoint(f)["counters"]["epoch"]
-        except (CheckpointError, KeyError, TypeError):  # unreadable: load_resumable said so already
+            now = checkpoint_epoch(f)
+        except CheckpointError:  # unreadable: load_resumable said so already
             continue
         if now > have:
             raise CheckpointError(f"resume: {str(f)!r} reached epoch {now} while this process was starting from "

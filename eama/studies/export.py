@@ -29,7 +29,7 @@ from pathlib import Path
 
 import torch
 
-from eama.storage.checkpoint import read_file
+from eama.storage.checkpoint import checkpoint_epoch, read_file
 from eama.storage.metrics_log import COMPACT, read_metrics, write_compact
 from eama.studies.folders import is_finished
 from eama.studies.portable import portable_json, relative_to_folder, run_bases
@@ -83,10 +83,6 @@ def export_resume_state(src: Path, dest: Path, run: Path) -> None:
     """The whole checkpoint of an unfinished run (optimiser states, counters, RNG: what resuming needs),
     only its recorded paths made relative (portable_checkpoint)."""
     _save(portable_checkpoint(read_file(src), run, dest.parent.parent), dest)
-
-
-def checkpoint_epoch(path: Path) -> int:
-    return int(read_file(path)["counters"]["epoch"])
 
 
 def copy_run_files(run: Path, target: Path, compact: bool = False) -> None:

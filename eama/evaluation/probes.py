@@ -68,7 +68,7 @@ class StageOneProbe:
         self.ret = {t: torch.zeros(num_envs, team_sizes[t], dtype=torch.float64) for t in TEAMS}
         self.prev_end: dict[str, torch.Tensor | None] = {t: None for t in TEAMS}  # [B, n, 2]: the last episode's end
 
-    def _reward(self, xy: torch.Tensor, prev_xy: torch.Tensor) -> torch.Tensor:
+    def reward(self, xy: torch.Tensor, prev_xy: torch.Tensor) -> torch.Tensor:
         """The stage-1 reward of moving from `prev_xy` to `xy` ([..., 2] -> [...]), the env's own terms."""
         from eama.envs.rewards import TERMS
 
@@ -79,7 +79,7 @@ class StageOneProbe:
         """[B, T, n] stage-1 reward of every agent-step (0 where the env would pay nothing)."""
         no_game = no_game_steps(data) if no_game is None else no_game
         idx = self.xy_index[team]
-        r = self._reward(data["next", team, "observation"][..., idx].double(), data[team, "observation"][..., idx].double())
+        r = self.reward(data["next", team, "observation"][..., idx].double(), data[team, "observation"][..., idx].double())
         return torch.where(self._live(data, team, no_game), r, torch.zeros_like(r))
 
     def _live(self, data: TensorDictBase, team: str, no_game: torch.Tensor) -> torch.Tensor:
@@ -114,7 +114,7 @@ class StageOneProbe:
                     game = d & ~no_game[:, s]
                     end = data["next", team, "observation"][:, s][..., idx].double()  # frozen where an agent left
                     finished += self.ret[team][game].mean(-1).tolist()
-                    public += self._reward(end[game], self.prev_end[team][game]).mean(-1).tolist()
+                    public += self.reward(end[game], self.prev_end[team][game]).mean(-1).tolist()
                     self.ret[team][d] = 0.0
                     self.prev_end[team][d] = end[d]
             if finished:

@@ -2,10 +2,13 @@
 (docs/environment.md, row 28):
 
 - eama's: the reward stops at an agent's elimination, so an episode sums to
-  10 (|p_spawn|^2 - |p_end|^2) per ant (p_end: where it left the ring, or stood at the end);
+  10 (|p_spawn|^2 - |p_end|^2) per ant (p_end: where it left the ring, or stood at the end), in the
+  authors' squared term; the env's summed rewards give it;
 - the public code's as rl_games logs it: the dense reward is paid to every agent every step, the
   eliminated included, and a world is reset one step late, the first step of the next episode paying
-  10 (|p_end,previous|^2 - |p_spawn|^2); the episode sum telescopes to 10 (|p_end,previous|^2 - |p_end|^2).
+  10 (|p_end,previous|^2 - |p_spawn|^2); the episode sum telescopes to 10 (|p_end,previous|^2 - |p_end|^2):
+  the stage-1 reward of one move from the previous episode's end to this one's, which the training
+  probe's StageOneProbe.reward gives in the env's own terms (either profile).
 
 eama parks an eliminated body, so it earns nothing after its elimination in either accounting here;
 in the public arena it stays and may drift (not modelled: a second-order term).
@@ -18,6 +21,7 @@ import sys
 import torch
 
 from eama.envs import make_env
+from eama.evaluation.probes import StageOneProbe
 from eama.utils.cli import parse_overrides
 
 DEFAULTS = {"scenario": "2a1b", "num_envs": 32, "steps": 2500, "seed": 7}
@@ -29,6 +33,7 @@ def returns(scenario: str, num_envs: int, steps: int, seed: int) -> dict[str, li
     there the two agree, the previous episode's end being this one's spawn). An episode cut short by a
     physics reset, or ended without an outcome, is no game and is left out (as the training probe does)."""
     env = make_env(scenario, num_envs=num_envs, seed=seed, ants_reward="stage1")
+    probe = StageOneProbe(env.team_sizes, num_envs, profile=env.cfg.profile)
     td = env.reset()
     g = torch.Generator().manual_seed(seed)
     ret = torch.zeros(num_envs, env.team_sizes["ants"], dtype=torch.float64)
@@ -45,7 +50,7 @@ def returns(scenario: str, num_envs: int, steps: int, seed: int) -> dict[str, li
             end = n["ants", "observation"][i, :, :2].double()  # own position, frozen at elimination
             if not bool(n["physics_reset"].reshape(-1)[i]) and int(n["outcome"].reshape(-1)[i]) != 0:
                 out["eama"].append(float(ret[i].mean()))
-                out["public"].append(float((10 * (prev_end[i].pow(2).sum(-1) - end.pow(2).sum(-1))).mean()))
+                out["public"].append(float(probe.reward(end, prev_end[i]).mean()))
                 out["first"].append(bool(first[i]))
             prev_end[i], ret[i], first[i] = end, 0.0, False
         td = nxt

@@ -184,7 +184,8 @@ def test_sweep_configs_compose(sweep, hydra_compose):
 def test_model_kwargs_belong_to_the_teams_architecture():
     from eama.schema.config import TeamConfig
 
-    assert set(TeamConfig(arch="mat").model_kwargs()) == {"d_model", "n_heads", "n_blocks", "d_ff", "std_init"}
+    assert set(TeamConfig(arch="mat").model_kwargs()) == {"d_model", "n_heads", "n_blocks", "d_ff", "std_init",
+                                                            "obs_norm"}
     assert "shared_trunk" in TeamConfig(arch="mlp").model_kwargs()
     with pytest.raises(ConfigError, match="arch='gru' has no options block"):
         TeamConfig(arch="gru").model_kwargs()

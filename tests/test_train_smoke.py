@@ -250,6 +250,7 @@ def test_synthetic_mat_checkpoint_as_init_from(tmp_path):
     assert "std_init" not in ck["teams"]["ants"]["model_kwargs"]
     exp = Experiment.from_overrides(["experiment=smoke", f"run_dir={tmp_path / 'run'}", *SMALL, "arch=mat",
                                      "teams.ants.mat.d_ff=16", "teams.ants.mat.std_init=0.3",
+                                     "teams.ants.mat.obs_norm=true",  # the synthetic MAT's (the default profile's: false)
                                      f"teams.ants.init_from={path}"])
     entry = ck["teams"]["ants"]
     for k, v in exp.policies["ants"].model.state_dict().items():

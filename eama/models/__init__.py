@@ -45,6 +45,16 @@ def build_model(arch: str, model_kwargs: Mapping[str, Any]) -> nn.Module:
     return model_class(arch)(**dict(model_kwargs))
 
 
+def full_model_kwargs(arch: str, model_kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """`model_kwargs` with the constructor's keyword defaults for what it leaves out: what a model stored
+    before an option existed was built with (its kwargs lack the key), so it compares equal to today's."""
+    import inspect
+
+    defaults = {name: p.default for name, p in inspect.signature(model_class(arch)).parameters.items()
+                if p.default is not inspect.Parameter.empty}
+    return {**defaults, **dict(model_kwargs)}
+
+
 @dataclass
 class TeamPolicy:
     """A team's model and its TorchRL views (actor with get_dist, critic)."""

@@ -37,13 +37,14 @@ GAIN_GELU = math.sqrt(2.0)
 
 @dataclass
 class MatOptions:
-    """Options of arch "mat" (teams.<team>.mat.*); these defaults are the only ones (docs/training.md)."""
+    """Options of arch "mat" (teams.<team>.mat.*); profile=authors sets obs_norm (conf/profile/authors.yaml)."""
 
     d_model: int = 64  # embedding width (paper: 64)
     n_heads: int = 1  # attention heads (paper: 1)
     n_blocks: int = 1  # encoder and decoder blocks (paper: 1)
     d_ff: int = 64  # feed-forward width: d_model, as the reference MAT (1x-wide MLP); 4x cheaper than 256
     std_init: float = 1.0  # initial raw log-std (std = sigmoid(log_std) * 0.5, about 0.37)
+    obs_norm: bool = True  # standardise observations before the encoder; the public MAT feeds them raw (profile=authors: false)
 
     def validate(self, prefix: str) -> list[str]:
         errs = []
@@ -192,10 +193,10 @@ class MATEncoder(nn.Module):
     """observations [*B, n, obs_dim] -> (encoding [*B, n, d_model], value [*B, n, 1]); `encode` also
     returns block 0's logits, q and k (attribution) and takes a replacement for those logits."""
 
-    def __init__(self, obs_dim: int, n_agents: int, d_model: int, n_heads: int, n_blocks: int, d_ff: int) -> None:
+    def __init__(self, obs_dim: int, n_agents: int, d_model: int, n_heads: int, n_blocks: int, d_ff: int, obs_norm: bool) -> None:
         super().__init__()
         self.obs_dim, self.n_agents, self.d_model = obs_dim, n_agents, d_model
-        self.obs_norm = RunningNorm(obs_dim)
+        self.obs_norm = RunningNorm(obs_dim, active=obs_norm)  # inactive: kept (checkpoints' layout), not applied
         self.embed = nn.Sequential(nn.LayerNorm(obs_dim), _init_linear(nn.Linear(obs_dim, d_model), GAIN_GELU), nn.GELU())
         self.ln = nn.LayerNorm(d_model)
         self.blocks = nn.ModuleList(EncoderBlock(d_model, n_heads, d_ff) for _ in range(n_blocks))
@@ -312,6 +313,7 @@ class MultiAgentTransformer(nn.Module):
         d_model: hidden size (the paper: 64). n_heads: attention heads (paper: 1).
         n_blocks: blocks in the encoder and in the decoder (paper: 1).
         d_ff: MLP hidden size; None: d_model (the reference MAT uses a 1x-wide MLP).
+        obs_norm: standardise observations before the encoder (False: raw, as the public MAT).
     Option defaults come from `MatOptions`.
         std_init: initial value of the raw `log_std` parameter; the std is
             sigmoid(log_std) * 0.5, so 1.0 gives std ~0.366 (the reference's init) and std < 0.5 always.
@@ -324,7 +326,8 @@ class MultiAgentTransformer(nn.Module):
     """
 
     def __init__(self, obs_dim: int, act_dim: int, n_agents: int, d_model: int = _D.d_model, n_heads: int = _D.n_heads,
-                 n_blocks: int = _D.n_blocks, d_ff: int | None = None, std_init: float = _D.std_init) -> None:
+                 n_blocks: int = _D.n_blocks, d_ff: int | None = None, std_init: float = _D.std_init,
+                 obs_norm: bool = _D.obs_norm) -> None:
         super().__init__()
         for name, v in (("obs_dim", obs_dim), ("act_dim", act_dim), ("n_agents", n_agents),
                         ("d_model", d_model), ("n_heads", n_heads), ("n_blocks", n_blocks)):
@@ -335,7 +338,7 @@ class MultiAgentTransformer(nn.Module):
         self.d_model, self.n_heads, self.n_blocks, self.d_ff = d_model, n_heads, n_blocks, d_ff
         self.d_k = d_model // n_heads
         self.action_scale = ActionScale(act_dim, std_init)  # no random draw: the initialisation stays the same
-        self.encoder = MATEncoder(obs_dim, n_agents, d_model, n_heads, n_blocks, d_ff)
+        self.encoder = MATEncoder(obs_dim, n_agents, d_model, n_heads, n_blocks, d_ff, bool(obs_norm))
         self.decoder = MATDecoder(act_dim, n_agents, d_model, n_heads, n_blocks, d_ff)
         self.register_state_dict_post_hook(_to_stored)
         self.register_load_state_dict_pre_hook(_from_stored)
@@ -345,7 +348,7 @@ class MultiAgentTransformer(nn.Module):
         """Constructor kwargs (the checkpoint's `model_kwargs`). std_init is irrelevant once
         log_std is loaded from a state dict."""
         return dict(obs_dim=self.obs_dim, act_dim=self.act_dim, n_agents=self.n_agents, d_model=self.d_model,
-                    n_heads=self.n_heads, n_blocks=self.n_blocks, d_ff=self.d_ff)
+                    n_heads=self.n_heads, n_blocks=self.n_blocks, d_ff=self.d_ff, obs_norm=self.obs_norm.active)
 
     @property
     def obs_norm(self) -> RunningNorm:

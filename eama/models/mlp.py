@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import List, Sequence
+from typing import List, Optional, Sequence
 
 import torch
 from torch import nn
@@ -29,13 +29,14 @@ ACTIVATIONS = {"elu": nn.ELU, "tanh": nn.Tanh, "relu": nn.ReLU, "gelu": nn.GELU}
 @dataclass
 class MlpOptions:
     """Options of arch "mlp" (teams.<team>.mlp.*); these defaults are the only ones (profile=authors
-    overrides hidden, shared_trunk and std_init: conf/profile/authors.yaml)."""
+    overrides hidden, shared_trunk, std_init and obs_clip: conf/profile/authors.yaml)."""
 
     hidden: List[int] = field(default_factory=lambda: [128, 128])  # hidden widths of actor and critic (74k parameters in 3a2b)
     centralised_critic: bool = False  # true: the critic sees all teammates' observations
     std_init: float = 0.5  # initial action std (state-independent)
     activation: str = "elu"  # elu | tanh | relu | gelu
     shared_trunk: bool = False  # true: actor and critic heads on one trunk (the authors' network)
+    obs_clip: Optional[float] = None  # clamp standardised observations to +-obs_clip (rl_games': 5, profile=authors); null: no clamp
 
     def validate(self, prefix: str) -> list[str]:
         errs = []
@@ -47,6 +48,8 @@ class MlpOptions:
             errs.append(f"{prefix}.std_init must be > 0, got {self.std_init}")
         if self.shared_trunk and self.centralised_critic:
             errs.append(f"{prefix}: shared_trunk and centralised_critic exclude each other")
+        if self.obs_clip is not None and not (math.isfinite(self.obs_clip) and self.obs_clip > 0):
+            errs.append(f"{prefix}.obs_clip must be a number > 0 or null (no clamp), got {self.obs_clip}")
         return errs
 
 
@@ -88,6 +91,7 @@ class MLPTeamPolicy(nn.Module):
         std_init: initial action std (state-independent, learned as log-std).
         activation: one of elu/tanh/relu/gelu.
         shared_trunk: actor and critic share the hidden layers (linear heads on one trunk).
+        obs_clip: the observation normaliser's clamp (None: none).
     Option defaults come from `MlpOptions`.
     """
 
@@ -101,6 +105,7 @@ class MLPTeamPolicy(nn.Module):
         std_init: float = _D.std_init,
         activation: str = _D.activation,
         shared_trunk: bool = _D.shared_trunk,
+        obs_clip: float | None = _D.obs_clip,
     ) -> None:
         super().__init__()
         if activation not in ACTIVATIONS:
@@ -114,7 +119,7 @@ class MLPTeamPolicy(nn.Module):
             raise ValueError("MLPTeamPolicy: shared_trunk and centralised_critic exclude each other "
                              "(the critic would need another input than the actor)")
         hidden = [int(h) for h in hidden]
-        self.obs_norm = RunningNorm(self.obs_dim)
+        self.obs_norm = RunningNorm(self.obs_dim, clip=obs_clip)
         if self.shared_trunk:
             self.trunk = nn.Sequential(*_layers(self.obs_dim, hidden, activation))
             self.actor = _head(hidden[-1], self.act_dim, out_gain=0.01)

@@ -5,6 +5,8 @@ attribution differentiate from raw, semantically indexed observations.
 """
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import nn
 
@@ -14,11 +16,17 @@ class RunningNorm(nn.Module):
 
     `update(x)` is called explicitly by the training loop on collected data (never in
     `forward`), so evaluation and attribution see a fixed affine map.
+    `clip`: the standardised value is clamped to [-clip, clip] (rl_games' normaliser: 5), so a feature
+    that never varied in training cannot map its first firing to ~1/sqrt(eps). `active=False`: the
+    statistics are kept but observations pass through raw (the public MAT builds its normaliser and
+    never applies it).
     """
 
-    def __init__(self, dim: int, eps: float = 1e-5) -> None:
+    def __init__(self, dim: int, eps: float = 1e-5, clip: float | None = None, active: bool = True) -> None:
         super().__init__()
-        self.eps = eps
+        if clip is not None and not (math.isfinite(clip) and clip > 0):
+            raise ValueError(f"RunningNorm: clip must be a finite number > 0 or None, got {clip!r}")
+        self.eps, self.clip, self.active = eps, clip, bool(active)
         self.register_buffer("mean", torch.zeros(dim))
         self.register_buffer("var", torch.ones(dim))
         self.register_buffer("count", torch.zeros((), dtype=torch.float64))
@@ -50,4 +58,7 @@ class RunningNorm(nn.Module):
         return dropped
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return (x - self.mean) / torch.sqrt(self.var + self.eps)
+        if not self.active:
+            return x
+        y = (x - self.mean) / torch.sqrt(self.var + self.eps)
+        return y if self.clip is None else y.clamp(-self.clip, self.clip)

@@ -309,11 +309,14 @@ def load_team_weights(pol, entry: dict, team: str, source: str | None = None) ->
     """Load a checkpoint team entry's weights into the TeamPolicy `pol`; CheckpointError if the models differ.
 
     Constructor kwargs in INIT_ONLY_KWARGS (std_init: the initial log-std, overwritten by the
-    loaded weights) are not compared; checkpoints written by mat_checkpoint() omit them.
+    loaded weights) are not compared; checkpoints written by mat_checkpoint() omit them. A kwarg a
+    checkpoint lacks (stored before the option existed) compares as the constructor's default.
     """
+    from eama.models import full_model_kwargs
+
     where = f" ({source})" if source else ""
-    ck_kw = {k: v for k, v in dict(entry["model_kwargs"]).items() if k not in INIT_ONLY_KWARGS}
-    cfg_kw = {k: v for k, v in dict(pol.model_kwargs).items() if k not in INIT_ONLY_KWARGS}
+    ck_kw, cfg_kw = ({k: v for k, v in full_model_kwargs(arch, kw).items() if k not in INIT_ONLY_KWARGS}
+                     for arch, kw in ((entry["arch"], entry["model_kwargs"]), (pol.arch, pol.model_kwargs)))
     if ck_kw != cfg_kw:
         diff = {k: (ck_kw.get(k), cfg_kw.get(k)) for k in set(ck_kw) | set(cfg_kw) if ck_kw.get(k) != cfg_kw.get(k)}
         raise CheckpointError(f"team {team!r}{where}: checkpoint model differs from this config's "

@@ -28,3 +28,30 @@ def test_every_run_of_a_revision_2_campaign_ran_in_the_fixed_arena(campaign):
         if cfg.get("arena_revision") != profile.revision or profile.revision < 2:
             wrong.append(f"{run.relative_to(ROOT)}: {cfg['profile']} revision {cfg.get('arena_revision')}")
     assert not wrong, wrong
+
+
+def _differences(a, b, path="") -> list[str]:
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [d for k in sorted(set(a) | set(b), key=str) for d in _differences(a.get(k), b.get(k), f"{path}.{k}")]
+    return [] if a == b else [path.lstrip(".")]
+
+
+def test_the_compat_preset_gives_a_new_run_the_revision_2_campaigns_settings():
+    """`+compat=campaign_r2` with a run's campaign command composes exactly the configuration that run
+    stored (but for its folder), for every committed revision-2 3a2b run; without it, only the keys
+    whose defaults changed since differ (so the sweep would refuse to pool them)."""
+    from eama.schema.compose import compose_config
+    from eama.schema.config import from_dict
+
+    runs = sorted((ROOT / "experiments/laptop-r2/runs/3a2b").glob("*-s[0-9]"))
+    assert len(runs) >= 16
+    changed = {"algo.truncation_bootstrap", *(f"teams.{t}.{a}" for t in ("ants", "bugs") for a in ("mat.obs_norm", "mlp.obs_clip"))}
+    for run in runs:
+        stored = from_dict(json.loads((run / "config.json").read_text())).to_dict()
+        matchup, seed = run.name.rsplit("-s", 1)
+        command = [f"+study={stored['study']['name']}", f"+matchup={matchup}", "scenario=3a2b", "experiment=laptop", f"seed={seed}",
+                   "logger=csv", "train.update_threads=1", "logger.progress_bar=false", "logger.print_every=25",
+                   "study.root=studies/laptop-r2"]
+        now = compose_config([*command, "+compat=campaign_r2"]).to_dict()
+        assert set(_differences(stored, now)) <= {"run_dir", "resume"}, run.name
+        assert set(_differences(stored, compose_config(command).to_dict())) - {"run_dir", "resume"} == changed

@@ -64,6 +64,9 @@ def test_checkpoint_epoch_reads_the_counters_and_names_a_file_without_them(tmp_p
     assert checkpoint_epoch(COMMITTED) == int(load_checkpoint(COMMITTED)["counters"]["epoch"])
     path = save_checkpoint(_minimal(counters={"epoch": 7}, w=torch.arange(6.0)), tmp_path / "run.pt")
     assert checkpoint_epoch(path) == 7
+    legacy = tmp_path / "legacy.pt"  # torch's pre-1.6 format, which cannot be mapped: read whole
+    torch.save(_minimal(counters={"epoch": 5}), legacy, _use_new_zipfile_serialization=False)
+    assert checkpoint_epoch(legacy) == 5
     weights = save_checkpoint(_minimal(w=torch.ones(2)), tmp_path / "weights.pt")
     with pytest.raises(CheckpointError, match=r"weights.pt' has no counters.epoch: it holds weights") as err:
         checkpoint_epoch(weights)

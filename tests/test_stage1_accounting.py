@@ -1,7 +1,8 @@
 """experiments/scripts/stage1_accounting.py (docs/environment.md, row 28): eama's stage-1 episode
 return is the telescoped sum 10 (|p_spawn|^2 - |p_end|^2) of the positions alone, because its reward
 stops at an agent's elimination and its observed position freezes there; so in each world's first
-episode (the previous end being the spawn) it equals the public accounting computed from positions."""
+episode (the previous end being the spawn) it equals the public accounting computed from positions.
+The paper profile's stage-1 term is a difference of positions too, and telescopes alike."""
 import importlib.util
 from pathlib import Path
 
@@ -10,11 +11,12 @@ import pytest
 SCRIPT = Path(__file__).resolve().parents[1] / "experiments" / "scripts" / "stage1_accounting.py"
 
 
-def test_first_episodes_agree_in_both_accountings_and_later_ones_differ():
+@pytest.mark.parametrize("profile", ["authors", "paper"])
+def test_first_episodes_agree_in_both_accountings_and_later_ones_differ(profile):
     spec = importlib.util.spec_from_file_location("stage1_accounting", SCRIPT)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    r = mod.returns("2a1b", num_envs=4, steps=700, seed=0)
+    r = mod.returns("2a1b", num_envs=4, steps=700, seed=0, profile=profile)
     firsts = [(e, p) for e, p, f in zip(r["eama"], r["public"], r["first"]) if f]
     later = [(e, p) for e, p, f in zip(r["eama"], r["public"], r["first"]) if not f]
     assert len(firsts) >= 3 and later  # episodes of random actions last some hundred steps

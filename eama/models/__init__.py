@@ -83,5 +83,5 @@ def make_team_policy(arch: str, team: str, env_or_specs: Any, **kwargs) -> TeamP
     return TeamPolicy(arch, team, model, model_kwargs, *team_modules(model, team))
 
 
-__all__ = ["ARCHS", "TeamPolicy", "build_model", "get_model", "make_team_policy", "model_class", "model_spec",
+__all__ = ["ARCHS", "TeamPolicy", "build_model", "full_model_kwargs", "get_model", "make_team_policy", "model_class", "model_spec",
            "register_model", "registered_models", "team_dims"]

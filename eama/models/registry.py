@@ -16,8 +16,9 @@ eama.crossplay and eama.storage.checkpoint call; tests/test_policy.py checks it 
   dataclass; a keyword default of the constructor, if it has one, equals that field's default.
   ``cls(**model_kwargs)`` rebuilds the model from a checkpoint's ``model_kwargs`` (the three
   dims plus the options), so every constructor argument must be a plain value (JSON-like).
-- ``obs_norm``: an ``eama.models.normalization.RunningNorm(obs_dim)`` applied to the raw
-  observations inside the model; the learner calls ``obs_norm.update(obs)`` on collected data.
+- ``obs_norm``: an ``eama.models.normalization.RunningNorm(obs_dim)`` inside the model, applied to the raw
+  observations unless built inactive (a MAT with ``obs_norm=False``); the learner calls ``obs_norm.update(obs)``
+  on collected data.
 - ``act(obs, deterministic=False) -> (action [*B, n, act_dim], log_prob [*B, n], value [*B, n, 1])``
   for observations ``[*B, n, obs_dim]``; ``deterministic=True`` returns the means.
 - ``dist(obs, actions) -> (distribution with batch shape [*B, n] and event [act_dim], value [*B, n, 1])``:

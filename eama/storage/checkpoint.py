@@ -23,6 +23,7 @@ import os
 import pickle
 import random
 import re
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -99,8 +100,9 @@ def read_file(path: str | os.PathLike, mmap: bool = False) -> Any:
 
 def checkpoint_epoch(path: str | os.PathLike) -> int:
     """The epoch a checkpoint was saved at, its weights left on disk; CheckpointError naming the file
-    when it cannot be read or has no counters (e.g. an export's weights-only file)."""
-    content = read_file(path, mmap=True)
+    when it cannot be read or has no counters (e.g. an export's weights-only file). Only torch's zip
+    format can be mapped; an older file is read whole."""
+    content = read_file(path, mmap=zipfile.is_zipfile(path))
     try:
         return int(content["counters"]["epoch"])
     except (KeyError, TypeError, ValueError):

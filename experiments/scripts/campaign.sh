@@ -14,7 +14,9 @@
 #     experiments/scripts/campaign.sh 0 env=gear_bound study.root=studies/laptop-gear_bound
 # PYTHON=... picks the interpreter (default .venv/bin/python). The budget arm (4x the frames, the two
 # matchups of arch_robustness) is
-#     EXPERIMENT=laptop4x STUDIES=arch_robustness experiments/scripts/campaign.sh 0 study.root=studies/laptop-r2-4x
+#     EXPERIMENT=laptop4x STUDIES=arch_robustness experiments/scripts/campaign.sh 0 study.root=studies/laptop-r2-4x +compat=campaign_r2
+# (+compat=campaign_r2: the revision-2 1x runs' settings where today's defaults differ; experiments/laptop-r2-4x ran
+# from a worktree at af4a056 with algo.truncation_bootstrap=after, the same settings there).
 # When runs finish: python -m eama.results root=studies/laptop dest=experiments/laptop-r1 (in the main checkout); before
 # the machine goes, stop the chains with `pkill -TERM -f "eama.train -m"` (each run ends its epoch with
 # last.pt written, exits 143 and this script stops: set -e; chains started from a commit before the

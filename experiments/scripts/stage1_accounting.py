@@ -13,7 +13,7 @@
 eama parks an eliminated body, so it earns nothing after its elimination in either accounting here;
 in the public arena it stays and may drift (not modelled: a second-order term).
 
-    python experiments/scripts/stage1_accounting.py scenario=2a1b num_envs=32 steps=2500 seed=7
+    python experiments/scripts/stage1_accounting.py scenario=2a1b num_envs=32 steps=2500 seed=7 profile=authors
 """
 import statistics
 import sys
@@ -24,15 +24,15 @@ from eama.envs import make_env
 from eama.evaluation.probes import StageOneProbe
 from eama.utils.cli import parse_overrides
 
-DEFAULTS = {"scenario": "2a1b", "num_envs": 32, "steps": 2500, "seed": 7}
+DEFAULTS = {"scenario": "2a1b", "num_envs": 32, "steps": 2500, "seed": 7, "profile": "authors"}
 
 
-def returns(scenario: str, num_envs: int, steps: int, seed: int) -> dict[str, list[float]]:
+def returns(scenario: str, num_envs: int, steps: int, seed: int, profile: str = "authors") -> dict[str, list[float]]:
     """Per finished episode, the ants' mean stage-1 return in eama's accounting ("eama", the env's summed
     rewards), in the public one ("public", from positions) and whether it was its world's first ("first":
     there the two agree, the previous episode's end being this one's spawn). An episode cut short by a
     physics reset, or ended without an outcome, is no game and is left out (as the training probe does)."""
-    env = make_env(scenario, num_envs=num_envs, seed=seed, ants_reward="stage1")
+    env = make_env(scenario, num_envs=num_envs, seed=seed, profile=profile, ants_reward="stage1")
     probe = StageOneProbe(env.team_sizes, num_envs, profile=env.cfg.profile)
     td = env.reset()
     g = torch.Generator().manual_seed(seed)
@@ -61,13 +61,14 @@ def returns(scenario: str, num_envs: int, steps: int, seed: int) -> dict[str, li
 
 def main(argv: list[str]) -> None:
     args = parse_overrides(argv, DEFAULTS, prog="stage1_accounting", doc=__doc__.split("\n\n")[0])
-    r = returns(args["scenario"], args["num_envs"], args["steps"], args["seed"])
+    r = returns(args["scenario"], args["num_envs"], args["steps"], args["seed"], args["profile"])
     later = [v for v, f in zip(r["public"], r["first"]) if not f]
 
     def show(xs):
         return f"mean {statistics.mean(xs):+.1f}, sd {statistics.pstdev(xs):.1f}, n {len(xs)}"
 
-    print(f"{args['scenario']}, random actions, {args['num_envs']} worlds x {args['steps']} steps, seed {args['seed']}")
+    print(f"{args['scenario']} ({args['profile']} profile), random actions, {args['num_envs']} worlds x {args['steps']} steps, "
+          f"seed {args['seed']}")
     print(f"ants' stage-1 return per ant and episode, eama's accounting:   {show(r['eama'])}")
     print(f"                                          public accounting:   {show(r['public'])}")
     print(f"                     public, each world's first episode out:   {show(later)}")

@@ -373,3 +373,36 @@ def test_logged_entropy_and_clip_fraction_are_over_live_agent_steps():
     out = (lw > math.log(1.2)) | (lw < math.log(0.8))  # outside the ratio's clip [0.8, 1.2]
     assert 0 < float(out[live].float().mean()) < 1
     assert clean["clip_fraction"] == pytest.approx(float(out[live].float().mean()), abs=1e-6)
+
+
+def test_the_value_normaliser_clamps_standardised_targets_and_values_as_rl_games():
+    """algo.value_norm_clip (rl_games' RunningMeanStd: 5): targets and old values are clamped to +-5 in
+    standardised units, critic outputs before de-standardising; null leaves both alone."""
+    pol = _policy("mlp")
+    clamped, free = (TeamPPO(pol, AlgoConfig(minibatch_size=B * T, value_norm_clip=c)) for c in (5.0, None))
+    for tr in (clamped, free):  # return statistics mean 1, var 4 (std ~2), set by hand
+        tr.value_norm.mean.fill_(1.0)
+        tr.value_norm.var.fill_(4.0)
+    returns = torch.tensor([31.0, -29.0, 5.0])  # (r - 1) / 2: 15, -15, 2
+    torch.testing.assert_close(clamped._norm(returns), torch.tensor([5.0, -5.0, 2.0]), atol=1e-4, rtol=0)
+    torch.testing.assert_close(free._norm(returns), torch.tensor([15.0, -15.0, 2.0]), atol=1e-4, rtol=0)
+    values = torch.tensor([7.0, -1.0])  # 7 clamps to 5: 5 * 2 + 1 = 11; -1: -2 + 1 = -1
+    torch.testing.assert_close(clamped._denorm(values), torch.tensor([11.0, -1.0]), atol=1e-4, rtol=0)
+    torch.testing.assert_close(free._denorm(values), torch.tensor([15.0, -1.0]), atol=1e-4, rtol=0)
+    data = _batch(pol)
+    data["next", "ants", "reward"][0, 0, 0] = 1e4  # one return far beyond 5 standard deviations
+    clamped.compute_advantages(data)
+    target = data["ants", "value_target"]
+    assert float(target.max()) == pytest.approx(5.0) and float(target.min()) >= -5.0
+
+
+def test_a_stored_config_without_the_clamp_reads_back_unclamped_and_a_bad_one_is_named():
+    from eama.schema.compose import compose_config
+    from eama.schema.config import ConfigError, from_dict
+
+    stored = compose_config([]).to_dict()
+    assert stored["algo"]["value_norm_clip"] == 5.0
+    del stored["algo"]["value_norm_clip"]
+    assert from_dict(stored).algo.value_norm_clip is None
+    with pytest.raises(ConfigError, match=r"algo.value_norm_clip must be a number > 0 or null \(no clamp\), got 0.0"):
+        compose_config(["algo.value_norm_clip=0"]).validate()

@@ -11,7 +11,8 @@ Choices the paper leaves open (docs/training.md):
   (rollout values for t, one critic pass for t+1): no vmap over the transformer.
 - Value normalisation: the critic predicts standardised returns; GAE de-normalises, the running
   return statistics are updated with this batch's live targets, then targets and old values are
-  expressed in the updated units (so the clipped value loss compares like with like).
+  expressed in the updated units (so the clipped value loss compares like with like), clamped to
+  +-algo.value_norm_clip both ways as rl_games' normaliser (the authors') does.
 - Advantages are standardised over the whole batch's live agent-steps (as the reference MAT does).
 - Critic coefficient in rl_games' convention (the paper's public code): loss = policy + 0.5 * c *
   (v - R)^2, so ClipPPOLoss (c * (v - R)^2) gets 0.5 * algo.critic_coeff.
@@ -156,14 +157,19 @@ class TeamPPO:
 
     # -- advantages ----------------------------------------------------------------------------
     def _denorm(self, v: torch.Tensor) -> torch.Tensor:
+        """A critic output (standardised units) in return units; clamped first, as rl_games' denorm is."""
         if not self.algo.value_norm:
             return v
-        return v * _std(self.value_norm) + self.value_norm.mean
+        c = self.algo.value_norm_clip
+        return (v if c is None else v.clamp(-c, c)) * _std(self.value_norm) + self.value_norm.mean
 
     def _norm(self, v: torch.Tensor) -> torch.Tensor:
+        """Returns (or old values) in standardised units, clamped to +-value_norm_clip (rl_games' RunningMeanStd)."""
         if not self.algo.value_norm:
             return v
-        return (v - self.value_norm.mean) / _std(self.value_norm)
+        y = (v - self.value_norm.mean) / _std(self.value_norm)
+        c = self.algo.value_norm_clip
+        return y if c is None else y.clamp(-c, c)
 
     @torch.no_grad()
     def compute_advantages(self, data: TensorDictBase) -> int:

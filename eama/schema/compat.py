@@ -12,6 +12,7 @@ from typing import Any
 LEGACY_PROFILE = "paper"  # checkpoints from before arena profiles were trained in the paper's arena
 LEGACY_REVISION = 1  # configs stored before profiles had revisions ran in each profile's first
 LEGACY_TRUNCATION_BOOTSTRAP = "after"  # configs stored before algo.truncation_bootstrap bootstrapped V(s_t+1)
+LEGACY_VALUE_NORM_CLIP = None  # configs stored before algo.value_norm_clip did not clamp standardised values
 
 
 def flat_env_overrides(env: dict) -> dict:
@@ -51,6 +52,7 @@ def upgrade_config_dict(d: dict, stored: bool = False) -> dict:
     - stored only: no `profile` (before arena profiles existed) -> LEGACY_PROFILE
     - stored only: no `arena_revision` (before profiles had revisions) -> 1, the profile's first
     - stored only: no `algo.truncation_bootstrap` (before 2026-12-24) -> "after", what those runs did
+    - stored only: no `algo.value_norm_clip` (before 2026-12-24) -> null (no clamp), what those runs did
     """
     d = dict(d)
     if stored and "profile" not in d:
@@ -58,8 +60,9 @@ def upgrade_config_dict(d: dict, stored: bool = False) -> dict:
     if stored and "arena_revision" not in d and "scenario" in d:
         d["arena_revision"] = LEGACY_REVISION
     algo = d.get("algo")
-    if stored and isinstance(algo, dict) and "truncation_bootstrap" not in algo:
-        d["algo"] = {**algo, "truncation_bootstrap": LEGACY_TRUNCATION_BOOTSTRAP}
+    if stored and isinstance(algo, dict):
+        legacy = {"truncation_bootstrap": LEGACY_TRUNCATION_BOOTSTRAP, "value_norm_clip": LEGACY_VALUE_NORM_CLIP}
+        d["algo"] = {**{k: v for k, v in legacy.items() if k not in algo}, **algo}
     scenario = d.get("scenario")
     if isinstance(scenario, dict) and "env" in scenario:
         scenario = dict(scenario)

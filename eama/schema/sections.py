@@ -125,6 +125,7 @@ class AlgoConfig:
     lr_max: float = default('algo.lr_max')
     normalize_advantage: bool = default('algo.normalize_advantage')
     value_norm: bool = default('algo.value_norm')
+    value_norm_clip: Optional[float] = default('algo.value_norm_clip')  # clamp of standardised values and targets
     clip_value: bool = default('algo.clip_value')
     loss_critic_type: str = default('algo.loss_critic_type')
     truncation_bootstrap: str = default('algo.truncation_bootstrap')  # before: gamma V(s_t), after: gamma V(s_t+1)
@@ -151,6 +152,8 @@ class AlgoConfig:
                 errs.append(f"algo.{k} must be >= 0 and finite, got {getattr(self, k)}")
         if not math.isfinite(self.reward_scale):
             errs.append(f"algo.reward_scale must be a finite number > 0, got {self.reward_scale}")
+        if self.value_norm_clip is not None and not (math.isfinite(self.value_norm_clip) and self.value_norm_clip > 0):
+            errs.append(f"algo.value_norm_clip must be a number > 0 or null (no clamp), got {self.value_norm_clip}")
         errs += self._schedule_errors(team_lrs)
         if self.truncation_bootstrap not in ("before", "after"):
             errs.append(f"algo.truncation_bootstrap={self.truncation_bootstrap!r} unknown; expected 'before' "

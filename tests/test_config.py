@@ -1,5 +1,6 @@
 """Hydra groups + dataclass schema: every documented override composes; bad keys/values fail clearly."""
 import re
+from pathlib import Path
 
 import pytest
 from hydra.errors import ConfigCompositionException, MissingConfigException
@@ -273,3 +274,17 @@ def test_bad_sections_and_model_options_are_one_line_errors(override, message):
     with pytest.raises(ConfigError) as err:
         compose_config([override])
     assert str(err.value) == message
+
+
+def test_another_checkouts_configuration_is_refused(tmp_path):
+    """A checkout keeps conf/ beside eama/ and a wheel ships eama/conf; a conf/ anywhere else belongs to
+    another checkout (a second worktree run with the first one's editable install) and is named."""
+    from eama.schema.defaults import CONF_DIR, conf_dir_problem
+
+    here = tmp_path / "wt" / "eama"
+    assert conf_dir_problem(here, tmp_path / "wt" / "conf") is None  # a checkout
+    assert conf_dir_problem(here, here / "conf") is None  # a wheel
+    problem = conf_dir_problem(here, tmp_path / "main" / "conf")
+    assert problem.startswith(f"eama at {tmp_path / 'wt'} would read its configuration from {tmp_path / 'main' / 'conf'}, "
+                              "another checkout's") and "make install there" in problem and "\n" not in problem
+    assert conf_dir_problem(Path(__file__).resolve().parents[1] / "eama", CONF_DIR) is None  # this one's

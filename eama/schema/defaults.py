@@ -6,15 +6,31 @@ of eama.schema take every default from here, so `Config()` built in Python is th
 from __future__ import annotations
 
 import copy
-import importlib.resources
+import importlib.util
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 from omegaconf import OmegaConf
 
+
+def conf_dir_problem(package_dir: Path, conf_dir: Path) -> str | None:
+    """Why `conf_dir` is not the configuration of the eama at `package_dir` (None when it is): a wheel
+    ships it as eama/conf, a checkout keeps it as conf/ beside eama/. An interpreter whose editable
+    install is of another checkout (a second git worktree run with the first one's venv) would pair
+    this code with that checkout's defaults, silently."""
+    package_dir, conf_dir = package_dir.resolve(), conf_dir.resolve()
+    if conf_dir in (package_dir / "conf", package_dir.parent / "conf"):
+        return None
+    return (f"eama at {package_dir.parent} would read its configuration from {conf_dir}, another checkout's "
+            "(this interpreter's editable install is of that one); install this checkout into its own "
+            "environment (make install there) or run from the other")
+
+
 # The top-level conf/ folder, shipped as the package eama.conf
-CONF_DIR = Path(str(importlib.resources.files("eama.conf")))
+CONF_DIR = Path(importlib.util.find_spec("eama.conf").submodule_search_locations[0])
+if (_problem := conf_dir_problem(Path(__file__).resolve().parents[1], CONF_DIR)) is not None:
+    raise SystemExit(f"eama: {_problem}")  # before any default is read from the wrong place
 PRESETS = ("profile", "experiment")  # groups that override defaults on purpose: not defaults themselves
 
 

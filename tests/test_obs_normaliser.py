@@ -37,6 +37,11 @@ def test_the_clamp_bounds_a_first_firing_and_leaves_the_rest_alone():
     raw = _constant_feature_norm(active=False)
     torch.testing.assert_close(raw(x), x)  # statistics kept, not applied
     assert raw.mean.tolist() == [0.0, 1.0]
+    # the inverse map: the unclamped z back to the data, a z past the bound clamped first (by hand: 5 * 1 + 1)
+    free_norm = _constant_feature_norm()
+    torch.testing.assert_close(free_norm.destandardize(free_norm.standardize(x)), x)
+    back = _constant_feature_norm(clip=5.0).destandardize(torch.tensor([[0.0, 9.0]]))
+    assert back[0, 1].item() == pytest.approx(5.0 * math.sqrt(1 + 1e-5) + 1.0) and back[0, 0].item() == 0.0
     with pytest.raises(ValueError, match=r"clip must be a finite number > 0 or None, got 0"):
         RunningNorm(2, clip=0)
 

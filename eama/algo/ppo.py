@@ -61,10 +61,6 @@ def masked_kl(log_weight: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     return masked_mean(torch.expm1(log_weight) - log_weight, mask)
 
 
-def _std(norm: RunningNorm) -> torch.Tensor:
-    return torch.sqrt(norm.var + norm.eps)
-
-
 @register_learner("ppo")
 class TeamPPO:
     """ClipPPOLoss, optimiser, value normaliser and adaptive lr of one team (the team-learner
@@ -110,7 +106,7 @@ class TeamPPO:
         )
         self.loss.loss_mask_key = k["mask"]
         self.device = next(policy.model.parameters()).device  # the model's: statistics live beside it
-        self.value_norm = RunningNorm(1).to(self.device)
+        self.value_norm = RunningNorm(1, clip=self.algo.value_norm_clip).to(self.device)
         self.optimizer = self._make_optimizer()
         self._dropped = 0  # return targets left out of the statistics by the last prepare
 
@@ -123,7 +119,7 @@ class TeamPPO:
         """Fresh Adam state, learning rate and return statistics (curriculum stage switch)."""
         self.lr = self.base_lr
         self.optimizer = self._make_optimizer()
-        self.value_norm = RunningNorm(1).to(self.device)
+        self.value_norm = RunningNorm(1, clip=self.algo.value_norm_clip).to(self.device)
 
     def state_dict(self) -> dict:
         return {"optimizer_state": self.optimizer.state_dict(), "value_norm_state": self.value_norm.state_dict(),
@@ -158,18 +154,11 @@ class TeamPPO:
     # -- advantages ----------------------------------------------------------------------------
     def _denorm(self, v: torch.Tensor) -> torch.Tensor:
         """A critic output (standardised units) in return units; clamped first, as rl_games' denorm is."""
-        if not self.algo.value_norm:
-            return v
-        c = self.algo.value_norm_clip
-        return (v if c is None else v.clamp(-c, c)) * _std(self.value_norm) + self.value_norm.mean
+        return self.value_norm.destandardize(v) if self.algo.value_norm else v
 
     def _norm(self, v: torch.Tensor) -> torch.Tensor:
         """Returns (or old values) in standardised units, clamped to +-value_norm_clip (rl_games' RunningMeanStd)."""
-        if not self.algo.value_norm:
-            return v
-        y = (v - self.value_norm.mean) / _std(self.value_norm)
-        c = self.algo.value_norm_clip
-        return y if c is None else y.clamp(-c, c)
+        return self.value_norm(v) if self.algo.value_norm else v
 
     @torch.no_grad()
     def compute_advantages(self, data: TensorDictBase) -> int:

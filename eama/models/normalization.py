@@ -57,8 +57,16 @@ class RunningNorm(nn.Module):
         self.count.copy_(total)
         return dropped
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if not self.active:
-            return x
-        y = (x - self.mean) / torch.sqrt(self.var + self.eps)
+    def standardize(self, x: torch.Tensor) -> torch.Tensor:
+        """(x - mean) / sqrt(var + eps), neither clamped nor skipped when inactive (what `forward` starts from)."""
+        return (x - self.mean) / torch.sqrt(self.var + self.eps)
+
+    def _clamp(self, y: torch.Tensor) -> torch.Tensor:
         return y if self.clip is None else y.clamp(-self.clip, self.clip)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self._clamp(self.standardize(x)) if self.active else x
+
+    def destandardize(self, y: torch.Tensor) -> torch.Tensor:
+        """The inverse map, standardised units -> data units, `y` clamped first (as rl_games' denorm)."""
+        return self._clamp(y) * torch.sqrt(self.var + self.eps) + self.mean

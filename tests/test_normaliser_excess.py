@@ -33,7 +33,9 @@ def test_the_recorder_standardises_live_agents_only():
 
 
 def test_a_committed_run_is_measured_in_its_training_arena():
-    r = _module().excess(str(RUN), episodes=2, num_envs=2, seed=0, bound=5.0)
+    mod = _module()
+    r = mod.excess(str(RUN), episodes=2, num_envs=2, seed=0, bound=5.0)
+    assert mod.excess(str(RUN), episodes=2, num_envs=2, seed=0, bound=5.0) == r  # the seed fixes the episodes
     for team in ("ants", "bugs"):
         v = r[team]
         assert v["agent_steps"] > 0 and 0 <= v["values_over"] <= v["steps_over"] <= 1

@@ -15,7 +15,8 @@ from tensordict.nn import TensorDictSequential
 
 from eama.envs import make_env
 from eama.envs.episodes import play
-from eama.evaluation.play import load_team_actor, resolve_arena
+from eama.evaluation.play import resolve_arena
+from eama.models.policy import team_modules
 from eama.storage.checkpoint import load_checkpoint, team_model
 from eama.utils.cli import parse_overrides
 
@@ -33,16 +34,17 @@ class Recorder(torch.nn.Module):
         for t, norm in self.norms.items():
             alive = td[t, "info", "alive"][..., 0].bool()
             x = td[t, "observation"][alive]
-            self.z[t].append(((x - norm.mean) / torch.sqrt(norm.var + norm.eps)).abs())
+            self.z[t].append(norm.standardize(x).abs())
         return td
 
 
 def excess(run: str, episodes: int, num_envs: int, seed: int, bound: float) -> dict[str, dict]:
+    torch.manual_seed(seed)  # the arena's spawns draw from torch's generator (as eama.evaluate seeds it)
     ck = load_checkpoint(run)
     overrides, _ = resolve_arena({"ants": ck, "bugs": ck})
-    norms = {t: team_model(ck, t)[0].obs_norm for t in ("ants", "bugs")}
-    rec = Recorder(norms)
-    policy = TensorDictSequential(rec, *(load_team_actor(ck, t)[0] for t in ("ants", "bugs")))
+    models = {t: team_model(ck, t)[0].eval() for t in ("ants", "bugs")}  # each built once: its actor reads it
+    rec = Recorder({t: m.obs_norm for t, m in models.items()})
+    policy = TensorDictSequential(rec, *(team_modules(m, t)[0] for t, m in models.items()))
     env = make_env(ck["scenario"], num_envs=num_envs, seed=seed, **overrides)
     try:
         with torch.no_grad():

@@ -10,6 +10,10 @@ comma := ,
 TEST_STAMP := $(VENV)/.installed-$(subst $(comma),-,$(TEST_EXTRAS))-stamp
 # BenchMARL, installed alone (docs/outside-trainers.md)
 BENCHMARL := $(VENV)/.benchmarl-stamp
+# pytest workers (pytest-xdist): most tests are single-threaded (imports, subprocesses, small models), so
+# two workers use both cores of the 2-core CI machine; --dist loadfile keeps a file's module fixtures on
+# one worker (built once). TEST_WORKERS=0 runs in one process.
+TEST_WORKERS ?= 2
 
 export MUJOCO_GL ?= egl
 # Two simulation threads own the cores; torch's OpenMP spin-wait would fight them.
@@ -37,7 +41,7 @@ train: $(STAMP)
 
 test: $(TEST_STAMP) $(BENCHMARL)  # the suite also runs the BenchMARL path (docs/outside-trainers.md)
 	$(VENV)/bin/ruff check eama tests experiments
-	$(PY) -m pytest -q $(ARGS)
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile $(ARGS)
 
 bench: $(STAMP)
 	$(PY) -m eama.bench env scenario=3a2b num_envs=1024

@@ -24,6 +24,13 @@ def default_handlers():
         signal.signal(s, h)
 
 
+def _foreground_sigint() -> None:
+    """preexec_fn of a run started as from a terminal: SIGINT at its default. A test runner's worker
+    (pytest-xdist) ignores SIGINT, as a shell's background job does, and a child inherits that; eama
+    then leaves Ctrl-C ignored, as whoever started it asked."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _epochs_logged(run) -> int:
     """The last epoch a run folder's metrics.csv has (0 before the first, or while it cannot be read)."""
     from eama.storage.metrics_log import read_metrics
@@ -106,7 +113,8 @@ def test_a_signal_to_the_whole_job_stops_a_run_with_collector_workers_cleanly(tm
     p = subprocess.Popen([sys.executable, "-m", "eama.train", "experiment=smoke", "scenario=2a1b", "arch=mlp",
                           "collector.num_workers=2", "train.epochs=40", "eval.episodes=0", f"run_dir={run}",
                           "teams.ants.mlp.hidden=[16]", "teams.bugs.mlp.hidden=[16]"],
-                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                         preexec_fn=_foreground_sigint)
 
 
     try:

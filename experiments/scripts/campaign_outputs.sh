@@ -13,7 +13,8 @@
 #    mode=case (rendered) of seed 0, into ROOT/attribution/<run>/<mode> (a run whose output exists is skipped);
 # 3. python -m eama.results root=ROOT dest=DEST weights=$WEIGHTS (the attribution outputs go with it);
 # 4. python -m eama.report paths=DEST out=DEST/report REPORT_OPTIONS (baseline=..., trend=...).
-# Environment: PYTHON (default .venv/bin/python), SCENARIO (3a2b), EPISODES (32 per pairing),
+# Environment: PYTHON (default .venv/bin/python), SCENARIO (3a2b), EPISODES (32 per pairing), MAX_WORLDS
+# (256 worlds per cross-play batch: 32 pairings, a few minutes on 2 cores; a batch is what a stop loses),
 # WEIGHTS (mat-cur_vs_mat-cur-s0: the run whose weights stay in the tree), AGGREGATE and CASE (extra
 # attribute options of each mode, e.g. AGGREGATE="episodes=4 keep_every=50" CASE="max_steps=100" for a
 # quick look).
@@ -24,11 +25,12 @@ shift 2
 PY=${PYTHON:-.venv/bin/python}
 SCENARIO=${SCENARIO:-3a2b}
 EPISODES=${EPISODES:-32}
+MAX_WORLDS=${MAX_WORLDS:-256}
 WEIGHTS=${WEIGHTS:-mat-cur_vs_mat-cur-s0}
 read -r -a AGGREGATE_OPTIONS <<< "${AGGREGATE:-}"
 read -r -a CASE_OPTIONS <<< "${CASE:-}"
 export MUJOCO_GL=${MUJOCO_GL:-egl} OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
-"$PY" -m eama.crossplay paths="$ROOT" scenario="$SCENARIO" episodes="$EPISODES" out="$DEST/crossplay_$SCENARIO"
+"$PY" -m eama.crossplay paths="$ROOT" scenario="$SCENARIO" episodes="$EPISODES" max_worlds="$MAX_WORLDS" out="$DEST/crossplay_$SCENARIO"
 for run in "$ROOT"/runs/"$SCENARIO"/mat-cur_vs_mat-cur-s*; do
   [ -f "$run/summary.json" ] || continue  # finished runs only
   name=$(basename "$run")

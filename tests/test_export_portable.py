@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from eama.schema.config import Config
+from eama.storage.metrics_log import read_metrics
 from eama.studies.portable import absolute_paths, is_absolute_path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -164,7 +165,8 @@ def test_an_export_names_only_files_it_holds_and_no_machines_folder(root, tmp_pa
     assert ck["run_dir"] == ck["config"]["run_dir"] == "." and all("optimizer_state" not in e for e in ck["teams"].values())
     whole = torch.load(dest / out["in_flight"][0] / "checkpoints" / "last.pt", weights_only=True)
     assert whole["run_dir"] == "." and all("optimizer_state" in e for e in whole["teams"].values())  # resume state
-    assert (dest / out["in_flight"][0] / "metrics.csv").read_bytes() == (root / out["in_flight"][0] / "metrics.csv").read_bytes()
+    flight = dest / out["in_flight"][0]  # its metrics compact: the same values as logged
+    assert not (flight / "metrics.csv").exists() and read_metrics(flight) == read_metrics(root / out["in_flight"][0])
     # the attribution: its folder ".", the checkpoint the exported weights, relative to it; the arrays' values
     # as they were, stored as float32 (and said)
     att = dest / out["attribution"][0]

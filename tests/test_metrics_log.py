@@ -119,6 +119,28 @@ def test_a_metrics_file_that_wide_would_not_read_back_alike_stays_long(tmp_path)
     assert read_metrics(out) == read_metrics(raw) and read_metrics(out)["a"] == [(1, 1.5), (2, 2.5), (2, 2.75)]
 
 
+@pytest.mark.parametrize("wide", [True, False])
+def test_a_resume_turns_a_compact_file_back_into_the_csv_it_appends_to(tmp_path, wide):
+    """A run exported in flight holds metrics.csv.gz; before its resume truncates and appends, restore_long
+    writes the long rows back, each value's text as logged (the line written by hand), and removes the .gz."""
+    from eama.storage.metrics_log import COMPACT, restore_long, write_compact
+
+    rows = ROWS + ([] if wide else [[2, 128, "stage1", "a", "2.75"]])  # twice in one epoch: stored long
+    raw, run = tmp_path / "raw", tmp_path / "run"
+    raw.mkdir()
+    run.mkdir()
+    _write(raw / "metrics.csv", rows)
+    assert write_compact(raw / "metrics.csv", run / COMPACT) is wide
+    assert restore_long(run) and not (run / COMPACT).exists()
+    assert read_metrics(run) == read_metrics(raw)
+    with open(run / "metrics.csv", newline="") as f:
+        back = list(csv.reader(f))
+    assert back[0] == HEADER and back[2] == ["1", "64", "stage1", "b", "0.25"]
+    assert not restore_long(run)  # metrics.csv there: nothing to do, nothing overwritten
+    truncate_metrics(run / "metrics.csv", 1)  # what the resume does next
+    assert read_metrics(run) == {"a": [(1, 1.5)], "b": [(1, 0.25)]}
+
+
 def test_a_damaged_row_of_a_compact_file_is_named_by_its_own_line(tmp_path):
     """In the wide metrics.csv.gz one line holds every metric of an epoch: the error names that line of
     the file (line 3 here, counted by hand), not the position among the long rows it expands to."""

@@ -607,15 +607,17 @@ def test_runs_in_flight_are_exported_whole_and_resume_from_the_export(campaign, 
     stale_epoch = ahead["counters"]["epoch"]
     ahead["counters"]["epoch"] = stale_epoch + 10
     torch.save(ahead, results / rel / "checkpoints" / "last.pt")
-    (results / rel / "metrics.csv").write_text("held\n")
+    (results / rel / "metrics.csv.gz").write_bytes(b"held")
     again = export(root, results, unfinished=True)
     assert again["behind"] == [rel] and again["in_flight"] == []
     assert torch.load(results / rel / "checkpoints" / "last.pt", weights_only=False)["counters"]["epoch"] == stale_epoch + 10
-    assert (results / rel / "metrics.csv").read_text() == "held\n"
+    assert (results / rel / "metrics.csv.gz").read_bytes() == b"held"
     ahead["counters"]["epoch"] = stale_epoch  # as it was: the same epoch is exported over
     torch.save(ahead, results / rel / "checkpoints" / "last.pt")
     assert export(root, results, unfinished=True)["in_flight"] == [rel]
-    assert (results / rel / "metrics.csv").read_bytes() == (run / "metrics.csv").read_bytes()
+    # its metrics compact, as a finished run's: the same values, each as logged
+    assert not (results / rel / "metrics.csv").exists() and read_metrics(results / rel) == read_metrics(run)
+    logged = read_metrics(run)
     # another machine: the export copied into a fresh pool; the same study command resumes the run
     elsewhere = tmp_path / "elsewhere"
     shutil.copytree(results / "runs", elsewhere / "runs")
@@ -627,6 +629,10 @@ def test_runs_in_flight_are_exported_whole_and_resume_from_the_export(campaign, 
     assert (elsewhere / rel / "summary.json").is_file() and summary["counters"]["epoch"] == 4
     assert Path(summary["run_dir"]).resolve() == (elsewhere / rel).resolve()  # written where it lies, not at "."
     assert [e for e, _ in read_metrics(elsewhere / rel)["train/ants/loss_objective"]] == [1, 2, 3, 4]
+    # the resume turned the compact file back into the metrics.csv it appended to, its rows kept
+    assert (elsewhere / rel / "metrics.csv").is_file() and not (elsewhere / rel / "metrics.csv.gz").exists()
+    resumed = read_metrics(elsewhere / rel)
+    assert all(resumed[k][:len(v)] == v for k, v in logged.items() if not k.startswith("time/")), "rows lost"
     # exported once finished: results now (its resume state removed, and said), an unfinished run never overwrites it
     again = export(elsewhere, results, unfinished=True)
     assert rel in again["exported"] and again["in_flight"] == [] and again["weights_removed"] == [rel]

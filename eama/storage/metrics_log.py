@@ -126,6 +126,20 @@ def _rows(csv_path: Path) -> tuple[list[list[str]], bool, list[int]]:
     return rows, torn, list(range(1, len(rows) + 1))
 
 
+def restore_long(run_dir: str | os.PathLike) -> bool:
+    """An exported unfinished run's metrics.csv.gz back as the metrics.csv a training appends to (long,
+    each value's text as logged) and the .gz removed (one format per run), before a resume; nothing
+    when metrics.csv is there or the .gz is not. True when it restored."""
+    raw, compact = Path(run_dir) / "metrics.csv", Path(run_dir) / COMPACT
+    if raw.is_file() or not compact.is_file():
+        return False
+    rows, _, _ = _rows(compact)
+    with atomic_file(raw, "w", newline="") as f:
+        csv.writer(f).writerows(rows)
+    compact.unlink()
+    return True
+
+
 def truncate_metrics(csv_path: Path, epoch: int, pending_eval: str | None = None) -> None:
     """Drop the rows a killed run logged after its last checkpoint (epochs > `epoch`), the rows of
     a phase-end evaluation it had not finished (`pending_eval`: that phase's eval/* rows at
@@ -181,5 +195,5 @@ def metric_phases(run_dir: str | os.PathLike) -> list[str]:
     return list(dict.fromkeys(row["phase"] for row in csv.DictReader(text.splitlines())))  # either layout: a phase column
 
 
-__all__ = ["COMPACT", "HEADER", "MetricsLog", "metric_phases", "metrics_path", "parse_row", "read_metrics",
+__all__ = ["COMPACT", "HEADER", "MetricsLog", "metric_phases", "metrics_path", "parse_row", "read_metrics", "restore_long",
            "truncate_metrics", "write_compact"]

@@ -86,9 +86,9 @@ def export_resume_state(src: Path, dest: Path, run: Path) -> None:
 
 
 def copy_run_files(run: Path, target: Path, compact: bool = False) -> None:
-    """The run's files; with `compact` (a finished run) metrics.csv goes as metrics.csv.gz (an unfinished
-    one keeps its metrics.csv: resuming appends to it) and figures as palette PNGs. The JSON files last,
-    their paths made relative to `target` once what they name is there."""
+    """The run's files; with `compact` metrics.csv goes as metrics.csv.gz (a resume turns it back into the
+    metrics.csv it appends to: eama.storage.metrics_log.restore_long) and figures as palette PNGs. The JSON
+    files last, their paths made relative to `target` once what they name is there."""
     target.mkdir(parents=True, exist_ok=True)
     if (run / "metrics.csv").is_file():
         if compact:
@@ -192,7 +192,8 @@ def _export_finished(run: Path, target: Path, rel: str, keep: bool, out: dict[st
 
 
 def _export_unfinished(run: Path, target: Path, rel: str, out: dict[str, list[str]]) -> None:
-    """An unfinished run with a checkpoint, whole, unless `target` holds its results or a later checkpoint."""
+    """An unfinished run with a checkpoint, whole (its metrics compact), unless `target` holds its results or a
+    later checkpoint."""
     ckpt = run / CHECKPOINT
     if not ckpt.is_file() or (target / "summary.json").is_file():
         return
@@ -207,7 +208,7 @@ def _export_unfinished(run: Path, target: Path, rel: str, out: dict[str, list[st
         return
     ck = portable_checkpoint(read_file(ckpt), run, target)  # read first: the metrics copied after it
     # cannot end short of its epoch (the resume drops rows past the checkpoint, it cannot restore missing ones)
-    copy_run_files(run, target)
+    copy_run_files(run, target, compact=True)
     _save(ck, there)
     out["in_flight"].append(rel)
 

@@ -209,6 +209,18 @@ def test_a_campaign_in_flight_lists_its_runs_and_no_claims(tmp_path):
     assert saved["files"] == {"report": "report.md", "json": "report.json"}
 
 
+def test_a_budget_arm_in_flight_gives_no_trend_and_says_so(campaigns, tmp_path, capsys):
+    from eama.report import main
+
+    one, _, _ = campaigns
+    arm = make_root(tmp_path / "in-flight", 4000, mat=[], mlp=[], mat_s1=[], mlp_s1=[])
+    make_run(arm / "runs" / "3a2b", "mat-cur_vs_mat-cur-s0", 0.5, -1.0, 4000, finished=False)
+    doc = main([f"paths={one}", f"out={tmp_path / 'rep'}", f"trend={arm}"])
+    assert doc["trend"] == [] and "trend_3a2b" not in doc["files"]
+    assert f"eama.report: trend {arm / 'arch_robustness' / '3a2b'} has no finished run yet (1 started); no trend from it" \
+        in capsys.readouterr().err
+
+
 def test_a_baseline_cell_without_a_new_number_says_so():
     """A claim the new campaign has no runs for yet shows the old number, not a change of nan."""
     from eama.analysis.markdown import _baseline_cell

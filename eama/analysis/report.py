@@ -187,7 +187,11 @@ def report(paths: list[str | Path], out: str | Path | None = None, judge_any_bud
         print(f"eama.report: {f} has no finished run yet ({len(err.in_flight)} started); left out", file=sys.stderr)
     studies, others = split_by_budget(studies)
     if trend:
-        others += _load(find_study_folders(trend), False)[0]
+        more, waiting = _load(find_study_folders(trend), False)
+        others += more
+        for f, err in waiting:  # a budget arm in flight: no trend from it yet, and said
+            print(f"eama.report: trend {f} has no finished run yet ({len(err.in_flight)} started); no trend from it",
+                  file=sys.stderr)
     in_flight = [_unfinished_entry(*entry) for _, err in empty for entry in err.in_flight]
     out = Path(out) if out else Path("reports") / Path(paths[0]).resolve().name
     return write_report(studies, out, judge_any_budget, smooth_window, empty=[str(f) for f, _ in empty],

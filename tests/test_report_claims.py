@@ -209,6 +209,31 @@ def test_a_campaign_in_flight_lists_its_runs_and_no_claims(tmp_path):
     assert saved["files"] == {"report": "report.md", "json": "report.json"}
 
 
+def test_stage1_claims_are_read_again_in_the_public_accounting_where_every_run_logged_it(tmp_path):
+    """Runs that log the public code's stage-1 sum get a second row for each stage-1 claim, judged by the same
+    rule on the same window; a claim whose runs lack it (the MLP ants here) gets none."""
+    from eama.report import main
+
+    root = make_root(tmp_path / "r", 1000, mat=[0.6, 0.6, 0.6], mlp=[0.4, 0.4, 0.4],
+                     mat_s1=[-10.0, -12.0, -14.0], mlp_s1=[-30.0, -31.0, -32.0])
+    for s, v in enumerate([2.0, 3.0, 4.0]):  # MAT ants: a constant public sum per run, so its last 10% is v
+        f = root / "runs" / "3a2b" / f"mat-cur_vs_mat-cur-s{s}" / "metrics.csv"
+        rows = [f"{e},{e},stage1,collection/ants/probe/stage1_episode_reward_public,{v}" for e in range(1, 6)]
+        f.write_text(f.read_text() + "\n".join(rows) + "\n")
+    doc = main([f"paths={root}", f"out={tmp_path / 'rep'}"])
+    c = {r["id"]: r for r in doc["claims"]}
+    # 5f ("Transformer ants remain positive", > 0): mean 3, sd 1, so 3 -+ t(2) / sqrt(3), all of it above 0
+    half = T2 / math.sqrt(3)
+    p = c["5f"]["public"]
+    assert (p["value"], p["seeds"], p["ci_verdict"]) == (pytest.approx(3.0), 3, "agree")
+    assert (p["lo"], p["hi"]) == (pytest.approx(3.0 - half), pytest.approx(3.0 + half))
+    assert c["5f"]["ci_verdict"] == "disagree" and c["5h"]["public"] is None and "public" not in c["6d"]
+    md = (tmp_path / "rep" / "report.md").read_text()
+    row = next(ln for ln in md.splitlines() if ln.startswith("| 5f:") and "| 3.00 [" in ln)
+    assert f"| 3.00 [{3.0 - half:.2f}, {3.0 + half:.2f}] | **agree** | 3 | -12.00 [" in row
+    assert not any(ln.startswith("| 5h:") for ln in md.split("public code's accounting (the sum")[1].splitlines())
+
+
 def test_a_budget_arm_in_flight_gives_no_trend_and_says_so(campaigns, tmp_path, capsys):
     from eama.report import main
 

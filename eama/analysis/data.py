@@ -21,6 +21,8 @@ import numpy as np
 from eama.analysis.stats import diff_ci, mean_ci, smooth, t975, t_cdf, welch_df, within  # noqa: F401 (re-exported)
 
 STAGE1 = "collection/ants/probe/stage1_episode_reward"
+# the same episodes in the public code's accounting (docs/environment.md row 28), logged by later runs
+STAGE1_PUBLIC = "collection/ants/probe/stage1_episode_reward_public"
 STAGE1_FALLBACK = "collection/ants/episode_reward"  # equal to the probe while the ants are paid the stage-1 reward
 WIN = "collection/ants_win_rate"
 WINDOW = 0.1  # share of a window's epochs averaged for "first" / "final" values
@@ -52,6 +54,8 @@ class RunData:
     epochs: int
     stage1: tuple[np.ndarray, np.ndarray]  # (epoch, ants stage-1 reward per agent and episode)
     stage2: tuple[np.ndarray, np.ndarray]  # (epoch - stage1_epochs, ants training win rate)
+    # (epoch, the same stage-1 episodes in the public code's accounting): empty for runs that did not log it
+    stage1_public: tuple[np.ndarray, np.ndarray] = (np.zeros(0, dtype=np.int64), np.zeros(0))
     eval_wins: int | None = None
     eval_episodes: int | None = None
     formation: dict[str, float] = field(default_factory=dict)
@@ -64,7 +68,7 @@ class RunData:
 
     def span(self, which: str) -> int:
         """Epochs in the window: stage1 covers epochs 1..stage1_epochs, stage2 the rest (numbered from 1)."""
-        if which == "stage1":
+        if which.startswith("stage1"):
             return self.stage1_epochs
         return self.epochs - self.stage1_epochs if self.epochs > self.stage1_epochs else self.epochs
 
@@ -218,7 +222,8 @@ def load_run(run: Path) -> RunData:
     summary = json.loads((run / "summary.json").read_text())
     counters = summary.get("counters") or {}
     data = RunData(path=run, name=run.name, seed=cfg.seed, config=cfg_d, stage1_epochs=n1, epochs=E, stage1=s1,
-                   stage2=(e2 - n1 if E > n1 else e2, w2), frames=int(counters.get("frames", 0)),
+                   stage2=(e2 - n1 if E > n1 else e2, w2), stage1_public=_series(m, STAGE1_PUBLIC, 1, n1),
+                   frames=int(counters.get("frames", 0)),
                    wall_s=float(counters.get("wall_time_s", 0.0)), code=summary.get("code") or {})
     _set_compute(data, m, sessions)
     _set_evaluation(data, m)

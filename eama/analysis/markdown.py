@@ -149,6 +149,23 @@ def claims_table(doc: dict[str, Any]) -> list[str]:
         lines.append("| " + " | ".join(cells) + " |")
     if not claims:
         lines.append("| (no finished run of this report's studies has a claim in the paper yet) |" + " |" * (len(cols) - 1))
+    return lines + public_table(claims)
+
+
+def public_table(claims: list[dict[str, Any]]) -> list[str]:
+    """The stage-1 claims again in the public code's accounting, for the runs that logged it."""
+    rows = [c for c in claims if c.get("public")]
+    if not rows:
+        return []
+    lines = ["", "Stage-1 claims in the public code's accounting (the sum the authors' logs show, from the end of the "
+             "previous episode to this one's: docs/environment.md, row 28), where every run of the claim logged it "
+             "(`collection/ants/probe/stage1_episode_reward_public`); the same windows and verdict rules:", "",
+             "| claim | paper | public accounting [95% CI] | verdict (whole CI) | seeds | eama's accounting |",
+             "|---|---|---|---|---|---|"]
+    for c in rows:
+        p = c["public"]
+        lines.append(f"| {c['id']}: {c['text']} | {c['paper']} | {fmt(p['value'], p['lo'], p['hi'])} | {_verdict(p)} | "
+                     f"{p['seeds']} | {fmt(c['value'], c['lo'], c['hi'])} |")
     return lines
 
 

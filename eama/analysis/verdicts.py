@@ -10,16 +10,31 @@ from eama.analysis.claims import CLAIMS, budget_note, judge, judge_interval, pap
 from eama.analysis.data import RATE_DIFF_RANGE, RATE_RANGE, RunData, Study, cpu_parts, cpu_text, diff_ci, mean_ci
 
 
-def _run_value(r: RunData, metric: str) -> float:
+def _run_value(r: RunData, metric: str, stage1: str = "stage1") -> float:
+    """The claim's quantity in one run; `stage1`: the stage-1 series it reads (stage1_public: the public
+    code's accounting)."""
     if metric == "stage1_reward":
-        return r.final("stage1")
+        return r.final(stage1)
     if metric == "stage1_rise":
-        return r.final("stage1") - r.first("stage1")
+        return r.final(stage1) - r.first(stage1)
     if metric == "stage1_peak":
-        return r.peak("stage1")
+        return r.peak(stage1)
     if metric == "stage2_win_rate":
         return r.final("stage2")
     raise ValueError(f"unknown claim metric {metric!r}")
+
+
+def _public(c, runs: list[RunData], others: list[RunData] | None) -> dict[str, Any] | None:
+    """A stage-1 claim's number in the public code's accounting (the sum the authors' logs show,
+    docs/environment.md row 28), judged by the same rule: when every run of it logged that sum."""
+    if not all(len(r.stage1_public[1]) for r in runs + (others or [])):
+        return None
+    a = [_run_value(r, c.metric, "stage1_public") for r in runs]
+    if others:
+        m, lo, hi, n = diff_ci(a, [_run_value(r, c.metric, "stage1_public") for r in others])
+    else:
+        m, lo, hi, n = mean_ci(a)
+    return {"value": m, "lo": lo, "hi": hi, "seeds": n, "by_numbers": judge(c, m), "ci_verdict": judge_interval(c, lo, hi)}
 
 
 def evaluate_claims(studies: list[Study], judge_any_budget: bool = False) -> list[dict[str, Any]]:
@@ -54,6 +69,8 @@ def evaluate_claims(studies: list[Study], judge_any_budget: bool = False) -> lis
         verdict = by_numbers if (note is None or judge_any_budget) else "not comparable"
         if c.metric == "stage2_win_rate":  # the deterministic evaluation beside the training-time rate
             row["eval"] = eval_text(subj.runs) + (f" vs {eval_text(oth.runs)}" if oth is not None else "")
+        if c.metric.startswith("stage1"):
+            row["public"] = _public(c, subj.runs, oth.runs if oth is not None else None)
         row["values"] = a  # per seed, for the claims figure (a difference's seeds are not paired: its mean only)
         row["other_values"] = b if c.other else []  # for a difference's change between budgets (trend.py)
         row.update(value=m, lo=lo, hi=hi, seeds=n, verdict=verdict,

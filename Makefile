@@ -12,7 +12,7 @@ TEST_STAMP := $(VENV)/.installed-$(subst $(comma),-,$(TEST_EXTRAS))-stamp
 BENCHMARL := $(VENV)/.benchmarl-stamp
 # pytest workers (pytest-xdist): most tests are single-threaded (imports, subprocesses, small models), so
 # two workers use both cores of the 2-core CI machine; --dist loadfile keeps a file's module fixtures on
-# one worker (built once). TEST_WORKERS=0 runs in one process.
+# one worker (built once; session fixtures are built once per worker). TEST_WORKERS=0 runs in one process.
 TEST_WORKERS ?= 2
 
 export MUJOCO_GL ?= egl

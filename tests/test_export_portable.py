@@ -279,3 +279,21 @@ def test_only_an_absolute_folder_above_a_run_becomes_relative():
     assert _under("/w/root", run) == "../../.." and _under("/w/root/runs", run) == "../.."
     assert _under("/w", run) is None and _under("runs", "runs/3a2b/x") is None and _under("runs/3a2b", "runs/3a2b/x") is None
     assert _under("/w/root/runs/3a2b/x/checkpoints/last.pt", run) == "checkpoints/last.pt"
+
+
+@pytest.mark.parametrize("compact", [True, False])
+def test_a_run_holding_only_compact_metrics_is_exported_with_them(tmp_path, compact):
+    """An export of a run in flight, copied into a pool and exported again before any resume, holds only
+    metrics.csv.gz: it goes as it is (and an older raw file in the target goes), so the resume finds its rows."""
+    from eama.storage.metrics_log import COMPACT, write_compact
+    from eama.studies.export import copy_run_files
+
+    src, run, target = tmp_path / "src", tmp_path / "run", tmp_path / "target"
+    for d in (src, run, target):
+        d.mkdir()
+    (src / "metrics.csv").write_text("epoch,frames,phase,name,value\n1,64,stage1,a,1.5\n2,128,stage1,a,2.5\n")
+    write_compact(src / "metrics.csv", run / COMPACT)
+    (target / "metrics.csv").write_text("epoch,frames,phase,name,value\n1,64,stage1,a,9\n")  # a stale raw copy
+    copy_run_files(run, target, compact=compact)
+    assert (target / COMPACT).read_bytes() == (run / COMPACT).read_bytes() and not (target / "metrics.csv").exists()
+    assert read_metrics(target) == {"a": [(1, 1.5), (2, 2.5)]}

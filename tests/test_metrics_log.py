@@ -141,6 +141,39 @@ def test_a_resume_turns_a_compact_file_back_into_the_csv_it_appends_to(tmp_path,
     assert read_metrics(run) == {"a": [(1, 1.5)], "b": [(1, 0.25)]}
 
 
+def test_a_torn_last_line_is_left_out_of_the_compact_file(tmp_path):
+    """An export of a run in flight may catch its last line half written: the compact file leaves it out, as
+    the readers and the resume do (written in, it would be a damaged row, or a wrong value, in the export)."""
+    from eama.storage.metrics_log import COMPACT, restore_long, write_compact
+
+    raw, out = tmp_path / "raw", tmp_path / "out"
+    raw.mkdir()
+    out.mkdir()
+    _write(raw / "metrics.csv", ROWS, tail="3,192,stage1,a,3.")  # five fields, cut inside the value
+    assert write_compact(raw / "metrics.csv", out / COMPACT)
+    assert read_metrics(out) == read_metrics(raw) == {"a": [(1, 1.5), (2, 2.5)], "b": [(1, 0.25), (2, 0.123)]}
+    assert restore_long(out) and read_metrics(out)["a"] == [(1, 1.5), (2, 2.5)]
+
+
+def test_a_run_folder_with_both_metrics_files_resumes_only_when_they_agree(tmp_path):
+    """A restore cut short leaves both files alike: the .gz goes. An export copied over an older folder of the run
+    leaves two that differ: an error naming both and how far each reaches, and neither is touched."""
+    from eama.storage.metrics_log import COMPACT, restore_long, write_compact
+
+    run = tmp_path / "run"
+    run.mkdir()
+    _write(run / "metrics.csv", ROWS)
+    write_compact(run / "metrics.csv", run / COMPACT)
+    assert not restore_long(run) and not (run / COMPACT).exists() and read_metrics(run)["a"] == [(1, 1.5), (2, 2.5)]
+    write_compact(run / "metrics.csv", run / COMPACT)  # the export, to epoch 2 ...
+    _write(run / "metrics.csv", ROWS[:2])  # ... over an older metrics.csv, to epoch 1
+    before = (run / "metrics.csv").read_bytes(), (run / COMPACT).read_bytes()
+    with pytest.raises(ValueError, match=r"holds both metrics.csv \(to epoch 1\) and metrics.csv.gz \(to epoch 2\) "
+                                         r"with other rows: keep the one this run resumes from"):
+        restore_long(run)
+    assert ((run / "metrics.csv").read_bytes(), (run / COMPACT).read_bytes()) == before
+
+
 def test_a_damaged_row_of_a_compact_file_is_named_by_its_own_line(tmp_path):
     """In the wide metrics.csv.gz one line holds every metric of an epoch: the error names that line of
     the file (line 3 here, counted by hand), not the position among the long rows it expands to."""

@@ -232,6 +232,11 @@ def test_stage1_claims_are_read_again_in_the_public_accounting_where_every_run_l
     row = next(ln for ln in md.splitlines() if ln.startswith("| 5f:") and "| 3.00 [" in ln)
     assert f"| 3.00 [{3.0 - half:.2f}, {3.0 + half:.2f}] | **agree** | 3 | -12.00 [" in row
     assert not any(ln.startswith("| 5h:") for ln in md.split("public code's accounting (the sum")[1].splitlines())
+    # a run that logged it over part of stage 1 only (resumed across the commit that added it): no public number
+    f = root / "runs" / "3a2b" / "mat-cur_vs_mat-cur-s0" / "metrics.csv"
+    f.write_text("\n".join(ln for ln in f.read_text().splitlines() if not ln.startswith(("1,", "2,")) or "public" not in ln) + "\n")
+    doc = main([f"paths={root}", f"out={tmp_path / 'rep2'}"])
+    assert {r["id"]: r for r in doc["claims"]}["5f"]["public"] is None
 
 
 def test_a_budget_arm_in_flight_gives_no_trend_and_says_so(campaigns, tmp_path, capsys):

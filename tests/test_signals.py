@@ -1,4 +1,5 @@
 """eama/utils/signals.py: SIGTERM / SIGUSR1 ask a run to stop once; handlers others installed are left alone."""
+import contextlib
 import os
 import signal
 import subprocess
@@ -24,11 +25,16 @@ def default_handlers():
         signal.signal(s, h)
 
 
-def _foreground_sigint() -> None:
-    """preexec_fn of a run started as from a terminal: SIGINT at its default. A test runner's worker
-    (pytest-xdist) ignores SIGINT, as a shell's background job does, and a child inherits that; eama
-    then leaves Ctrl-C ignored, as whoever started it asked."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
+@contextlib.contextmanager
+def _sigint_as_from_a_terminal():
+    """A run started inside gets SIGINT at its default, as from a terminal: a suite started as a shell's
+    background job (`nohup make test &`) has SIGINT ignored, a child inherits an ignored signal, and eama
+    then rightly leaves Ctrl-C ignored; a handled signal is reset to its default on exec."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _epochs_logged(run) -> int:
@@ -110,13 +116,11 @@ def test_a_signal_to_the_whole_job_stops_a_run_with_collector_workers_cleanly(tm
 
 
     run = tmp_path / "run"
-    p = subprocess.Popen([sys.executable, "-m", "eama.train", "experiment=smoke", "scenario=2a1b", "arch=mlp",
-                          "collector.num_workers=2", "train.epochs=40", "eval.episodes=0", f"run_dir={run}",
-                          "teams.ants.mlp.hidden=[16]", "teams.bugs.mlp.hidden=[16]"],
-                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
-                         preexec_fn=_foreground_sigint)
-
-
+    with _sigint_as_from_a_terminal():
+        p = subprocess.Popen([sys.executable, "-m", "eama.train", "experiment=smoke", "scenario=2a1b", "arch=mlp",
+                              "collector.num_workers=2", "train.epochs=40", "eval.episodes=0", f"run_dir={run}",
+                              "teams.ants.mlp.hidden=[16]", "teams.bugs.mlp.hidden=[16]"],
+                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         assert _wait_for(lambda: _epochs_logged(run) >= 1 or p.poll() is not None, timeout=240), "no epoch logged"
         os.killpg(p.pid, sig)  # the run and its two workers
@@ -138,13 +142,12 @@ def test_a_second_ctrl_c_stops_at_once_without_a_traceback(tmp_path):
     to resume, exit 130, the last periodic checkpoint kept."""
 
     run = tmp_path / "run"
-    p = subprocess.Popen([sys.executable, "-m", "eama.train", "experiment=smoke", "scenario=2a1b", "arch=mlp",
-                          "train.epochs=400", "train.checkpoint_every=1", "eval.episodes=0", f"run_dir={run}",
-                          "collector.num_envs=512",  # epochs of seconds: the second Ctrl-C lands inside one
-                          "teams.ants.mlp.hidden=[16]", "teams.bugs.mlp.hidden=[16]"],
-                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
+    with _sigint_as_from_a_terminal():
+        p = subprocess.Popen([sys.executable, "-m", "eama.train", "experiment=smoke", "scenario=2a1b", "arch=mlp",
+                              "train.epochs=400", "train.checkpoint_every=1", "eval.episodes=0", f"run_dir={run}",
+                              "collector.num_envs=512",  # epochs of seconds: the second Ctrl-C lands inside one
+                              "teams.ants.mlp.hidden=[16]", "teams.bugs.mlp.hidden=[16]"],
+                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert _wait_for(lambda: _epochs_logged(run) >= 2 or p.poll() is not None, timeout=240), "no epoch logged"
         p.send_signal(signal.SIGINT)

@@ -68,7 +68,7 @@ class RunData:
 
     def span(self, which: str) -> int:
         """Epochs in the window: stage1 covers epochs 1..stage1_epochs, stage2 the rest (numbered from 1)."""
-        if which.startswith("stage1"):
+        if which in ("stage1", "stage1_public"):
             return self.stage1_epochs
         return self.epochs - self.stage1_epochs if self.epochs > self.stage1_epochs else self.epochs
 

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from eama.analysis.claims import CLAIMS, budget_note, judge, judge_interval, paper_text
 from eama.analysis.data import RATE_DIFF_RANGE, RATE_RANGE, RunData, Study, cpu_parts, cpu_text, diff_ci, mean_ci
 
@@ -27,8 +29,8 @@ def _run_value(r: RunData, metric: str, stage1: str = "stage1") -> float:
 def _public(c, runs: list[RunData], others: list[RunData] | None) -> dict[str, Any] | None:
     """A stage-1 claim's number in the public code's accounting (the sum the authors' logs show,
     docs/environment.md row 28), judged by the same rule: when every run of it logged that sum."""
-    if not all(len(r.stage1_public[1]) for r in runs + (others or [])):
-        return None
+    if not all(np.array_equal(r.stage1_public[0], r.stage1[0]) and len(r.stage1[0]) for r in runs + (others or [])):
+        return None  # not logged, or over part of stage 1 only (a run resumed across the commit that added it)
     a = [_run_value(r, c.metric, "stage1_public") for r in runs]
     if others:
         m, lo, hi, n = diff_ci(a, [_run_value(r, c.metric, "stage1_public") for r in others])

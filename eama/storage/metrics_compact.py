@@ -80,6 +80,8 @@ def write_compact(src: Path, dest: Path) -> bool:
     written wide."""
     with open(src, newline="") as f:
         text = f.read()
+    if text and not text.endswith(("\n", "\r")):  # a torn last line (a run killed mid-write; an export of a
+        text = text[:max(text.rfind("\n"), text.rfind("\r")) + 1]  # run in flight): left out, as readers and resume do
     rows = list(csv.reader(text.splitlines()))
     wide = to_wide(rows)
     if wide is None:

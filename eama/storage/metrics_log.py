@@ -129,15 +129,33 @@ def _rows(csv_path: Path) -> tuple[list[list[str]], bool, list[int]]:
 def restore_long(run_dir: str | os.PathLike) -> bool:
     """An exported unfinished run's metrics.csv.gz back as the metrics.csv a training appends to (long,
     each value's text as logged) and the .gz removed (one format per run), before a resume; nothing
-    when metrics.csv is there or the .gz is not. True when it restored."""
+    when the .gz is not there. True when it restored. Both files there: the .gz goes when metrics.csv
+    holds the same values (a restore cut short), else ValueError naming both (an export copied over an
+    older folder of the run: which one to resume from is not for eama to guess)."""
     raw, compact = Path(run_dir) / "metrics.csv", Path(run_dir) / COMPACT
-    if raw.is_file() or not compact.is_file():
+    if not compact.is_file():
         return False
     rows, _, _ = _rows(compact)
+    if raw.is_file():
+        if _by_metric(_rows(raw)[0]) != _by_metric(rows):
+            last = [max((int(r[0]) for r in rs[1:] if r and r[0].isdigit()), default=0) for rs in (_rows(raw)[0], rows)]
+            raise ValueError(f"{run_dir} holds both metrics.csv (to epoch {last[0]}) and {COMPACT} (to epoch "
+                             f"{last[1]}) with other rows: keep the one this run resumes from and delete the other")
+        compact.unlink()
+        return False
     with atomic_file(raw, "w", newline="") as f:
         csv.writer(f).writerows(rows)
     compact.unlink()
     return True
+
+
+def _by_metric(rows: list[list[str]]) -> dict[str, list[tuple[str, ...]]]:
+    """Each metric's (epoch, frames, phase, value) in file order: what either layout reads as."""
+    out: dict[str, list[tuple[str, ...]]] = {}
+    for r in rows[1:]:
+        if len(r) == 5:
+            out.setdefault(r[3], []).append((r[0], r[1], r[2], r[4]))
+    return out
 
 
 def truncate_metrics(csv_path: Path, epoch: int, pending_eval: str | None = None) -> None:

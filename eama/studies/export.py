@@ -96,6 +96,9 @@ def copy_run_files(run: Path, target: Path, compact: bool = False) -> None:
             (target / "metrics.csv").unlink(missing_ok=True)  # an earlier export's raw file: one format per run
         else:
             shutil.copy2(run / "metrics.csv", target / "metrics.csv")
+    elif (run / COMPACT).is_file():  # an export (in flight, not resumed since) exported again: as it is
+        shutil.copy2(run / COMPACT, target / COMPACT)
+        (target / "metrics.csv").unlink(missing_ok=True)
     for name in FIGURES:
         if (run / name).is_file():
             small_png(run / name, target / name) if compact else shutil.copy2(run / name, target / name)

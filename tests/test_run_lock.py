@@ -115,6 +115,32 @@ def test_a_resume_overtaken_while_it_started_is_refused_and_lets_go(smoke_run, t
     make_run_dir(cfg, load_resumable(str(run)))[1].release()  # read again, the resume goes on
 
 
+def test_a_resume_finding_two_metrics_files_that_disagree_is_refused_and_lets_go(smoke_run, tmp_path):
+    """An export copied over an older folder of the run leaves metrics.csv and metrics.csv.gz with other rows:
+    the resume stops with one line naming both, touches neither and frees the lock; with one removed, it goes on
+    (and a lone .gz becomes metrics.csv, each metric's rows kept)."""
+    import shutil
+
+    from eama.storage.locks import RunDirError
+    from eama.storage.metrics_log import COMPACT, read_metrics, write_compact
+    from eama.storage.run_folder import load_resumable
+
+    src = Path(smoke_run("scenario=2a1b", "arch=mlp")["run_dir"])
+    run = tmp_path / "copy"
+    shutil.copytree(src, run)
+    logged = read_metrics(run)
+    write_compact(run / "metrics.csv", run / COMPACT)
+    lines = (run / "metrics.csv").read_text().splitlines(keepends=True)
+    (run / "metrics.csv").write_text("".join(ln for ln in lines if not ln.startswith("2,")))  # an older copy
+    before = ((run / "metrics.csv").read_bytes(), (run / COMPACT).read_bytes())
+    with pytest.raises(RunDirError, match=r"holds both metrics.csv \(to epoch 1\) and metrics.csv.gz \(to epoch 2\)"):
+        make_run_dir(Config(), load_resumable(str(run)))
+    assert ((run / "metrics.csv").read_bytes(), (run / COMPACT).read_bytes()) == before
+    (run / "metrics.csv").unlink()
+    make_run_dir(Config(), load_resumable(str(run)))[1].release()  # the lock was let go; the resume goes on
+    assert (run / "metrics.csv").is_file() and not (run / COMPACT).exists() and read_metrics(run) == logged
+
+
 def test_a_run_dir_that_is_a_file_and_an_export_onto_its_source_are_refused(tmp_path):
     from eama.storage.locks import RunDirError
     from eama.storage.run_folder import planned_run_dir

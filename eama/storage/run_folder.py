@@ -25,6 +25,7 @@ from typing import Any
 from eama.schema.config import Config, ConfigError, from_dict
 from eama.storage.checkpoint import CheckpointError, checkpoint_epoch, load_checkpoint
 from eama.storage.locks import RunDirError, WriterLock
+from eama.storage.metrics_log import restore_long
 from eama.utils.atomic import write_atomic
 from eama.utils.cli import json_safe
 
@@ -121,7 +122,7 @@ def planned_run_dir(cfg: Config, resume_ckpt: dict | None) -> Path | None:
 
 def make_run_dir(cfg: Config, resume_ckpt: dict | None) -> tuple[Path, WriterLock]:
     """Create the run folder (and its checkpoints/) and take its writer lock (RunLockedError when another
-    process holds it); a resumed one then loses its stale temp files."""
+    process holds it); a resumed one then loses its stale temp files and gets its long metrics.csv back."""
     p = planned_run_dir(cfg, resume_ckpt)  # checked again: it may have filled up while the models were built
     if p is None:
         base = Path(cfg.runs_root) / run_name(cfg)
@@ -144,6 +145,11 @@ def make_run_dir(cfg: Config, resume_ckpt: dict | None) -> tuple[Path, WriterLoc
     (p / "checkpoints").mkdir(parents=True, exist_ok=True)
     if resume_ckpt is not None:
         remove_temp_files(p)
+        try:  # a run exported in flight keeps its metrics compact (eama.results): metrics.csv back first
+            restore_long(p)
+        except ValueError as err:  # both metrics files, with other rows: said in one line, nothing touched
+            lock.release()
+            raise RunDirError(str(err)) from None
     return p, lock
 
 

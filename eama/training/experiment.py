@@ -46,8 +46,7 @@ from eama.storage.checkpoint import (
     save_checkpoint,
     set_rng_state,
 )
-from eama.storage.locks import RunDirError
-from eama.storage.metrics_log import MetricsLog, restore_long
+from eama.storage.metrics_log import MetricsLog
 from eama.storage.run_folder import (
     check_resume_overrides,
     load_resumable,
@@ -248,11 +247,6 @@ class Experiment:
 
     def _run(self) -> dict[str, Any]:
         c = self.counters
-        if self.resume_ckpt is not None and read_summary(self.run_dir, self.phases) is None:
-            try:  # a run exported in flight keeps its metrics compact (eama.results)
-                restore_long(self.run_dir)
-            except ValueError as err:  # both files, with other rows: said in one line, nothing touched
-                raise RunDirError(str(err)) from None
         if self.phase_results is None:
             self.phase_results = phase_results_from_metrics(self.run_dir, self.phases, c, self.cfg.eval.episodes)
         if self._finished():

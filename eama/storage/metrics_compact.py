@@ -63,14 +63,16 @@ def to_wide(rows: list[list[str]]) -> list[list[str]] | None:
             return None
         row[col[n]] = v
     out = [KEYS + names, *wide.values()]
-    return out if _by_name(to_long(out)) == _by_name(rows) else None
+    return out if by_metric(to_long(out)) == by_metric(rows) else None
 
 
-def _by_name(rows: list[list[str]]) -> dict[str, list[tuple[str, ...]]]:
-    """Each metric's (epoch, frames, phase, value) in file order: what a reader of either layout gets."""
+def by_metric(rows: list[list[str]]) -> dict[str, list[tuple[str, ...]]]:
+    """Each metric's (epoch, frames, phase, value) of long rows (header first) in file order: what a reader
+    of either layout gets (a row that is not five fields is no metric's)."""
     out: dict[str, list[tuple[str, ...]]] = {}
-    for e, f, ph, n, v in rows[1:]:
-        out.setdefault(n, []).append((e, f, ph, v))
+    for r in rows[1:]:
+        if len(r) == 5:
+            out.setdefault(r[3], []).append((r[0], r[1], r[2], r[4]))
     return out
 
 
@@ -95,4 +97,4 @@ def write_compact(src: Path, dest: Path) -> bool:
     return wide is not None
 
 
-__all__ = ["HEADER", "KEYS", "is_wide", "to_long", "to_long_lines", "to_wide", "write_compact"]
+__all__ = ["HEADER", "KEYS", "by_metric", "is_wide", "to_long", "to_long_lines", "to_wide", "write_compact"]

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from eama.storage.metrics_compact import HEADER, is_wide, to_long_lines, write_compact
+from eama.storage.metrics_compact import HEADER, by_metric, is_wide, to_long_lines, write_compact
 from eama.utils.atomic import atomic_file, write_atomic
 
 if TYPE_CHECKING:  # a type only: the readers below stay importable without torch (eama.status)
@@ -137,8 +137,9 @@ def restore_long(run_dir: str | os.PathLike) -> bool:
         return False
     rows, _, _ = _rows(compact)
     if raw.is_file():
-        if _by_metric(_rows(raw)[0]) != _by_metric(rows):
-            last = [max((int(r[0]) for r in rs[1:] if r and r[0].isdigit()), default=0) for rs in (_rows(raw)[0], rows)]
+        held = _rows(raw)[0]
+        if by_metric(held) != by_metric(rows):
+            last = [max((int(r[0]) for r in rs[1:] if r and r[0].isdigit()), default=0) for rs in (held, rows)]
             raise ValueError(f"{run_dir} holds both metrics.csv (to epoch {last[0]}) and {COMPACT} (to epoch "
                              f"{last[1]}) with other rows: keep the one this run resumes from and delete the other")
         compact.unlink()
@@ -147,15 +148,6 @@ def restore_long(run_dir: str | os.PathLike) -> bool:
         csv.writer(f).writerows(rows)
     compact.unlink()
     return True
-
-
-def _by_metric(rows: list[list[str]]) -> dict[str, list[tuple[str, ...]]]:
-    """Each metric's (epoch, frames, phase, value) in file order: what either layout reads as."""
-    out: dict[str, list[tuple[str, ...]]] = {}
-    for r in rows[1:]:
-        if len(r) == 5:
-            out.setdefault(r[3], []).append((r[0], r[1], r[2], r[4]))
-    return out
 
 
 def truncate_metrics(csv_path: Path, epoch: int, pending_eval: str | None = None) -> None:

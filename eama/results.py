@@ -8,7 +8,7 @@ runs whole, to resume them elsewhere. Re-exporting is safe: a later checkpoint a
 runs trained again replace theirs.
 
     python -m eama.results root=studies/laptop-r2 dest=experiments/laptop-r2
-    python -m eama.results root=studies/laptop-r2 dest=experiments/laptop-r2 weights=mat-cur_vs_mat-cur-s0
+    python -m eama.results root=studies/laptop-r2 dest=experiments/laptop-r2 weights=mat-cur_vs_mat-cur-s0 case_stage3=false
 """
 from __future__ import annotations
 
@@ -22,7 +22,8 @@ from eama.utils.cli import STRINGS, parse_overrides, signature_defaults
 DEFAULTS = {"root": "", "dest": "", **signature_defaults(export)}
 HELP = {"root": "a study root (studies/laptop)", "dest": "where to copy (experiments/<campaign>)",
         "unfinished": "also copy unfinished runs with a checkpoint, whole, to resume them elsewhere",
-        "weights": "whose final weights to copy: none, all, or run names (mat-cur_vs_mat-cur-s0, runs/3a2b/<run>)"}
+        "weights": "whose final weights to copy: none, all, or run names (mat-cur_vs_mat-cur-s0, runs/3a2b/<run>)",
+        "case_stage3": "copy a case attribution's Stage-3 arrays (2.5 MB at 3 vs 2; no report claim reads them)"}
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -32,7 +33,8 @@ def main(argv: list[str] | None = None) -> dict:
     if not args["root"] or not args["dest"]:
         raise SystemExit("eama.results: give root=<study root> dest=<folder>, e.g. root=studies/laptop dest=experiments/laptop")
     try:
-        out = export(args["root"], args["dest"], unfinished=args["unfinished"], weights=weights)
+        out = export(args["root"], args["dest"], unfinished=args["unfinished"], weights=weights,
+                     case_stage3=args["case_stage3"])
     except ValueError as err:
         raise SystemExit(f"eama.results: {err}") from None
     left = [r for r in out["unfinished"] if r not in out["in_flight"]]
@@ -46,6 +48,9 @@ def main(argv: list[str] | None = None) -> dict:
     if out["weights_removed"]:
         print(f"removed the weights earlier exports left of {out['weights_removed']} (weights={','.join(weights)}; "
               "git history keeps them)", file=sys.stderr)
+    if out["arrays_left_out"]:
+        print(f"exported without their Stage-3 arrays (case_stage3=false; {args['root']} keeps them): "
+              f"{out['arrays_left_out']}", file=sys.stderr)
     if out["broken"]:
         print(f"not exported, damaged (each file named above): {out['broken']}", file=sys.stderr)
     print(json.dumps(out))

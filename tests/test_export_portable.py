@@ -297,3 +297,42 @@ def test_a_run_holding_only_compact_metrics_is_exported_with_them(tmp_path, comp
     copy_run_files(run, target, compact=compact)
     assert (target / COMPACT).read_bytes() == (run / COMPACT).read_bytes() and not (target / "metrics.csv").exists()
     assert read_metrics(target) == {"a": [(1, 1.5), (2, 2.5)]}
+
+
+def make_case(root: Path, run: Path, rng) -> tuple[Path, dict]:
+    """A case output of 2 snapshots, 3 ants (Stage 1 [s, agents, act, h, n, n], Stage 3 [s, h, n, n, d, obs])."""
+    out = root / "attribution" / run.name / "case"
+    out.mkdir(parents=True)
+    meta = {"config": {"checkpoint": str(run / "checkpoints" / "last.pt"), "mode": "case", "out": str(out), "stage3": True},
+            "checkpoint_path": str(run / "checkpoints" / "last.pt"), "scenario": "3a2b", "num_ants": 3, "num_bugs": 2}
+    arrays = {"stage1": rng.random((2, 3, 8, 1, 3, 3)), "count_acting": np.ones((2, 3)),
+              "stage3_via_q": rng.random((2, 1, 3, 3, 4, 156)), "stage3_via_k": rng.random((2, 1, 3, 3, 4, 156)),
+              "stage3_gap": rng.random((2, 1, 3, 3, 4))}
+    (out / "meta.json").write_text(json.dumps(meta))
+    np.savez_compressed(out / "attribution_case.npz", **arrays, meta=np.array(json.dumps(meta)))
+    return out, arrays
+
+
+def test_case_stage3_false_leaves_only_the_cases_stage3_arrays_out_and_says_so(root, tmp_path):
+    from eama.analysis.attribution_claims import ATTRIBUTION_CLAIMS, check, load_output
+    from eama.studies.export import export
+
+    src, arrays = make_case(root, root / "runs" / "3a2b" / "mat-cur_vs_mat-cur-s0", np.random.default_rng(0))
+    whole, slim = export(root, tmp_path / "whole"), export(root, tmp_path / "slim", case_stage3=False)
+    case = "attribution/mat-cur_vs_mat-cur-s0/case"
+    assert whole["arrays_left_out"] == [] and slim["arrays_left_out"] == [case]
+    assert whole["attribution"] == slim["attribution"] == ["attribution/mat-cur_vs_mat-cur-s0/aggregate", case]
+    with np.load(tmp_path / "whole" / case / "attribution_case.npz") as z:
+        assert sorted(z.files) == sorted([*arrays, "meta"])
+    with np.load(tmp_path / "slim" / case / "attribution_case.npz") as z:  # everything else, values as they were
+        assert sorted(z.files) == sorted([k for k in arrays if k not in ("stage3_via_q", "stage3_via_k")] + ["meta"])
+        assert all(np.allclose(z[k], arrays[k]) for k in z.files if k != "meta")
+        inside = json.loads(str(z["meta"]))
+    meta = json.loads((tmp_path / "slim" / case / "meta.json").read_text())
+    assert meta == inside and meta["arrays_left_out"]["arrays"] == ["stage3_via_q", "stage3_via_k"]
+    assert "arrays_left_out" not in json.loads((tmp_path / "whole" / case / "meta.json").read_text())
+    with np.load(tmp_path / "slim" / "attribution/mat-cur_vs_mat-cur-s0/aggregate/attribution_aggregate.npz") as z:
+        assert "stage1" in z.files  # an aggregate output is exported whole either way
+    # the report's case claim (Fig. 7) reads the slim export as it reads the study root's output
+    (claim,) = [c for c in ATTRIBUTION_CLAIMS if c.mode == "case"]
+    assert check(claim, *load_output(tmp_path / "slim" / case)) == check(claim, *load_output(src))

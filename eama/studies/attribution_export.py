@@ -8,6 +8,11 @@ the folder's name, attribution/<run>/); figures go as palette PNGs (eama/utils/i
 are stored as float32 (eama.attribute accumulates and writes float64): seven significant digits keep every
 ranking the claims read (eama/analysis/attribution_claims.py) and every figure, at three quarters of the
 bytes (the revision-1 campaign's four outputs: 4.9 -> 3.7 MB); meta says so ("stored_dtype").
+
+`case_stage3=False` leaves a case output's Stage-3 arrays (CASE_STAGE3: features x every observation
+index, per snapshot and ant pair: 2.48 of the 3-vs-2 case's 2.52 MB) in the study root: no report claim
+reads them (Fig. 7's claim reads Stage 1) and the figures drawn from them are exported; meta names them
+("arrays_left_out").
 """
 from __future__ import annotations
 
@@ -27,10 +32,13 @@ from eama.utils.images import small_png
 
 ZIP_TIME = (1980, 1, 1, 0, 0, 0)  # a fixed timestamp: an unchanged output exports to the same bytes
 STORED = np.float32
+CASE_STAGE3 = ("stage3_via_q", "stage3_via_k")
 
 
-def portable_meta(meta: dict[str, Any], src: Path, target: Path, dest: Path) -> dict[str, Any]:
-    """`meta` with its output folder "." and its checkpoint the exported run's weights (or null)."""
+def portable_meta(meta: dict[str, Any], src: Path, target: Path, dest: Path,
+                  left_out: tuple[str, ...] = ()) -> dict[str, Any]:
+    """`meta` with its output folder "." and its checkpoint the exported run's weights (or null), naming
+    the arrays `left_out` of the export."""
     cfg = dict(meta.get("config") or {})
     bases = [cfg.get("out"), str(src), str(src.resolve())]
     out = relative_to_folder(meta, [b for b in bases if isinstance(b, str)], target)
@@ -40,6 +48,9 @@ def portable_meta(meta: dict[str, Any], src: Path, target: Path, dest: Path) -> 
     out["checkpoint_path"] = checkpoint
     out["config"] = {**(out.get("config") or {}), "checkpoint": checkpoint, "out": "."}
     out["stored_dtype"] = np.dtype(STORED).name
+    if left_out:
+        out["arrays_left_out"] = {"arrays": list(left_out), "why": "exported with case_stage3=false: the study "
+                                  "root's output holds them (eama/studies/attribution_export.py)"}
     return out
 
 
@@ -56,40 +67,47 @@ def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
     tmp.replace(path)
 
 
-def export_output(src: Path, target: Path, dest: Path) -> None:
-    """One output folder `src` to `target` (under the export `dest`)."""
+def export_output(src: Path, target: Path, dest: Path, case_stage3: bool = True) -> tuple[str, ...]:
+    """One output folder `src` to `target` (under the export `dest`); the arrays it left out."""
     try:  # before the folder is made: a damaged output is named, and nothing of it written
         recorded = json.loads((src / "meta.json").read_text())
     except ValueError as err:
         raise ValueError(f"{src / 'meta.json'}: not valid JSON ({err})") from None
     target.mkdir(parents=True, exist_ok=True)
-    meta = portable_meta(recorded, src, target, dest)
+    case = (recorded.get("config") or {}).get("mode") == "case"
+    left_out = () if case_stage3 or not case else CASE_STAGE3
+    meta = portable_meta(recorded, src, target, dest, left_out)
     for f in sorted(p for p in src.iterdir() if p.is_file() and not p.name.startswith(".")):
         if f.suffix == ".png":
             small_png(f, target / f.name)
         elif f.suffix == ".npz":
             with np.load(f, allow_pickle=False) as z:
-                arrays = {k: z[k].astype(STORED) if z[k].dtype.kind == "f" else z[k] for k in z.files}
+                arrays = {k: z[k].astype(STORED) if z[k].dtype.kind == "f" else z[k] for k in z.files
+                          if k not in left_out}
             if "meta" in arrays:  # the copy eama.attribute keeps inside (eama/attribution/runner.py save_npz)
-                arrays["meta"] = np.array(json.dumps(portable_meta(json.loads(str(arrays["meta"])), src, target, dest)))
+                arrays["meta"] = np.array(json.dumps(portable_meta(json.loads(str(arrays["meta"])), src, target, dest,
+                                                                   left_out)))
             write_npz(target / f.name, arrays)
         elif f.name != "meta.json":
             shutil.copy2(f, target / f.name)
     (target / "meta.json").write_text(json.dumps(meta, indent=1))
+    return left_out
 
 
-def export_attribution(root: Path, dest: Path) -> list[str]:
-    """Every <root>/attribution/<run>/<mode>/ holding a meta.json, exported; their paths relative to `root`."""
-    out = []
+def export_attribution(root: Path, dest: Path, case_stage3: bool = True) -> tuple[list[str], list[str]]:
+    """Every <root>/attribution/<run>/<mode>/ holding a meta.json, exported (a case's Stage-3 arrays only
+    with `case_stage3`): their paths relative to `root`, and those of the ones exported without arrays."""
+    out, partial = [], []
     for meta in sorted(Path(root).glob("attribution/*/*/meta.json")):
         rel = meta.parent.relative_to(root)
         try:
-            export_output(meta.parent, Path(dest) / rel, Path(dest))
+            if export_output(meta.parent, Path(dest) / rel, Path(dest), case_stage3):
+                partial.append(str(rel))
         except ValueError as err:  # a damaged meta.json: said, left out, the others exported
             print(f"eama.results: not exported: {err}", file=sys.stderr)
             continue
         out.append(str(rel))
-    return out
+    return out, partial
 
 
-__all__ = ["export_attribution", "export_output", "portable_meta", "write_npz"]
+__all__ = ["CASE_STAGE3", "export_attribution", "export_output", "portable_meta", "write_npz"]

@@ -225,7 +225,7 @@ def pool_runs(root: Path) -> list[Path]:
 
 
 def export(root: str | Path, dest: str | Path, unfinished: bool = False,
-           weights: list[str] | str = "none") -> dict[str, list[str]]:
+           weights: list[str] | str = "none", case_stage3: bool = True) -> dict[str, list[str]]:
     """Copy the finished runs of every scenario pool under `root` (root/runs/<scenario>/<run>), every
     study's study.json and the attribution outputs to `dest`, keeping the layout; `weights` of the runs
     it names (module doc); with `unfinished`, also each unfinished run that has a checkpoint, whole.
@@ -233,7 +233,9 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False,
     unfinished runs copied), "behind" (unfinished runs not copied because `dest` holds a later checkpoint
     of them, e.g. exported from the machine that resumed them), "broken" (runs not exported
     because their metrics.csv holds a damaged row or a JSON file is not JSON, named on stderr), "weights_removed" (weights an
-    earlier export left, removed as `weights` names them no more) and "attribution" (the output folders)."""
+    earlier export left, removed as `weights` names them no more), "attribution" (the output folders) and
+    "arrays_left_out" (those exported without arrays: without `case_stage3` a case output's Stage-3 arrays
+    stay in `root`, eama/studies/attribution_export.py)."""
     root, dest = Path(root), Path(dest)
     if dest.resolve() == root.resolve() or root.resolve() in dest.resolve().parents:
         raise ValueError(f"exporting {str(root)!r} into {str(dest)!r} would write into its own source; pick a "
@@ -241,7 +243,7 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False,
     runs = pool_runs(root)
     keep = weights_wanted(weights, [str(r.relative_to(root)) for r in runs])
     out: dict[str, list[str]] = {k: [] for k in ("exported", "unfinished", "replaced", "in_flight", "behind", "broken",
-                                                 "weights_removed", "attribution")}
+                                                 "weights_removed", "attribution", "arrays_left_out")}
     for run in runs:
         rel = str(run.relative_to(root))
         if finished(run):
@@ -258,5 +260,5 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False,
         shutil.copy2(study, dest / rel)
     from eama.studies.attribution_export import export_attribution
 
-    out["attribution"] = export_attribution(root, dest)
+    out["attribution"], out["arrays_left_out"] = export_attribution(root, dest, case_stage3)
     return out

@@ -1,5 +1,6 @@
 """Per-team PPO on hand-built batches: the update lowers the loss, eliminated agents' steps carry
 zero gradient, GAE bootstraps to zero at elimination, adaptive lr, frozen teams."""
+import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict
@@ -247,8 +248,10 @@ def test_frozen_team_value_norm_and_weights_stay_bit_identical():
         assert torch.equal(v, model0[k]), k
     assert not any(k.startswith("train/bugs/") for k in m)  # no critic pass, no diagnostics
     assert ("bugs", "advantage") not in data.keys(True) and torch.equal(data["bugs", "state_value"], bugs_value0)
-    # The trained team's normaliser did absorb the batch's live targets (B*T*N - B*(T-3) of them).
-    assert float(trs["ants"].value_norm.count) == float(ants_norm0["count"]) + B * T * N - B * (T - 3)
+    # The trained team's normaliser did absorb the batch's live old values and targets (B*T*N - B*(T-3) of
+    # each: algo.value_stats=values_and_returns, the default).
+    assert trs["ants"].algo.value_stats == "values_and_returns"
+    assert float(trs["ants"].value_norm.count) == float(ants_norm0["count"]) + 2 * (B * T * N - B * (T - 3))
     assert "train/ants/explained_variance" in m
 
 
@@ -406,3 +409,49 @@ def test_a_stored_config_without_the_clamp_reads_back_unclamped_and_a_bad_one_is
     assert from_dict(stored).algo.value_norm_clip is None
     with pytest.raises(ConfigError, match=r"algo.value_norm_clip must be a number > 0 or null \(no clamp\), got 0.0"):
         compose_config(["algo.value_norm_clip=0"]).validate()
+
+
+def _merged(mean, var, count, x):
+    """Running (mean, var, count) after the rows of x, merged by hand as one batch (population variance)."""
+    n, m, v = len(x), float(np.mean(x)), float(np.var(x))
+    total = count + n
+    return mean + (m - mean) * n / total, (var * count + v * n + (m - mean) ** 2 * count * n / total) / total, total
+
+
+@pytest.mark.parametrize("stats", ["values_and_returns", "returns"])
+def test_the_value_statistics_merge_old_values_then_returns_as_rl_games(stats):
+    """algo.value_stats: rl_games' prepare_dataset (the authors') merges the batch's old values into the
+    statistics and standardises them, then merges the returns and standardises those; `returns` merges
+    the returns only. With gamma ~ 0 a return target is the step's reward, so both are known by hand."""
+    pol = _policy("mlp")
+    tr = TeamPPO(pol, AlgoConfig(minibatch_size=B * T, value_norm_clip=None, gamma=1e-9, value_stats=stats))
+    tr.value_norm.mean.fill_(1.0)
+    tr.value_norm.var.fill_(4.0)
+    tr.value_norm.count.fill_(10.0)
+    data = _batch(pol)
+    live = data["ants", "info", "alive"].squeeze(-1).numpy()
+    v_real = data["ants", "state_value"].squeeze(-1).double().numpy() * np.sqrt(4.0 + tr.value_norm.eps) + 1.0
+    r = data["next", "ants", "reward"].squeeze(-1).double().numpy()
+    tr.compute_advantages(data)
+    after_values = _merged(1.0, 4.0, 10, v_real[live]) if stats == "values_and_returns" else (1.0, 4.0, 10)
+    mean, var, count = _merged(*after_values, r[live])
+    assert float(tr.value_norm.count) == count
+    assert float(tr.value_norm.mean) == pytest.approx(mean, rel=1e-5) and float(tr.value_norm.var) == pytest.approx(var, rel=1e-5)
+    units = after_values if stats == "values_and_returns" else (mean, var)  # the old values' units
+    eps = tr.value_norm.eps
+    np.testing.assert_allclose(data["ants", "state_value"].squeeze(-1).numpy()[live],
+                               (v_real[live] - units[0]) / np.sqrt(units[1] + eps), rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(data["ants", "value_target"].squeeze(-1).numpy()[live],
+                               (r[live] - mean) / np.sqrt(var + eps), rtol=1e-4, atol=1e-5)
+
+
+def test_a_stored_config_without_value_stats_reads_back_as_returns_and_a_bad_one_is_named():
+    from eama.schema.compose import compose_config
+    from eama.schema.config import ConfigError, from_dict
+
+    stored = compose_config([]).to_dict()
+    assert stored["algo"]["value_stats"] == "values_and_returns"
+    del stored["algo"]["value_stats"]
+    assert from_dict(stored).algo.value_stats == "returns"
+    with pytest.raises(ConfigError, match=r"algo.value_stats='both' unknown; expected 'values_and_returns'"):
+        compose_config(["algo.value_stats=both"]).validate()

@@ -9,10 +9,11 @@ Choices the paper leaves open (docs/training.md):
   done/terminated before GAE.
 - GAE is computed once per batch with `generalized_advantage_estimate` on precomputed values
   (rollout values for t, one critic pass for t+1): no vmap over the transformer.
-- Value normalisation: the critic predicts standardised returns; GAE de-normalises, the running
-  return statistics are updated with this batch's live targets, then targets and old values are
-  expressed in the updated units (so the clipped value loss compares like with like), clamped to
-  +-algo.value_norm_clip both ways as rl_games' normaliser (the authors') does.
+- Value normalisation: the critic predicts standardised returns; GAE de-normalises, then the running
+  statistics merge this batch's live old values and the old values are standardised, then they merge
+  its live targets and the targets are standardised (algo.value_stats=values_and_returns, rl_games'
+  prepare_dataset, the authors'; `returns`: the targets only, both in the same units), clamped to
+  +-algo.value_norm_clip both ways as rl_games' normaliser does.
 - Advantages are standardised over the whole batch's live agent-steps (as the reference MAT does).
 - Critic coefficient in rl_games' convention (the paper's public code): loss = policy + 0.5 * c *
   (v - R)^2, so ClipPPOLoss (c * (v - R)^2) gets 0.5 * algo.critic_coeff.
@@ -195,9 +196,12 @@ class TeamPPO:
         live = alive
         if self.algo.value_norm and live.any():
             old_value = data.get(k["value"])
-            old_value_real = value
-            dropped = self.value_norm.update(target[live].unsqueeze(-1))
-            data.set(k["value"], self._norm(old_value_real).to(old_value.dtype))
+            if self.algo.value_stats == "values_and_returns":  # rl_games: values in the units after their merge
+                dropped = self.value_norm.update(value[live].unsqueeze(-1))
+                data.set(k["value"], self._norm(value).to(old_value.dtype))
+            dropped += self.value_norm.update(target[live].unsqueeze(-1))
+            if self.algo.value_stats == "returns":
+                data.set(k["value"], self._norm(value).to(old_value.dtype))
         if self.algo.normalize_advantage and live.sum() > 1:
             a = adv[live]
             adv = (adv - a.mean()) / (a.std() + 1e-8)

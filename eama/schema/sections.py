@@ -15,6 +15,7 @@ from eama.schema.defaults import default, defaults_of
 
 REWARDS = tuple(REWARD_PRESETS)  # stage1, stage2, composite: the reward presets a team trains on
 CURRICULA = ("none", "two_stage")
+VALUE_STATS = ("values_and_returns", "returns")  # what algo.value_stats may say the value statistics merge
 MAX_LR = 1.0  # the largest learning rate accepted (Table 1: 3e-4; the adaptive rule stays within lr_max)
 
 
@@ -126,6 +127,7 @@ class AlgoConfig:
     normalize_advantage: bool = default('algo.normalize_advantage')
     value_norm: bool = default('algo.value_norm')
     value_norm_clip: Optional[float] = default('algo.value_norm_clip')  # clamp of standardised values and targets
+    value_stats: str = default('algo.value_stats')  # values_and_returns (rl_games) | returns: what the statistics merge
     clip_value: bool = default('algo.clip_value')
     loss_critic_type: str = default('algo.loss_critic_type')
     truncation_bootstrap: str = default('algo.truncation_bootstrap')  # before: gamma V(s_t), after: gamma V(s_t+1)
@@ -154,6 +156,9 @@ class AlgoConfig:
             errs.append(f"algo.reward_scale must be a finite number > 0, got {self.reward_scale}")
         if self.value_norm_clip is not None and not (math.isfinite(self.value_norm_clip) and self.value_norm_clip > 0):
             errs.append(f"algo.value_norm_clip must be a number > 0 or null (no clamp), got {self.value_norm_clip}")
+        if self.value_stats not in VALUE_STATS:
+            errs.append(f"algo.value_stats={self.value_stats!r} unknown; expected 'values_and_returns' (the batch's "
+                        "old values, then its returns: rl_games, the authors') or 'returns' (the returns only)")
         errs += self._schedule_errors(team_lrs)
         if self.truncation_bootstrap not in ("before", "after"):
             errs.append(f"algo.truncation_bootstrap={self.truncation_bootstrap!r} unknown; expected 'before' "

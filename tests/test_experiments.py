@@ -45,7 +45,7 @@ def test_the_compat_preset_gives_a_new_run_the_revision_2_campaigns_settings():
 
     runs = sorted((ROOT / "experiments/laptop-r2/runs/3a2b").glob("*-s[0-9]"))
     assert len(runs) >= 16
-    changed = {"algo.truncation_bootstrap", "algo.value_norm_clip", "algo.value_stats",
+    changed = {"algo.truncation_bootstrap", "algo.value_norm_clip", "algo.value_stats", "algo.smooth_clamp",
                *(f"teams.{t}.{a}" for t in ("ants", "bugs") for a in ("mat.obs_norm", "mlp.obs_clip"))}
     for run in runs:
         stored = from_dict(json.loads((run / "config.json").read_text())).to_dict()

@@ -455,3 +455,48 @@ def test_a_stored_config_without_value_stats_reads_back_as_returns_and_a_bad_one
     assert from_dict(stored).algo.value_stats == "returns"
     with pytest.raises(ConfigError, match=r"algo.value_stats='both' unknown; expected 'values_and_returns'"):
         compose_config(["algo.value_stats=both"]).validate()
+
+
+def _rl_games_actor_loss(r, adv, smooth, eps=0.2):
+    """rl_games' actor_loss / smoothed_actor_loss (common_losses.py), written out: max(-A r, -A clamp(r))."""
+    lo, hi = 1.0 - eps, 1.0 + eps
+    clamped = 1 / (1 + torch.exp((-(r - lo) / (hi - lo) + 0.5) * 4)) * (hi - lo) + lo if smooth else r.clamp(lo, hi)
+    return torch.max(-adv * r, -adv * clamped)
+
+
+@pytest.mark.parametrize("smooth", [True, False])
+def test_the_surrogate_clamps_the_ratio_smoothly_as_rl_games_or_hard_as_torchrl(smooth):
+    """algo.smooth_clamp (the authors' yaml: use_smooth_clamp): the policy loss is rl_games'
+    smoothed_actor_loss averaged over live agent-steps; false: its hard actor_loss (TorchRL's clamp)."""
+    pol = _policy("mlp")
+    torch.manual_seed(0)
+    for p in pol.model.parameters():
+        torch.nn.init.normal_(p, std=0.3)
+    tr = TeamPPO(pol, AlgoConfig(minibatch_size=B * T, smooth_clamp=smooth, clip_epsilon=0.2))
+    torch.manual_seed(1)
+    data = _batch(pol, dead_agent=1, dead_from=3)
+    data["ants", "action_log_prob"] += 0.3 * torch.randn_like(data["ants", "action_log_prob"])  # ratios off 1
+    tr.compute_advantages(data)
+    flat = data.reshape(-1)
+    out = tr.loss(flat)
+    with torch.no_grad():
+        d, _ = pol.model.dist(flat["ants", "observation"], flat["ants", "action"])
+        r = (d.log_prob(flat["ants", "action"]) - flat["ants", "action_log_prob"].squeeze(-1)).exp()
+    adv = flat["ants", "advantage"].squeeze(-1)
+    live = flat["ants", "info", "alive"].squeeze(-1)
+    expected = {s: float(_rl_games_actor_loss(r, adv, s)[live].mean()) for s in (True, False)}
+    assert abs(expected[True] - expected[False]) > 1e-3  # the batch tells the two apart
+    assert float(out["loss_objective"]) == pytest.approx(expected[smooth], rel=1e-5, abs=1e-7)
+    out["loss_objective"].backward()  # the policy loss reaches the actor's weights, finitely
+    grads = [p.grad for p in pol.actor.parameters() if p.grad is not None]
+    assert grads and all(torch.isfinite(g).all() for g in grads) and any(g.abs().sum() > 0 for g in grads)
+
+
+def test_smooth_clamp_runs_from_lo_to_hi_through_the_middle_with_slope_one():
+    from eama.algo.ppo import smooth_clamp
+
+    x = torch.tensor([1.0, -100.0, 100.0], requires_grad=True)
+    y = smooth_clamp(x, 0.8, 1.2)
+    torch.testing.assert_close(y.detach(), torch.tensor([1.0, 0.8, 1.2]))
+    y[0].backward()
+    assert float(x.grad[0]) == pytest.approx(1.0)  # 4 x sigmoid'(0) = 1: the identity's slope at r = 1

@@ -18,6 +18,7 @@ normalize_advantage: true    # standardise advantages over the whole batch's liv
 value_norm: true             # critic predicts returns standardised by running statistics
 value_norm_clip: 5.0         # standardised return targets and critic values clamped to +-this (rl_games' RunningMeanStd, what the authors ran); null: no clamp (eama's until 2026-12-24, and what a stored config without this key ran)
 value_stats: values_and_returns # what the value normaliser's statistics merge each batch: values_and_returns = the batch's old values, then its return targets, each standardised after its own merge (rl_games' prepare_dataset, what the authors ran); returns = the targets only (eama's until 2026-12-25, and what a stored config without this key ran)
+smooth_clamp: true           # the clipped surrogate's ratio through rl_games' smooth_clamp (a sigmoid from 1 - clip_epsilon to 1 + clip_epsilon, slope 1 at 1; the authors' yaml: use_smooth_clamp: True); false: TorchRL's hard clamp (eama's until 2026-12-25, and what a stored config without this key ran)
 clip_value: true             # PPO-style clipped value loss (in normalised units)
 loss_critic_type: l2         # l2 | l1 | smooth_l1
 truncation_bootstrap: before # value added at a truncated step (the ring's end in authors, a diverged world): before = gamma V(s_t) (rl_games value_bootstrap, what the authors ran), after = gamma V(s_t+1) (TorchRL's GAE; eama's until 2026-12-24, and what a stored config without this key ran)

@@ -7,6 +7,7 @@ algo:                        # PPO settings
   truncation_bootstrap: after  # gamma V(s_t+1) at a truncated step (TorchRL's GAE; today's default: before)
   value_norm_clip: null      # standardised values and targets unclamped (today's default: 5, as rl_games)
   value_stats: returns       # the value statistics merge the return targets only (today's default: old values, then returns, as rl_games)
+  smooth_clamp: false        # TorchRL's hard ratio clamp (today's default: rl_games' smooth_clamp, as the authors' yaml)
 teams:                       # per-team settings
   ants:                      # the ants team
     mat:                     # MAT options

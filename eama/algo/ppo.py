@@ -38,15 +38,37 @@ from eama.models.normalization import RunningNorm
 from eama.models.policy import model_value
 
 
+def smooth_clamp(x: torch.Tensor, lo: float, hi: float) -> torch.Tensor:
+    """rl_games' smooth_clamp (common_losses.py): a sigmoid from lo to hi, through ((lo + hi) / 2, the same)
+    with slope 1 there."""
+    return torch.sigmoid(4.0 * ((x - lo) / (hi - lo) - 0.5)) * (hi - lo) + lo
+
+
 class _ClipPPOLoss(ClipPPOLoss):
     """ClipPPOLoss that keeps the last log-ratio and entropy per agent-step, for the live-masked KL,
-    entropy and clip fraction that are logged (the library's own average every row, dead agents' too)."""
+    entropy and clip fraction that are logged (the library's own average every row, dead agents' too).
+    `smooth`: the clipped surrogate's ratio goes through smooth_clamp instead of a hard clamp, as
+    rl_games' smoothed_actor_loss (the authors' yaml: use_smooth_clamp) does; the rest is the library's."""
+
+    smooth = False
 
     def _log_weight(self, tensordict, adv_shape):
         log_weight, dist, kl_approx, log_is_weight = super()._log_weight(tensordict, adv_shape)
+        self._graph_log_weight = log_weight
         self.last_log_weight = log_weight.detach()
         self.last_entropy = dist.entropy().detach()  # analytic for the Gaussian heads
         return log_weight, dist, kl_approx, log_is_weight
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        out = super().forward(tensordict)
+        if self.smooth:
+            ratio = self._graph_log_weight.exp()
+            adv = tensordict.get(self.tensor_keys.advantage).reshape(ratio.shape)
+            eps = float(self.clip_epsilon)
+            gain = torch.minimum(ratio * adv, smooth_clamp(ratio, 1.0 - eps, 1.0 + eps) * adv)
+            out.set("loss_objective", self._reduce_loss(-gain, tensordict).squeeze(-1))
+        self._graph_log_weight = None  # the graph goes with the step
+        return out
 
 
 def masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -106,6 +128,7 @@ class TeamPPO:
             done=k["done"], terminated=k["terminated"], advantage=k["advantage"], value_target=k["value_target"],
         )
         self.loss.loss_mask_key = k["mask"]
+        self.loss.smooth = algo.smooth_clamp
         self.device = next(policy.model.parameters()).device  # the model's: statistics live beside it
         self.value_norm = RunningNorm(1, clip=self.algo.value_norm_clip).to(self.device)
         self.optimizer = self._make_optimizer()

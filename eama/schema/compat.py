@@ -14,6 +14,7 @@ LEGACY_REVISION = 1  # configs stored before profiles had revisions ran in each 
 LEGACY_TRUNCATION_BOOTSTRAP = "after"  # configs stored before algo.truncation_bootstrap bootstrapped V(s_t+1)
 LEGACY_VALUE_NORM_CLIP = None  # configs stored before algo.value_norm_clip did not clamp standardised values
 LEGACY_VALUE_STATS = "returns"  # configs stored before algo.value_stats merged the return targets only
+LEGACY_SMOOTH_CLAMP = False  # configs stored before algo.smooth_clamp clamped the ratio hard (TorchRL's)
 
 
 def flat_env_overrides(env: dict) -> dict:
@@ -55,6 +56,7 @@ def upgrade_config_dict(d: dict, stored: bool = False) -> dict:
     - stored only: no `algo.truncation_bootstrap` (before 2026-12-24) -> "after", what those runs did
     - stored only: no `algo.value_norm_clip` (before 2026-12-24) -> null (no clamp), what those runs did
     - stored only: no `algo.value_stats` (before 2026-12-25) -> "returns", what those runs did
+    - stored only: no `algo.smooth_clamp` (before 2026-12-25) -> false (a hard clamp), what those runs did
     """
     d = dict(d)
     if stored and "profile" not in d:
@@ -64,7 +66,7 @@ def upgrade_config_dict(d: dict, stored: bool = False) -> dict:
     algo = d.get("algo")
     if stored and isinstance(algo, dict):
         legacy = {"truncation_bootstrap": LEGACY_TRUNCATION_BOOTSTRAP, "value_norm_clip": LEGACY_VALUE_NORM_CLIP,
-                  "value_stats": LEGACY_VALUE_STATS}
+                  "value_stats": LEGACY_VALUE_STATS, "smooth_clamp": LEGACY_SMOOTH_CLAMP}
         d["algo"] = {**{k: v for k, v in legacy.items() if k not in algo}, **algo}
     scenario = d.get("scenario")
     if isinstance(scenario, dict) and "env" in scenario:

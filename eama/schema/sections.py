@@ -129,6 +129,7 @@ class AlgoConfig:
     value_norm_clip: Optional[float] = default('algo.value_norm_clip')  # clamp of standardised values and targets
     value_stats: str = default('algo.value_stats')  # values_and_returns (rl_games) | returns: what the statistics merge
     clip_value: bool = default('algo.clip_value')
+    smooth_clamp: bool = default('algo.smooth_clamp')  # the surrogate's ratio smoothly clamped (rl_games use_smooth_clamp)
     loss_critic_type: str = default('algo.loss_critic_type')
     truncation_bootstrap: str = default('algo.truncation_bootstrap')  # before: gamma V(s_t), after: gamma V(s_t+1)
     reward_scale: float = default('algo.reward_scale')  # rewards x this before GAE (rl_games reward_shaper.scale_value; the authors' 0.01)

@@ -336,3 +336,27 @@ def test_case_stage3_false_leaves_only_the_cases_stage3_arrays_out_and_says_so(r
     # the report's case claim (Fig. 7) reads the slim export as it reads the study root's output
     (claim,) = [c for c in ATTRIBUTION_CLAIMS if c.mode == "case"]
     assert check(claim, *load_output(tmp_path / "slim" / case)) == check(claim, *load_output(src))
+
+
+def test_a_case_without_stage3_arrays_names_none_left_out(root, tmp_path):
+    from eama.studies.export import export
+
+    src, arrays = make_case(root, root / "runs" / "3a2b" / "mat-cur_vs_mat-cur-s0", np.random.default_rng(1))
+    meta = json.loads((src / "meta.json").read_text())
+    np.savez_compressed(src / "attribution_case.npz", stage1=arrays["stage1"], meta=np.array(json.dumps(meta)))
+    out = export(root, tmp_path / "slim", case_stage3=False)
+    case = "attribution/mat-cur_vs_mat-cur-s0/case"
+    assert out["arrays_left_out"] == [] and case in out["attribution"]
+    assert "arrays_left_out" not in json.loads((tmp_path / "slim" / case / "meta.json").read_text())
+
+
+def test_a_damaged_case_npz_is_named_and_the_other_outputs_exported(root, tmp_path, capsys):
+    from eama.studies.export import export
+
+    src, _ = make_case(root, root / "runs" / "3a2b" / "mat-cur_vs_mat-cur-s0", np.random.default_rng(2))
+    (src / "attribution_case.npz").write_bytes(b"not a zip")
+    for case_stage3 in (False, True):
+        out = export(root, tmp_path / f"export-{case_stage3}", case_stage3=case_stage3)
+        assert out["attribution"] == ["attribution/mat-cur_vs_mat-cur-s0/aggregate"]
+        assert f"{src / 'attribution_case.npz'}: not a valid .npz" in capsys.readouterr().err
+        assert not (tmp_path / f"export-{case_stage3}" / "attribution/mat-cur_vs_mat-cur-s0/case").exists()  # nothing of it

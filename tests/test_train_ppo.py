@@ -1,5 +1,7 @@
 """Per-team PPO on hand-built batches: the update lowers the loss, eliminated agents' steps carry
 zero gradient, GAE bootstraps to zero at elimination, adaptive lr, frozen teams."""
+import copy
+
 import numpy as np
 import pytest
 import torch
@@ -445,6 +447,25 @@ def test_the_value_statistics_merge_old_values_then_returns_as_rl_games(stats):
                                (r[live] - mean) / np.sqrt(var + eps), rtol=1e-4, atol=1e-5)
 
 
+@pytest.mark.parametrize("stats", ["values_and_returns", "returns"])
+def test_explained_variance_and_left_out_rows_count_each_agent_step_once(stats):
+    pol = _policy("mlp")
+    tr = TeamPPO(pol, AlgoConfig(minibatch_size=B * T, value_norm_clip=None, gamma=1e-9, value_stats=stats))
+    tr.value_norm.mean.fill_(1.0)
+    tr.value_norm.var.fill_(4.0)
+    tr.value_norm.count.fill_(10.0)
+    data = _batch(pol)
+    live = data["ants", "info", "alive"].squeeze(-1).numpy()
+    v_real = data["ants", "state_value"].squeeze(-1).double().numpy() * np.sqrt(4.0 + tr.value_norm.eps) + 1.0
+    r = data["next", "ants", "reward"].squeeze(-1).double().numpy()
+    ev = tr.prepare(data)["explained_variance"]
+    assert ev == pytest.approx(1.0 - np.var(r[live] - v_real[live], ddof=1) / np.var(r[live], ddof=1), rel=1e-4)
+    data = _batch(pol)
+    data["ants", "state_value"][1, 2, 0] = float("nan")  # a live step's old value: GAE carries it back in time,
+    # so the targets of steps 0, 1 and 2 of that agent are NaN: 3 rows left out, once each (not 1 + 3)
+    assert tr.compute_advantages(data) == 3 and torch.isfinite(tr.value_norm.mean).all()
+
+
 def test_a_stored_config_without_value_stats_reads_back_as_returns_and_a_bad_one_is_named():
     from eama.schema.compose import compose_config
     from eama.schema.config import ConfigError, from_dict
@@ -453,6 +474,9 @@ def test_a_stored_config_without_value_stats_reads_back_as_returns_and_a_bad_one
     assert stored["algo"]["value_stats"] == "values_and_returns"
     del stored["algo"]["value_stats"]
     assert from_dict(stored).algo.value_stats == "returns"
+    assert stored["algo"]["smooth_clamp"] is True
+    del stored["algo"]["smooth_clamp"]
+    assert from_dict(stored).algo.smooth_clamp is False  # what runs stored before the key ran: TorchRL's hard clamp
     with pytest.raises(ConfigError, match=r"algo.value_stats='both' unknown; expected 'values_and_returns'"):
         compose_config(["algo.value_stats=both"]).validate()
 
@@ -478,18 +502,21 @@ def test_the_surrogate_clamps_the_ratio_smoothly_as_rl_games_or_hard_as_torchrl(
     data["ants", "action_log_prob"] += 0.3 * torch.randn_like(data["ants", "action_log_prob"])  # ratios off 1
     tr.compute_advantages(data)
     flat = data.reshape(-1)
+    twin = copy.deepcopy(pol.model)  # the same weights, for rl_games' loss and its gradient by autograd
     out = tr.loss(flat)
-    with torch.no_grad():
-        d, _ = pol.model.dist(flat["ants", "observation"], flat["ants", "action"])
-        r = (d.log_prob(flat["ants", "action"]) - flat["ants", "action_log_prob"].squeeze(-1)).exp()
+    d, _ = twin.dist(flat["ants", "observation"], flat["ants", "action"])
+    r = (d.log_prob(flat["ants", "action"]) - flat["ants", "action_log_prob"].squeeze(-1)).exp()
     adv = flat["ants", "advantage"].squeeze(-1)
     live = flat["ants", "info", "alive"].squeeze(-1)
-    expected = {s: float(_rl_games_actor_loss(r, adv, s)[live].mean()) for s in (True, False)}
-    assert abs(expected[True] - expected[False]) > 1e-3  # the batch tells the two apart
-    assert float(out["loss_objective"]) == pytest.approx(expected[smooth], rel=1e-5, abs=1e-7)
-    out["loss_objective"].backward()  # the policy loss reaches the actor's weights, finitely
-    grads = [p.grad for p in pol.actor.parameters() if p.grad is not None]
-    assert grads and all(torch.isfinite(g).all() for g in grads) and any(g.abs().sum() > 0 for g in grads)
+    expected = {s: _rl_games_actor_loss(r, adv, s)[live].mean() for s in (True, False)}
+    assert abs(float(expected[True] - expected[False])) > 1e-3  # the batch tells the two apart
+    assert float(out["loss_objective"]) == pytest.approx(float(expected[smooth]), rel=1e-5, abs=1e-7)
+    out["loss_objective"].backward()
+    expected[smooth].backward()
+    pairs = [(p.grad, q.grad) for p, q in zip(pol.model.parameters(), twin.parameters()) if q.grad is not None]
+    assert pairs and any(float(g.abs().sum()) > 0 for _, g in pairs)
+    for g, h in pairs:  # the same gradient as rl_games' loss
+        torch.testing.assert_close(g, h, rtol=1e-4, atol=1e-6)
 
 
 def test_smooth_clamp_runs_from_lo_to_hi_through_the_middle_with_slope_one():

@@ -12,7 +12,7 @@ Choices the paper leaves open (docs/training.md):
 - Value normalisation: the critic predicts standardised returns; GAE de-normalises, then the running
   statistics merge this batch's live old values and the old values are standardised, then they merge
   its live targets and the targets are standardised (algo.value_stats=values_and_returns, rl_games'
-  prepare_dataset, the authors'; `returns`: the targets only, both in the same units), clamped to
+  prepare_dataset, the authors': the two a merge apart; `returns`: the targets only, both in the same units), clamped to
   +-algo.value_norm_clip both ways as rl_games' normaliser does.
 - Advantages are standardised over the whole batch's live agent-steps (as the reference MAT does).
 - Critic coefficient in rl_games' convention (the paper's public code): loss = policy + 0.5 * c *
@@ -47,10 +47,10 @@ def smooth_clamp(x: torch.Tensor, lo: float, hi: float) -> torch.Tensor:
 class _ClipPPOLoss(ClipPPOLoss):
     """ClipPPOLoss that keeps the last log-ratio and entropy per agent-step, for the live-masked KL,
     entropy and clip fraction that are logged (the library's own average every row, dead agents' too).
-    `smooth`: the clipped surrogate's ratio goes through smooth_clamp instead of a hard clamp, as
-    rl_games' smoothed_actor_loss (the authors' yaml: use_smooth_clamp) does; the rest is the library's."""
+    `smooth_bounds` (lo, hi): the clipped surrogate's ratio goes through smooth_clamp instead of a hard
+    clamp, as rl_games' smoothed_actor_loss (the authors' yaml: use_smooth_clamp) does; the rest is the library's."""
 
-    smooth = False
+    smooth_bounds: tuple[float, float] | None = None
 
     def _log_weight(self, tensordict, adv_shape):
         log_weight, dist, kl_approx, log_is_weight = super()._log_weight(tensordict, adv_shape)
@@ -61,11 +61,10 @@ class _ClipPPOLoss(ClipPPOLoss):
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         out = super().forward(tensordict)
-        if self.smooth:
+        if self.smooth_bounds is not None:
             ratio = self._graph_log_weight.exp()
             adv = tensordict.get(self.tensor_keys.advantage).reshape(ratio.shape)
-            eps = float(self.clip_epsilon)
-            gain = torch.minimum(ratio * adv, smooth_clamp(ratio, 1.0 - eps, 1.0 + eps) * adv)
+            gain = torch.minimum(ratio * adv, smooth_clamp(ratio, *self.smooth_bounds) * adv)
             out.set("loss_objective", self._reduce_loss(-gain, tensordict).squeeze(-1))
         self._graph_log_weight = None  # the graph goes with the step
         return out
@@ -128,11 +127,12 @@ class TeamPPO:
             done=k["done"], terminated=k["terminated"], advantage=k["advantage"], value_target=k["value_target"],
         )
         self.loss.loss_mask_key = k["mask"]
-        self.loss.smooth = algo.smooth_clamp
+        self.loss.smooth_bounds = (1.0 - algo.clip_epsilon, 1.0 + algo.clip_epsilon) if algo.smooth_clamp else None
         self.device = next(policy.model.parameters()).device  # the model's: statistics live beside it
         self.value_norm = RunningNorm(1, clip=self.algo.value_norm_clip).to(self.device)
         self.optimizer = self._make_optimizer()
         self._dropped = 0  # return targets left out of the statistics by the last prepare
+        self.last_explained_variance = float("nan")  # of the last prepared batch's critic
 
     # -- state -------------------------------------------------------------------------------
     def _make_optimizer(self) -> torch.optim.Adam:
@@ -163,9 +163,7 @@ class TeamPPO:
     def prepare(self, data: TensorDictBase) -> dict[str, float]:
         """Advantages and value targets of the batch as collected (before any team's update)."""
         self._dropped = self.compute_advantages(data)
-        k = self.keys
-        return {"explained_variance": self.explained_variance(data.get(k["value"]), data.get(k["value_target"]),
-                                                              data.get(k["mask"]).bool())}
+        return {"explained_variance": self.last_explained_variance}
 
     def train(self, data: TensorDictBase) -> dict[str, float]:
         """The PPO mini-epochs, then the observation statistics (after: the ratio starts at the
@@ -190,7 +188,8 @@ class TeamPPO:
 
         Needs (team, observation/state_value/alive) and ("next", team, reward/done/terminated/observation),
         ("next", "done"/"terminated") at the root. Returns how many return targets holding NaN/inf
-        were left out of the return statistics (0 in a healthy run).
+        were left out of the value statistics (0 in a healthy run; a non-finite old value makes its
+        target non-finite, so its row counts once).
         """
         k = self.keys
         dropped = 0
@@ -220,11 +219,13 @@ class TeamPPO:
         if self.algo.value_norm and live.any():
             old_value = data.get(k["value"])
             if self.algo.value_stats == "values_and_returns":  # rl_games: values in the units after their merge
-                dropped = self.value_norm.update(value[live].unsqueeze(-1))
+                self.value_norm.update(value[live].unsqueeze(-1))  # a non-finite value makes its target so: counted there
                 data.set(k["value"], self._norm(value).to(old_value.dtype))
-            dropped += self.value_norm.update(target[live].unsqueeze(-1))
+            dropped = self.value_norm.update(target[live].unsqueeze(-1))
             if self.algo.value_stats == "returns":
                 data.set(k["value"], self._norm(value).to(old_value.dtype))
+        # both in the final units (rl_games' old values sit in the units before the returns' merge)
+        self.last_explained_variance = self.explained_variance(self._norm(value), self._norm(target), alive.bool())
         if self.algo.normalize_advantage and live.sum() > 1:
             a = adv[live]
             adv = (adv - a.mean()) / (a.std() + 1e-8)

@@ -67,15 +67,28 @@ def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
     tmp.replace(path)
 
 
+def _npz_arrays(src: Path) -> set[str]:
+    """The names of the arrays the .npz files in `src` hold; a file that is no .npz is named (ValueError)."""
+    held: set[str] = set()
+    for f in src.glob("*.npz"):
+        try:
+            with zipfile.ZipFile(f) as z:
+                held |= {n.removesuffix(".npy") for n in z.namelist()}
+        except zipfile.BadZipFile as err:  # named by export_attribution, the other outputs exported
+            raise ValueError(f"{f}: not a valid .npz ({err})") from None
+    return held
+
+
 def export_output(src: Path, target: Path, dest: Path, case_stage3: bool = True) -> tuple[str, ...]:
     """One output folder `src` to `target` (under the export `dest`); the arrays it left out."""
     try:  # before the folder is made: a damaged output is named, and nothing of it written
         recorded = json.loads((src / "meta.json").read_text())
     except ValueError as err:
         raise ValueError(f"{src / 'meta.json'}: not valid JSON ({err})") from None
+    held = _npz_arrays(src)
     target.mkdir(parents=True, exist_ok=True)
     case = (recorded.get("config") or {}).get("mode") == "case"
-    left_out = () if case_stage3 or not case else CASE_STAGE3
+    left_out = () if case_stage3 or not case else tuple(n for n in CASE_STAGE3 if n in held)
     meta = portable_meta(recorded, src, target, dest, left_out)
     for f in sorted(p for p in src.iterdir() if p.is_file() and not p.name.startswith(".")):
         if f.suffix == ".png":

@@ -420,11 +420,9 @@ def _merged(mean, var, count, x):
     return mean + (m - mean) * n / total, (var * count + v * n + (m - mean) ** 2 * count * n / total) / total, total
 
 
-@pytest.mark.parametrize("stats", ["values_and_returns", "returns"])
-def test_the_value_statistics_merge_old_values_then_returns_as_rl_games(stats):
-    """algo.value_stats: rl_games' prepare_dataset (the authors') merges the batch's old values into the
-    statistics and standardises them, then merges the returns and standardises those; `returns` merges
-    the returns only. With gamma ~ 0 a return target is the step's reward, so both are known by hand."""
+def _known_value_stats(stats):
+    """A learner whose value statistics are mean 1, var 4, count 10, a batch, and by hand its live mask,
+    old values in return units and (gamma ~ 0) its return targets: the steps' rewards."""
     pol = _policy("mlp")
     tr = TeamPPO(pol, AlgoConfig(minibatch_size=B * T, value_norm_clip=None, gamma=1e-9, value_stats=stats))
     tr.value_norm.mean.fill_(1.0)
@@ -433,7 +431,15 @@ def test_the_value_statistics_merge_old_values_then_returns_as_rl_games(stats):
     data = _batch(pol)
     live = data["ants", "info", "alive"].squeeze(-1).numpy()
     v_real = data["ants", "state_value"].squeeze(-1).double().numpy() * np.sqrt(4.0 + tr.value_norm.eps) + 1.0
-    r = data["next", "ants", "reward"].squeeze(-1).double().numpy()
+    return pol, tr, data, live, v_real, data["next", "ants", "reward"].squeeze(-1).double().numpy()
+
+
+@pytest.mark.parametrize("stats", ["values_and_returns", "returns"])
+def test_the_value_statistics_merge_old_values_then_returns_as_rl_games(stats):
+    """algo.value_stats: rl_games' prepare_dataset (the authors') merges the batch's old values into the
+    statistics and standardises them, then merges the returns and standardises those; `returns` merges
+    the returns only. With gamma ~ 0 a return target is the step's reward, so both are known by hand."""
+    pol, tr, data, live, v_real, r = _known_value_stats(stats)
     tr.compute_advantages(data)
     after_values = _merged(1.0, 4.0, 10, v_real[live]) if stats == "values_and_returns" else (1.0, 4.0, 10)
     mean, var, count = _merged(*after_values, r[live])
@@ -449,15 +455,7 @@ def test_the_value_statistics_merge_old_values_then_returns_as_rl_games(stats):
 
 @pytest.mark.parametrize("stats", ["values_and_returns", "returns"])
 def test_explained_variance_and_left_out_rows_count_each_agent_step_once(stats):
-    pol = _policy("mlp")
-    tr = TeamPPO(pol, AlgoConfig(minibatch_size=B * T, value_norm_clip=None, gamma=1e-9, value_stats=stats))
-    tr.value_norm.mean.fill_(1.0)
-    tr.value_norm.var.fill_(4.0)
-    tr.value_norm.count.fill_(10.0)
-    data = _batch(pol)
-    live = data["ants", "info", "alive"].squeeze(-1).numpy()
-    v_real = data["ants", "state_value"].squeeze(-1).double().numpy() * np.sqrt(4.0 + tr.value_norm.eps) + 1.0
-    r = data["next", "ants", "reward"].squeeze(-1).double().numpy()
+    pol, tr, data, live, v_real, r = _known_value_stats(stats)
     ev = tr.prepare(data)["explained_variance"]
     assert ev == pytest.approx(1.0 - np.var(r[live] - v_real[live], ddof=1) / np.var(r[live], ddof=1), rel=1e-4)
     data = _batch(pol)

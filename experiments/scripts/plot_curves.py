@@ -43,7 +43,17 @@ def _series(metrics: dict, name: str, smooth: int) -> tuple[np.ndarray, np.ndarr
     return xs, ys
 
 
-def main(argv: list[str] | None = None) -> None:
+def _stage_boundaries(runs: list[Path]) -> list[int]:
+    """The epochs at which the runs' curricula change stage (one per distinct budget)."""
+    out = set()
+    for r in runs:
+        cfg = json.loads((r / "config.json").read_text())
+        if cfg["curriculum"]["name"] == "two_stage":
+            out.add(max(1, round(cfg["train"]["epochs"] * cfg["curriculum"]["stage1_fraction"])))
+    return sorted(out)
+
+
+def main(argv: list[str] | None = None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("runs", nargs="+", type=Path, help="run folders holding metrics.csv (or an export's metrics.csv.gz)")
     ap.add_argument("--metrics", nargs="+", default=DEFAULT_METRICS, help="metric names to plot")
@@ -67,7 +77,7 @@ def main(argv: list[str] | None = None) -> None:
         groups.setdefault(key, []).append(r)
     fig, axes = plt.subplots(1, len(args.metrics), figsize=(4.3 * len(args.metrics), 3.3), squeeze=False)
     for ax, name in zip(axes[0], args.metrics):
-        for label, members in groups.items():
+        for k, (label, members) in enumerate(groups.items()):  # a group keeps its colour in every panel
             curves = [s for s in (_series(read_metrics(r), name, args.smooth) for r in members) if s is not None]
             if not curves:
                 continue
@@ -75,20 +85,18 @@ def main(argv: list[str] | None = None) -> None:
             xs = curves[0][0][:n]
             ys = np.stack([c[1][:n] for c in curves])
             mean = ys.mean(0)
-            ax.plot(xs, mean, label=f"{label} (n={len(curves)})" if args.group else label)
+            ax.plot(xs, mean, color=f"C{k % 10}", label=f"{label} (n={len(curves)})" if args.group else label)
             if len(curves) > 1:
-                ax.fill_between(xs, mean - ys.std(0), mean + ys.std(0), alpha=0.2)
-        # Stage boundary of the first run (where its phase changes).
-        cfg = json.loads((runs[0] / "config.json").read_text())
-        if cfg["curriculum"]["name"] == "two_stage":
-            e = cfg["train"]["epochs"]
-            ax.axvline(max(1, round(e * cfg["curriculum"]["stage1_fraction"])), color="grey", ls=":", lw=1)
+                ax.fill_between(xs, mean - ys.std(0), mean + ys.std(0), color=f"C{k % 10}", alpha=0.2)
+        for b in _stage_boundaries(runs):  # every budget's, where runs of several are drawn
+            ax.axvline(b, color="grey", ls=":", lw=1)
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("epoch")
         ax.legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(args.out, dpi=110)
     print(f"wrote {args.out}")
+    return fig
 
 
 if __name__ == "__main__":

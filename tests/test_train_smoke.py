@@ -378,6 +378,9 @@ def test_bench_train_prints_final_json(capsys):
     assert res["decode"]["ants"]["arch"] == "mat" and res["decode"]["ants"]["act_ms"] > 0
     assert "autoregressive_over_teacher_forced" in res["decode"]["ants"]
     assert res["decode"]["bugs"]["arch"] == "mlp"
+    for team in ("ants", "bugs"):  # both clamps timed on the same minibatch, and the ratio of the two
+        c = res["clamp"][team]
+        assert c["hard_ms"] > 0 and c["smooth_over_hard"] == pytest.approx(c["smooth_ms"] / c["hard_ms"])
     # The per-epoch breakdown agrees with the rates it came from (4 envs x 8 steps = 32 frames per epoch),
     # and the bound is the simulation's share of simulation + learning (no timing relation is asserted:
     # whether it exceeds the ratio depends on the host's load).

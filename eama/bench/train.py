@@ -9,6 +9,8 @@
 - Seconds per epoch by part (simulation, the policy's share of collection, advantages, each
   team's PPO update, the rest) and `ratio_bound_free_rollout` = simulate / (simulate + advantages
   + updates): the ratio the loop could reach if rollout inference and overheads cost nothing.
+- The policy loss with TorchRL's hard ratio clamp against rl_games' smooth clamp (algo.smooth_clamp):
+  ms per forward + backward on one minibatch of the last batch, per team, in the same process.
 - Peak resident memory of the process (ru_maxrss); with device=cuda, the device's peak tensor memory
   (torch) and its used memory after the run (Warp's arrays included).
 - `physics.backend=warp device=cuda`: the arena stepped by MuJoCo Warp on the learner's GPU.
@@ -125,6 +127,7 @@ def _training_run(exp, stages, args: dict) -> tuple[float, int, list[dict]]:
     col = exp.make_collector(stages)
     exp.stats.reset(args["num_envs"])
     marks, parts = [time.perf_counter()], []  # per epoch: collection end/learning end, and seconds by part
+    last = {}
 
     def learn(data):
         t_in = time.perf_counter()
@@ -137,10 +140,37 @@ def _training_run(exp, stages, args: dict) -> tuple[float, int, list[dict]]:
         parts.append({"collect": t_in - marks[-1], "advantages": m["time/advantages_s"],
                       **{f"update_{t}": m[f"time/{t}/update_s"] for t in exp.trainers if f"time/{t}/update_s" in m}})
         marks.append(time.perf_counter())
+        last["data"] = data
 
     t_train, f_train = _timed_batches(col, args["epochs"], args["warmup"], learn)
     col.shutdown()
-    return t_train, f_train, parts[args["warmup"]:]
+    return t_train, f_train, parts[args["warmup"]:], last["data"]
+
+
+def _clamp_costs(exp, data) -> dict:
+    """Per learning team: ms of one minibatch's loss forward + backward with the hard and the smooth
+    ratio clamp (the same minibatch, the same weights; gradients discarded)."""
+    costs = {}
+    for team, tr in exp.trainers.items():
+        if tr.frozen:
+            continue
+        k = tr.keys
+        flat = data.select(k["obs"], k["action"], k["log_prob"], k["value"], k["advantage"], k["value_target"],
+                           k["mask"]).reshape(-1)[:tr.algo.minibatch_size]
+        eps, kept = tr.algo.clip_epsilon, tr.loss.smooth_bounds
+
+        def step():
+            tr.loss(flat)["loss_objective"].backward()
+            tr.optimizer.zero_grad(set_to_none=True)
+
+        entry = {}
+        for name, bounds in (("hard_ms", None), ("smooth_ms", (1.0 - eps, 1.0 + eps))):
+            tr.loss.smooth_bounds = bounds
+            entry[name] = _ms(step)
+        tr.loss.smooth_bounds = kept
+        entry["smooth_over_hard"] = entry["smooth_ms"] / entry["hard_ms"]
+        costs[team] = entry
+    return costs
 
 
 def _epoch_seconds(timed: list[dict], t_train: float, f_train: int, env_fps: float) -> tuple[dict, float]:
@@ -185,10 +215,11 @@ def _run(args: dict, tmp: str, num_ants: int, num_bugs: int) -> None:
           f"{args['num_envs']} envs x {args['horizon']} steps, {args['epochs']} timed epochs, "
           f"{args['physics.backend']} physics, learner on {args['device']}")
     env_fps = _simulation_rate(exp, stages, args)
-    t_train, f_train, timed = _training_run(exp, stages, args)
+    t_train, f_train, timed, data = _training_run(exp, stages, args)
     train_fps = f_train / t_train
     epoch_s, ratio_bound = _epoch_seconds(timed, t_train, f_train, env_fps)
     decode = _decode_costs(exp, args["num_envs"])
+    clamp = _clamp_costs(exp, data)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     result = {"benchmark": "train", "scenario": exp.scenario, "ants_arch": exp.cfg.teams.ants.arch,
               "bugs_arch": exp.cfg.teams.bugs.arch, "num_envs": args["num_envs"], "horizon": args["horizon"],
@@ -197,7 +228,7 @@ def _run(args: dict, tmp: str, num_ants: int, num_bugs: int) -> None:
               "env_frames_per_s": round(env_fps, 1), "train_frames_per_s": round(train_fps, 1),
               "ratio": round(train_fps / env_fps, 3),
               "epoch_s": {k: round(v, 4) for k, v in epoch_s.items()},
-              "ratio_bound_free_rollout": round(ratio_bound, 3), "decode": decode, "peak_rss_mb": round(peak_mb, 1)}
+              "ratio_bound_free_rollout": round(ratio_bound, 3), "decode": decode, "clamp": clamp, "peak_rss_mb": round(peak_mb, 1)}
     print(f"env {env_fps:.0f} frames/s, train {train_fps:.0f} frames/s, ratio {train_fps / env_fps:.2f}, "
           f"peak RSS {peak_mb:.0f} MB")
     print("seconds per epoch: " + ", ".join(f"{k} {v:.3f}" for k, v in epoch_s.items())

@@ -3,6 +3,7 @@ computed before they were split out, bit for bit: checked against a second, func
 of the model as it was first written (one nn.Module, weights named as checkpoints name them), on
 fresh weights and on committed checkpoints written before the split."""
 import math
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -19,6 +20,21 @@ ROOT = Path(__file__).resolve().parent.parent
 # The committed runs' checkpoints, all written before the encoder and decoder were split out.
 OLD_CHECKPOINTS = sorted(str(p.relative_to(ROOT)) for d in ("results", "experiments")
                          for p in (ROOT / d).glob("**/checkpoints/last.pt"))
+# A resumable one (optimiser states included) from before the split, in git history only: a revision-2
+# run exported in flight at epoch 239 (its optimiser states left the tree with the run's end).
+HISTORY_CHECKPOINT = ("6d0cb88", "experiments/laptop-r2/runs/3a2b/mat-cur_vs_mat-cur-s1/checkpoints/last.pt")
+
+
+@pytest.fixture(scope="module")
+def history_checkpoint(tmp_path_factory):
+    """HISTORY_CHECKPOINT written out of git history; skipped where the clone has no such history."""
+    commit, path = HISTORY_CHECKPOINT
+    out = subprocess.run(["git", "-C", str(ROOT), "show", f"{commit}:{path}"], capture_output=True)
+    if out.returncode != 0:
+        pytest.skip(f"git history without {commit}:{path} (a shallow clone or a copy without .git)")
+    dest = tmp_path_factory.mktemp("history") / "last.pt"
+    dest.write_bytes(out.stdout)
+    return dest
 
 
 # ------------------------------------------------------------------ the reference: MAT as first written
@@ -130,11 +146,21 @@ def test_actor_and_critic_equal_the_unsplit_model(n, heads, blocks):
 
 @pytest.mark.parametrize("path", OLD_CHECKPOINTS)
 def test_checkpoints_written_before_the_split_load_and_act_the_same(path):
+    _check_old_checkpoint(ROOT / path)
+
+
+def test_a_resumable_checkpoint_from_before_the_split_loads_its_optimiser_states(history_checkpoint):
+    ck = load_checkpoint(history_checkpoint)
+    assert all("optimizer_state" in ck["teams"][t] and ck["teams"][t]["arch"] == "mat" for t in ("ants", "bugs"))
+    _check_old_checkpoint(history_checkpoint)
+
+
+def _check_old_checkpoint(path: Path) -> None:
     from eama.algo.ppo import TeamPPO
     from eama.models.policy import team_modules
     from eama.schema.config import from_dict
 
-    ck = load_checkpoint(ROOT / path)
+    ck = load_checkpoint(path)
     for team in (t for t in ("ants", "bugs") if ck["teams"][t]["arch"] == "mat"):
         entry = ck["teams"][team]
         model, _ = team_model(ck, team)
@@ -156,12 +182,10 @@ def test_checkpoints_written_before_the_split_load_and_act_the_same(path):
             assert moments == [p.shape for p in pol.model.parameters()]
 
 
-def test_some_committed_checkpoints_are_mat_and_resumable():
-    """What the test above reads: MAT checkpoints, some with their optimiser state (a resumable export)."""
+def test_some_committed_checkpoints_are_mat():
+    """What the tests above read: MAT checkpoints in the tree (the resumable one comes from git history)."""
     entries = [load_checkpoint(ROOT / p)["teams"][t] for p in OLD_CHECKPOINTS for t in ("ants", "bugs")]
     assert sum(e["arch"] == "mat" for e in entries) >= 2
-    if not any("optimizer_state" in e for e in entries):  # only while a committed campaign has runs in flight
-        pytest.skip("no committed checkpoint is resumable (no campaign run in flight is exported whole)")
 
 
 def test_the_actor_is_composed_of_the_encoder_and_decoder_modules():

@@ -1,7 +1,7 @@
 """MAT's encoder and decoder as TensorDictModules (eama/models/mat_modules.py) compute what the model
 computed before they were split out, bit for bit: checked against a second, functional implementation
 of the model as it was first written (one nn.Module, weights named as checkpoints name them), on
-fresh weights and on committed checkpoints written before the split."""
+fresh weights, on committed checkpoints written before the split and on a resumable one from git history."""
 import math
 import subprocess
 from pathlib import Path

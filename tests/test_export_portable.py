@@ -78,7 +78,8 @@ def _checkpoint(run: Path, cfg: Config) -> None:
             "init_model_state": {"w": torch.zeros(3)}, "optimizer_state": {"state": {}, "param_groups": [{"lr": 1e-3}]}}
     ck = {"format": "eama-checkpoint-v1", "scenario": "3a2b", "num_ants": 3, "num_bugs": 2, "config": cfg.to_dict(),
           "teams": {"ants": dict(team), "bugs": dict(team)}, "counters": {"epoch": 4, "frames": 256},
-          "rng": {"torch": torch.zeros(4, dtype=torch.uint8)}, "run_dir": str(run)}
+          "rng": {"torch": torch.zeros(4, dtype=torch.uint8)}, "run_dir": str(run),
+          "carry": {"phase_index": 0, "env": {"physics": torch.zeros(2, 3)}}}  # episodes in flight (a resume's)
     torch.save(ck, run / "checkpoints" / "last.pt")
 
 
@@ -163,8 +164,10 @@ def test_an_export_names_only_files_it_holds_and_no_machines_folder(root, tmp_pa
     ck = torch.load(kept / "checkpoints" / "last.pt", weights_only=True)
     assert ck["config"]["study"]["root"] == "../../.."
     assert ck["run_dir"] == ck["config"]["run_dir"] == "." and all("optimizer_state" not in e for e in ck["teams"].values())
+    assert "carry" not in ck  # the final weights carry no episodes in flight
     whole = torch.load(dest / out["in_flight"][0] / "checkpoints" / "last.pt", weights_only=True)
     assert whole["run_dir"] == "." and all("optimizer_state" in e for e in whole["teams"].values())  # resume state
+    assert torch.equal(whole["carry"]["env"]["physics"], torch.zeros(2, 3))  # and its episodes in flight
     flight = dest / out["in_flight"][0]  # its metrics compact: the same values as logged
     assert not (flight / "metrics.csv").exists() and read_metrics(flight) == read_metrics(root / out["in_flight"][0])
     # the attribution: its folder ".", the checkpoint the exported weights, relative to it; the arrays' values

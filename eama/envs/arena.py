@@ -134,6 +134,29 @@ class SumoEnv(IndexTables, EnvBase):
         self.final_flags[ids] = 0
         self.final_agent_term[ids] = False
 
+    # The worlds as they stand between two steps: what a resumed training needs to go on with the same
+    # episodes (eama/training/carry.py). The physics state is all a step starts from: each control step's
+    # rollout begins with a zero warm-start (mujoco.rollout without initial_warmstart).
+    EPISODE_TENSORS = ("step_count", "alive", "rank", "frozen_state", "ended", "final_flags", "final_agent_term",
+                       "prev_xy")
+
+    def episode_state(self) -> dict:
+        """Copies of every world's physics state and episode tensors, and the spawn generator's state."""
+        out = {name: getattr(self, name).detach().cpu().clone() for name in self.EPISODE_TENSORS}
+        return {**out, "physics": self.sim.state_t.detach().cpu().clone(), "rng": self.rng.get_state(),
+                "physics_resets_total": int(self.physics_resets_total)}
+
+    def load_episode_state(self, state: dict) -> None:
+        """Put back what `episode_state` took (the same scenario and number of worlds; ValueError if not)."""
+        if tuple(state["physics"].shape) != tuple(self.sim.state_t.shape):
+            raise ValueError(f"episode state of physics shape {tuple(state['physics'].shape)} does not fit this "
+                             f"env's {tuple(self.sim.state_t.shape)} ({self.num_envs} worlds of {self.world.nstate})")
+        for name in self.EPISODE_TENSORS:
+            getattr(self, name).copy_(state[name])
+        self.sim.state_t.copy_(state["physics"])
+        self.rng.set_state(state["rng"])
+        self.physics_resets_total = int(state["physics_resets_total"])
+
     def _view_state(self) -> torch.Tensor:
         """Physics state with eliminated agents replaced by their state at elimination."""
         hidden = ~self.alive.gather(1, self._state_owner.clamp_min(0).expand(self.num_envs, -1)) & self._agent_state

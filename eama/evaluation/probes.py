@@ -68,6 +68,15 @@ class StageOneProbe:
         self.ret = {t: torch.zeros(num_envs, team_sizes[t], dtype=torch.float64) for t in TEAMS}
         self.prev_end: dict[str, torch.Tensor | None] = {t: None for t in TEAMS}  # [B, n, 2]: the last episode's end
 
+    def running_state(self) -> dict:
+        """Copies of the running episodes' sums and last episode ends (None: none seen yet)."""
+        return {"ret": {t: v.cpu().clone() for t, v in self.ret.items()},
+                "prev_end": {t: None if v is None else v.cpu().clone() for t, v in self.prev_end.items()}}
+
+    def load_running_state(self, state: dict) -> None:
+        self.ret = {t: v.clone() for t, v in state["ret"].items()}
+        self.prev_end = {t: None if v is None else v.clone() for t, v in state["prev_end"].items()}
+
     def reward(self, xy: torch.Tensor, prev_xy: torch.Tensor) -> torch.Tensor:
         """The stage-1 reward of moving from `prev_xy` to `xy` ([..., 2] -> [...]), the env's own terms."""
         from eama.envs.rewards import TERMS

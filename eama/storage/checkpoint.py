@@ -6,7 +6,9 @@
                   "init_model_state": state_dict at initialisation, "optimizer_state": ...,
                   "value_norm_state": ..., "lr": float, "frozen": bool}},
  "counters": {"epoch", "frames", "phase_index", "phase_epoch", "episodes", ...},
- "rng": {"torch", "numpy", "python"}, "run_dir": str}
+ "rng": {"torch", "numpy", "python"}, "run_dir": str,
+ "carry": the episodes in flight mid-phase, for a resume that goes on with them (eama/training/carry.py),
+          or None}
 
 A checkpoint is written to a temporary file in the same folder, fsync'ed, then `os.replace`d
 over the target: a reader never sees a half-written file, even if the writer is killed.
@@ -252,6 +254,13 @@ def env_overrides(ckpt: dict) -> dict[str, Any]:
     over = {k: v for k, v in over.items() if k.replace("__", ".") not in ARENA_IGNORED}
     profile = checkpoint_profile(ckpt)
     return over if profile is None else {"profile": profile, "revision": checkpoint_revision(ckpt), **over}
+
+
+def seed_rngs(seed: int) -> None:
+    """Seed torch's, numpy's and python's global generators, the three `rng_state` holds."""
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
 
 
 def rng_state() -> dict[str, Any]:

@@ -70,9 +70,10 @@ def portable_checkpoint(ck: dict, run: Path, target: Path) -> dict:
 
 
 def export_weights(src: Path, dest: Path, run: Path | None = None) -> None:
-    """The checkpoint without optimiser states (it still loads for evaluate / cross-play / attribution),
-    its paths relative to the exported run folder (dest's run folder)."""
+    """The checkpoint without optimiser states and episodes in flight (it still loads for evaluate /
+    cross-play / attribution), its paths relative to the exported run folder (dest's run folder)."""
     ck = read_file(src)
+    ck.pop("carry", None)  # only a resume reads it (eama/training/carry.py)
     for entry in ck.get("teams", {}).values():
         for key in DROPPED:
             entry.pop(key, None)

@@ -4,12 +4,9 @@ from __future__ import annotations
 
 import functools
 import os
-import random
-
-import numpy as np
-import torch
 
 from eama.schema.config import Config
+from eama.storage.checkpoint import seed_rngs
 
 
 def make_env_fn(cfg: Config, stages: dict[str, str], num_envs: int, seed: int):
@@ -36,9 +33,7 @@ def _worker_env(seed: int, parent_pid: int, env_fn):
         from eama.utils.signals import ignore_stop_signals
 
         ignore_stop_signals()  # SIGTERM to the whole job: the run stops after its epoch and closes the workers
-        random.seed(seed)
-        np.random.seed(seed)
-        torch.manual_seed(seed)
+        seed_rngs(seed)
     return env_fn()
 
 

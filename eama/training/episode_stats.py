@@ -40,6 +40,18 @@ class EpisodeStats:
         self._probe = StageOneProbe(  # stage-1 reward of every team, for the study figures
             self.team_sizes, num_envs, profile=self.profile)
 
+    def running_state(self) -> dict:
+        """Copies of the running episodes' accumulators (a resume that goes on with the same episodes
+        puts them back with `load_running_state`; the recent outcomes travel in the counters)."""
+        return {"ret": {t: v.cpu().clone() for t, v in self._ret.items()}, "len": self._len.cpu().clone(),
+                "first_out": {t: v.cpu().clone() for t, v in self._first_out.items()}, "probe": self._probe.running_state()}
+
+    def load_running_state(self, state: dict) -> None:
+        self._ret = {t: v.clone() for t, v in state["ret"].items()}
+        self._len = state["len"].clone()
+        self._first_out = {t: v.clone() for t, v in state["first_out"].items()}
+        self._probe.load_running_state(state["probe"])
+
     def _follow(self, device: torch.device) -> None:
         """Keep the per-world accumulators where the batches are (a learner on a GPU)."""
         if self._len.device != device:

@@ -22,13 +22,11 @@ from __future__ import annotations
 
 import copy
 import os
-import random
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 from tensordict.nn import TensorDictSequential
 
@@ -44,6 +42,7 @@ from eama.storage.checkpoint import (
     load_team_weights,
     rng_state,
     save_checkpoint,
+    seed_rngs,
     set_rng_state,
 )
 from eama.storage.metrics_log import MetricsLog
@@ -57,6 +56,7 @@ from eama.storage.run_folder import (
     run_summary,
     write_summary,
 )
+from eama.training import carry
 from eama.training.callbacks import Callback, Callbacks, PrintMetrics, ProgressBar
 from eama.training.collection import arena_overrides, make_collector, make_env_fn
 from eama.training.curves import plot_curves
@@ -122,9 +122,7 @@ class Experiment:
         if os.environ.get("EAMA_FAULT"):
             faults.parse(os.environ["EAMA_FAULT"])  # a malformed test hook fails here, before any work
         torch.set_num_threads(cfg.train.torch_threads)
-        random.seed(cfg.seed)
-        np.random.seed(cfg.seed)
-        torch.manual_seed(cfg.seed)
+        seed_rngs(cfg.seed)
 
     def _setup_env(self, env) -> None:
         self.team_sizes = dict(env.team_sizes)
@@ -155,8 +153,8 @@ class Experiment:
         self.counters = {"epoch": 0, "frames": 0, "phase_index": 0, "phase_epoch": 0, "episodes": 0,
                          "wall_time_s": 0.0}
         self.stats = EpisodeStats(self.team_sizes, cfg.profile)
-        # One record per finished phase ({name, stages, eval}), appended once its end-of-phase
-        # evaluation is logged; checkpointed, so summary.json lists every phase after any resume.
+        self._carry = None  # the episodes in flight at the last batch's end (eama/training/carry.py)
+        # a record per finished phase ({name, stages, eval}), added once its evaluation is logged; checkpointed for summary.json
         self.phase_results: list[dict] | None = []
         if self.resume_ckpt is not None:
             self._restore(self.resume_ckpt)
@@ -177,6 +175,7 @@ class Experiment:
         self.stats.recent.extend(counters.pop("recent_outcomes", []))
         self.counters.update(counters)
         set_rng_state(ck["rng"])
+        self._carry = ck.get("carry")  # none in checkpoints from before: the resume starts new episodes
         # None: a checkpoint from before phase records; rebuilt from metrics.csv once the folder is known
         self.phase_results = [dict(r) for r in ck["phase_results"]] if "phase_results" in ck else None
         print(f"eama: resuming {ck['_path']} at epoch {self.counters['epoch']} "
@@ -191,10 +190,10 @@ class Experiment:
             teams[t] = {"arch": pol.arch, "model_kwargs": dict(pol.model_kwargs), "model_state": pol.model.state_dict(),
                         "init_model_state": self.init_states[t], **learner_state(tr), "frozen": tr.frozen,
                         "stage": self.phase["stages"].get(t) if self.phase else None}
-        return {"format": FORMAT, "scenario": self.scenario, "num_ants": self.team_sizes["ants"],
-                "num_bugs": self.team_sizes["bugs"], "config": self.cfg.to_dict(), "teams": teams,
-                "counters": {**self.counters, "recent_outcomes": list(self.stats.recent)}, "rng": rng_state(),
-                "run_dir": str(self.run_dir), "phases": self.phases, "phase_results": list(self.phase_results or [])}
+        return {"format": FORMAT, "scenario": self.scenario, "num_ants": self.team_sizes["ants"], "num_bugs": self.team_sizes["bugs"],
+                "config": self.cfg.to_dict(), "teams": teams, "counters": {**self.counters, "recent_outcomes": list(self.stats.recent)},
+                "rng": rng_state(), "run_dir": str(self.run_dir), "phases": self.phases,
+                "phase_results": list(self.phase_results or []), "carry": carry.current(self._carry, self.counters)}
 
     def save(self, name: str = "last") -> Path:
         path = save_checkpoint(self.checkpoint(), self.run_dir / "checkpoints" / f"{name}.pt")
@@ -203,7 +202,7 @@ class Experiment:
 
     # ------------------------------------------------------------------ collector
     def make_collector(self, stages: dict[str, str]):
-        # fresh episodes on every (re)start: the seed moves with the epoch
+        # new episodes at every phase start (the seed moves with the epoch); a resume puts its own back (carry.restore)
         return make_collector(self.cfg, self.policy, stages, seed=self.cfg.seed + 7919 * (self.counters["epoch"] + 1))
 
     def log(self, metrics: dict[str, Any], phase: str) -> None:
@@ -306,6 +305,7 @@ class Experiment:
         cfg, c = self.cfg, self.counters
         collector = self.make_collector(phase["stages"])
         self.stats.reset(cfg.collector.num_envs, new_stage=c["phase_epoch"] == 0)  # a resumed stage keeps its window
+        carry.restore(collector, self.stats, self._carry, c["phase_index"])  # a resume: the same episodes on
         try:
             t0, p0 = time.perf_counter(), time.process_time()
             for data in collector:
@@ -343,6 +343,7 @@ class Experiment:
                     ev = self.evaluate(phase["stages"])
                     self.callbacks.on_evaluation_end(self, phase, ev)
                     self.log(ev, phase["name"])
+                self._carry = carry.capture(collector, self.stats, c["phase_index"])
                 if c["phase_epoch"] >= phase["epochs"] or self._stop_reason is not None:
                     break
                 if cfg.train.checkpoint_every and c["epoch"] % cfg.train.checkpoint_every == 0:

@@ -9,6 +9,7 @@ The carrier is TorchRL's `Collector._carrier` (torchrl 0.15): the one private pi
 """
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 from tensordict import TensorDict
@@ -17,37 +18,44 @@ from eama.storage.checkpoint import rng_state, set_rng_state
 
 
 def _parts(collector):
-    """(env, carrier) of a one-process collector over an env that can give its worlds; None otherwise."""
+    """(env, carrier) of a one-process collector over an env that can give its worlds; None otherwise
+    (several collector processes: their envs live in the workers)."""
     env, carrier = getattr(collector, "env", None), getattr(collector, "_carrier", None)
-    if not hasattr(env, "episode_state") or not isinstance(carrier, TensorDict):
+    if not hasattr(env, "episode_state"):
+        return None
+    if not isinstance(carrier, TensorDict):  # another torchrl than constraints.txt's: said, not silent
+        warnings.warn("eama: this torchrl's Collector has no _carrier TensorDict; a resume starts new episodes "
+                      "(eama/training/carry.py)", RuntimeWarning, stacklevel=2)
         return None
     return env, carrier
 
 
-def capture(collector, stats, phase_index: int) -> dict[str, Any] | None:
-    """The episodes in flight after a batch (and its update): None where they cannot be carried."""
-    parts = _parts(collector)
+def capture(collector, stats, counters: dict[str, Any], phase_epochs: int) -> dict[str, Any] | None:
+    """The episodes in flight after a batch (and its update), stamped with the counters they go with;
+    None where they cannot be carried or after the phase's last epoch (the next phase starts new ones)."""
+    parts = None if counters["phase_epoch"] >= phase_epochs else _parts(collector)
     if parts is None:
         return None
     env, carrier = parts
     kept = carrier.exclude("collector").detach().cpu().clone()  # trajectory ids restart with any collector
-    return {"phase_index": int(phase_index), "env": env.episode_state(), "carrier": kept.to_dict(),
-            "stats": stats.running_state(), "rng": rng_state()}
+    return {"phase_index": int(counters["phase_index"]), "epoch": int(counters["epoch"]), "env": env.episode_state(),
+            "carrier": kept.to_dict(), "stats": stats.running_state(), "rng": rng_state()}
 
 
 def current(carry: dict[str, Any] | None, counters: dict[str, Any]) -> dict[str, Any] | None:
-    """`carry` while its phase is still being trained; None once that phase has ended (a stage checkpoint,
-    the last one of a finished run: the next phase starts new episodes anyway)."""
-    if carry is None or int(carry["phase_index"]) != int(counters["phase_index"]) or not counters["phase_epoch"]:
+    """`carry` if it was taken at `counters`' epoch of the phase being trained; None otherwise (a stage's
+    checkpoint, a finished run's, one saved at another point than after a batch)."""
+    if carry is None or not counters["phase_epoch"]:
         return None
-    return carry
+    same = (int(carry["phase_index"]), int(carry.get("epoch", -1))) == (int(counters["phase_index"]), int(counters["epoch"]))
+    return carry if same else None
 
 
-def restore(collector, stats, carry: dict[str, Any] | None, phase_index: int) -> bool:
-    """Put `carry` back into a new collector of the same phase (and its statistics); False, and nothing
-    touched, where it does not apply (none, another phase, a collector that cannot take it)."""
+def restore(collector, stats, carry: dict[str, Any] | None, counters: dict[str, Any]) -> bool:
+    """Put `carry` back into a new collector of the same phase and epoch (and its statistics); False, and
+    nothing touched, where it does not apply (none, another phase or epoch, a collector that cannot take it)."""
     parts = _parts(collector)
-    if carry is None or parts is None or int(carry["phase_index"]) != int(phase_index):
+    if current(carry, counters) is None or parts is None:
         return False
     env, carrier = parts
     env.load_episode_state(carry["env"])

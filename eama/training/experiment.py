@@ -305,8 +305,8 @@ class Experiment:
         cfg, c = self.cfg, self.counters
         collector = self.make_collector(phase["stages"])
         self.stats.reset(cfg.collector.num_envs, new_stage=c["phase_epoch"] == 0)  # a resumed stage keeps its window
-        carry.restore(collector, self.stats, self._carry, c["phase_index"])  # a resume: the same episodes on
         try:
+            carry.restore(collector, self.stats, self._carry, c)  # a resume: the same episodes go on
             t0, p0 = time.perf_counter(), time.process_time()
             for data in collector:
                 t_collect = time.perf_counter() - t0
@@ -343,7 +343,7 @@ class Experiment:
                     ev = self.evaluate(phase["stages"])
                     self.callbacks.on_evaluation_end(self, phase, ev)
                     self.log(ev, phase["name"])
-                self._carry = carry.capture(collector, self.stats, c["phase_index"])
+                self._carry = carry.capture(collector, self.stats, c, phase["epochs"])
                 if c["phase_epoch"] >= phase["epochs"] or self._stop_reason is not None:
                     break
                 if cfg.train.checkpoint_every and c["epoch"] % cfg.train.checkpoint_every == 0:

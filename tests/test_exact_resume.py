@@ -8,22 +8,13 @@ import torch
 
 from eama.storage.checkpoint import load_checkpoint, read_file, save_checkpoint
 from eama.storage.metrics_log import read_metrics
-from eama.training.callbacks import Callback
 from eama.training.experiment import Experiment
 from tests.conftest import SMALL_MODELS
+from tests.test_callbacks import StopAfter  # the callback that asks for a stop at an epoch
 
 # 12-step rings and 8 worlds: at the stops below, agents are out of episodes still running
 RUN = ["experiment=smoke", *SMALL_MODELS, "arch=mat", "logger=csv", "train.epochs=6", "eval.every=2",
        "env.arena.episode_steps=12", "collector.num_envs=8"]
-
-
-class StopAt(Callback):
-    def __init__(self, epoch):
-        self.epoch = epoch
-
-    def on_batch_end(self, exp, data, metrics):
-        if exp.counters["epoch"] == self.epoch:
-            exp.request_stop(f"stop at {self.epoch}")
 
 
 def _values(run):
@@ -53,12 +44,12 @@ def test_a_run_stopped_twice_and_resumed_trains_the_same_epochs_and_weights(unin
     run = tmp_path / "r"
     # epochs 2 and 5: mid-stage in each of the two curriculum stages (3 epochs each), 2 right after a mid-stage
     # evaluation; both with an agent out of a running episode (its frozen state, rank, first elimination carried)
-    Experiment.from_overrides([*RUN, f"run_dir={run}"], callbacks=[StopAt(2)]).run()
+    Experiment.from_overrides([*RUN, f"run_dir={run}"], callbacks=[StopAfter(2)]).run()
     for stop, phase in ((5, 0), (None, 1)):
         held = load_checkpoint(run / "checkpoints" / "last.pt")["carry"]
         assert held["phase_index"] == phase and held["epoch"] == (2 if phase == 0 else 5)
         assert (~held["env"]["alive"]).any() and any(v.any() for v in held["stats"]["first_out"].values())
-        Experiment.from_overrides([f"resume={run}"], callbacks=[StopAt(stop)] if stop else []).run()
+        Experiment.from_overrides([f"resume={run}"], callbacks=[StopAfter(stop)] if stop else []).run()
     whole, resumed = _values(uninterrupted), _values(run)
     assert sorted(whole) == sorted(resumed) and len(whole["collection/ants/reward"]) == 6
     assert _differing(whole, resumed) == []
@@ -71,7 +62,7 @@ def test_a_run_stopped_twice_and_resumed_trains_the_same_epochs_and_weights(unin
 
 def test_a_checkpoint_without_the_episodes_in_flight_resumes_with_new_ones(uninterrupted, tmp_path):
     run = tmp_path / "r"
-    Experiment.from_overrides([*RUN, f"run_dir={run}"], callbacks=[StopAt(2)]).run()
+    Experiment.from_overrides([*RUN, f"run_dir={run}"], callbacks=[StopAfter(2)]).run()
     last = run / "checkpoints" / "last.pt"
     ck = read_file(last)
     del ck["carry"]  # as checkpoints written before carried nothing

@@ -240,6 +240,27 @@ def test_an_export_copied_back_reads_its_paths_from_where_it_lies(root, tmp_path
     assert s["video"] == {"strip": str(run / "episode_strip.png"), "video": None}
 
 
+def test_a_run_moved_between_sessions_exports_without_either_folder(root, tmp_path):
+    """A run begun in one folder and finished in another (a campaign moved to a new worktree): config.json
+    keeps the first folder, summary.json and the checkpoint name the second; the export holds neither."""
+    from eama.studies.export import export
+
+    run = root / "runs" / "3a2b" / "mat-cur_vs_mat-cur-s0"
+    first = "/elsewhere/wt-old/studies/runs/3a2b/mat-cur_vs_mat-cur-s0"
+    cfg = json.loads((run / "config.json").read_text())
+    cfg.update(run_dir=first, resume=str(run))  # as a resume in the new folder writes it: config from the checkpoint
+    (run / "config.json").write_text(json.dumps(cfg, indent=1))
+    ck = torch.load(run / "checkpoints" / "last.pt", weights_only=False)
+    ck["config"]["run_dir"] = first
+    torch.save(ck, run / "checkpoints" / "last.pt")
+    export(root, tmp_path / "export", weights="all")
+    out = tmp_path / "export" / "runs" / "3a2b" / "mat-cur_vs_mat-cur-s0"
+    got = json.loads((out / "config.json").read_text())
+    assert (got["run_dir"], got["resume"]) == (".", ".")
+    assert absolute_in_file(out / "summary.json") == [] and absolute_in_file(out / "checkpoints" / "last.pt") == []
+    assert json.loads((out / "summary.json").read_text())["run_dir"] == "."
+
+
 def test_is_absolute_path_knows_posix_roots_drives_and_shares():
     assert all(is_absolute_path(s) for s in ("/work/x", "/tmp", "C:\\runs\\x", "d:/x", "\\\\host\\share"))
     assert not any(is_absolute_path(s) for s in (".", "runs/x", "checkpoints/last.pt", "collection/ants/reward", "/ ", ""))

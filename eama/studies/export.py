@@ -61,7 +61,7 @@ def _save(ck: dict, dest: Path) -> None:
 def portable_checkpoint(ck: dict, run: Path, target: Path) -> dict:
     """The checkpoint's recorded run folder (its run_dir and its config's) relative to the exported run
     folder `target`: "." (resuming takes the folder from where the file lies, never from these)."""
-    bases = run_bases(run, ck) + run_bases(run, ck.get("config") or {})
+    bases = run_bases(run, [ck.get("run_dir"), (ck.get("config") or {}).get("run_dir")])
     out = dict(ck)
     out["config"] = relative_to_folder(ck.get("config") or {}, bases, target)
     if "run_dir" in ck:
@@ -109,16 +109,18 @@ def copy_run_files(run: Path, target: Path, compact: bool = False) -> None:
             portable_json(run / name, target / name, run, recorded)
 
 
-def _recorded(run: Path) -> dict:
-    """The run folder as the run recorded it (summary.json's run_dir, else config.json's)."""
+def _recorded(run: Path) -> list[str]:
+    """Every folder the run recorded as its own (summary.json's run_dir and config.json's: they differ
+    when a run moved to another folder between its first session and its last)."""
+    out = []
     for name in ("summary.json", "config.json"):
         try:
             doc = json.loads((run / name).read_text())
         except (OSError, ValueError):
             continue
         if isinstance(doc, dict) and isinstance(doc.get("run_dir"), str):
-            return doc
-    return {}
+            out.append(doc["run_dir"])
+    return out
 
 
 def weights_wanted(weights: list[str] | str, runs: list[str]) -> set[str]:

@@ -81,14 +81,14 @@ def relative_to_folder(obj: Any, bases: list[str], folder: Path) -> Any:
     return fix(obj)
 
 
-def run_bases(run: Path, recorded: dict) -> list[str]:
-    """The names a run folder went by: the run_dir its files recorded (summary.json, config.json), and
-    its path now, as given and resolved."""
-    out = [recorded.get("run_dir")] if isinstance(recorded.get("run_dir"), str) else []
-    return [*out, str(run), str(Path(run).resolve()), os.path.abspath(run)]
+def run_bases(run: Path, recorded: list) -> list[str]:
+    """The names a run folder went by: the run_dirs its files recorded (`recorded`; a run moved to another
+    folder mid-training records the first in config.json and the second in summary.json), and its path
+    now, as given and resolved."""
+    return [*(r for r in recorded if isinstance(r, str)), str(run), str(Path(run).resolve()), os.path.abspath(run)]
 
 
-def portable_json(src: Path, dest: Path, run: Path, recorded: dict | None = None) -> None:
+def portable_json(src: Path, dest: Path, run: Path, recorded: list | None = None) -> None:
     """Copy the JSON file `src` of `run` to `dest` (in the run's export folder), its paths under the run
     made relative to that folder (relative_to_folder); the file's other bytes as they were when nothing
     changes."""
@@ -97,7 +97,8 @@ def portable_json(src: Path, dest: Path, run: Path, recorded: dict | None = None
         doc = json.loads(text)
     except ValueError as err:
         raise ValueError(f"{src}: not valid JSON ({err})") from None
-    bases = run_bases(run, recorded if recorded is not None else (doc if isinstance(doc, dict) else {}))
+    own = [doc.get("run_dir")] if isinstance(doc, dict) else []
+    bases = run_bases(run, [*(recorded or []), *own])
     new = relative_to_folder(doc, bases, dest.parent)
     dest.write_text(text if new == doc else json.dumps(new, indent=1))  # indent 1: as the trainer writes them
 

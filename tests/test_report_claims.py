@@ -183,7 +183,7 @@ def test_the_trend_figure_draws_each_budget_and_the_papers_number(campaigns, tmp
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig", keep)
     one, four, _ = campaigns
     report([one], tmp_path / "rep", trend=[four])
-    fig = next(f for f in drawn if "each claim's number against frames" in f._suptitle.get_text())
+    fig = next(f for f in drawn if "each claim's number against frames" in " ".join(f._suptitle.get_text().split()))
     axes = [ax for ax in fig.axes if ax.get_visible()]
     ax = next(a for a in axes if a.get_title().startswith("6d "))
     assert ax.get_title().endswith("towards the paper's number") and ax.get_xscale() == "log"
@@ -191,6 +191,32 @@ def test_the_trend_figure_draws_each_budget_and_the_papers_number(campaigns, tmp
     assert lines[0][0] == [1000, 4000] and lines[0][1] == pytest.approx([0.90, 0.65])
     assert lines[1] == ([PAPER_FRAMES_PER_EPOCH * PAPER_EPOCHS], [0.55])  # the paper's number at its budget
     assert len(axes) == 4  # 5f, 5h, 6d, 6f: the claims measured at both budgets
+
+
+@pytest.mark.parametrize("claims", [["6d"], ["5f", "6d"], ["5e", "5f", "5g", "5h", "6d", "6f"]])
+def test_the_trend_figures_title_fits_inside_it_whatever_the_panels(tmp_path, monkeypatch, claims):
+    """One or two panels make a narrow figure; its title wraps instead of running off both edges."""
+    import matplotlib.figure
+
+    from eama.analysis.figures import plot_trend
+
+    drawn, save = [], matplotlib.figure.Figure.savefig
+
+    def keep(fig, *a, **k):
+        drawn.append(fig)
+        return save(fig, *a, **k)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", keep)
+    pts = [{"frames_per_run": f, "value": v, "lo": v - 0.1, "hi": v + 0.1} for f, v in ((3e6, 0.5), (1.3e7, 0.3))]
+    trends = [{"id": c, "scenario": "3a2b", "points": pts, "move": "leaves the paper's values", "change": -0.2}
+              for c in claims]
+    assert plot_trend(trends, "3a2b", tmp_path / "trend.png") == tmp_path / "trend.png"
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = drawn[0]
+    box = fig._suptitle.get_window_extent(FigureCanvasAgg(fig).get_renderer())  # closed: a canvas to measure on
+    assert 0 <= box.x0 < box.x1 <= fig.bbox.width and box.y1 <= fig.bbox.height
+    assert " ".join(fig._suptitle.get_text().split()).startswith("3a2b: each claim's number against frames")
 
 
 def test_a_campaign_in_flight_lists_its_runs_and_no_claims(tmp_path):

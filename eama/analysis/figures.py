@@ -3,6 +3,7 @@ numbers, and each claim's number against training frames (the budget trend)."""
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +20,12 @@ def _pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def _suptitle(fig, text: str, fontsize: float) -> None:
+    """The figure's title, wrapped to its width (a figure of one or two panels is narrower than one line)."""
+    chars = int(fig.get_figwidth() * 72 / (0.58 * fontsize))  # a DejaVu Sans character averages 0.5-0.55 em
+    fig.suptitle(textwrap.fill(text, max(chars, 20)), fontsize=fontsize)
 
 
 def plot_panels(studies: list[Study], which: str, path: Path, smooth_window: int | None = None) -> Path:
@@ -47,8 +54,8 @@ def plot_panels(studies: list[Study], which: str, path: Path, smooth_window: int
         ax.legend(fontsize=6)
     fig_names = FIGURES.get(scenario, ("", ""))
     name = fig_names[0] if which == "stage1" else fig_names[1]
-    fig.suptitle(f"{scenario}: {'stage-1 reward' if which == 'stage1' else 'stage-2 win rate'}"
-                 f"{f' ({name} layout)' if name else ''}; mean over seeds, 95% t-interval", fontsize=9)
+    _suptitle(fig, f"{scenario}: {'stage-1 reward' if which == 'stage1' else 'stage-2 win rate'}"
+              f"{f' ({name} layout)' if name else ''}; mean over seeds, 95% t-interval", 9)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
@@ -99,8 +106,8 @@ def plot_claims(rows: list[dict[str, Any]], scenario: str, path: Path) -> Path |
         ax.set_xlabel("ants training win rate (differences: between conditions)" if g[0]["metric"] == "stage2_win_rate"
                       else "ants stage-1 reward per episode (final / rise / peak, per claim)", fontsize=7)
         ax.grid(axis="x", lw=0.3)
-    fig.suptitle(f"{scenario}: the paper's claims (grey: values its number accepts) and eama's mean, 95% interval "
-                 "(green: agrees by the numbers, red: not) and seeds (circles)", fontsize=8)
+    _suptitle(fig, f"{scenario}: the paper's claims (grey: values its number accepts) and eama's mean, 95% interval "
+              "(green: agrees by the numbers, red: not) and seeds (circles)", 8)
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return path
@@ -154,8 +161,8 @@ def plot_trend(trends: list[dict[str, Any]], scenario: str, path: Path) -> Path 
         ax.set_title(f"{c.id} {c.study.replace('_', ' ')}: {who}{SHORT_METRIC[c.metric]}\n{t['move']}", fontsize=7)
     for ax in list(axes.flat)[len(rows):]:
         ax.set_visible(False)
-    fig.suptitle(f"{scenario}: each claim's number against frames (mean over seeds, 95% interval), the values the "
-                 "paper's number accepts (grey) and the paper's number (star)", fontsize=8)
+    _suptitle(fig, f"{scenario}: each claim's number against frames (mean over seeds, 95% interval), the values the "
+              "paper's number accepts (grey) and the paper's number (star)", 8)
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return path

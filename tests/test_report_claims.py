@@ -158,6 +158,10 @@ def test_the_budget_trend_says_whether_each_claim_moves_towards_the_papers_numbe
     assert c["5f"]["trend"]["change"][0] == pytest.approx(-1.0) and c["5f"]["trend"]["move"].startswith("no clear move")
     # 5h: MLP ants' stage-1 peak -31 -> -21, below 0 at both budgets
     assert c["5h"]["trend"]["move"] == "agrees at both"
+    # 6h, the architecture gap (MAT ants minus MLP ants, the paper's 0.55 - 0.10 = 0.45): 0.90 - 0.45 = 0.45 at 1x,
+    # agreeing; 0.65 - 0.60 = 0.05 at 4x, a change of -0.40 that leaves the paper's values
+    assert (c["6h"]["value"], c["6h"]["trend"]["change"][0]) == (pytest.approx(0.45), pytest.approx(-0.40))
+    assert c["6h"]["trend"]["move"] == "leaves the paper's values"
     row = next(ln for ln in (tmp_path / "rep" / "report.md").read_text().splitlines() if ln.startswith("| 6d:"))
     assert "1,000: 0.90 [0.78, 1.00]; 4,000: 0.65 [0.53, 0.77]; change -0.25 [-0.36, -0.14]: towards the paper's number" in row
     assert "trend_3a2b" in doc["files"]
@@ -190,7 +194,7 @@ def test_the_trend_figure_draws_each_budget_and_the_papers_number(campaigns, tmp
     lines = [(list(ln.get_xdata()), list(ln.get_ydata())) for ln in ax.lines if ln.get_marker() in ("o", "*")]
     assert lines[0][0] == [1000, 4000] and lines[0][1] == pytest.approx([0.90, 0.65])
     assert lines[1] == ([PAPER_FRAMES_PER_EPOCH * PAPER_EPOCHS], [0.55])  # the paper's number at its budget
-    assert len(axes) == 4  # 5f, 5h, 6d, 6f: the claims measured at both budgets
+    assert len(axes) == 5  # 5f, 5h, 6d, 6f and the gap 6h: the claims measured at both budgets
 
 
 @pytest.mark.parametrize("claims", [["6d"], ["5f", "6d"], ["5e", "5f", "5g", "5h", "6d", "6f"]])

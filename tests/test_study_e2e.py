@@ -145,7 +145,7 @@ def test_report_figures_claims_and_formation(campaign, tmp_path):
     for key in ("stage1_2a1b", "stage2_2a1b", "report", "json"):
         assert Path(doc["files"][key]).is_file()
     claims = {c["id"]: c for c in doc["claims"]}
-    assert set(claims) == {"12e", "12f", "12g", "12h", "12i", "13d", "13e", "13f", "13g"}  # the 2a1b architecture claims
+    assert set(claims) == {"12e", "12f", "12g", "12h", "12i", "13d", "13e", "13f", "13g", "13h", "13i"}  # 2a1b architecture
     for c in claims.values():  # smoke budget: never judged against the paper, but measured
         assert c["verdict"] == "not comparable" and "budget" in c["note"] and c["seeds"] == 1
         assert c["frames"] > 0 and c["value"] == c["value"]
@@ -162,6 +162,7 @@ def test_report_figures_claims_and_formation(campaign, tmp_path):
     for cid, run in (("13d", "mat-cur_vs_mlp-cur-s0"), ("13f", "mlp-cur_vs_mlp-cur-s0")):
         [rate] = [v for e, v in read_metrics(runs / run)["collection/ants_win_rate"] if e == 2]
         assert claims[cid]["value"] == pytest.approx(rate), cid
+    assert claims["13h"]["value"] == pytest.approx(claims["13d"]["value"] - claims["13f"]["value"])  # the gap
     judged = main(["paths=" + str(campaign["root"] / "arch_ablation"), "out=" + str(tmp_path / "rep2"), "judge_any_budget=true"])
     verdicts = {c["id"]: c["verdict"] for c in judged["claims"]}
     for cid, paper in (("13d", 0.9), ("13f", 0.35)):

@@ -110,6 +110,11 @@ def test_crossplay_refuses_two_different_runs_of_one_name(tmp_path):
     # the same run named twice (and a link to it) is one policy
     (tmp_path / "link").symlink_to(tmp_path / "laptop" / "mat-cur_vs_mat-cur-s0")
     assert len(collect_runs([tmp_path / "laptop" / "mat-cur_vs_mat-cur-s0", tmp_path / "link"], log=lambda m: None)) == 1
+    # the way out the error names: the other campaign's run linked under a name of its own plays beside it
+    (tmp_path / "4x-mat-cur_vs_mat-cur-s0").symlink_to(tmp_path / "smoke" / "mat-cur_vs_mat-cur-s0")
+    both = collect_runs([tmp_path / "laptop" / "mat-cur_vs_mat-cur-s0", tmp_path / "4x-mat-cur_vs_mat-cur-s0"], log=lambda m: None)
+    check_unique_names(both)
+    assert sorted(r.name for r in both) == ["4x-mat-cur_vs_mat-cur-s0", "mat-cur_vs_mat-cur-s0"]
 
 
 def test_a_training_logs_its_process_cpu_time_within_wall_time_times_cores(smoke_run):

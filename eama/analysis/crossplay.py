@@ -91,7 +91,8 @@ def check_unique_names(runs: list[Path]) -> None:
     for r in runs:
         if r.name in by_name:
             raise CrossplayError(f"two different runs are named {r.name!r}: {str(by_name[r.name])!r} and {str(r)!r}; "
-                                 "give the runs of one pool (or the pool and its export, not both)")
+                                 "give the runs of one pool (or the pool and its export, not both); to play runs of two "
+                                 "campaigns against each other, link one under a name of its own (ln -s <run> <folder>/4x-<name>)")
         by_name[r.name] = r
 
 

@@ -164,6 +164,10 @@ def test_the_budget_trend_says_whether_each_claim_moves_towards_the_papers_numbe
     assert c["6h"]["trend"]["move"] == "leaves the paper's values"
     row = next(ln for ln in (tmp_path / "rep" / "report.md").read_text().splitlines() if ln.startswith("| 6d:"))
     assert "1,000: 0.90 [0.78, 1.00]; 4,000: 0.65 [0.53, 0.77]; change -0.25 [-0.36, -0.14]: towards the paper's number" in row
+    # the frames column sums the claim's runs: 3 MAT runs of 1,000 frames for 6d, and the 3 MLP runs too for the gap 6h
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "| frames (its runs, summed) |" in md and row.split(" | ")[-2] == "3,000"
+    assert next(ln for ln in md.splitlines() if ln.startswith("| 6h:")).split(" | ")[-2] == "6,000"
     assert "trend_3a2b" in doc["files"]
     # the same studies at both budgets among the paths: the smaller budget is the table, the larger the trend
     both = report([one, four], tmp_path / "rep2")

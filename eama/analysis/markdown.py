@@ -134,7 +134,8 @@ def claims_table(doc: dict[str, Any]) -> list[str]:
     cols = ["claim", "paper", "eama [95% CI]", "verdict (whole CI)", "seeds"]
     cols += [f"{base['label']} [95% CI], verdict"] if base else []
     cols += ["budget trend (frames per run: eama)"] if doc.get("trend") else []
-    cols += ["deterministic eval win rate [Wilson 95%]", "study / condition (quantity)", "notes", "frames", "CPU-h"]
+    cols += ["deterministic eval win rate [Wilson 95%]", "study / condition (quantity)", "notes", "frames (its runs, summed)",
+             "CPU-h (its runs)"]
     lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for c in claims:
         cond = c["subject"] + (f" - {c['other']}" if c["other"] else "")
@@ -174,7 +175,7 @@ def conditions_table(doc: dict[str, Any]) -> list[str]:
              "Training-time numbers: mean [95% t-interval] over seeds. Deterministic evaluation: the runs' last "
              "evaluation (`eval/`, policy means), wins pooled over seeds, Wilson 95% interval. " + CPU_WORDS, "",
              "| scenario | study | condition | matchup | seeds | stage-1 reward | training win rate "
-             "| deterministic eval win rate | frames | CPU-h |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "| deterministic eval win rate | frames (all seeds) | CPU-h (all seeds) |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in doc["conditions"]:
         lines.append(f"| {r['scenario']} | {r['study']} | {r['condition']} | {r['matchup']} | {len(r['seeds'])} | "
                      f"{fmt(*r['stage1_reward'][:3])} | {fmt(*r['train_win_rate'][:3])} | {r['eval_text']} | "

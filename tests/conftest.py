@@ -106,3 +106,18 @@ def restore_registries():
     """The test runs inside `registries_restored()`."""
     with registries_restored():
         yield
+
+
+@pytest.fixture
+def drawn_figures(monkeypatch):
+    """The matplotlib figures saved while the test runs, as drawn (before the code under test closes them)."""
+    import matplotlib.figure
+
+    drawn, save = [], matplotlib.figure.Figure.savefig
+
+    def keep(fig, *a, **k):
+        drawn.append(fig)
+        return save(fig, *a, **k)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", keep)
+    return drawn

@@ -207,7 +207,7 @@ def test_the_interval_verdict_judges_every_value_of_the_interval():
     assert judge_interval(below, -1.0, 1.0) == "straddles"
 
 
-def test_claims_figure_draws_a_scenarios_measured_claims_only(tmp_path, monkeypatch):
+def test_claims_figure_draws_a_scenarios_measured_claims_only(tmp_path, drawn_figures):
     from eama.analysis.claims import CLAIMS
     from eama.analysis.report import plot_claims
 
@@ -223,18 +223,9 @@ def test_claims_figure_draws_a_scenarios_measured_claims_only(tmp_path, monkeypa
     measured = unmeasured + [row("6d", 0.57, [0.55, 0.59]), row("5g", -38.0, [-39.0, -37.0])]
     assert plot_claims(measured, "2a1b", tmp_path / "other.png") is None  # no 2v1 claim among them
     measured[-1]["by_numbers"] = "disagree"
-    import matplotlib.figure
-
-    drawn, save = [], matplotlib.figure.Figure.savefig
-
-    def keep(fig, *a, **k):  # the figure as drawn, before plot_claims closes it
-        drawn.append(fig)
-        return save(fig, *a, **k)
-
-    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", keep)
     out = plot_claims(measured, "3a2b", tmp_path / "claims.png")
     assert out == tmp_path / "claims.png" and out.stat().st_size > 10_000
-    wins, rewards = drawn[0].axes  # win-rate claims left, stage-1 reward claims right
+    wins, rewards = drawn_figures[0].axes  # win-rate claims left, stage-1 reward claims right
     # Rows bottom-up in reverse order of the table: 6d at y=0, 6c (no runs) at y=1.
     assert [t.get_text().split()[0] for t in wins.get_yticklabels()] == ["6d", "6c"]
     assert [t.get_text().split()[0] for t in rewards.get_yticklabels()] == ["5g", "5e"]

@@ -176,22 +176,13 @@ def test_the_budget_trend_says_whether_each_claim_moves_towards_the_papers_numbe
     assert {r["id"]: r["value"] for r in both["claims"]} == {r["id"]: r["value"] for r in doc["claims"]}
 
 
-def test_the_trend_figure_draws_each_budget_and_the_papers_number(campaigns, tmp_path, monkeypatch):
-    import matplotlib.figure
-
+def test_the_trend_figure_draws_each_budget_and_the_papers_number(campaigns, tmp_path, drawn_figures):
     from eama.analysis.claims import PAPER_EPOCHS, PAPER_FRAMES_PER_EPOCH
     from eama.analysis.report import report
 
-    drawn, save = [], matplotlib.figure.Figure.savefig
-
-    def keep(fig, *a, **k):
-        drawn.append(fig)
-        return save(fig, *a, **k)
-
-    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", keep)
     one, four, _ = campaigns
     report([one], tmp_path / "rep", trend=[four])
-    fig = next(f for f in drawn if "each claim's number against frames" in " ".join(f._suptitle.get_text().split()))
+    fig = next(f for f in drawn_figures if "each claim's number against frames" in " ".join(f._suptitle.get_text().split()))
     axes = [ax for ax in fig.axes if ax.get_visible()]
     ax = next(a for a in axes if a.get_title().startswith("6d "))
     assert ax.get_title().endswith("towards the paper's number") and ax.get_xscale() == "log"
@@ -202,26 +193,17 @@ def test_the_trend_figure_draws_each_budget_and_the_papers_number(campaigns, tmp
 
 
 @pytest.mark.parametrize("claims", [["6d"], ["5f", "6d"], ["5e", "5f", "5g", "5h", "6d", "6f"]])
-def test_the_trend_figures_title_fits_inside_it_whatever_the_panels(tmp_path, monkeypatch, claims):
+def test_the_trend_figures_title_fits_inside_it_whatever_the_panels(tmp_path, drawn_figures, claims):
     """One or two panels make a narrow figure; its title wraps instead of running off both edges."""
-    import matplotlib.figure
-
     from eama.analysis.figures import plot_trend
 
-    drawn, save = [], matplotlib.figure.Figure.savefig
-
-    def keep(fig, *a, **k):
-        drawn.append(fig)
-        return save(fig, *a, **k)
-
-    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", keep)
     pts = [{"frames_per_run": f, "value": v, "lo": v - 0.1, "hi": v + 0.1} for f, v in ((3e6, 0.5), (1.3e7, 0.3))]
     trends = [{"id": c, "scenario": "3a2b", "points": pts, "move": "leaves the paper's values", "change": -0.2}
               for c in claims]
     assert plot_trend(trends, "3a2b", tmp_path / "trend.png") == tmp_path / "trend.png"
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    fig = drawn[0]
+    fig = drawn_figures[0]
     box = fig._suptitle.get_window_extent(FigureCanvasAgg(fig).get_renderer())  # closed: a canvas to measure on
     assert 0 <= box.x0 < box.x1 <= fig.bbox.width and box.y1 <= fig.bbox.height
     assert " ".join(fig._suptitle.get_text().split()).startswith("3a2b: each claim's number against frames")

@@ -285,6 +285,21 @@ def test_no_committed_result_holds_an_absolute_path():
     assert bad == {}, f"{len(bad)} committed file(s) hold absolute paths (export them with eama.results), e.g. {shown}"
 
 
+def test_every_committed_figure_of_a_campaign_is_a_palette_png():
+    """Exports, reports and cross-play write palette PNGs (eama.utils.images.small_png): a third of the bytes
+    of matplotlib's RGBA in every clone."""
+    from PIL import Image
+
+    pngs = [p for p in _tracked(("experiments",)) if p.suffix == ".png" and p.is_file()]
+    assert pngs
+    rgba = []
+    for p in pngs:
+        with Image.open(p) as im:
+            if im.mode != "P":
+                rgba.append(str(p.relative_to(ROOT)))
+    assert rgba == [], f"{len(rgba)} committed figure(s) are not palette PNGs, e.g. {rgba[:3]}"
+
+
 def test_every_committed_export_names_only_files_it_holds():
     tracked = set(_tracked(("experiments",)))
     named = [(f, v) for f, v in named_files(ROOT / "experiments") if f in tracked]

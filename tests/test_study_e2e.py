@@ -181,6 +181,11 @@ def test_crossplay_every_ants_policy_against_every_bugs_policy(campaign, tmp_pat
     assert all(r["ants_win_rate"] == r["wins"] / r["episodes"] for r in res["records"])
     for key in ("matrix", "ratings_md", "ratings_png", "robustness", "csv", "json"):
         assert Path(res["files"][key]).is_file()
+    from PIL import Image
+
+    for key in ("matrix", "ratings_png"):  # written for git: palette PNGs
+        with Image.open(res["files"][key]) as im:
+            assert im.mode == "P", key
     ratings = Path(res["files"]["ratings_md"]).read_text()
     assert ratings.count("| ants |") == 4 and ratings.count("| bugs |") == 4 and "Side term h" in ratings
     assert "never met" in Path(res["files"]["robustness"]).read_text()

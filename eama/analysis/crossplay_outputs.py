@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from eama.utils.images import small_png
+
 
 def _matrix(records, ants, bugs, key="ants_win_rate"):
     M = np.full((len(ants), len(bugs)), np.nan)
@@ -42,6 +44,7 @@ def plot_matrix(records, ants, bugs, path: Path, title: str) -> Path:
     fig.colorbar(im, ax=ax, fraction=0.04)
     fig.tight_layout()
     fig.savefig(path, dpi=130, bbox_inches="tight")  # long run labels must not be cut off
+    small_png(path, path)  # a palette PNG: a third of the bytes in git, alike to the eye
     plt.close(fig)
     return path
 
@@ -99,6 +102,7 @@ def plot_ratings(r, ants, bugs, path: Path) -> Path:
     ax.set_title("Bradley-Terry ratings, 95% bootstrap intervals (red: ants, blue: bugs)", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=130, bbox_inches="tight")  # long run labels must not be cut off
+    small_png(path, path)  # a palette PNG: a third of the bytes in git, alike to the eye
     plt.close(fig)
     return path
 

@@ -11,6 +11,7 @@ import numpy as np
 
 from eama.analysis.claims import CLAIMS, FIGURES, PAPER_EPOCHS, PAPER_FRAMES_PER_EPOCH, accepted
 from eama.analysis.data import RATE_RANGE, Study, aggregate
+from eama.utils.images import small_png
 
 
 def _pyplot():
@@ -58,6 +59,7 @@ def plot_panels(studies: list[Study], which: str, path: Path, smooth_window: int
               f"{f' ({name} layout)' if name else ''}; mean over seeds, 95% t-interval", 9)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
+    small_png(path, path)  # a palette PNG: a third of the bytes in git, alike to the eye
     plt.close(fig)
     return path
 
@@ -109,6 +111,7 @@ def plot_claims(rows: list[dict[str, Any]], scenario: str, path: Path) -> Path |
     _suptitle(fig, f"{scenario}: the paper's claims (grey: values its number accepts) and eama's mean, 95% interval "
               "(green: agrees by the numbers, red: not) and seeds (circles)", 8)
     fig.savefig(path, dpi=130)
+    small_png(path, path)  # a palette PNG: a third of the bytes in git, alike to the eye
     plt.close(fig)
     return path
 
@@ -164,5 +167,6 @@ def plot_trend(trends: list[dict[str, Any]], scenario: str, path: Path) -> Path 
     _suptitle(fig, f"{scenario}: each claim's number against frames (mean over seeds, 95% interval), the values the "
               "paper's number accepts (grey) and the paper's number (star)", 8)
     fig.savefig(path, dpi=130)
+    small_png(path, path)  # a palette PNG: a third of the bytes in git, alike to the eye
     plt.close(fig)
     return path

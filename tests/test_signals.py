@@ -150,6 +150,11 @@ def test_a_second_ctrl_c_stops_at_once_without_a_traceback(tmp_path):
                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert _wait_for(lambda: _epochs_logged(run) >= 2 or p.poll() is not None, timeout=240), "no epoch logged"
+        # An epoch's metrics are logged before its end checks for a stop; a Ctrl-C there ends that epoch at once
+        # (a loaded machine hit it). The next last.pt is written after the check: from then on an epoch runs.
+        last = run / "checkpoints" / "last.pt"
+        m0 = last.stat().st_mtime_ns if last.exists() else 0
+        assert _wait_for(lambda: (last.exists() and last.stat().st_mtime_ns > m0) or p.poll() is not None, timeout=240)
         p.send_signal(signal.SIGINT)
         time.sleep(0.3)  # the first is handled (a stop is asked, Python's handler is back) before the second
         p.send_signal(signal.SIGINT)

@@ -53,3 +53,29 @@ def test_a_case_output_or_a_missing_folder_is_refused_in_one_line(script, capsys
         with pytest.raises(SystemExit) as err:
             script.main([arg])
         assert err.value.code == 2 and words in capsys.readouterr().err.strip().splitlines()[-1]
+
+
+def test_a_folder_with_an_equals_sign_and_a_scenario_of_fewer_ants(script, tmp_path, capsys):
+    """A label ends at the first "=" (the folder may hold one, as a sweep's out=lr=3e-4 does); a 2-ant output
+    beside 3-ant ones pads its missing ant with "-" so every number stays under its column."""
+    import shutil
+
+    import numpy as np
+
+    odd = tmp_path / "lr=3e-4"
+    shutil.copytree(_folder(RUNS[0]), odd)
+    two = tmp_path / "two"
+    shutil.copytree(_folder(RUNS[0]), two)
+    meta = json.loads((two / "meta.json").read_text())
+    meta["num_ants"], meta["scenario"] = 2, "2a1b"  # the 3v2 arrays read as two ants: only the column layout matters
+    (two / "meta.json").write_text(json.dumps(meta))
+    with np.load(two / "attribution_aggregate.npz", allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    np.savez(two / "attribution_aggregate.npz", **arrays)
+    out = script.main([f"odd={odd}", str(odd), f"two={two}"])
+    rows = [ln.strip("| ").split(" | ") for ln in out.splitlines()[2:]]
+    head = out.splitlines()[0].strip("| ").split(" | ")
+    assert [r[0] for r in rows] == ["odd", str(odd), "two"]
+    assert rows[0][1:] == rows[1][1:]  # the same output, either way given
+    assert len({len(r) for r in rows}) == 1 and rows[2][head.index("Ant2 top logit")] == "-"
+    assert rows[2][head.index("8a")] == "-"  # 8a is a 3a2b claim: a 2a1b output has no number for it

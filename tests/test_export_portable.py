@@ -249,6 +249,7 @@ def test_a_run_moved_between_sessions_exports_without_either_folder(root, tmp_pa
     first = "/elsewhere/wt-old/studies/runs/3a2b/mat-cur_vs_mat-cur-s0"
     cfg = json.loads((run / "config.json").read_text())
     cfg.update(run_dir=first, resume=str(run))  # as a resume in the new folder writes it: config from the checkpoint
+    cfg["study"]["root"] = first.rsplit("/runs/", 1)[0]  # and the study root it was launched with
     (run / "config.json").write_text(json.dumps(cfg, indent=1))
     ck = torch.load(run / "checkpoints" / "last.pt", weights_only=False)
     ck["config"]["run_dir"] = first
@@ -256,7 +257,7 @@ def test_a_run_moved_between_sessions_exports_without_either_folder(root, tmp_pa
     export(root, tmp_path / "export", weights="all")
     out = tmp_path / "export" / "runs" / "3a2b" / "mat-cur_vs_mat-cur-s0"
     got = json.loads((out / "config.json").read_text())
-    assert (got["run_dir"], got["resume"]) == (".", ".")
+    assert (got["run_dir"], got["resume"], got["study"]["root"]) == (".", ".", "../../..")
     assert absolute_in_file(out / "summary.json") == [] and absolute_in_file(out / "checkpoints" / "last.pt") == []
     assert json.loads((out / "summary.json").read_text())["run_dir"] == "."
 
@@ -283,6 +284,26 @@ def test_no_committed_result_holds_an_absolute_path():
     bad = {str(p.relative_to(ROOT)): hits[:2] for p in files if (hits := absolute_in_file(p))}
     shown = dict(list(bad.items())[:5])
     assert bad == {}, f"{len(bad)} committed file(s) hold absolute paths (export them with eama.results), e.g. {shown}"
+
+
+def test_small_png_in_place_shrinks_a_png_and_leaves_other_files_alone(tmp_path):
+    """Reports call small_png(path, path) after savefig: a PNG becomes its palette copy (once: again, the same
+    bytes); a figure saved as PDF is left as it is, not copied onto itself."""
+    from PIL import Image
+
+    from eama.utils.images import small_png
+
+    png, pdf = tmp_path / "f.png", tmp_path / "f.pdf"
+    _figure(png)
+    _figure(pdf)
+    before, pdf_bytes = png.stat().st_size, pdf.read_bytes()
+    assert small_png(png, png) == png and png.stat().st_size < before
+    with Image.open(png) as im:
+        assert im.mode == "P"
+    once = png.read_bytes()
+    small_png(png, png)
+    assert png.read_bytes() == once
+    assert small_png(pdf, pdf) == pdf and pdf.read_bytes() == pdf_bytes
 
 
 def test_every_committed_figure_of_a_campaign_is_a_palette_png():

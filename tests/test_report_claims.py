@@ -4,6 +4,7 @@ trend, CPU-hours labelled by kind, a campaign in flight; every number checked ag
 import json
 import math
 
+import numpy as np
 import pytest
 
 from eama.analysis.data import t975
@@ -332,3 +333,19 @@ def test_one_study_in_two_folders_at_one_budget_is_an_error(campaigns, tmp_path)
         report([one, twin], tmp_path / "rep")
     doc = report([one, one], tmp_path / "rep1")
     assert sum(r["id"] == "6d" and r.get("seeds") == 3 for r in doc["claims"]) == 1
+
+
+@pytest.mark.parametrize("gap, mat, mlp", [("6g", "6c", "6e"), ("6h", "6d", "6f"), ("13h", "13d", "13f"),
+                                           ("13i", "13e", "13g"), ("15j", "15f", "15g"), ("15k", "15h", "15i")])
+def test_an_architecture_gap_is_the_papers_two_numbers_apart_and_agrees_wherever_both_do(gap, mat, mlp):
+    """The gap claims are the difference of the paper's two win rates; numbers that agree with both (each within
+    0.1 of its reading) agree with the gap (within 0.2), and one 0.25 too far does not."""
+    from eama.analysis.claims import CLAIMS, judge
+
+    c = {x.id: x for x in CLAIMS}
+    g, a, b = c[gap], c[mat], c[mlp]
+    assert (g.study, g.subject, g.other, g.kind) == (a.study, "MAT ants", "MLP ants", "diff_approx") and b.study == a.study
+    assert g.value == pytest.approx(a.value - b.value)
+    grid = np.linspace(-0.099, 0.099, 9)  # up to the boundaries, not onto them (0.95 - 0.45 is not 0.5 in floats)
+    assert all(judge(g, (a.value + x) - (b.value + y)) == "agree" for x in grid for y in grid)
+    assert judge(g, g.value + 0.25) == judge(g, g.value - 0.25) == "disagree"

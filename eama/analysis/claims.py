@@ -73,10 +73,11 @@ CLAIMS: tuple[Claim, ...] = (
     _c("6e", "Fig. 6", "3a2b", AA, "stage2_win_rate", "approx", MLP, value=0.35, text="MLP ants stall near 0.35"),
     _c("6f", "Fig. 6", "3a2b", AR, "stage2_win_rate", "approx", MLP, value=0.10, text="and 0.10"),
     # The architecture gap, the paper's point, as the difference of the two claims above it (each read off
-    # the figure): what the budget arm asks of the trend (does the gap grow towards the paper's?)
-    _c("6g", "Fig. 6", "3a2b", AA, "stage2_win_rate", "diff_approx", MAT, other=MLP, value=0.55,
+    # the figure): what the budget arm asks of the trend (does the gap grow towards the paper's?). Its
+    # tolerance is the two readings' together, 0.2: numbers that agree with both claims agree with their gap.
+    _c("6g", "Fig. 6", "3a2b", AA, "stage2_win_rate", "diff_approx", MAT, other=MLP, value=0.55, tol=0.2,
        text="the architecture gap vs MLP bugs (0.9 against 0.35)"),
-    _c("6h", "Fig. 6", "3a2b", AR, "stage2_win_rate", "diff_approx", MAT, other=MLP, value=0.45,
+    _c("6h", "Fig. 6", "3a2b", AR, "stage2_win_rate", "diff_approx", MAT, other=MLP, value=0.45, tol=0.2,
        text="the architecture gap vs Transformer bugs (0.55 against 0.10)"),
     # ---- 2 Ants vs 1 Bug (appendix) -----------------------------------------------------------
     _c("12a", "Fig. 12", "2a1b", CA, "stage1_reward", "above", CUR, value=30.0, text="curriculum ants accrue over 30 points by epoch 1000"),
@@ -101,9 +102,9 @@ CLAIMS: tuple[Claim, ...] = (
     _c("13e", "Fig. 13", "2a1b", AR, "stage2_win_rate", "approx", MAT, value=0.55, text="about 0.55 vs Transformer bugs"),
     _c("13f", "Fig. 13", "2a1b", AA, "stage2_win_rate", "approx", MLP, value=0.35, text="MLP agents plateau near 0.35"),
     _c("13g", "Fig. 13", "2a1b", AR, "stage2_win_rate", "approx", MLP, value=0.10, text="and 0.10"),
-    _c("13h", "Fig. 13", "2a1b", AA, "stage2_win_rate", "diff_approx", MAT, other=MLP, value=0.55,
+    _c("13h", "Fig. 13", "2a1b", AA, "stage2_win_rate", "diff_approx", MAT, other=MLP, value=0.55, tol=0.2,
        text="the architecture gap vs MLP bugs (0.9 against 0.35)"),
-    _c("13i", "Fig. 13", "2a1b", AR, "stage2_win_rate", "diff_approx", MAT, other=MLP, value=0.45,
+    _c("13i", "Fig. 13", "2a1b", AR, "stage2_win_rate", "diff_approx", MAT, other=MLP, value=0.45, tol=0.2,
        text="the architecture gap vs Transformer bugs (0.55 against 0.10)"),
     # ---- 3 Ants vs 1 Bug (appendix) -----------------------------------------------------------
     _c("14a", "Fig. 14", "3a1b", CA, "stage1_reward", "approx", CUR, value=25.0, text="curriculum ants climb to about 25 by epoch 1000"),
@@ -123,9 +124,9 @@ CLAIMS: tuple[Claim, ...] = (
     _c("15g", "Fig. 15", "3a1b", AA, "stage2_win_rate", "approx", MLP, value=0.55, text="(MLP ants ~0.55)"),
     _c("15h", "Fig. 15", "3a1b", AR, "stage2_win_rate", "approx", MAT, value=0.9, text="about 0.9 vs Transformer bugs"),
     _c("15i", "Fig. 15", "3a1b", AR, "stage2_win_rate", "approx", MLP, value=0.65, text="(MLP ants ~0.65)"),
-    _c("15j", "Fig. 15", "3a1b", AA, "stage2_win_rate", "diff_approx", MAT, other=MLP, value=0.30,
+    _c("15j", "Fig. 15", "3a1b", AA, "stage2_win_rate", "diff_approx", MAT, other=MLP, value=0.30, tol=0.2,
        text="the architecture gap vs MLP bugs (0.85 against 0.55)"),
-    _c("15k", "Fig. 15", "3a1b", AR, "stage2_win_rate", "diff_approx", MAT, other=MLP, value=0.25,
+    _c("15k", "Fig. 15", "3a1b", AR, "stage2_win_rate", "diff_approx", MAT, other=MLP, value=0.25, tol=0.2,
        text="the architecture gap vs Transformer bugs (0.9 against 0.65)"),
 )
 

@@ -30,10 +30,11 @@ def palette_png_bytes(src: str | Path) -> bytes:
 
 def small_png(src: str | Path, dest: str | Path) -> Path:
     """Copy the PNG `src` to `dest` as palette_png_bytes gives it (deterministic: the same source, the same
-    bytes); a file that is not a PNG is copied as it is."""
+    bytes); a file that is not a PNG is copied as it is (left as it is when `dest` is `src`)."""
     src, dest = Path(src), Path(dest)
     if src.suffix.lower() != ".png":
-        shutil.copy2(src, dest)
+        if src.resolve() != dest.resolve():  # in place (a figure saved as .pdf or .svg): nothing to do
+            shutil.copy2(src, dest)
         return dest
     data = palette_png_bytes(src)
     if src.resolve() == dest.resolve() and data == src.read_bytes():

@@ -5,8 +5,8 @@ eama.analysis.attribution_claims). For comparing one run's ants at two checkpoin
     python -m eama.attribute checkpoint=<run>/checkpoints/stage1.pt team=ants mode=aggregate out=attr/stage1
     python experiments/scripts/attribution_table.py "end of stage 1=attr/stage1" "final=<campaign>/attribution/<run>/aggregate"
 
-Each argument is LABEL=FOLDER (a folder `python -m eama.attribute mode=aggregate` wrote) or a folder alone
-(labelled by its path).
+Each argument is LABEL=FOLDER (a folder `python -m eama.attribute mode=aggregate` wrote; the label ends at
+the first "=") or a folder alone (labelled by its path).
 """
 from __future__ import annotations
 
@@ -43,7 +43,8 @@ def table(outputs: list[tuple[str, Path]]) -> str:
     head = ["output", *(f"Ant{a} top logit" for a in range(ants)), *ids]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for label, r in rows:
-        cells = [label, *r["tops"], *("-" if k not in r else f"{r[k]:g}" for k in ids)]
+        tops = r["tops"] + ["-"] * (ants - len(r["tops"]))  # a scenario of fewer ants beside one of more
+        cells = [label, *tops, *("-" if k not in r else f"{r[k]:g}" for k in ids)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -54,7 +55,7 @@ def main(argv: list[str] | None = None) -> str:
     args = ap.parse_args(argv)
     outputs = []
     for a in args.outputs:
-        label, _, folder = a.rpartition("=") if "=" in a else (a, "", a)
+        label, _, folder = (a, "", a) if Path(a).is_dir() or "=" not in a else a.partition("=")  # a folder may hold "="
         if not Path(folder).is_dir():
             ap.error(f"{folder!r} is not a folder (give LABEL=FOLDER, FOLDER an output of python -m eama.attribute)")
         outputs.append((label, Path(folder)))

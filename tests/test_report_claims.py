@@ -307,6 +307,12 @@ def test_the_trend_words_at_the_edges():
     words, change = movement(claim["6d"], _point([0.2]), _point([0.2]))
     assert words == "no clear move (means only)" and change[0] == 0.0 and math.isnan(change[1])
     assert movement(claim["6d"], _point([0.2]), _point([0.3]))[0] == "towards the paper's number (means only)"
+    # agreeing at the first budget: a later mean outside the values leaves them only when the change's interval
+    # is clear of 0; two seeds 0.31 and 0.55 (the arm's 6d at 4x) against 0.51-0.56 hold 0 (t(1) = 12.7)
+    agree = _point([0.51, 0.55, 0.56])
+    assert movement(claim["6d"], agree, _point([0.31, 0.55]))[0] == "no clear move (the change's interval holds 0)"
+    assert movement(claim["6d"], agree, _point([0.30, 0.31, 0.32]))[0] == "leaves the paper's values"
+    assert movement(claim["6d"], _point([0.55]), _point([0.3]))[0] == "leaves the paper's values (means only)"
 
 
 def test_a_mean_on_a_closed_bound_agrees():

@@ -119,12 +119,16 @@ def movement(claim, first: dict[str, Any], last: dict[str, Any]) -> tuple[str, l
     if claim.other:
         groups += [(-1.0, last["other_values"]), (1.0, first["other_values"])]
     ch, lo, hi, _ = linear_ci(groups)
+    means_only = math.isnan(lo)  # one seed at a budget: the words by the change of the means alone
     if judge(claim, first["value"]) == "agree":
-        return ("agrees at both" if judge(claim, last["value"]) == "agree" else "leaves the paper's values"), [ch, lo, hi]
+        if judge(claim, last["value"]) == "agree":
+            return "agrees at both", [ch, lo, hi]
+        if not means_only and lo <= 0 <= hi:  # a mean outside, but a change that may be none
+            return "no clear move (the change's interval holds 0)", [ch, lo, hi]
+        return "leaves the paper's values" + (" (means only)" if means_only else ""), [ch, lo, hi]
     a, b, _ = accepted(claim)
     side = 1.0 if first["value"] <= a else -1.0  # the accepted values lie above (+1) or below (-1)
     past = last["value"] > b if side > 0 else last["value"] < a  # beyond all of them, on the other side
-    means_only = math.isnan(lo)  # one seed at a budget: the words by the change of the means alone
     low, high = (ch, ch) if means_only else (lo, hi)
     if side * low > 0 and side * high > 0:
         words = "overshoots the paper's values" if past else "towards the paper's number"

@@ -191,8 +191,13 @@ def test_the_trend_figure_draws_each_budget_and_the_papers_number(campaigns, tmp
     assert lines[0][0] == [1000, 4000] and lines[0][1] == pytest.approx([0.90, 0.65])
     assert lines[1] == ([PAPER_FRAMES_PER_EPOCH * PAPER_EPOCHS], [0.55])  # the paper's number at its budget
     assert len(axes) == 5  # 5f, 5h, 6d, 6f and the gap 6h: the claims measured at both budgets
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from PIL import Image
 
+    for f in drawn_figures:  # every figure's title inside it: the panels (tight_layout), claims and trend
+        box = f._suptitle.get_window_extent(FigureCanvasAgg(f).get_renderer())
+        assert 0 <= box.x0 < box.x1 <= f.bbox.width and box.y1 <= f.bbox.height, f._suptitle.get_text()
+    assert len(drawn_figures) == 4
     pngs = sorted((tmp_path / "rep").glob("*.png"))
     assert {p.stem for p in pngs} >= {"claims_3a2b", "trend_3a2b", "stage1_reward_3a2b", "stage2_win_rate_3a2b"}
     for p in pngs:  # written for git: palette PNGs

@@ -306,6 +306,28 @@ def test_small_png_in_place_shrinks_a_png_and_leaves_other_files_alone(tmp_path)
     assert small_png(pdf, pdf) == pdf and pdf.read_bytes() == pdf_bytes
 
 
+def test_save_figure_writes_what_savefig_then_small_png_would(tmp_path):
+    """The report's and cross-play's save: a PNG, byte for byte the palette copy of matplotlib's own file
+    (written once, from memory); a PDF as matplotlib writes it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from eama.utils.images import save_figure, small_png
+
+    fig, ax = plt.subplots(figsize=(3, 2), dpi=80)
+    ax.plot(np.sin(np.linspace(0, 6, 200)))
+    fig.savefig(tmp_path / "raw.png", dpi=100)
+    small_png(tmp_path / "raw.png", tmp_path / "two_steps.png")
+    assert save_figure(fig, tmp_path / "one.png", dpi=100) == tmp_path / "one.png"
+    assert (tmp_path / "one.png").read_bytes() == (tmp_path / "two_steps.png").read_bytes()
+    save_figure(fig, tmp_path / "f.pdf")
+    assert (tmp_path / "f.pdf").read_bytes()[:5] == b"%PDF-"
+    plt.close(fig)
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
 def test_every_committed_figure_of_a_campaign_is_a_palette_png():
     """Exports, reports and cross-play write palette PNGs (eama.utils.images.small_png): a third of the bytes
     of matplotlib's RGBA in every clone."""

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from eama.utils.images import small_png
+from eama.utils.images import save_figure
 
 
 def _matrix(records, ants, bugs, key="ants_win_rate"):
@@ -43,8 +43,7 @@ def plot_matrix(records, ants, bugs, path: Path, title: str) -> Path:
     ax.set_title(title + "\nants win rate (outlined: co-trained pair)", fontsize=8)
     fig.colorbar(im, ax=ax, fraction=0.04)
     fig.tight_layout()
-    fig.savefig(path, dpi=130, bbox_inches="tight")  # long run labels must not be cut off
-    small_png(path, path)  # a palette PNG: a third of the bytes in git, alike to the eye
+    save_figure(fig, path, dpi=130, bbox_inches="tight")  # long run labels must not be cut off
     plt.close(fig)
     return path
 
@@ -101,8 +100,7 @@ def plot_ratings(r, ants, bugs, path: Path) -> Path:
     ax.set_xlabel(f"rating (logit; each team centred at 0); side term h = {r.side:+.2f}", fontsize=8)
     ax.set_title("Bradley-Terry ratings, 95% bootstrap intervals (red: ants, blue: bugs)", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=130, bbox_inches="tight")  # long run labels must not be cut off
-    small_png(path, path)  # a palette PNG: a third of the bytes in git, alike to the eye
+    save_figure(fig, path, dpi=130, bbox_inches="tight")  # long run labels must not be cut off
     plt.close(fig)
     return path
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from eama.analysis.claims import CLAIMS, FIGURES, PAPER_EPOCHS, PAPER_FRAMES_PER_EPOCH, accepted
 from eama.analysis.data import RATE_RANGE, Study, aggregate
-from eama.utils.images import small_png
+from eama.utils.images import save_figure
 
 
 def _pyplot():
@@ -58,8 +58,7 @@ def plot_panels(studies: list[Study], which: str, path: Path, smooth_window: int
     _suptitle(fig, f"{scenario}: {'stage-1 reward' if which == 'stage1' else 'stage-2 win rate'}"
               f"{f' ({name} layout)' if name else ''}; mean over seeds, 95% t-interval", 9)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    small_png(path, path)  # a palette PNG: a third of the bytes in git, alike to the eye
+    save_figure(fig, path, dpi=130)
     plt.close(fig)
     return path
 
@@ -110,8 +109,7 @@ def plot_claims(rows: list[dict[str, Any]], scenario: str, path: Path) -> Path |
         ax.grid(axis="x", lw=0.3)
     _suptitle(fig, f"{scenario}: the paper's claims (grey: values its number accepts) and eama's mean, 95% interval "
               "(green: agrees by the numbers, red: not) and seeds (circles)", 8)
-    fig.savefig(path, dpi=130)
-    small_png(path, path)  # a palette PNG: a third of the bytes in git, alike to the eye
+    save_figure(fig, path, dpi=130)
     plt.close(fig)
     return path
 
@@ -166,7 +164,6 @@ def plot_trend(trends: list[dict[str, Any]], scenario: str, path: Path) -> Path 
         ax.set_visible(False)
     _suptitle(fig, f"{scenario}: each claim's number against frames (mean over seeds, 95% interval), the values the "
               "paper's number accepts (grey) and the paper's number (star)", 8)
-    fig.savefig(path, dpi=130)
-    small_png(path, path)  # a palette PNG: a third of the bytes in git, alike to the eye
+    save_figure(fig, path, dpi=130)
     plt.close(fig)
     return path

@@ -23,7 +23,8 @@ DEFAULTS = {"root": "", "dest": "", **signature_defaults(export)}
 HELP = {"root": "a study root (studies/laptop)", "dest": "where to copy (experiments/<campaign>)",
         "unfinished": "also copy unfinished runs with a checkpoint, whole, to resume them elsewhere",
         "weights": "whose final weights to copy: none, all, or run names (mat-cur_vs_mat-cur-s0, runs/3a2b/<run>)",
-        "case_stage3": "copy a case attribution's Stage-3 arrays (2.5 MB at 3 vs 2; no report claim reads them)"}
+        "case_stage3": "copy a case attribution's Stage-3 arrays (2.5 MB at 3 vs 2; no report claim reads them)",
+        "attribution": "which attribution outputs to copy: all, final (<mode>/, the report's; not <mode>@<checkpoint>/), none"}
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -34,7 +35,7 @@ def main(argv: list[str] | None = None) -> dict:
         raise SystemExit("eama.results: give root=<study root> dest=<folder>, e.g. root=studies/laptop dest=experiments/laptop")
     try:
         out = export(args["root"], args["dest"], unfinished=args["unfinished"], weights=weights,
-                     case_stage3=args["case_stage3"])
+                     case_stage3=args["case_stage3"], attribution=args["attribution"])
     except ValueError as err:
         raise SystemExit(f"eama.results: {err}") from None
     left = [r for r in out["unfinished"] if r not in out["in_flight"]]
@@ -51,6 +52,9 @@ def main(argv: list[str] | None = None) -> dict:
     if out["arrays_left_out"]:
         print(f"exported without their Stage-3 arrays (case_stage3=false; {args['root']} keeps them): "
               f"{out['arrays_left_out']}", file=sys.stderr)
+    if out["attribution_removed"]:
+        print(f"removed the attribution outputs earlier exports left that attribution={args['attribution']} does not "
+              f"copy (git history keeps them): {out['attribution_removed']}", file=sys.stderr)
     if out["broken"]:
         print(f"not exported, damaged (each file named above): {out['broken']}", file=sys.stderr)
     print(json.dumps(out))

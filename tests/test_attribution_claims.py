@@ -95,3 +95,22 @@ def test_claim_rows_read_outputs_and_apply_the_budget_rule(tmp_path):
     assert "by the numbers: agree" in by_id["8a"]["note"] and "2.5% of the paper's" in by_id["8a"]["note"]
     assert "by the numbers: disagree" in by_id["5.5a"]["note"]
     assert {r["id"]: r["verdict"] for r in claim_rows([tmp_path], judge_any_budget=True)}["10a"] == "agree"
+
+
+def test_another_checkpoints_output_is_no_claim_row_and_two_finals_of_one_run_are_named(tmp_path):
+    """aggregate@stage1/ (stage1.pt's output) beside aggregate/: the rows are the final policy's (its ants all
+    on w_ii: 8a's value 3), not stage 1's (no ant on w_ii); a second final output of the run stops the report."""
+    from eama.analysis.attribution_claims import AttributionClaimError, find_outputs
+
+    run_folder = tmp_path / "attribution" / "mat-cur_vs_mat-cur-s0"
+    for name, top in (("aggregate", ((0, 0), (1, 1), (2, 2))), ("aggregate@stage1", ((0, 1), (1, 2), (2, 0)))):
+        (run_folder / name).mkdir(parents=True)
+        np.savez(run_folder / name / "attribution_aggregate.npz", **_arrays(top))
+        (run_folder / name / "meta.json").write_text(json.dumps(META))
+    assert list(find_outputs(tmp_path).values()) == [run_folder / "aggregate"]
+    assert {r["id"]: r["value"] for r in claim_rows([tmp_path])}["8a"] == 3.0
+    (run_folder / "again").mkdir()
+    for f in ("attribution_aggregate.npz", "meta.json"):
+        (run_folder / "again" / f).write_bytes((run_folder / "aggregate" / f).read_bytes())
+    with pytest.raises(AttributionClaimError, match=r"are both the aggregate output of mat-cur_vs_mat-cur-s0; keep one"):
+        find_outputs(tmp_path)

@@ -3,6 +3,7 @@ checked on a hand-built study root, and on every results file this repository tr
 import gzip
 import json
 import re
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -109,11 +110,11 @@ def make_run(root: Path, name: str, finished: bool = True) -> Path:
     return run
 
 
-def make_attribution(root: Path, run: Path) -> Path:
-    out = root / "attribution" / run.name / "aggregate"
+def make_attribution(root: Path, run: Path, checkpoint: str = "last.pt", folder: str = "aggregate") -> Path:
+    out = root / "attribution" / run.name / folder
     out.mkdir(parents=True)
-    meta = {"config": {"checkpoint": str(run / "checkpoints" / "last.pt"), "mode": "aggregate", "out": str(out)},
-            "checkpoint_path": str(run / "checkpoints" / "last.pt"), "scenario": "3a2b", "num_ants": 3, "num_bugs": 2}
+    meta = {"config": {"checkpoint": str(run / "checkpoints" / checkpoint), "mode": "aggregate", "out": str(out)},
+            "checkpoint_path": str(run / "checkpoints" / checkpoint), "scenario": "3a2b", "num_ants": 3, "num_bugs": 2}
     (out / "meta.json").write_text(json.dumps(meta))
     np.savez_compressed(out / "attribution_aggregate.npz", stage1=np.arange(6.0).reshape(2, 3),
                         meta=np.array(json.dumps(meta)))
@@ -225,6 +226,60 @@ def test_weights_go_only_where_asked_and_an_earlier_exports_weights_are_removed_
     assert json.loads((dest / "runs/3a2b/mat-cur_vs_mat-cur-s0/summary.json").read_text())["checkpoint"] is None
     with pytest.raises(ValueError, match=r"weights=mat-cur_vs_mlp-cur-s9: \['mat-cur_vs_mlp-cur-s9'\] name no run"):
         export(root, dest, weights=["mat-cur_vs_mlp-cur-s9"])
+
+
+def test_an_output_of_another_checkpoint_exports_that_checkpoints_weights_with_the_runs(root, tmp_path):
+    """An attribution of stage1.pt (attribution/<run>/aggregate@stage1/): the run's weights bring stage1.pt's
+    too (without optimiser states), each output names the file it read, the summary's stage 1 names it;
+    weights=none takes both out again and the outputs name none."""
+    from eama.storage.checkpoint import read_file
+    from eama.studies.export import export
+
+    run = root / "runs" / "3a2b" / "mat-cur_vs_mat-cur-s0"
+    shutil.copy2(run / "checkpoints" / "last.pt", run / "checkpoints" / "stage1.pt")
+    make_attribution(root, run, checkpoint="stage1.pt", folder="aggregate@stage1")
+    dest = tmp_path / "export"
+    out = export(root, dest, weights="all")
+    weights = dest / "runs" / "3a2b" / run.name / "checkpoints"
+    assert sorted(p.name for p in weights.iterdir()) == ["last.pt", "stage1.pt"]  # the MLP run: no stage1.pt asked
+    assert sorted(p.name for p in (dest / "runs/3a2b/mlp-cur_vs_mat-cur-s0/checkpoints").iterdir()) == ["last.pt"]
+    assert "optimizer_state" not in read_file(weights / "stage1.pt")["teams"]["ants"]
+    assert sorted(out["attribution"]) == [f"attribution/{run.name}/aggregate", f"attribution/{run.name}/aggregate@stage1"]
+    for folder, name in (("aggregate", "last.pt"), ("aggregate@stage1", "stage1.pt")):
+        target = dest / "attribution" / run.name / folder
+        with np.load(target / "attribution_aggregate.npz") as z:
+            inside = json.loads(str(z["meta"]))
+        for meta in (json.loads((target / "meta.json").read_text()), inside):
+            assert (target / meta["checkpoint_path"]).resolve() == (weights / name).resolve()
+            assert meta["config"]["checkpoint"] == meta["checkpoint_path"]
+    phases = json.loads((dest / "runs" / "3a2b" / run.name / "summary.json").read_text())["phases"]
+    assert [p["checkpoint"] for p in phases] == ["checkpoints/stage1.pt", None]  # stage2.pt: not exported
+    out = export(root, dest)
+    assert sorted(out["weights_removed"]) == ["runs/3a2b/mat-cur_vs_mat-cur-s0", "runs/3a2b/mlp-cur_vs_mat-cur-s0"]
+    assert not (dest / "runs" / "3a2b" / run.name / "checkpoints").exists()
+    assert json.loads((dest / "attribution" / run.name / "aggregate@stage1" / "meta.json").read_text())["checkpoint_path"] is None
+
+
+def test_the_attribution_option_exports_the_outputs_it_names_and_takes_the_others_out(root, tmp_path):
+    """attribution=final: the <mode>/ outputs only (an earlier export's aggregate@stage1/ removed and listed,
+    stage1.pt's weights not copied); none: no output; a bad value stops before anything is written."""
+    from eama.studies.export import export
+
+    run = root / "runs" / "3a2b" / "mat-cur_vs_mat-cur-s0"
+    shutil.copy2(run / "checkpoints" / "last.pt", run / "checkpoints" / "stage1.pt")
+    make_attribution(root, run, checkpoint="stage1.pt", folder="aggregate@stage1")
+    dest = tmp_path / "export"
+    assert len(export(root, dest)["attribution"]) == 2
+    out = export(root, dest, weights="all", attribution="final")
+    assert out["attribution"] == [f"attribution/{run.name}/aggregate"]
+    assert out["attribution_removed"] == [f"attribution/{run.name}/aggregate@stage1"]
+    assert sorted(p.name for p in (dest / "attribution" / run.name).iterdir()) == ["aggregate"]
+    assert sorted(p.name for p in (dest / "runs" / "3a2b" / run.name / "checkpoints").iterdir()) == ["last.pt"]
+    out = export(root, dest, attribution="none")
+    assert out["attribution"] == [] and out["attribution_removed"] == [f"attribution/{run.name}/aggregate"]
+    with pytest.raises(ValueError, match=r"attribution=latest: expected one of all, final, none"):
+        export(root, tmp_path / "never", attribution="latest")
+    assert not (tmp_path / "never").exists()
 
 
 def test_an_export_copied_back_reads_its_paths_from_where_it_lies(root, tmp_path):
@@ -442,3 +497,10 @@ def test_a_damaged_case_npz_is_named_and_the_other_outputs_exported(root, tmp_pa
         assert out["attribution"] == ["attribution/mat-cur_vs_mat-cur-s0/aggregate"]
         assert f"{src / 'attribution_case.npz'}: not a valid .npz" in capsys.readouterr().err
         assert not (tmp_path / f"export-{case_stage3}" / "attribution/mat-cur_vs_mat-cur-s0/case").exists()  # nothing of it
+
+
+def test_the_results_command_names_a_bad_attribution_option_in_one_line(root, tmp_path):
+    from eama.results import main
+
+    with pytest.raises(SystemExit, match=r"^eama.results: attribution=some: expected one of all, final, none$"):
+        main([f"root={root}", f"dest={tmp_path / 'export'}", "attribution=some"])

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from eama.analysis.data import ReportError
 from eama.attribution.summary import top_logits
 from eama.envs import CATEGORIES, observation_layout
 
@@ -62,8 +63,9 @@ ATTRIBUTION_CLAIMS: tuple[AttributionClaim, ...] = (
 )
 
 
-class AttributionClaimError(ValueError):
-    """An attribution output a claim needs is missing or is not what the claim reads."""
+class AttributionClaimError(ReportError):
+    """An attribution output a claim needs is missing or is not what the claim reads (a report stops on it
+    with one line)."""
 
 
 def load_output(folder: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -126,20 +128,27 @@ def check(claim: AttributionClaim, arrays: dict, meta: dict) -> dict[str, Any]:
 
 def find_outputs(root: Path) -> dict[tuple[str, str, str], Path]:
     """{(scenario, run, mode): folder} under <root>/attribution/<run>/<mode>/ (the run named as in the pool);
-    a folder without its arrays (figures and summary kept, the .npz left in git history) is not an output."""
-    out = {}
+    a folder without its arrays (figures and summary kept, the .npz left in git history) is not an output,
+    nor is one of another checkpoint (<mode>@<checkpoint>/, eama/studies/attribution_export.py): the claims
+    are the final policy's. Two outputs of one run and mode are an AttributionClaimError naming both."""
+    out: dict[tuple[str, str, str], Path] = {}
     for meta in sorted(Path(root).glob("attribution/*/*/meta.json")):
-        if not any(meta.parent.glob("attribution_*.npz")):
+        if "@" in meta.parent.name or not any(meta.parent.glob("attribution_*.npz")):
             continue
         info = json.loads(meta.read_text())
-        out[(info["scenario"], meta.parent.parent.name, info["config"]["mode"])] = meta.parent
+        key = (info["scenario"], meta.parent.parent.name, info["config"]["mode"])
+        if key in out:
+            raise AttributionClaimError(f"{str(out[key])!r} and {str(meta.parent)!r} are both the {key[2]} output of "
+                                        f"{key[1]}; keep one as attribution/<run>/{key[2]}/ (another checkpoint's: "
+                                        f"{key[2]}@<checkpoint>/)")
+        out[key] = meta.parent
     return out
 
 
 def _attributed_run(run: Path) -> tuple[str | None, dict[str, Any]]:
     """(budget note as eama.analysis.claims words it, training compute) of the attributed run folder."""
     from eama.analysis.claims import budget_note
-    from eama.analysis.data import ReportError, cpu_parts, cpu_text, load_run
+    from eama.analysis.data import cpu_parts, cpu_text, load_run
 
     try:
         c = json.loads((run / "summary.json").read_text())["counters"]

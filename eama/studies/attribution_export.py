@@ -1,13 +1,20 @@
 """The attribution outputs of a study root (<root>/attribution/<run>/<mode>/, from `python -m eama.attribute`)
-copied into an export (eama/studies/export.py), as portable as its runs.
+copied into an export (eama/studies/export.py), as portable as its runs. An output of another checkpoint
+than the run's final one (stage1.pt) lives beside it as <mode>@<checkpoint>/ (aggregate@stage1/): the
+report's claims read the final policy's <mode>/ folders only (eama/analysis/attribution_claims.py).
 
 `eama.attribute` records its output folder and the checkpoint it read (meta.json, and the same meta inside
 the .npz). In the export the output folder is "." and the checkpoint is the path, relative to the output
-folder, of the attributed run's exported weights, or null when its weights were not exported (the run is
-the folder's name, attribution/<run>/); figures go as palette PNGs (eama/utils/images.py). Float arrays
+folder, of the attributed run's exported weights of that checkpoint (the export copies them with the
+run's final weights), or null when they were not exported (the run is the folder's name,
+attribution/<run>/); figures go as palette PNGs (eama/utils/images.py). Float arrays
 are stored as float32 (eama.attribute accumulates and writes float64): seven significant digits keep every
 ranking the claims read (eama/analysis/attribution_claims.py) and every figure, at three quarters of the
 bytes (the revision-1 campaign's four outputs: 4.9 -> 3.7 MB); meta says so ("stored_dtype").
+
+`attribution="final"` exports the <mode>/ outputs only and "none" none (an export's `attribution` option):
+a campaign's other checkpoints' outputs, 1.2 MB an aggregate at 3 vs 2, can go into git history once and
+leave the tree (docs/results.md), as weights do.
 
 `case_stage3=False` leaves a case output's Stage-3 arrays (CASE_STAGE3: features x every observation
 index, per snapshot and ant pair: 2.48 of the 3-vs-2 case's 2.52 MB) in the study root: no report claim
@@ -33,6 +40,7 @@ from eama.utils.images import small_png
 ZIP_TIME = (1980, 1, 1, 0, 0, 0)  # a fixed timestamp: an unchanged output exports to the same bytes
 STORED = np.float32
 CASE_STAGE3 = ("stage3_via_q", "stage3_via_k")
+WHICH = ("all", "final", "none")  # the `attribution` option of an export: which outputs go
 
 
 def portable_meta(meta: dict[str, Any], src: Path, target: Path, dest: Path,
@@ -42,8 +50,8 @@ def portable_meta(meta: dict[str, Any], src: Path, target: Path, dest: Path,
     cfg = dict(meta.get("config") or {})
     bases = [cfg.get("out"), str(src), str(src.resolve())]
     out = relative_to_folder(meta, [b for b in bases if isinstance(b, str)], target)
-    run = src.parent.name
-    weights = sorted(dest.glob(f"runs/*/{run}/checkpoints/last.pt"))
+    run, read = src.parent.name, checkpoint_name(meta)
+    weights = sorted(dest.glob(f"runs/*/{run}/checkpoints/{read}"))
     checkpoint = os.path.relpath(weights[0], target) if len(weights) == 1 else None
     out["checkpoint_path"] = checkpoint
     out["config"] = {**(out.get("config") or {}), "checkpoint": checkpoint, "out": "."}
@@ -52,6 +60,34 @@ def portable_meta(meta: dict[str, Any], src: Path, target: Path, dest: Path,
         out["arrays_left_out"] = {"arrays": list(left_out), "why": "exported with case_stage3=false: the study "
                                   "root's output holds them (eama/studies/attribution_export.py)"}
     return out
+
+
+def checkpoint_name(meta: dict[str, Any]) -> str:
+    """The file name of the checkpoint an output read (last.pt, stage1.pt); last.pt when it is not recorded."""
+    recorded = meta.get("checkpoint_path") or (meta.get("config") or {}).get("checkpoint")
+    return Path(recorded).name if isinstance(recorded, str) and recorded.endswith(".pt") else "last.pt"
+
+
+def chosen(folder: Path, which: str) -> bool:
+    """Whether an output folder is exported under `which` (WHICH): all, final (<mode>/ only), none."""
+    if which not in WHICH:
+        raise ValueError(f"attribution={which}: expected one of {', '.join(WHICH)}")
+    return which == "all" or (which == "final" and "@" not in folder.name)
+
+
+def attributed_checkpoints(root: Path, which: str = "all") -> dict[str, tuple[str, ...]]:
+    """{run name: the file names of the checkpoints its exported (`which`) attribution outputs under `root`
+    read}; an output whose meta.json is not JSON is left to export_attribution to name."""
+    out: dict[str, set[str]] = {}
+    for meta in sorted(Path(root).glob("attribution/*/*/meta.json")):
+        if not chosen(meta.parent, which):
+            continue
+        try:
+            recorded = json.loads(meta.read_text())
+        except ValueError:
+            continue
+        out.setdefault(meta.parent.parent.name, set()).add(checkpoint_name(recorded))
+    return {run: tuple(sorted(names)) for run, names in out.items()}
 
 
 def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
@@ -107,12 +143,21 @@ def export_output(src: Path, target: Path, dest: Path, case_stage3: bool = True)
     return left_out
 
 
-def export_attribution(root: Path, dest: Path, case_stage3: bool = True) -> tuple[list[str], list[str]]:
-    """Every <root>/attribution/<run>/<mode>/ holding a meta.json, exported (a case's Stage-3 arrays only
-    with `case_stage3`): their paths relative to `root`, and those of the ones exported without arrays."""
-    out, partial = [], []
+def export_attribution(root: Path, dest: Path, case_stage3: bool = True,
+                       which: str = "all") -> tuple[list[str], list[str], list[str]]:
+    """Every <root>/attribution/<run>/<folder>/ holding a meta.json that `which` chooses (chosen), exported
+    (a case's Stage-3 arrays only with `case_stage3`); the outputs an earlier export left in `dest` that it
+    does not choose, removed (git keeps them). Their paths relative to `root`: the exported, those exported
+    without arrays, the removed."""
+    out, partial, removed = [], [], []
+    for meta in sorted(Path(dest).glob("attribution/*/*/meta.json")):
+        if not chosen(meta.parent, which):
+            shutil.rmtree(meta.parent)
+            removed.append(str(meta.parent.relative_to(dest)))
     for meta in sorted(Path(root).glob("attribution/*/*/meta.json")):
         rel = meta.parent.relative_to(root)
+        if not chosen(meta.parent, which):
+            continue
         try:
             if export_output(meta.parent, Path(dest) / rel, Path(dest), case_stage3):
                 partial.append(str(rel))
@@ -120,7 +165,8 @@ def export_attribution(root: Path, dest: Path, case_stage3: bool = True) -> tupl
             print(f"eama.results: not exported: {err}", file=sys.stderr)
             continue
         out.append(str(rel))
-    return out, partial
+    return out, partial, removed
 
 
-__all__ = ["CASE_STAGE3", "export_attribution", "export_output", "portable_meta", "write_npz"]
+__all__ = ["CASE_STAGE3", "WHICH", "attributed_checkpoints", "checkpoint_name", "chosen", "export_attribution",
+           "export_output", "portable_meta", "write_npz"]

@@ -1,7 +1,8 @@
 """Copy what the report and cross-play need into a folder meant for git, for `python -m eama.results`
 (eama/results.py): per finished run its config, metrics (wide and gzip'd, eama/storage/metrics_compact.py),
 summary, provenance, curves and episode strip (as 256-colour PNGs, eama/utils/images.py), and, for the
-runs `weights` names, its final team weights without the optimiser states; per study its study.json;
+runs `weights` names, its final team weights without the optimiser states (and those of any other checkpoint
+of it an attribution output read, such as stage1.pt); per study its study.json;
 the attribution outputs under <root>/attribution/. Unfinished runs are listed, not copied; a run exported
 before is exported again over its old copy (a run's folder is its identity), and one whose summary.json
 changed (it was trained again) is listed as replaced (git keeps the old one). Every path an exported
@@ -154,17 +155,23 @@ def _identity(summary_file: Path) -> object:
     return doc.get("counters"), doc.get("code"), phases
 
 
-def _set_weights(run: Path, target: Path, rel: str, keep: bool, out: dict[str, list[str]]) -> None:
-    """The exported weights of a finished run: written when `keep`, else removed where an earlier export
-    (or an in-flight copy) left them."""
-    there = target / CHECKPOINT
-    if keep:
-        export_weights(run / CHECKPOINT, there, run)
-    elif there.is_file():
-        there.unlink()
+def _set_weights(run: Path, target: Path, rel: str, keep: bool, out: dict[str, list[str]],
+                 attributed: tuple[str, ...] = ()) -> None:
+    """The exported weights of a finished run: when `keep`, its final ones and those of the other checkpoints
+    (`attributed`: file names such as stage1.pt) an exported attribution output read; the weights an
+    earlier export (or an in-flight copy) left that these are not, removed."""
+    names = [CHECKPOINT.name, *(n for n in attributed if n != CHECKPOINT.name)] if keep else []
+    for name in names:
+        if (run / CHECKPOINT.parent / name).is_file():
+            export_weights(run / CHECKPOINT.parent / name, target / CHECKPOINT.parent / name, run)
+    folder = target / CHECKPOINT.parent
+    stale = [p for p in folder.glob("*.pt") if p.name not in names] if folder.is_dir() else []
+    for p in stale:
+        p.unlink()
+    if stale:
         out["weights_removed"].append(rel)
-        if not any(there.parent.iterdir()):
-            there.parent.rmdir()
+    if folder.is_dir() and not any(folder.iterdir()):
+        folder.rmdir()
 
 
 def _damaged(run: Path) -> str | None:
@@ -183,7 +190,8 @@ def _damaged(run: Path) -> str | None:
     return None
 
 
-def _export_finished(run: Path, target: Path, rel: str, keep: bool, out: dict[str, list[str]]) -> None:
+def _export_finished(run: Path, target: Path, rel: str, keep: bool, out: dict[str, list[str]],
+                     attributed: tuple[str, ...] = ()) -> None:
     damage = _damaged(run)
     if damage:  # the run is left out, said, and the export goes on with the others
         print(f"eama.results: not exported: {damage}", file=sys.stderr)
@@ -192,7 +200,7 @@ def _export_finished(run: Path, target: Path, rel: str, keep: bool, out: dict[st
     if (target / "summary.json").is_file() and _identity(target / "summary.json") != _identity(run / "summary.json"):
         out["replaced"].append(rel)
     target.mkdir(parents=True, exist_ok=True)
-    _set_weights(run, target, rel, keep, out)  # before summary.json, which names them if they are there
+    _set_weights(run, target, rel, keep, out, attributed)  # before summary.json, which names them if there
     copy_run_files(run, target, compact=True)
     out["exported"].append(rel)
 
@@ -228,7 +236,7 @@ def pool_runs(root: Path) -> list[Path]:
 
 
 def export(root: str | Path, dest: str | Path, unfinished: bool = False,
-           weights: list[str] | str = "none", case_stage3: bool = True) -> dict[str, list[str]]:
+           weights: list[str] | str = "none", case_stage3: bool = True, attribution: str = "all") -> dict[str, list[str]]:
     """Copy the finished runs of every scenario pool under `root` (root/runs/<scenario>/<run>), every
     study's study.json and the attribution outputs to `dest`, keeping the layout; `weights` of the runs
     it names (module doc); with `unfinished`, also each unfinished run that has a checkpoint, whole.
@@ -238,7 +246,8 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False,
     because their metrics.csv holds a damaged row or a JSON file is not JSON, named on stderr), "weights_removed" (weights an
     earlier export left, removed as `weights` names them no more), "attribution" (the output folders) and
     "arrays_left_out" (those exported without arrays: without `case_stage3` a case output's Stage-3 arrays
-    stay in `root`, eama/studies/attribution_export.py)."""
+    stay in `root`) and "attribution_removed" (outputs an earlier export left that `attribution`, all | final
+    | none, no longer chooses; eama/studies/attribution_export.py)."""
     root, dest = Path(root), Path(dest)
     if dest.resolve() == root.resolve() or root.resolve() in dest.resolve().parents:
         raise ValueError(f"exporting {str(root)!r} into {str(dest)!r} would write into its own source; pick a "
@@ -246,11 +255,15 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False,
     runs = pool_runs(root)
     keep = weights_wanted(weights, [str(r.relative_to(root)) for r in runs])
     out: dict[str, list[str]] = {k: [] for k in ("exported", "unfinished", "replaced", "in_flight", "behind", "broken",
-                                                 "weights_removed", "attribution", "arrays_left_out")}
+                                                 "weights_removed", "attribution", "arrays_left_out",
+                                                 "attribution_removed")}
+    from eama.studies.attribution_export import attributed_checkpoints, export_attribution
+
+    attributed = attributed_checkpoints(root, attribution)  # before anything is written: a bad option stops it
     for run in runs:
         rel = str(run.relative_to(root))
         if finished(run):
-            _export_finished(run, dest / rel, rel, rel in keep, out)
+            _export_finished(run, dest / rel, rel, rel in keep, out, attributed.get(run.name, ()))
             continue
         out["unfinished"].append(rel)
         if unfinished:
@@ -261,7 +274,6 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False,
             continue
         (dest / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(study, dest / rel)
-    from eama.studies.attribution_export import export_attribution
-
-    out["attribution"], out["arrays_left_out"] = export_attribution(root, dest, case_stage3)
+    out["attribution"], out["arrays_left_out"], out["attribution_removed"] = export_attribution(
+        root, dest, case_stage3, attribution)
     return out

@@ -277,6 +277,7 @@ def test_the_attribution_option_exports_the_outputs_it_names_and_takes_the_other
     assert sorted(p.name for p in (dest / "runs" / "3a2b" / run.name / "checkpoints").iterdir()) == ["last.pt"]
     out = export(root, dest, attribution="none")
     assert out["attribution"] == [] and out["attribution_removed"] == [f"attribution/{run.name}/aggregate"]
+    assert not (dest / "attribution" / run.name).exists()  # no empty folder left
     with pytest.raises(ValueError, match=r"attribution=latest: expected one of all, final, none"):
         export(root, tmp_path / "never", attribution="latest")
     assert not (tmp_path / "never").exists()

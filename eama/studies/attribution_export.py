@@ -154,6 +154,8 @@ def export_attribution(root: Path, dest: Path, case_stage3: bool = True,
         if not chosen(meta.parent, which):
             shutil.rmtree(meta.parent)
             removed.append(str(meta.parent.relative_to(dest)))
+            if not any(meta.parent.parent.iterdir()):  # the run's last output: no empty folder left
+                meta.parent.parent.rmdir()
     for meta in sorted(Path(root).glob("attribution/*/*/meta.json")):
         rel = meta.parent.relative_to(root)
         if not chosen(meta.parent, which):

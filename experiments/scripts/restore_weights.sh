@@ -2,8 +2,8 @@
 # Bring back from git history the final weights a campaign's export once held and the tree no longer
 # does (they leave the tree to keep it small; docs/results.md, "Where results live"):
 #     experiments/scripts/restore_weights.sh experiments/laptop-r2
-# Every checkpoints/last.pt deleted under the folder is restored as it was in the commit before the
-# one that deleted it (deleted more than once: the last version committed, which for a run exported
+# Every checkpoints/*.pt (last.pt, and stage1.pt where an attribution read it) deleted under the folder
+# is restored as it was in the commit before the one that deleted it (deleted more than once: the last version committed, which for a run exported
 # in flight and never committed finished would be its resume checkpoint). Files that are in the tree
 # are left alone. Run from anywhere in a full clone (not a shallow one); the folder as seen from there.
 set -euo pipefail
@@ -19,5 +19,5 @@ while read -r path; do
   mkdir -p "$(dirname "$path")"
   git show "$commit~1:$path" > "$path"
   n=$((n + 1))
-done < <(git log --diff-filter=D --name-only --format= -- "$FOLDER/**/checkpoints/last.pt" | sort -u)
+done < <(git log --diff-filter=D --name-only --format= -- "$FOLDER/**/checkpoints/*.pt" | sort -u)
 echo "restored $n checkpoints under $FOLDER"

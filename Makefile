@@ -40,7 +40,7 @@ train: $(STAMP)
 	$(PY) -m eama.train $(ARGS)
 
 test: $(TEST_STAMP) $(BENCHMARL)  # the suite also runs the BenchMARL path (docs/outside-trainers.md)
-	$(VENV)/bin/ruff check eama tests experiments
+	$(VENV)/bin/ruff check eama tests experiments notebooks
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile $(ARGS)
 
 bench: $(STAMP)

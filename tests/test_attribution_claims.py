@@ -114,3 +114,7 @@ def test_another_checkpoints_output_is_no_claim_row_and_two_finals_of_one_run_ar
         (run_folder / "again" / f).write_bytes((run_folder / "aggregate" / f).read_bytes())
     with pytest.raises(AttributionClaimError, match=r"are both the aggregate output of mat-cur_vs_mat-cur-s0; keep one"):
         find_outputs(tmp_path)
+    (run_folder / "again" / "meta.json").write_text(json.dumps({**META, "checkpoint_path": "run/checkpoints/stage1.pt"}))
+    with pytest.raises(AttributionClaimError, match=r"holds the output of stage1.pt, not of the final policy; move it "
+                                                    r"to again@stage1/"):
+        find_outputs(tmp_path)

@@ -278,9 +278,79 @@ def test_the_attribution_option_exports_the_outputs_it_names_and_takes_the_other
     out = export(root, dest, attribution="none")
     assert out["attribution"] == [] and out["attribution_removed"] == [f"attribution/{run.name}/aggregate"]
     assert not (dest / "attribution" / run.name).exists()  # no empty folder left
-    with pytest.raises(ValueError, match=r"attribution=latest: expected one of all, final, none"):
-        export(root, tmp_path / "never", attribution="latest")
-    assert not (tmp_path / "never").exists()
+    for attributed in (True, False):  # a root without outputs checks the option too
+        if not attributed:
+            shutil.rmtree(root / "attribution")
+        with pytest.raises(ValueError, match=r"attribution=latest: expected one of all, final, none"):
+            export(root, tmp_path / "never", attribution="latest")
+        assert not (tmp_path / "never").exists()
+
+
+def test_the_export_removes_only_what_an_export_wrote(root, tmp_path):
+    """An output eama.attribute wrote into the export itself, and a checkpoint put beside the exported weights
+    by hand, survive the removals of attribution=final and of weights no longer asked for."""
+    from eama.studies.export import export
+
+    dest = tmp_path / "export"
+    export(root, dest, weights="all")
+    run = dest / "runs" / "3a2b" / "mat-cur_vs_mat-cur-s0"
+    mine = make_attribution(dest, run, checkpoint="stage2.pt", folder="aggregate@stage2")  # config.out: its own folder
+    torch.save({"format": "eama-checkpoint-v1", "run_dir": "/elsewhere"}, run / "checkpoints" / "mine.pt")
+    out = export(root, dest, weights="all", attribution="final")
+    assert out["attribution_removed"] == [] and (mine / "meta.json").is_file()
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["last.pt", "mine.pt"]
+
+
+def test_an_exported_output_names_its_checkpoint_when_exported_again_or_left_behind(root, tmp_path):
+    """An aggregate@stage1 exported without weights (its checkpoint recorded as null) and exported again from
+    that export with them still names stage1.pt; an output its root no longer has, left in the export, names
+    the weights the export holds now (stage1.pt kept for it, null once weights=none takes them)."""
+    from eama.studies.export import export
+
+    run = root / "runs" / "3a2b" / "mat-cur_vs_mat-cur-s0"
+    shutil.copy2(run / "checkpoints" / "last.pt", run / "checkpoints" / "stage1.pt")
+    make_attribution(root, run, checkpoint="stage1.pt", folder="aggregate@stage1")
+    first = tmp_path / "first"
+    export(root, first)  # no weights: every checkpoint recorded as null
+    out = first / "attribution" / run.name / "aggregate@stage1"
+    assert json.loads((out / "meta.json").read_text())["checkpoint_path"] is None
+    (first / "runs" / "3a2b" / run.name / "checkpoints").mkdir()
+    for name in ("last.pt", "stage1.pt"):  # the weights back, as restore_weights.sh brings them
+        shutil.copy2(run / "checkpoints" / name, first / "runs" / "3a2b" / run.name / "checkpoints" / name)
+    again = tmp_path / "again"
+    export(first, again, weights="all")
+    meta = json.loads((again / "attribution" / run.name / "aggregate@stage1" / "meta.json").read_text())
+    assert meta["checkpoint_path"] == f"../../../runs/3a2b/{run.name}/checkpoints/stage1.pt"
+    assert (again / "runs" / "3a2b" / run.name / "checkpoints" / "stage1.pt").is_file()
+    dest = tmp_path / "dest"
+    export(root, dest, weights="all")
+    shutil.rmtree(root / "attribution" / run.name / "aggregate@stage1")  # the root lost it; the export keeps it
+    export(root, dest, weights="all")
+    kept = dest / "attribution" / run.name / "aggregate@stage1"
+    assert (dest / "runs" / "3a2b" / run.name / "checkpoints" / "stage1.pt").is_file()
+    assert json.loads((kept / "meta.json").read_text())["checkpoint_path"] == f"../../../runs/3a2b/{run.name}/checkpoints/stage1.pt"
+    export(root, dest)
+    with np.load(kept / "attribution_aggregate.npz") as z:
+        inside = json.loads(str(z["meta"]))
+    for meta in (json.loads((kept / "meta.json").read_text()), inside):
+        assert meta["checkpoint_path"] is None and meta["config"]["checkpoint"] is None
+
+
+def test_a_run_name_in_two_scenarios_gets_the_weights_its_own_scenarios_output_read(root, tmp_path):
+    from eama.studies.export import export
+
+    run = root / "runs" / "3a2b" / "mat-cur_vs_mat-cur-s0"
+    twin = root / "runs" / "2a1b" / run.name
+    shutil.copytree(run, twin)
+    for r in (run, twin):
+        shutil.copy2(r / "checkpoints" / "last.pt", r / "checkpoints" / "stage1.pt")
+    make_attribution(root, run, checkpoint="stage1.pt", folder="aggregate@stage1")  # its meta: scenario 3a2b
+    dest = tmp_path / "export"
+    export(root, dest, weights="all")
+    assert (dest / "runs" / "3a2b" / run.name / "checkpoints" / "stage1.pt").is_file()
+    assert not (dest / "runs" / "2a1b" / run.name / "checkpoints" / "stage1.pt").exists()
+    meta = json.loads((dest / "attribution" / run.name / "aggregate" / "meta.json").read_text())
+    assert meta["checkpoint_path"] == f"../../../runs/3a2b/{run.name}/checkpoints/last.pt"  # not null for two
 
 
 def test_an_export_copied_back_reads_its_paths_from_where_it_lies(root, tmp_path):

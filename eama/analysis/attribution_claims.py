@@ -130,12 +130,17 @@ def find_outputs(root: Path) -> dict[tuple[str, str, str], Path]:
     """{(scenario, run, mode): folder} under <root>/attribution/<run>/<mode>/ (the run named as in the pool);
     a folder without its arrays (figures and summary kept, the .npz left in git history) is not an output,
     nor is one of another checkpoint (<mode>@<checkpoint>/, eama/studies/attribution_export.py): the claims
-    are the final policy's. Two outputs of one run and mode are an AttributionClaimError naming both."""
+    are the final policy's. Two outputs of one run and mode, or a <mode>/ folder holding another checkpoint's
+    output, are an AttributionClaimError naming the folders."""
     out: dict[tuple[str, str, str], Path] = {}
     for meta in sorted(Path(root).glob("attribution/*/*/meta.json")):
         if "@" in meta.parent.name or not any(meta.parent.glob("attribution_*.npz")):
             continue
         info = json.loads(meta.read_text())
+        read = info.get("checkpoint_path") or info["config"].get("checkpoint")
+        if isinstance(read, str) and read.endswith(".pt") and Path(read).name != "last.pt":
+            raise AttributionClaimError(f"{str(meta.parent)!r} holds the output of {Path(read).name}, not of the final "
+                                        f"policy; move it to {meta.parent.name}@{Path(read).stem}/")
         key = (info["scenario"], meta.parent.parent.name, info["config"]["mode"])
         if key in out:
             raise AttributionClaimError(f"{str(out[key])!r} and {str(meta.parent)!r} are both the {key[2]} output of "

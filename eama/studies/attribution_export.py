@@ -50,9 +50,7 @@ def portable_meta(meta: dict[str, Any], src: Path, target: Path, dest: Path,
     cfg = dict(meta.get("config") or {})
     bases = [cfg.get("out"), str(src), str(src.resolve())]
     out = relative_to_folder(meta, [b for b in bases if isinstance(b, str)], target)
-    run, read = src.parent.name, checkpoint_name(meta)
-    weights = sorted(dest.glob(f"runs/*/{run}/checkpoints/{read}"))
-    checkpoint = os.path.relpath(weights[0], target) if len(weights) == 1 else None
+    checkpoint = exported_checkpoint(meta, src, target, dest)
     out["checkpoint_path"] = checkpoint
     out["config"] = {**(out.get("config") or {}), "checkpoint": checkpoint, "out": "."}
     out["stored_dtype"] = np.dtype(STORED).name
@@ -62,32 +60,63 @@ def portable_meta(meta: dict[str, Any], src: Path, target: Path, dest: Path,
     return out
 
 
-def checkpoint_name(meta: dict[str, Any]) -> str:
-    """The file name of the checkpoint an output read (last.pt, stage1.pt); last.pt when it is not recorded."""
+def checkpoint_name(meta: dict[str, Any], folder: Path) -> str:
+    """The file name of the checkpoint the output in `folder` read (last.pt, stage1.pt): the recorded one,
+    or, where an export recorded none (its weights were not exported), <checkpoint>.pt of a
+    <mode>@<checkpoint>/ folder and last.pt of a <mode>/ one."""
     recorded = meta.get("checkpoint_path") or (meta.get("config") or {}).get("checkpoint")
-    return Path(recorded).name if isinstance(recorded, str) and recorded.endswith(".pt") else "last.pt"
+    if isinstance(recorded, str) and recorded.endswith(".pt"):
+        return Path(recorded).name
+    return f"{folder.name.split('@', 1)[1]}.pt" if "@" in folder.name else "last.pt"
+
+
+def exported_checkpoint(meta: dict[str, Any], src: Path, target: Path, dest: Path) -> str | None:
+    """The path, relative to `target`, of the exported weights of the checkpoint the output (read from
+    `src`, of the run attribution/<run>/) read, in its scenario's pool of the export `dest`; None if not there."""
+    scenario = meta.get("scenario") if isinstance(meta.get("scenario"), str) else "*"
+    weights = sorted(dest.glob(f"runs/{scenario}/{src.parent.name}/checkpoints/{checkpoint_name(meta, src)}"))
+    return os.path.relpath(weights[0], target) if len(weights) == 1 else None
+
+
+def written_by_export(meta: dict[str, Any]) -> bool:
+    """Whether an output's meta is an export's (portable_meta makes its folder "."), not eama.attribute's."""
+    return (meta.get("config") or {}).get("out") == "."
+
+
+def outputs(where: Path) -> list[tuple[Path, dict[str, Any]]]:
+    """(folder, meta) of every attribution/<run>/<folder>/ under `where` whose meta.json is JSON (the others
+    are named by export_output)."""
+    found = []
+    for meta in sorted(Path(where).glob("attribution/*/*/meta.json")):
+        try:
+            doc = json.loads(meta.read_text())
+        except ValueError:
+            continue
+        if isinstance(doc, dict):
+            found.append((meta.parent, doc))
+    return found
 
 
 def chosen(folder: Path, which: str) -> bool:
     """Whether an output folder is exported under `which` (WHICH): all, final (<mode>/ only), none."""
-    if which not in WHICH:
-        raise ValueError(f"attribution={which}: expected one of {', '.join(WHICH)}")
     return which == "all" or (which == "final" and "@" not in folder.name)
 
 
-def attributed_checkpoints(root: Path, which: str = "all") -> dict[str, tuple[str, ...]]:
-    """{run name: the file names of the checkpoints its exported (`which`) attribution outputs under `root`
-    read}; an output whose meta.json is not JSON is left to export_attribution to name."""
-    out: dict[str, set[str]] = {}
-    for meta in sorted(Path(root).glob("attribution/*/*/meta.json")):
-        if not chosen(meta.parent, which):
-            continue
-        try:
-            recorded = json.loads(meta.read_text())
-        except ValueError:
-            continue
-        out.setdefault(meta.parent.parent.name, set()).add(checkpoint_name(recorded))
-    return {run: tuple(sorted(names)) for run, names in out.items()}
+def check_which(which: str) -> None:
+    if which not in WHICH:
+        raise ValueError(f"attribution={which}: expected one of {', '.join(WHICH)}")
+
+
+def attributed_checkpoints(root: Path, dest: Path, which: str = "all") -> dict[tuple[str, str], tuple[str, ...]]:
+    """{(scenario, run name): the file names of the checkpoints read by its attribution outputs that the
+    export keeps: those of `root` it exports and those of `dest` it leaves in place (`which` chooses both)}."""
+    out: dict[tuple[str, str], set[str]] = {}
+    for where in (root, dest):
+        for folder, meta in outputs(where):
+            if chosen(folder, which):
+                scenario = meta.get("scenario") if isinstance(meta.get("scenario"), str) else "*"
+                out.setdefault((scenario, folder.parent.name), set()).add(checkpoint_name(meta, folder))
+    return {key: tuple(sorted(names)) for key, names in out.items()}
 
 
 def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
@@ -143,19 +172,38 @@ def export_output(src: Path, target: Path, dest: Path, case_stage3: bool = True)
     return left_out
 
 
+def _repoint(folder: Path, meta: dict[str, Any], dest: Path) -> None:
+    """An exported output left in `dest` (its root no longer has it) naming the weights the export holds now."""
+    checkpoint = exported_checkpoint(meta, folder, folder, dest)
+    if checkpoint == meta.get("checkpoint_path"):
+        return
+    meta = {**meta, "checkpoint_path": checkpoint, "config": {**(meta.get("config") or {}), "checkpoint": checkpoint}}
+    for f in sorted(folder.glob("*.npz")):
+        with np.load(f, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        if "meta" in arrays:
+            inside = json.loads(str(arrays["meta"]))
+            arrays["meta"] = np.array(json.dumps({**inside, "checkpoint_path": checkpoint,
+                                                  "config": {**(inside.get("config") or {}), "checkpoint": checkpoint}}))
+            write_npz(f, arrays)
+    (folder / "meta.json").write_text(json.dumps(meta, indent=1))
+
+
 def export_attribution(root: Path, dest: Path, case_stage3: bool = True,
                        which: str = "all") -> tuple[list[str], list[str], list[str]]:
     """Every <root>/attribution/<run>/<folder>/ holding a meta.json that `which` chooses (chosen), exported
     (a case's Stage-3 arrays only with `case_stage3`); the outputs an earlier export left in `dest` that it
-    does not choose, removed (git keeps them). Their paths relative to `root`: the exported, those exported
-    without arrays, the removed."""
+    does not choose, removed (git keeps them; a folder eama.attribute wrote into `dest` is left alone), and
+    those it keeps but `root` lacks made to name the weights `dest` holds now. Their paths relative to
+    `root`: the exported, those exported without arrays, the removed."""
+    check_which(which)
     out, partial, removed = [], [], []
-    for meta in sorted(Path(dest).glob("attribution/*/*/meta.json")):
-        if not chosen(meta.parent, which):
-            shutil.rmtree(meta.parent)
-            removed.append(str(meta.parent.relative_to(dest)))
-            if not any(meta.parent.parent.iterdir()):  # the run's last output: no empty folder left
-                meta.parent.parent.rmdir()
+    for folder, meta in outputs(dest):
+        if not chosen(folder, which) and written_by_export(meta):
+            shutil.rmtree(folder)
+            removed.append(str(folder.relative_to(dest)))
+            if not any(folder.parent.iterdir()):  # the run's last output: no empty folder left
+                folder.parent.rmdir()
     for meta in sorted(Path(root).glob("attribution/*/*/meta.json")):
         rel = meta.parent.relative_to(root)
         if not chosen(meta.parent, which):
@@ -167,8 +215,12 @@ def export_attribution(root: Path, dest: Path, case_stage3: bool = True,
             print(f"eama.results: not exported: {err}", file=sys.stderr)
             continue
         out.append(str(rel))
+    for folder, meta in outputs(dest):
+        if str(folder.relative_to(dest)) not in out and written_by_export(meta):
+            _repoint(folder, meta, dest)
     return out, partial, removed
 
 
-__all__ = ["CASE_STAGE3", "WHICH", "attributed_checkpoints", "checkpoint_name", "chosen", "export_attribution",
-           "export_output", "portable_meta", "write_npz"]
+__all__ = ["CASE_STAGE3", "WHICH", "attributed_checkpoints", "check_which", "checkpoint_name", "chosen",
+           "export_attribution", "export_output", "exported_checkpoint", "outputs", "portable_meta", "write_npz",
+           "written_by_export"]

@@ -10,8 +10,10 @@ file names is relative to its folder, and names only what was exported (eama/stu
 
 `weights`: "none" (the default: a 33-run campaign stays a few MB, docs/results.md), "all", or run names
 (`mat-cur_vs_mat-cur-s0`, in every scenario's pool, or `runs/3a2b/mat-cur_vs_mat-cur-s0`): the runs
-that docs or tests re-evaluate. An export that keeps no weights of a run removes the weights an earlier
-export left there (listed as "weights_removed"; git keeps them).
+that docs or tests re-evaluate; with a run's final weights go those of each other checkpoint of it an
+exported attribution output read (stage1.pt). An export that keeps no weights of a run removes the weights
+an earlier export left there, and one that keeps them removes the other checkpoints no output reads any
+more (listed as "weights_removed"; git keeps them; a file put there by hand stays).
 
 `unfinished` also copies each unfinished run that has a checkpoint, whole (its checkpoint keeps the
 optimiser states: it is resume state), so that a campaign on a machine that does not last (a session,
@@ -30,7 +32,7 @@ from pathlib import Path
 
 import torch
 
-from eama.storage.checkpoint import checkpoint_epoch, read_file
+from eama.storage.checkpoint import CheckpointError, checkpoint_epoch, read_file
 from eama.storage.metrics_log import COMPACT, read_metrics, write_compact
 from eama.studies.folders import is_finished
 from eama.studies.portable import portable_json, relative_to_folder, run_bases
@@ -155,6 +157,18 @@ def _identity(summary_file: Path) -> object:
     return doc.get("counters"), doc.get("code"), phases
 
 
+def _exported(checkpoint: Path) -> bool:
+    """Whether a checkpoint in an exported run folder is an export's (its run folder recorded as "."): last.pt
+    always is (an in-flight copy's too), another file only if so; a file put there by hand is left alone."""
+    if checkpoint.name == CHECKPOINT.name:
+        return True
+    try:
+        ck = read_file(checkpoint)
+    except (CheckpointError, OSError):  # not a checkpoint an export wrote, whatever it is
+        return False
+    return isinstance(ck, dict) and ck.get("run_dir") == "."
+
+
 def _set_weights(run: Path, target: Path, rel: str, keep: bool, out: dict[str, list[str]],
                  attributed: tuple[str, ...] = ()) -> None:
     """The exported weights of a finished run: when `keep`, its final ones and those of the other checkpoints
@@ -165,7 +179,7 @@ def _set_weights(run: Path, target: Path, rel: str, keep: bool, out: dict[str, l
         if (run / CHECKPOINT.parent / name).is_file():
             export_weights(run / CHECKPOINT.parent / name, target / CHECKPOINT.parent / name, run)
     folder = target / CHECKPOINT.parent
-    stale = [p for p in folder.glob("*.pt") if p.name not in names] if folder.is_dir() else []
+    stale = [p for p in folder.glob("*.pt") if p.name not in names and _exported(p)] if folder.is_dir() else []
     for p in stale:
         p.unlink()
     if stale:
@@ -257,13 +271,15 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False,
     out: dict[str, list[str]] = {k: [] for k in ("exported", "unfinished", "replaced", "in_flight", "behind", "broken",
                                                  "weights_removed", "attribution", "arrays_left_out",
                                                  "attribution_removed")}
-    from eama.studies.attribution_export import attributed_checkpoints, export_attribution
+    from eama.studies.attribution_export import attributed_checkpoints, check_which, export_attribution
 
-    attributed = attributed_checkpoints(root, attribution)  # before anything is written: a bad option stops it
+    check_which(attribution)  # before anything is written
+    attributed = attributed_checkpoints(root, dest, attribution)
     for run in runs:
         rel = str(run.relative_to(root))
         if finished(run):
-            _export_finished(run, dest / rel, rel, rel in keep, out, attributed.get(run.name, ()))
+            read = (*attributed.get((run.parent.name, run.name), ()), *attributed.get(("*", run.name), ()))
+            _export_finished(run, dest / rel, rel, rel in keep, out, read)
             continue
         out["unfinished"].append(rel)
         if unfinished:

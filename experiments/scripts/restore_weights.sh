@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Bring back from git history the final weights a campaign's export once held and the tree no longer
+# Bring back from git history the weights (final, and stage1.pt where attributed) a campaign's export once held and the tree no longer
 # does (they leave the tree to keep it small; docs/results.md, "Where results live"):
 #     experiments/scripts/restore_weights.sh experiments/laptop-r2
 # Every checkpoints/*.pt (last.pt, and stage1.pt where an attribution read it) deleted under the folder

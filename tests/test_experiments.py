@@ -56,3 +56,15 @@ def test_the_compat_preset_gives_a_new_run_the_revision_2_campaigns_settings():
         now = compose_config([*command, "+compat=campaign_r2"]).to_dict()
         assert set(_differences(stored, now)) <= {"run_dir", "resume"}, run.name
         assert set(_differences(stored, compose_config(command).to_dict())) - {"run_dir", "resume"} == changed
+
+
+def test_every_folder_holding_results_has_a_readme_that_names_its_command():
+    """A campaign or run folder under experiments/ (any folder holding a run's summary.json) says in its
+    README.md what was run: a `python -m eama.train` or `make train` command line."""
+    folders = sorted({p.relative_to(ROOT / "experiments").parts[0] for p in (ROOT / "experiments").rglob("summary.json")})
+    assert folders, "no results under experiments/"
+    missing = [f for f in folders if not (ROOT / "experiments" / f / "README.md").is_file()]
+    assert missing == [], f"results folders without a README.md: {missing}"
+    silent = [f for f in folders if not any(cmd in (ROOT / "experiments" / f / "README.md").read_text()
+                                            for cmd in ("python -m eama.train", "make train", "campaign.sh"))]
+    assert silent == [], f"READMEs that name no training command: {silent}"

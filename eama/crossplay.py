@@ -28,7 +28,8 @@ from eama.utils.cli import STRINGS, parse_overrides, require, signature_defaults
 DEFAULTS = {"paths": [], **signature_defaults(crossplay, {"n_boot": "bootstrap"}, skip=("progress", "log"))}
 HELP = {"paths": "run folders, study folders (<root>/<study>/<scenario>) or a study root (comma-separated)",
         "out": "output folder", "episodes": "episodes per pairing",
-        "envs_per_pairing": "worlds per pairing (a divisor of episodes)", "max_worlds": "worlds per batched env",
+        "envs_per_pairing": "worlds per pairing, at most (the largest divisor of episodes not above it)",
+        "max_worlds": "worlds per batched env",
         "seed": "base seed (each batch is seeded from it and its pairings)", "sampled": "sample actions instead of playing the means",
         "scenario": "keep only the runs of this scenario (empty: all, which must be one)",
         "formation": "also measure formations (slower: contacts per step)",

@@ -19,9 +19,19 @@ DEFAULTS = {"checkpoint": "", "ants": "", "bugs": "",
             **signature_defaults(evaluate_checkpoints, skip=("env_overrides", "progress")), "json": ""}
 
 
+HELP = {"checkpoint": "a checkpoint or run folder for both teams", "ants": "the ants' checkpoint or run folder",
+        "bugs": "the bugs' checkpoint or run folder", "episodes": "deterministic episodes to play",
+        "num_envs": "worlds played at once", "seed": "the resets' seed",
+        "reward": "the reward preset the returns are summed in (the win rates do not depend on it)",
+        "video": "write an episode's video and snapshot strip", "out": "video folder (empty: outputs/evaluate/...)",
+        "arena": "ants | bugs: whose arena when the two were trained in different ones",
+        "profile": "the arena profile both must have been trained in (empty: not checked)",
+        "json": "also write the whole summary to this file"}
+
+
 def main(argv: list[str] | None = None) -> None:
     args = parse_overrides(list(sys.argv[1:] if argv is None else argv), DEFAULTS, prog="eama.evaluate",
-                           doc=__doc__.split("\n\n")[0], plugins=True)
+                           helps=HELP, doc=__doc__.split("\n\n")[0], plugins=True)
     ants = args["ants"] or args["checkpoint"]
     bugs = args["bugs"] or args["checkpoint"]
     if not ants or not bugs:

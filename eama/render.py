@@ -27,17 +27,24 @@ _DEFAULTS = {"scenario": "3a2b", "steps": None, "policy": "scripted", "seed": 0,
              "frames": _VIDEO["frames"], "format": _VIDEO["format"], "elevation": _IMAGE["elevation"], "profile": "authors"}
 
 
+HELP = {"scenario": "2a1b, 3a2b, ... (<m>a<n>b)", "steps": "episode steps (empty: the whole episode)",
+        "policy": f"who acts: {' | '.join(POLICIES)}", "seed": "the episode's seed", "profile": "authors | paper",
+        "out": "output stem (empty: outputs/render/<scenario>_<policy>_<profile>_s<seed>)", "fps": "video frames a second",
+        "every": "render every k-th step", "width": "frame width (px)", "height": "frame height (px)",
+        "frames": "snapshots in the strip", "format": "mp4 | gif", "elevation": "camera elevation (degrees)"}
+
+
 def parse_args(argv: list[str]) -> dict:
-    args = parse_overrides(argv, _DEFAULTS, types=_ARGS, prog="eama.render", doc=__doc__.split("\n\n")[0])
+    args = parse_overrides(argv, _DEFAULTS, types=_ARGS, prog="eama.render", helps=HELP, doc=__doc__.split("\n\n")[0])
     if args["policy"] not in POLICIES:
-        raise SystemExit(f"render: unknown policy {args['policy']!r}; expected one of {', '.join(POLICIES)}")
+        raise SystemExit(f"eama.render: unknown policy {args['policy']!r}; expected one of {', '.join(POLICIES)}")
     for key, lo in (("fps", 1), ("every", 1), ("frames", 1), ("width", 16), ("height", 16)):
         if args[key] < lo:
-            raise SystemExit(f"render: {key}={args[key]} must be >= {lo}")
+            raise SystemExit(f"eama.render: {key}={args[key]} must be >= {lo}")
     if args["steps"] is not None and args["steps"] < 1:
-        raise SystemExit(f"render: steps={args['steps']} must be >= 1 (or left out: the whole episode)")
+        raise SystemExit(f"eama.render: steps={args['steps']} must be >= 1 (or left out: the whole episode)")
     if args["format"] not in ("mp4", "gif"):
-        raise SystemExit(f"render: format={args['format']!r} unknown; expected mp4 or gif")
+        raise SystemExit(f"eama.render: format={args['format']!r} unknown; expected mp4 or gif")
     if args["out"] is None:  # one folder per episode: another seed or profile never overwrites it
         args["out"] = f"outputs/render/{args['scenario']}_{args['policy']}_{args['profile']}_s{args['seed']}"
     return args
@@ -50,7 +57,7 @@ def main(argv: list[str] | None = None) -> dict[str, Path]:
     try:
         env = make_env(args["scenario"], num_envs=1, seed=args["seed"], profile=args["profile"])
     except ValueError as err:
-        raise SystemExit(f"render: {err}") from None
+        raise SystemExit(f"eama.render: {err}") from None
     torch.manual_seed(args["seed"])
     try:
         policy = make_policy(args["policy"], env, seed=args["seed"])
@@ -62,7 +69,7 @@ def main(argv: list[str] | None = None) -> dict[str, Path]:
                   f"{args['frames']}", file=sys.stderr)
         paths = write_outputs(ep, args["out"], fps=args["fps"], strip_frames=panels, video_format=args["format"])
     except ValueError as err:
-        raise SystemExit(f"render: {err}") from None
+        raise SystemExit(f"eama.render: {err}") from None
     names = {1: "ants win", 2: "bugs win", 3: "draw"}
     print(f"{args['scenario']} policy={args['policy']} seed={args['seed']}: {len(ep.frames)} frames, "
           f"last step {ep.timesteps[-1]}, outcome: {names.get(ep.outcome, 'running')}")

@@ -43,6 +43,20 @@ def test_every_command_lists_its_options_and_refuses_other_keys(name, capsys):
         _main(name)(["positional"])
 
 
+@pytest.mark.parametrize("name", COMMANDS)
+def test_every_commands_help_says_what_each_option_does(name, capsys):
+    lines = _help(capsys, lambda: _main(name)(["--help"])).split("options (key=default):\n", 1)[1].splitlines()
+    bare = [ln.split()[0] for ln in lines if ln.startswith("  ") and len(ln.split(None, 1)) < 2]
+    assert bare == [], f"eama.{name} --help: options without a description: {bare}"
+
+
+@pytest.mark.parametrize("name,argv", [("attribute", ["mode=agg"]), ("render", ["policy=nobody"])])
+def test_a_bad_option_value_is_named_with_the_commands_prefix(name, argv):
+    with pytest.raises(SystemExit) as bad:
+        _main(name)(argv)
+    assert str(bad.value.code).startswith(f"eama.{name}: ") and "\n" not in str(bad.value.code)
+
+
 @pytest.mark.parametrize("bench", BENCHES)
 def test_every_benchmark_lists_its_options(bench, capsys):
     from eama.bench.__main__ import main

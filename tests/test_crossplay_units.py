@@ -117,3 +117,16 @@ def test_the_matrix_outlines_every_co_trained_pair_at_any_size(tmp_path, monkeyp
     boxes = [(p.get_x(), p.get_y()) for p in ax.patches if isinstance(p, Rectangle)]
     assert sorted(boxes) == [(k - 0.5, k - 0.5) for k in range(21)] and not ax.texts
     assert "outlined: co-trained pair" in ax.get_title()
+
+
+def test_a_run_exported_without_weights_is_named_with_where_its_weights_are():
+    """A committed run whose weights left the tree (experiments/laptop-r2's seed 1 MAT run): cross-play
+    names the missing file and the script that brings it back, not a bare checkpoint error."""
+    from pathlib import Path
+
+    from eama.analysis.crossplay import CrossplayError, load_policies
+
+    run = Path(__file__).resolve().parents[1] / "experiments/laptop-r2/runs/3a2b/mat-cur_vs_mat-cur-s1"
+    assert (run / "summary.json").is_file() and not (run / "checkpoints" / "last.pt").exists()
+    with pytest.raises(CrossplayError, match=r"has no checkpoints/last.pt .*restore_weights.sh <campaign folder>"):
+        load_policies([run])

@@ -385,3 +385,18 @@ def test_non_curriculum_ants_without_the_probe_are_an_error_not_their_episode_re
     _append_rows(run, [[e, 0, "stage1", "collection/episodes_finished", 0] for e in range(1, 6)])
     with pytest.raises(ReportError, match="no episode finished"):
         load_run(run)
+
+
+def test_a_run_whose_metrics_left_the_tree_is_named_with_where_they_are():
+    """experiments/laptop-r1 keeps its runs' summaries, not their metrics: the report names the missing file
+    and points at the campaign's README, which says how git history brings them back."""
+    from pathlib import Path
+
+    from eama.analysis.data import ReportError, load_run
+
+    run = Path(__file__).resolve().parents[1] / "experiments/laptop-r1/runs/3a2b/mat-cur_vs_mat-cur-s0"
+    assert (run / "summary.json").is_file() and not list(run.glob("metrics.csv*"))
+    assert "git restore" in (run.parents[2] / "README.md").read_text()
+    with pytest.raises(ReportError, match=r"has no metrics.csv \(a campaign folder whose metrics left the tree: its "
+                                          r"README.md says"):
+        load_run(run)

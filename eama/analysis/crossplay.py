@@ -105,6 +105,9 @@ def load_policies(runs: list[Path], scenario: str | None = None) -> tuple[list[P
 
     cks = {}
     for r in runs:
+        if not (r / "checkpoints" / "last.pt").is_file():  # the policies' digests need them, played or kept
+            raise CrossplayError(f"run {str(r)!r} has no checkpoints/last.pt (an exported campaign's weights are in "
+                                 "git history: experiments/scripts/restore_weights.sh <campaign folder>)")
         try:
             cks[r] = load_checkpoint(r / "checkpoints" / "last.pt", teams=list(TEAMS))
         except CheckpointError as err:
@@ -238,10 +241,10 @@ def crossplay(paths: list[str | Path], out: str | Path = "reports/crossplay", ep
     todo = [ij for ij in everything if ij not in done]
     if len(kept) > len(done):
         log(f"eama.crossplay: {len(kept) - len(done)} pairing(s) in {Path(out) / 'crossplay.json'} are of policies not "
-            "given now (other runs, or runs trained again): dropped, as --out describes exactly the runs given")
+            "given now (other runs, or runs trained again): dropped, as out= describes exactly the runs given")
     if done:
         log(f"eama.crossplay: {len(done)} of {len(everything)} pairings kept from {Path(out) / 'crossplay.json'} "
-            "(same policies and settings; --fresh plays them again)")
+            "(same policies and settings; fresh=true plays them again)")
 
     def save(chunk: list[tuple[int, int]], records: list[dict[str, Any]]) -> None:
         done.update(zip(chunk, records))

@@ -150,7 +150,9 @@ def _read_run(run: Path) -> tuple[dict, object, dict, list[dict]]:
 
     for f in ("config.json", metrics_path(run).name, "summary.json"):
         if not (run / f).is_file():
-            raise ReportError(f"run {str(run)!r} has no {f}")
+            hint = (" (a campaign folder whose metrics left the tree: its README.md says how git history brings "
+                    "them back)") if f.startswith("metrics") else ""
+            raise ReportError(f"run {str(run)!r} has no {f}{hint}")
     try:  # a hand-edited or conflicted file, a config key this code does not know
         cfg_d = json.loads((run / "config.json").read_text())
         return cfg_d, from_dict(cfg_d, "its config.json"), read_metrics(run), read_provenance(run).get("sessions") or []

@@ -296,6 +296,8 @@ def test_evaluate_any_pair_of_checkpoints(smoke_run):
     assert s["episodes"] == 5 and (s["ants_arch"], s["bugs_arch"]) == ("mat", "mlp")
     assert sum(s[f"{k}_rate"] for k in ("ants_win", "bugs_win", "draw")) == pytest.approx(1.0)
     assert all(r["length"] <= 12 for r in s["results"])
+    from eama.evaluation.play import format_summary  # the returns say which reward they sum
+    assert s["reward"] == "composite" and "return" in format_summary(s) and "(reward=composite:" in format_summary(s)
     lo, hi = wilson_interval(3, 10)  # textbook value: 0.108-0.603
     assert (round(lo, 3), round(hi, 3)) == (0.108, 0.603)
     c = smoke_run("scenario=3a1b", "arch=mlp")

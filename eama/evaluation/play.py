@@ -180,7 +180,7 @@ def evaluate_checkpoints(ants: str, bugs: str, episodes: int = 32, num_envs: int
     finally:
         env.close()
     summary.update({"scenario": scenario, "ants_checkpoint": ck["ants"]["_path"], "bugs_checkpoint": ck["bugs"]["_path"],
-                    "ants_arch": archs["ants"], "bugs_arch": archs["bugs"],
+                    "ants_arch": archs["ants"], "bugs_arch": archs["bugs"], "reward": reward,
                     "arena": {"from": source, "env_overrides": dict(env_overrides)}})
     if video:
         if not out:
@@ -239,8 +239,9 @@ def format_summary(summary: dict) -> str:
     if summary.get("physics_resets_skipped"):
         lines.append(f"  {summary['physics_resets_skipped']} episode(s) cut short by a physics reset skipped (replaced)")
     if n:
+        unit = f" (reward={summary['reward']}: a training's eval/*_return sums its phase's reward)" if summary.get("reward") else ""
         lines.append(f"  mean length {summary['mean_length']:.1f}, ants return {summary['mean_ants_return']:.2f}, "
-                     f"bugs return {summary['mean_bugs_return']:.2f}")
+                     f"bugs return {summary['mean_bugs_return']:.2f}{unit}")
     if summary.get("video"):
         lines.append(f"  video: {summary['video'].get('video')}  strip: {summary['video'].get('strip')}")
     return "\n".join(lines)

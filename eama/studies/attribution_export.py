@@ -50,14 +50,23 @@ def portable_meta(meta: dict[str, Any], src: Path, target: Path, dest: Path,
     cfg = dict(meta.get("config") or {})
     bases = [cfg.get("out"), str(src), str(src.resolve())]
     out = relative_to_folder(meta, [b for b in bases if isinstance(b, str)], target)
-    checkpoint = exported_checkpoint(meta, src, target, dest)
-    out["checkpoint_path"] = checkpoint
-    out["config"] = {**(out.get("config") or {}), "checkpoint": checkpoint, "out": "."}
+    out = with_checkpoint(out, exported_checkpoint(meta, src, target, dest))
+    out["config"]["out"] = "."
     out["stored_dtype"] = np.dtype(STORED).name
     if left_out:
         out["arrays_left_out"] = {"arrays": list(left_out), "why": "exported with case_stage3=false: the study "
                                   "root's output holds them (eama/studies/attribution_export.py)"}
     return out
+
+
+def with_checkpoint(meta: dict[str, Any], checkpoint: str | None) -> dict[str, Any]:
+    """`meta` naming `checkpoint` where it records the checkpoint it read (checkpoint_path, config.checkpoint)."""
+    return {**meta, "checkpoint_path": checkpoint, "config": {**(meta.get("config") or {}), "checkpoint": checkpoint}}
+
+
+def _scenario(meta: dict[str, Any]) -> str:
+    """The output's scenario, or "*" (any pool) where its meta records none."""
+    return meta["scenario"] if isinstance(meta.get("scenario"), str) else "*"
 
 
 def checkpoint_name(meta: dict[str, Any], folder: Path) -> str:
@@ -73,8 +82,7 @@ def checkpoint_name(meta: dict[str, Any], folder: Path) -> str:
 def exported_checkpoint(meta: dict[str, Any], src: Path, target: Path, dest: Path) -> str | None:
     """The path, relative to `target`, of the exported weights of the checkpoint the output (read from
     `src`, of the run attribution/<run>/) read, in its scenario's pool of the export `dest`; None if not there."""
-    scenario = meta.get("scenario") if isinstance(meta.get("scenario"), str) else "*"
-    weights = sorted(dest.glob(f"runs/{scenario}/{src.parent.name}/checkpoints/{checkpoint_name(meta, src)}"))
+    weights = sorted(dest.glob(f"runs/{_scenario(meta)}/{src.parent.name}/checkpoints/{checkpoint_name(meta, src)}"))
     return os.path.relpath(weights[0], target) if len(weights) == 1 else None
 
 
@@ -114,8 +122,7 @@ def attributed_checkpoints(root: Path, dest: Path, which: str = "all") -> dict[t
     for where in (root, dest):
         for folder, meta in outputs(where):
             if chosen(folder, which):
-                scenario = meta.get("scenario") if isinstance(meta.get("scenario"), str) else "*"
-                out.setdefault((scenario, folder.parent.name), set()).add(checkpoint_name(meta, folder))
+                out.setdefault((_scenario(meta), folder.parent.name), set()).add(checkpoint_name(meta, folder))
     return {key: tuple(sorted(names)) for key, names in out.items()}
 
 
@@ -177,16 +184,13 @@ def _repoint(folder: Path, meta: dict[str, Any], dest: Path) -> None:
     checkpoint = exported_checkpoint(meta, folder, folder, dest)
     if checkpoint == meta.get("checkpoint_path"):
         return
-    meta = {**meta, "checkpoint_path": checkpoint, "config": {**(meta.get("config") or {}), "checkpoint": checkpoint}}
     for f in sorted(folder.glob("*.npz")):
         with np.load(f, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
         if "meta" in arrays:
-            inside = json.loads(str(arrays["meta"]))
-            arrays["meta"] = np.array(json.dumps({**inside, "checkpoint_path": checkpoint,
-                                                  "config": {**(inside.get("config") or {}), "checkpoint": checkpoint}}))
+            arrays["meta"] = np.array(json.dumps(with_checkpoint(json.loads(str(arrays["meta"])), checkpoint)))
             write_npz(f, arrays)
-    (folder / "meta.json").write_text(json.dumps(meta, indent=1))
+    (folder / "meta.json").write_text(json.dumps(with_checkpoint(meta, checkpoint), indent=1))
 
 
 def export_attribution(root: Path, dest: Path, case_stage3: bool = True,
@@ -223,4 +227,4 @@ def export_attribution(root: Path, dest: Path, case_stage3: bool = True,
 
 __all__ = ["CASE_STAGE3", "WHICH", "attributed_checkpoints", "check_which", "checkpoint_name", "chosen",
            "export_attribution", "export_output", "exported_checkpoint", "outputs", "portable_meta", "write_npz",
-           "written_by_export"]
+           "with_checkpoint", "written_by_export"]

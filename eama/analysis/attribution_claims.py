@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from eama.analysis.data import ReportError
+from eama.attribution.outputs import checkpoint_name
 from eama.attribution.summary import top_logits
 from eama.envs import CATEGORIES, observation_layout
 
@@ -129,7 +130,7 @@ def check(claim: AttributionClaim, arrays: dict, meta: dict) -> dict[str, Any]:
 def find_outputs(root: Path) -> dict[tuple[str, str, str], Path]:
     """{(scenario, run, mode): folder} under <root>/attribution/<run>/<mode>/ (the run named as in the pool);
     a folder without its arrays (figures and summary kept, the .npz left in git history) is not an output,
-    nor is one of another checkpoint (<mode>@<checkpoint>/, eama/studies/attribution_export.py): the claims
+    nor is one of another checkpoint (<mode>@<checkpoint>/, eama.attribution.outputs.checkpoint_name): the claims
     are the final policy's. Two outputs of one run and mode, or a <mode>/ folder holding another checkpoint's
     output, are an AttributionClaimError naming the folders."""
     out: dict[tuple[str, str, str], Path] = {}
@@ -137,9 +138,9 @@ def find_outputs(root: Path) -> dict[tuple[str, str, str], Path]:
         if "@" in meta.parent.name or not any(meta.parent.glob("attribution_*.npz")):
             continue
         info = json.loads(meta.read_text())
-        read = info.get("checkpoint_path") or info["config"].get("checkpoint")
-        if isinstance(read, str) and read.endswith(".pt") and Path(read).name != "last.pt":
-            raise AttributionClaimError(f"{str(meta.parent)!r} holds the output of {Path(read).name}, not of the final "
+        read = checkpoint_name(info, meta.parent)
+        if read != "last.pt":
+            raise AttributionClaimError(f"{str(meta.parent)!r} holds the output of {read}, not of the final "
                                         f"policy; move it to {meta.parent.name}@{Path(read).stem}/")
         key = (info["scenario"], meta.parent.parent.name, info["config"]["mode"])
         if key in out:

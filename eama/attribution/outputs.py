@@ -1,10 +1,21 @@
-"""What a pipeline run writes besides its arrays: the paper-style summary text and the figures."""
+"""What a pipeline run writes besides its arrays: the paper-style summary text and the figures; and which
+checkpoint a written output read (attribution/<run>/<mode>/ the final one, <mode>@<checkpoint>/ another)."""
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
 import torch
+
+
+def checkpoint_name(meta: dict, folder: Path) -> str:
+    """The file name of the checkpoint the output in `folder` read (last.pt, stage1.pt): the recorded one,
+    or, where an export recorded none (its weights were not exported), <checkpoint>.pt of a
+    <mode>@<checkpoint>/ folder and last.pt of a <mode>/ one."""
+    recorded = meta.get("checkpoint_path") or (meta.get("config") or {}).get("checkpoint")
+    if isinstance(recorded, str) and recorded.endswith(".pt"):
+        return Path(recorded).name
+    return f"{folder.name.split('@', 1)[1]}.pt" if "@" in folder.name else "last.pt"
 
 
 def snapshot_info(obs_agent0: torch.Tensor, num_ants: int, num_bugs: int, team: str, title: str = "") -> dict:

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from eama.attribution.outputs import checkpoint_name
 from eama.studies.portable import relative_to_folder
 from eama.utils.images import small_png
 
@@ -67,16 +68,6 @@ def with_checkpoint(meta: dict[str, Any], checkpoint: str | None) -> dict[str, A
 def _scenario(meta: dict[str, Any]) -> str:
     """The output's scenario, or "*" (any pool) where its meta records none."""
     return meta["scenario"] if isinstance(meta.get("scenario"), str) else "*"
-
-
-def checkpoint_name(meta: dict[str, Any], folder: Path) -> str:
-    """The file name of the checkpoint the output in `folder` read (last.pt, stage1.pt): the recorded one,
-    or, where an export recorded none (its weights were not exported), <checkpoint>.pt of a
-    <mode>@<checkpoint>/ folder and last.pt of a <mode>/ one."""
-    recorded = meta.get("checkpoint_path") or (meta.get("config") or {}).get("checkpoint")
-    if isinstance(recorded, str) and recorded.endswith(".pt"):
-        return Path(recorded).name
-    return f"{folder.name.split('@', 1)[1]}.pt" if "@" in folder.name else "last.pt"
 
 
 def exported_checkpoint(meta: dict[str, Any], src: Path, target: Path, dest: Path) -> str | None:
@@ -225,6 +216,6 @@ def export_attribution(root: Path, dest: Path, case_stage3: bool = True,
     return out, partial, removed
 
 
-__all__ = ["CASE_STAGE3", "WHICH", "attributed_checkpoints", "check_which", "checkpoint_name", "chosen",
+__all__ = ["CASE_STAGE3", "WHICH", "attributed_checkpoints", "check_which", "chosen",
            "export_attribution", "export_output", "exported_checkpoint", "outputs", "portable_meta", "write_npz",
            "with_checkpoint", "written_by_export"]

@@ -119,14 +119,39 @@ def test_the_matrix_outlines_every_co_trained_pair_at_any_size(tmp_path, monkeyp
     assert "outlined: co-trained pair" in ax.get_title()
 
 
-def test_a_run_exported_without_weights_is_named_with_where_its_weights_are():
-    """A committed run whose weights left the tree (experiments/laptop-r2's seed 1 MAT run): cross-play
-    names the missing file and the script that brings it back, not a bare checkpoint error."""
+def test_the_committed_campaign_keeps_its_cross_play_without_the_weights():
+    """experiments/laptop-r2 keeps one run's weights: the other 20 play by their policies.json, whose digests
+    (the export's, from the weights) are the ones its crossplay.json recorded when the pairings were played
+    with the weights; the one run with weights gets them from its checkpoint. Every pairing is kept."""
+    import json
+    from pathlib import Path
+
+    from eama.analysis.crossplay import collect_runs, kept_pairings, load_policies, play_settings
+
+    campaign = Path(__file__).resolve().parents[1] / "experiments/laptop-r2"
+    runs = collect_runs([campaign], log=lambda msg: None)
+    ants, bugs, scen, arena = load_policies(runs, scenario="3a2b")
+    assert len(ants) == len(bugs) == 21 and sum(p.model is not None for p in ants) == 1
+    doc = json.loads((campaign / "crossplay_3a2b" / "crossplay.json").read_text())
+    recorded = {(r["ants_run"], "ants"): r["ants_digest"] for r in doc["pairings"]}
+    recorded.update({(r["bugs_run"], "bugs"): r["bugs_digest"] for r in doc["pairings"]})
+    assert {(p.run_name, p.team): p.digest for p in ants + bugs} == recorded
+    settings = play_settings(scen, arena, 32, doc["settings"]["envs_per_pairing"], 0, True, False)
+    kept = kept_pairings(campaign / "crossplay_3a2b", settings, log=lambda msg: None)
+    assert len(kept) == 441 and all((a.run_name, a.digest, b.run_name, b.digest) in kept for a in ants for b in bugs)
+
+
+def test_a_run_without_weights_or_policies_is_named_with_where_its_weights_are(tmp_path):
+    """A run folder holding neither checkpoints/last.pt nor policies.json (an export before policies.json):
+    cross-play names both and the script that brings the weights back, not a bare checkpoint error."""
+    import shutil
     from pathlib import Path
 
     from eama.analysis.crossplay import CrossplayError, load_policies
 
-    run = Path(__file__).resolve().parents[1] / "experiments/laptop-r2/runs/3a2b/mat-cur_vs_mat-cur-s1"
-    assert (run / "summary.json").is_file() and not (run / "checkpoints" / "last.pt").exists()
-    with pytest.raises(CrossplayError, match=r"has no checkpoints/last.pt .*restore_weights.sh <campaign folder>"):
+    run = tmp_path / "mat-cur_vs_mat-cur-s1"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "experiments/laptop-r2/runs/3a2b/mat-cur_vs_mat-cur-s1", run)
+    (run / "policies.json").unlink()
+    with pytest.raises(CrossplayError, match=r"has neither checkpoints/last.pt nor policies.json .*restore_weights.sh "
+                                             r"<campaign folder>"):
         load_policies([run])

@@ -394,6 +394,52 @@ def test_exported_results_report_and_crossplay_like_the_pool(campaign, tmp_path)
         export(tmp_path / "nothing", tmp_path / "x")
 
 
+def test_crossplay_of_an_export_without_weights_keeps_its_pairings_by_policies_json(campaign, tmp_path, capsys):
+    """weights=none: each exported run's policies.json holds the digests cross-play computes from the pool's
+    weights, so cross-play of the export keeps the pool's pairings; a pairing to play (out= new, a run
+    trained again) stops before anything is played, naming the runs and where their weights are."""
+    from eama.analysis.crossplay import CrossplayError, load_policies, weights_digest
+    from eama.crossplay import main as crossplay_main
+    from eama.storage.checkpoint import load_checkpoint, team_model
+    from eama.studies.export import export
+    from eama.studies.policies import model_spec, read_policies
+
+    out = export(campaign["root"], tmp_path / "results")  # weights=none, the default
+    assert len(out["exported"]) == 4 and not list((tmp_path / "results").rglob("*.pt"))
+    for rel in out["exported"]:  # the digest, computed here from the pool's checkpoint
+        ck = load_checkpoint(campaign["root"] / rel / "checkpoints" / "last.pt")
+        card = read_policies(tmp_path / "results" / rel)
+        assert {t: card["teams"][t]["digest"] for t in ("ants", "bugs")} == {
+            t: weights_digest(team_model(ck, t)[0], model_spec(ck["teams"][t])) for t in ("ants", "bugs")}
+        assert card["matchup"] + f"-s{card['seed']}" == Path(rel).name and card["scenario"] == "2a1b"
+    before = (tmp_path / "results" / out["exported"][0] / "policies.json").read_bytes()
+    export(campaign["root"], tmp_path / "results")
+    assert (tmp_path / "results" / out["exported"][0] / "policies.json").read_bytes() == before
+    args = ["episodes=2", "envs_per_pairing=2", "bootstrap=5"]
+    pool = crossplay_main(["paths=" + str(campaign["root"]), *args, "out=" + str(tmp_path / "xp")])
+    assert pool["played"] == 16
+    kept = crossplay_main(["paths=" + str(tmp_path / "results"), *args, "out=" + str(tmp_path / "xp")])
+    assert (kept["played"], kept["kept"]) == (0, 16) and kept["records"] == pool["records"]
+    ants, _, _, _ = load_policies([tmp_path / "results" / rel for rel in out["exported"]])
+    assert all(p.model is None for p in ants)
+    with pytest.raises(SystemExit, match=r"16 pairing\(s\) are to be played and 4 of their runs have no "
+                                             r"checkpoints/last.pt .*restore_weights.sh"):
+        crossplay_main(["paths=" + str(tmp_path / "results"), *args, "out=" + str(tmp_path / "new")])
+    assert not (tmp_path / "new" / "crossplay.json").exists()
+    card_file = tmp_path / "results" / out["exported"][0] / "policies.json"  # as if trained again
+    card = json.loads(card_file.read_text())
+    card["teams"]["ants"]["digest"] = "0" * 16
+    card_file.write_text(json.dumps(card))
+    with pytest.raises(SystemExit, match=r"4 pairing\(s\) are to be played and 4 of their runs"):
+        crossplay_main(["paths=" + str(tmp_path / "results"), *args, "out=" + str(tmp_path / "xp")])
+    card_file.write_text(json.dumps({k: v for k, v in card.items() if k != "matchup"}))
+    with pytest.raises(CrossplayError, match=r"policies.json': lacks matchup"):
+        load_policies([card_file.parent])
+    card_file.write_text("{")
+    with pytest.raises(CrossplayError, match=r"policies.json': not readable JSON"):
+        load_policies([card_file.parent])
+
+
 def test_a_campaign_in_progress_reports_what_has_run(campaign, tmp_path):
     """A root whose later study has no run yet (a campaign in progress) is reported without it; that
     study folder alone is an error naming it."""

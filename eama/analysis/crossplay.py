@@ -2,6 +2,8 @@
 
 Policies are the final checkpoints (checkpoints/last.pt) of finished runs (summary.json); a run
 shared by several study folders is played once. All runs must be of one scenario and one arena.
+A run exported without its weights plays by its policies.json (eama/studies/policies.py): its pairings
+that `out` holds are kept; one to be played stops the call, before anything is played, naming the runs.
 
 Incremental: a pairing already in `out`'s crossplay.json, played with the same settings (the game
 as resolved, episodes, worlds per pairing, seed, actions, formation, CROSSPLAY_VERSION) by the same
@@ -18,13 +20,10 @@ per pairing); episodes are counted by `eama.evaluation.play.play_episodes`, so e
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import sys
 from pathlib import Path
 from typing import Any
-
-import torch
 
 from eama.analysis.crossplay_outputs import (  # noqa: F401
     action_mode,
@@ -46,11 +45,15 @@ from eama.analysis.crossplay_play import (  # noqa: F401 (re-exported)
     play_pairings,
 )
 from eama.envs.settings import TEAMS
+from eama.studies.policies import weights_digest  # noqa: F401 (re-exported)
 
 
 # ------------------------------------------------------------------ finding runs
 def _is_run(p: Path) -> bool:
-    return (p / "checkpoints").is_dir() and ((p / "config.json").is_file() or (p / "checkpoints" / "last.pt").is_file())
+    from eama.studies.policies import POLICIES_FILE
+
+    return ((p / "checkpoints").is_dir() and ((p / "config.json").is_file() or (p / "checkpoints" / "last.pt").is_file())
+            or (p / POLICIES_FILE).is_file())
 
 
 def collect_runs(paths: list[str | Path], log=None) -> list[Path]:
@@ -97,75 +100,68 @@ def check_unique_names(runs: list[Path]) -> None:
 
 
 def load_policies(runs: list[Path], scenario: str | None = None) -> tuple[list[Policy], list[Policy], str, dict]:
-    """(ants policies, bugs policies, scenario, arena overrides) from the runs' last checkpoints."""
+    """(ants policies, bugs policies, scenario, arena overrides) from the runs' last checkpoints; a run exported
+    without its weights gives its policies from policies.json (eama/studies/policies.py), with no model:
+    its kept pairings are kept, and crossplay() stops before playing one of its pairings."""
     from eama.evaluation.play import arena_differences
-    from eama.schema.config import ConfigError, from_dict
+    from eama.schema.config import ConfigError
     from eama.storage.checkpoint import CheckpointError, env_overrides, load_checkpoint, team_model
-    from eama.studies.sweep import matchup_name, team_training
+    from eama.studies.policies import POLICIES_FILE, PoliciesError, policies, read_policies
 
-    cks = {}
+    cards: dict[Path, dict] = {}
+    models: dict[Path, dict] = {}
     for r in runs:
-        if not (r / "checkpoints" / "last.pt").is_file():  # the policies' digests need them, played or kept
-            raise CrossplayError(f"run {str(r)!r} has no checkpoints/last.pt (an exported campaign's weights are in "
-                                 "git history: experiments/scripts/restore_weights.sh <campaign folder>)")
         try:
-            cks[r] = load_checkpoint(r / "checkpoints" / "last.pt", teams=list(TEAMS))
-        except CheckpointError as err:
+            if (r / "checkpoints" / "last.pt").is_file():
+                ck = load_checkpoint(r / "checkpoints" / "last.pt", teams=list(TEAMS))
+                models[r] = {team: team_model(ck, team) for team in TEAMS}
+                cards[r] = {**policies(ck, models[r]), "arena": env_overrides(ck)}
+            elif (r / POLICIES_FILE).is_file():
+                cards[r] = read_policies(r)
+            else:
+                raise CrossplayError(f"run {str(r)!r} has neither checkpoints/last.pt nor {POLICIES_FILE} (an exported "
+                                     "campaign's weights are in git history: experiments/scripts/restore_weights.sh "
+                                     "<campaign folder>)")
+        except (CheckpointError, ConfigError, PoliciesError) as err:  # e.g. a run made with a plugin not imported
             raise CrossplayError(f"run {str(r)!r}: {err}") from None
     if scenario is not None:
-        cks = {r: ck for r, ck in cks.items() if ck["scenario"] == scenario}
-        if not cks:
+        cards = {r: c for r, c in cards.items() if c["scenario"] == scenario}
+        if not cards:
             raise CrossplayError(f"no run of scenario {scenario!r} among {[str(r) for r in runs]}")
     scenarios: dict[str, Path] = {}
-    for r, ck in cks.items():
-        scenarios.setdefault(ck["scenario"], r)
+    for r, c in cards.items():
+        scenarios.setdefault(c["scenario"], r)
     if len(scenarios) > 1:
         shown = ", ".join(f"{s} (e.g. {r})" for s, r in scenarios.items())
         raise CrossplayError(f"runs of different scenarios cannot meet: {shown}; give the runs of one scenario, or "
                              "pick one with --scenario")
     scen = next(iter(scenarios))
-    check_unique_names(list(cks))
-    first = next(iter(cks))
-    arena = env_overrides(cks[first])
-    for r, ck in cks.items():  # one game: settings that only change speed (physics.nthread) may differ
-        diff = arena_differences(scen, arena, env_overrides(ck))
+    check_unique_names(list(cards))
+    first = next((r for r in cards if r in models), next(iter(cards)))  # the arena as a checkpoint gives it
+    arena = cards[first]["arena"]
+    for r, c in cards.items():  # one game: settings that only change speed (physics.nthread) may differ
+        diff = arena_differences(scen, arena, c["arena"])
         if diff:
             shown = ", ".join(f"{k}: {a!r} vs {b!r}" for k, (a, b) in diff.items())
             raise CrossplayError(f"runs trained in different arenas (scenario.env overrides): {str(first)!r} and "
                                  f"{str(r)!r} differ in {shown}; cross-play needs one arena")
     ants, bugs = [], []
-    for r, ck in cks.items():
-        try:  # e.g. a run made with a plugin this process has not imported: one line naming it
-            cfg = from_dict(ck["config"], f"checkpoint {str(r / 'checkpoints' / 'last.pt')!r}")
-            models = {team: team_model(ck, team) for team in TEAMS}
-        except (ConfigError, CheckpointError) as err:
-            raise CrossplayError(str(err)) from None
+    for r, c in cards.items():
         for team, bucket in (("ants", ants), ("bugs", bugs)):
-            model, arch = models[team]
-            bucket.append(Policy(team=team, run=r, run_name=r.name, config=f"{arch}-{team_training(cfg, team)}",
-                                 matchup=matchup_name(cfg), seed=cfg.seed, model=model.eval(),
-                                 digest=weights_digest(model, _model_spec(ck["teams"][team]))))
+            model = models[r][team][0].eval() if r in models else None
+            bucket.append(Policy(team=team, run=r, run_name=r.name, config=c["teams"][team]["config"],
+                                 matchup=c["matchup"], seed=c["seed"], model=model, digest=c["teams"][team]["digest"]))
     return ants, bugs, scen, arena
 
 
-def _model_spec(entry: dict) -> str:
-    """A checkpoint team entry's architecture and constructor settings (not the initialisation-only ones)."""
-    from eama.storage.checkpoint import INIT_ONLY_KWARGS
-    from eama.utils.cli import json_safe
-
-    kwargs = {k: v for k, v in dict(entry.get("model_kwargs") or {}).items() if k not in INIT_ONLY_KWARGS}
-    return f"{entry['arch']}|{json.dumps(json_safe(kwargs), sort_keys=True)}"
-
-
-def weights_digest(model: torch.nn.Module, spec: str = "") -> str:
-    """sha256 (16 hex digits) of a model's `spec` (its architecture and constructor settings: a head
-    count changes no shape) and its state_dict: names, dtypes, shapes and bytes."""
-    h = hashlib.sha256(spec.encode())
-    for name, t in sorted(model.state_dict().items()):
-        t = t.detach().cpu().contiguous()
-        h.update(f"{name}|{t.dtype}|{tuple(t.shape)}|".encode())
-        h.update(t.reshape(-1).view(torch.uint8).numpy().tobytes())
-    return h.hexdigest()[:16]
+def check_weights(ants: list[Policy], bugs: list[Policy], todo: list[tuple[int, int]]) -> None:
+    """CrossplayError, before anything is played, when a pairing to play has a policy without weights."""
+    missing = sorted({str(p.run) for i, j in todo for p in (ants[i], bugs[j]) if p.model is None})
+    if missing:
+        raise CrossplayError(f"{len(todo)} pairing(s) are to be played and {len(missing)} of their runs have no "
+                             f"checkpoints/last.pt (exported without weights: policies.json only): {missing}; bring "
+                             "their weights back with experiments/scripts/restore_weights.sh <campaign folder>, or "
+                             "give out= a crossplay.json that holds their pairings")
 
 
 # ------------------------------------------------------------------ incremental
@@ -239,6 +235,7 @@ def crossplay(paths: list[str | Path], out: str | Path = "reports/crossplay", ep
             done[i, j] = {**r, "ants_config": ants[i].config, "bugs_config": bugs[j].config,
                           "co_trained": ants[i].run == bugs[j].run}
     todo = [ij for ij in everything if ij not in done]
+    check_weights(ants, bugs, todo)
     if len(kept) > len(done):
         log(f"eama.crossplay: {len(kept) - len(done)} pairing(s) in {Path(out) / 'crossplay.json'} are of policies not "
             "given now (other runs, or runs trained again): dropped, as out= describes exactly the runs given")

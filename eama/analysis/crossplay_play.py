@@ -26,7 +26,7 @@ class Policy:
     config: str  # this team's arch-training, e.g. "mat-cur"
     matchup: str
     seed: int
-    model: torch.nn.Module = field(repr=False)
+    model: torch.nn.Module | None = field(repr=False)  # None: a run exported without weights (policies.json)
     digest: str = ""  # of the team's weights: the same policy in a pool and in its export has one digest
 
     @property

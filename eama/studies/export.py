@@ -1,9 +1,10 @@
 """Copy what the report and cross-play need into a folder meant for git, for `python -m eama.results`
 (eama/results.py): per finished run its config, metrics (wide and gzip'd, eama/storage/metrics_compact.py),
-summary, provenance, curves and episode strip (as 256-colour PNGs, eama/utils/images.py), and, for the
-runs `weights` names, its final team weights without the optimiser states (and those of any other checkpoint
-of it an attribution output read, such as stage1.pt); per study its study.json;
-the attribution outputs under <root>/attribution/. Unfinished runs are listed, not copied; a run exported
+summary, provenance, curves and episode strip (as 256-colour PNGs, eama/utils/images.py), its final
+policies' digests (policies.json, eama/studies/policies.py: cross-play of the export keeps their pairings
+without the weights), and, for the runs `weights` names, its final team weights without the optimiser
+states (and those of any other checkpoint of it an attribution output read, such as stage1.pt); per study
+its study.json; the attribution outputs under <root>/attribution/. Unfinished runs are listed, not copied; a run exported
 before is exported again over its old copy (a run's folder is its identity), and one whose summary.json
 changed (it was trained again) is listed as replaced (git keeps the old one). Every path an exported
 file names is relative to its folder, and names only what was exported (eama/studies/portable.py).
@@ -32,7 +33,7 @@ from pathlib import Path
 
 import torch
 
-from eama.storage.checkpoint import CheckpointError, checkpoint_epoch, read_file
+from eama.storage.checkpoint import CheckpointError, checkpoint_epoch, load_checkpoint, read_file
 from eama.storage.metrics_log import COMPACT, read_metrics, write_compact
 from eama.studies.folders import is_finished
 from eama.studies.portable import portable_json, relative_to_folder, run_bases
@@ -188,6 +189,20 @@ def _set_weights(run: Path, target: Path, rel: str, keep: bool, out: dict[str, l
         folder.rmdir()
 
 
+def _set_policies(run: Path, target: Path, rel: str) -> None:
+    """policies.json of the run's final checkpoint (what cross-play needs of a run exported without weights,
+    eama/studies/policies.py); a checkpoint that builds no model gets none, said, and an earlier one goes."""
+    from eama.schema.config import ConfigError
+    from eama.studies.policies import POLICIES_FILE, write_policies
+
+    try:
+        write_policies(load_checkpoint(run / CHECKPOINT), target)
+    except (CheckpointError, ConfigError) as err:
+        (target / POLICIES_FILE).unlink(missing_ok=True)
+        print(f"eama.results: {rel}: no {POLICIES_FILE} (cross-play of the export needs its weights): {err}",
+              file=sys.stderr)
+
+
 def _damaged(run: Path) -> str | None:
     """What makes `run` unfit to export, named with its file (a damaged metrics row, a JSON file that is
     not JSON), or None: checked before anything is written, so no export stops halfway."""
@@ -215,6 +230,7 @@ def _export_finished(run: Path, target: Path, rel: str, keep: bool, out: dict[st
         out["replaced"].append(rel)
     target.mkdir(parents=True, exist_ok=True)
     _set_weights(run, target, rel, keep, out, attributed)  # before summary.json, which names them if there
+    _set_policies(run, target, rel)
     copy_run_files(run, target, compact=True)
     out["exported"].append(rel)
 

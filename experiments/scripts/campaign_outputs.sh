@@ -11,12 +11,14 @@
 #    it holds are kept, only new ones are played);
 # 2. python -m eama.attribute, mode=aggregate, of the ants of every finished mat-cur_vs_mat-cur-s* run, and
 #    mode=case (rendered) of seed 0, into ROOT/attribution/<run>/<mode> (a run whose output exists is skipped);
-# 3. python -m eama.results root=ROOT dest=DEST weights=$WEIGHTS case_stage3=$CASE_STAGE3 (the attribution
-#    outputs go with it; the case's Stage-3 arrays, 2.5 MB at 3 vs 2 and read by no claim, stay in ROOT);
+# 3. python -m eama.results root=ROOT dest=DEST weights=$WEIGHTS case_stage3=$CASE_STAGE3 attribution=$ATTRIBUTION
+#    (the final policies' attribution outputs go with it, not those of other checkpoints an eama.attribute by
+#    hand left in ROOT; the case's Stage-3 arrays, 2.5 MB at 3 vs 2 and read by no claim, stay in ROOT);
 # 4. python -m eama.report paths=DEST out=DEST/report REPORT_OPTIONS (baseline=..., trend=...).
 # Environment: PYTHON (default .venv/bin/python), SCENARIO (3a2b), EPISODES (32 per pairing), MAX_WORLDS
 # (256 worlds per cross-play batch: 32 pairings, a few minutes on 2 cores; a batch is what a stop loses),
-# WEIGHTS (mat-cur_vs_mat-cur-s0: the run whose weights stay in the tree), CASE_STAGE3 (false), AGGREGATE and CASE (extra
+# WEIGHTS (mat-cur_vs_mat-cur-s0: the run whose weights stay in the tree), CASE_STAGE3 (false), ATTRIBUTION (final:
+# all | final | none, eama/studies/attribution_export.py), AGGREGATE and CASE (extra
 # attribute options of each mode, e.g. AGGREGATE="episodes=4 keep_every=50" CASE="max_steps=100" for a
 # quick look).
 set -euo pipefail
@@ -29,6 +31,7 @@ EPISODES=${EPISODES:-32}
 MAX_WORLDS=${MAX_WORLDS:-256}
 WEIGHTS=${WEIGHTS:-mat-cur_vs_mat-cur-s0}
 CASE_STAGE3=${CASE_STAGE3:-false}
+ATTRIBUTION=${ATTRIBUTION:-final}
 read -r -a AGGREGATE_OPTIONS <<< "${AGGREGATE:-}"
 read -r -a CASE_OPTIONS <<< "${CASE:-}"
 export MUJOCO_GL=${MUJOCO_GL:-egl} OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
@@ -48,5 +51,5 @@ for run in "$ROOT"/runs/"$SCENARIO"/mat-cur_vs_mat-cur-s*; do
     fi
   done
 done
-"$PY" -m eama.results root="$ROOT" dest="$DEST" weights="$WEIGHTS" case_stage3="$CASE_STAGE3"
+"$PY" -m eama.results root="$ROOT" dest="$DEST" weights="$WEIGHTS" case_stage3="$CASE_STAGE3" attribution="$ATTRIBUTION"
 "$PY" -m eama.report paths="$DEST" out="$DEST/report" "$@"

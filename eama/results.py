@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"replaced earlier exports of runs trained again: {out['replaced']}", file=sys.stderr)
     if out["weights_removed"]:
         print(f"removed checkpoints earlier exports left that weights={','.join(weights)} (and the attribution "
-              f"outputs exported) no longer ask for, of {out['weights_removed']} (git history keeps them)", file=sys.stderr)
+              f"outputs exported) no longer ask for: {out['weights_removed']} (git history keeps them)", file=sys.stderr)
     if out["arrays_left_out"]:
         print(f"exported without their Stage-3 arrays (case_stage3=false; {args['root']} keeps them): "
               f"{out['arrays_left_out']}", file=sys.stderr)

@@ -222,7 +222,7 @@ def test_weights_go_only_where_asked_and_an_earlier_exports_weights_are_removed_
     assert sorted(p.parts[-3] for p in dest.glob("runs/*/*/checkpoints/last.pt")) == [
         "mat-cur_vs_mat-cur-s0", "mlp-cur_vs_mat-cur-s0"] and out["weights_removed"] == []
     out = export(root, dest, weights=["runs/3a2b/mlp-cur_vs_mat-cur-s0"])
-    assert out["weights_removed"] == ["runs/3a2b/mat-cur_vs_mat-cur-s0"]
+    assert out["weights_removed"] == ["runs/3a2b/mat-cur_vs_mat-cur-s0/checkpoints/last.pt"]
     assert json.loads((dest / "runs/3a2b/mat-cur_vs_mat-cur-s0/summary.json").read_text())["checkpoint"] is None
     with pytest.raises(ValueError, match=r"weights=mat-cur_vs_mlp-cur-s9: \['mat-cur_vs_mlp-cur-s9'\] name no run"):
         export(root, dest, weights=["mat-cur_vs_mlp-cur-s9"])
@@ -255,7 +255,8 @@ def test_an_output_of_another_checkpoint_exports_that_checkpoints_weights_with_t
     phases = json.loads((dest / "runs" / "3a2b" / run.name / "summary.json").read_text())["phases"]
     assert [p["checkpoint"] for p in phases] == ["checkpoints/stage1.pt", None]  # stage2.pt: not exported
     out = export(root, dest)
-    assert sorted(out["weights_removed"]) == ["runs/3a2b/mat-cur_vs_mat-cur-s0", "runs/3a2b/mlp-cur_vs_mat-cur-s0"]
+    assert sorted(out["weights_removed"]) == [f"runs/3a2b/mat-cur_vs_mat-cur-s0/checkpoints/{n}" for n in ("last.pt", "stage1.pt")
+                                              ] + ["runs/3a2b/mlp-cur_vs_mat-cur-s0/checkpoints/last.pt"]
     assert not (dest / "runs" / "3a2b" / run.name / "checkpoints").exists()
     assert json.loads((dest / "attribution" / run.name / "aggregate@stage1" / "meta.json").read_text())["checkpoint_path"] is None
 

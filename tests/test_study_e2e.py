@@ -687,7 +687,7 @@ def test_runs_in_flight_are_exported_whole_and_resume_from_the_export(campaign, 
     assert all(resumed[k][:len(v)] == v for k, v in logged.items() if not k.startswith("time/")), "rows lost"
     # exported once finished: results now (its resume state removed, and said), an unfinished run never overwrites it
     again = export(elsewhere, results, unfinished=True)
-    assert rel in again["exported"] and again["in_flight"] == [] and again["weights_removed"] == [rel]
+    assert rel in again["exported"] and again["in_flight"] == [] and again["weights_removed"] == [f"{rel}/checkpoints/last.pt"]
     assert not (results / rel / "checkpoints").exists()
     assert rel in export(elsewhere, results, weights="all")["exported"]
     ck = torch.load(results / rel / "checkpoints" / "last.pt", weights_only=False)

@@ -183,8 +183,7 @@ def _set_weights(run: Path, target: Path, rel: str, keep: bool, out: dict[str, l
     stale = [p for p in folder.glob("*.pt") if p.name not in names and _exported(p)] if folder.is_dir() else []
     for p in stale:
         p.unlink()
-    if stale:
-        out["weights_removed"].append(rel)
+    out["weights_removed"] += [f"{rel}/{CHECKPOINT.parent.as_posix()}/{p.name}" for p in sorted(stale)]
     if folder.is_dir() and not any(folder.iterdir()):
         folder.rmdir()
 
@@ -270,14 +269,15 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False,
     """Copy the finished runs of every scenario pool under `root` (root/runs/<scenario>/<run>), every
     study's study.json and the attribution outputs to `dest`, keeping the layout; `weights` of the runs
     it names (module doc); with `unfinished`, also each unfinished run that has a checkpoint, whole.
-    Returns lists of run paths relative to `root`: "exported", "unfinished", "replaced", "in_flight" (the
+    Returns lists of paths relative to `root`: "exported", "unfinished", "replaced", "in_flight" (the
     unfinished runs copied), "behind" (unfinished runs not copied because `dest` holds a later checkpoint
-    of them, e.g. exported from the machine that resumed them), "broken" (runs not exported
-    because their metrics.csv holds a damaged row or a JSON file is not JSON, named on stderr), "weights_removed" (weights an
-    earlier export left, removed as `weights` names them no more), "attribution" (the output folders) and
-    "arrays_left_out" (those exported without arrays: without `case_stage3` a case output's Stage-3 arrays
-    stay in `root`) and "attribution_removed" (outputs an earlier export left that `attribution`, all | final
-    | none, no longer chooses; eama/studies/attribution_export.py)."""
+    of them, e.g. exported from the machine that resumed them), "broken" (runs not exported because their
+    metrics.csv holds a damaged row or a JSON file is not JSON, named on stderr), "weights_removed" (the
+    checkpoint files an earlier export left, runs/<scenario>/<run>/checkpoints/<file>, removed as `weights`
+    names them no more), "attribution" (the output folders) and "arrays_left_out" (those exported without
+    arrays: without `case_stage3` a case output's Stage-3 arrays stay in `root`) and "attribution_removed"
+    (outputs an earlier export left that `attribution`, all | final | none, no longer chooses;
+    eama/studies/attribution_export.py)."""
     root, dest = Path(root), Path(dest)
     if dest.resolve() == root.resolve() or root.resolve() in dest.resolve().parents:
         raise ValueError(f"exporting {str(root)!r} into {str(dest)!r} would write into its own source; pick a "

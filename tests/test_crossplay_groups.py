@@ -45,6 +45,9 @@ def test_groups_pool_the_never_met_pairings_by_budget_and_config():
 def test_a_folder_without_crossplay_json_is_named(tmp_path):
     with pytest.raises(SystemExit, match=r"crossplay.json: not readable .*expected a folder eama.crossplay wrote"):
         _module().main([str(tmp_path)])
+    (tmp_path / "crossplay.json").write_text(json.dumps({"settings": {}}))
+    with pytest.raises(SystemExit, match=r"not readable \(no pairings list\)"):
+        _module().main([str(tmp_path)])
     (tmp_path / "crossplay.json").write_text(json.dumps({"pairings": []}))
-    with pytest.raises(SystemExit):
+    with pytest.raises(SystemExit):  # argparse's usage error, on stderr
         _module().main([str(tmp_path), "--labels", "1x"])

@@ -216,7 +216,11 @@ def test_weights_go_only_where_asked_and_an_earlier_exports_weights_are_removed_
     from eama.studies.export import export
 
     dest = tmp_path / "export"
-    assert export(root, dest)["weights_removed"] == []  # default: none
+    first = export(root, dest)
+    assert first["weights_removed"] == []  # default: none
+    # these hand-made checkpoints build no model (their weights fit none): no policies.json, each run listed
+    assert first["policies_missing"] == ["runs/3a2b/mat-cur_vs_mat-cur-s0", "runs/3a2b/mlp-cur_vs_mat-cur-s0"]
+    assert not list(dest.rglob("policies.json"))
     assert not list(dest.glob("runs/*/*/checkpoints/last.pt"))
     out = export(root, dest, weights="all")
     assert sorted(p.parts[-3] for p in dest.glob("runs/*/*/checkpoints/last.pt")) == [

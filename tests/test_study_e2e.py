@@ -394,7 +394,7 @@ def test_exported_results_report_and_crossplay_like_the_pool(campaign, tmp_path)
         export(tmp_path / "nothing", tmp_path / "x")
 
 
-def test_crossplay_of_an_export_without_weights_keeps_its_pairings_by_policies_json(campaign, tmp_path, capsys):
+def test_crossplay_of_an_export_without_weights_keeps_its_pairings_by_policies_json(campaign, tmp_path):
     """weights=none: each exported run's policies.json holds the digests cross-play computes from the pool's
     weights, so cross-play of the export keeps the pool's pairings; a pairing to play (out= new, a run
     trained again) stops before anything is played, naming the runs and where their weights are."""
@@ -422,7 +422,7 @@ def test_crossplay_of_an_export_without_weights_keeps_its_pairings_by_policies_j
     assert (kept["played"], kept["kept"]) == (0, 16) and kept["records"] == pool["records"]
     ants, _, _, _ = load_policies([tmp_path / "results" / rel for rel in out["exported"]])
     assert all(p.model is None for p in ants)
-    with pytest.raises(SystemExit, match=r"16 pairing\(s\) are to be played and 4 of their runs have no "
+    with pytest.raises(SystemExit, match=r"16 pairing\(s\) are to be played \(0 kept\) and 4 of their runs have no "
                                              r"checkpoints/last.pt .*restore_weights.sh"):
         crossplay_main(["paths=" + str(tmp_path / "results"), *args, "out=" + str(tmp_path / "new")])
     assert not (tmp_path / "new" / "crossplay.json").exists()
@@ -430,13 +430,20 @@ def test_crossplay_of_an_export_without_weights_keeps_its_pairings_by_policies_j
     card = json.loads(card_file.read_text())
     card["teams"]["ants"]["digest"] = "0" * 16
     card_file.write_text(json.dumps(card))
-    with pytest.raises(SystemExit, match=r"4 pairing\(s\) are to be played and 4 of their runs"):
+    with pytest.raises(SystemExit, match=r"4 pairing\(s\) are to be played \(12 kept\) and 4 of their runs"):
         crossplay_main(["paths=" + str(tmp_path / "results"), *args, "out=" + str(tmp_path / "xp")])
+    shutil.copytree(campaign["root"] / out["exported"][0] / "checkpoints", card_file.parent / "checkpoints")
+    with pytest.raises(CrossplayError, match=r"checkpoints/last.pt is not the policy its policies.json describes"):
+        load_policies([card_file.parent])  # weights of another training than the card's: not played under its name
+    shutil.rmtree(card_file.parent / "checkpoints")
     card_file.write_text(json.dumps({k: v for k, v in card.items() if k != "matchup"}))
     with pytest.raises(CrossplayError, match=r"policies.json': lacks matchup"):
         load_policies([card_file.parent])
     card_file.write_text("{")
     with pytest.raises(CrossplayError, match=r"policies.json': not readable JSON"):
+        load_policies([card_file.parent])
+    card_file.write_text(json.dumps({**card, "seed": "0", "arena": []}))
+    with pytest.raises(CrossplayError, match=r"policies.json': arena is not a mapping, seed is not an integer"):
         load_policies([card_file.parent])
 
 

@@ -74,7 +74,8 @@ def collect_runs(paths: list[str | Path], log=None) -> list[Path]:
         else:
             runs = sorted(c for c in p.iterdir() if c.is_dir() and _is_run(c))
         if not runs:
-            raise CrossplayError(f"{str(p)!r} holds no runs (no run folder with checkpoints/, no study.json)")
+            raise CrossplayError(f"{str(p)!r} holds no runs (no run folder with checkpoints/ or policies.json, no "
+                                 "study.json)")
         for r in runs:
             if r.resolve() not in [f.resolve() for f in found]:
                 found.append(r)
@@ -99,31 +100,49 @@ def check_unique_names(runs: list[Path]) -> None:
         by_name[r.name] = r
 
 
+def _run_policies(r: Path) -> tuple[dict, dict | None]:
+    """(the run's policies as eama/studies/policies.py describes them, {team: (model, arch)} or None): from
+    checkpoints/last.pt, else from policies.json (a run exported without its weights). Where both are there
+    they must describe one policy: weights brought back from another commit (restore_weights.sh takes each
+    file as last committed) are not played under the run's name."""
+    from eama.schema.config import ConfigError
+    from eama.storage.checkpoint import CheckpointError, env_overrides, load_checkpoint, team_model
+    from eama.studies.policies import POLICIES_FILE, PoliciesError, policies, read_policies
+
+    try:
+        card = read_policies(r) if (r / POLICIES_FILE).is_file() else None
+        if not (r / "checkpoints" / "last.pt").is_file():
+            if card is None:
+                raise CrossplayError(f"run {str(r)!r} has neither checkpoints/last.pt nor {POLICIES_FILE} (an exported "
+                                     "campaign's weights are in git history: experiments/scripts/restore_weights.sh "
+                                     "<campaign folder>)")
+            return card, None
+        ck = load_checkpoint(r / "checkpoints" / "last.pt", teams=list(TEAMS))
+        models = {team: team_model(ck, team) for team in TEAMS}
+        mine = {**policies(ck, models), "arena": env_overrides(ck)}
+    except (CheckpointError, ConfigError, PoliciesError) as err:  # e.g. a run made with a plugin not imported
+        raise CrossplayError(f"run {str(r)!r}: {err}") from None
+    if card is not None and card["teams"] != mine["teams"]:
+        raise CrossplayError(f"run {str(r)!r}: its checkpoints/last.pt is not the policy its {POLICIES_FILE} describes "
+                             f"(digests {[mine['teams'][t]['digest'] for t in TEAMS]} vs "
+                             f"{[card['teams'][t]['digest'] for t in TEAMS]}): weights of another training (restored "
+                             f"from another commit?); remove that last.pt, or export the run again from its study root")
+    return mine, models
+
+
 def load_policies(runs: list[Path], scenario: str | None = None) -> tuple[list[Policy], list[Policy], str, dict]:
     """(ants policies, bugs policies, scenario, arena overrides) from the runs' last checkpoints; a run exported
     without its weights gives its policies from policies.json (eama/studies/policies.py), with no model:
     its kept pairings are kept, and crossplay() stops before playing one of its pairings."""
     from eama.evaluation.play import arena_differences
-    from eama.schema.config import ConfigError
-    from eama.storage.checkpoint import CheckpointError, env_overrides, load_checkpoint, team_model
-    from eama.studies.policies import POLICIES_FILE, PoliciesError, policies, read_policies
+    from eama.utils.cli import json_safe
 
     cards: dict[Path, dict] = {}
     models: dict[Path, dict] = {}
     for r in runs:
-        try:
-            if (r / "checkpoints" / "last.pt").is_file():
-                ck = load_checkpoint(r / "checkpoints" / "last.pt", teams=list(TEAMS))
-                models[r] = {team: team_model(ck, team) for team in TEAMS}
-                cards[r] = {**policies(ck, models[r]), "arena": env_overrides(ck)}
-            elif (r / POLICIES_FILE).is_file():
-                cards[r] = read_policies(r)
-            else:
-                raise CrossplayError(f"run {str(r)!r} has neither checkpoints/last.pt nor {POLICIES_FILE} (an exported "
-                                     "campaign's weights are in git history: experiments/scripts/restore_weights.sh "
-                                     "<campaign folder>)")
-        except (CheckpointError, ConfigError, PoliciesError) as err:  # e.g. a run made with a plugin not imported
-            raise CrossplayError(f"run {str(r)!r}: {err}") from None
+        cards[r], found = _run_policies(r)
+        if found is not None:
+            models[r] = found
     if scenario is not None:
         cards = {r: c for r, c in cards.items() if c["scenario"] == scenario}
         if not cards:
@@ -139,8 +158,12 @@ def load_policies(runs: list[Path], scenario: str | None = None) -> tuple[list[P
     check_unique_names(list(cards))
     first = next((r for r in cards if r in models), next(iter(cards)))  # the arena as a checkpoint gives it
     arena = cards[first]["arena"]
+
+    def as_json(o):  # a card's arena went through JSON (tuples are lists there): compare like with like
+        return json.loads(json.dumps(json_safe(o)))
+
     for r, c in cards.items():  # one game: settings that only change speed (physics.nthread) may differ
-        diff = arena_differences(scen, arena, c["arena"])
+        diff = arena_differences(scen, as_json(arena), as_json(c["arena"]))
         if diff:
             shown = ", ".join(f"{k}: {a!r} vs {b!r}" for k, (a, b) in diff.items())
             raise CrossplayError(f"runs trained in different arenas (scenario.env overrides): {str(first)!r} and "
@@ -154,14 +177,15 @@ def load_policies(runs: list[Path], scenario: str | None = None) -> tuple[list[P
     return ants, bugs, scen, arena
 
 
-def check_weights(ants: list[Policy], bugs: list[Policy], todo: list[tuple[int, int]]) -> None:
+def check_weights(ants: list[Policy], bugs: list[Policy], todo: list[tuple[int, int]], kept: int = 0) -> None:
     """CrossplayError, before anything is played, when a pairing to play has a policy without weights."""
     missing = sorted({str(p.run) for i, j in todo for p in (ants[i], bugs[j]) if p.model is None})
     if missing:
-        raise CrossplayError(f"{len(todo)} pairing(s) are to be played and {len(missing)} of their runs have no "
-                             f"checkpoints/last.pt (exported without weights: policies.json only): {missing}; bring "
-                             "their weights back with experiments/scripts/restore_weights.sh <campaign folder>, or "
-                             "give out= a crossplay.json that holds their pairings")
+        raise CrossplayError(f"{len(todo)} pairing(s) are to be played ({kept} kept) and {len(missing)} of their runs "
+                             f"have no checkpoints/last.pt (exported without weights: policies.json only): {missing}; "
+                             "run cross-play on the study root that trained them, or bring their weights back with "
+                             "experiments/scripts/restore_weights.sh <campaign folder>, or give out= a crossplay.json "
+                             "that holds their pairings (with fresh=false)")
 
 
 # ------------------------------------------------------------------ incremental
@@ -235,7 +259,7 @@ def crossplay(paths: list[str | Path], out: str | Path = "reports/crossplay", ep
             done[i, j] = {**r, "ants_config": ants[i].config, "bugs_config": bugs[j].config,
                           "co_trained": ants[i].run == bugs[j].run}
     todo = [ij for ij in everything if ij not in done]
-    check_weights(ants, bugs, todo)
+    check_weights(ants, bugs, todo, len(everything) - len(todo))
     if len(kept) > len(done):
         log(f"eama.crossplay: {len(kept) - len(done)} pairing(s) in {Path(out) / 'crossplay.json'} are of policies not "
             "given now (other runs, or runs trained again): dropped, as out= describes exactly the runs given")

@@ -271,7 +271,7 @@ class MATDecoder(nn.Module):
 
 # The weights' names in checkpoints (eama-checkpoint-v1): flat, as this model was first written.
 # state_dict() writes them and load_state_dict() reads them (and the module paths), so checkpoints
-# and every digest of one (eama.crossplay.weights_digest) stay as they were. Module path -> stored.
+# and every digest of one (eama.studies.policies.weights_digest) stay as they were. Module path -> stored.
 STORED_NAMES = (("action_scale.log_std", "log_std"), ("encoder.obs_norm.", "obs_norm."), ("encoder.embed.", "obs_embed."),
                 ("encoder.ln.", "enc_ln."), ("encoder.blocks.", "enc_blocks."), ("encoder.value_head.", "value_head."),
                 ("decoder.embed.", "act_embed."), ("decoder.ln.", "dec_ln."), ("decoder.blocks.", "dec_blocks."),

@@ -188,16 +188,19 @@ def _set_weights(run: Path, target: Path, rel: str, keep: bool, out: dict[str, l
         folder.rmdir()
 
 
-def _set_policies(run: Path, target: Path, rel: str) -> None:
+def _set_policies(run: Path, target: Path, rel: str, out: dict[str, list[str]]) -> None:
     """policies.json of the run's final checkpoint (what cross-play needs of a run exported without weights,
-    eama/studies/policies.py); a checkpoint that builds no model gets none, said, and an earlier one goes."""
+    eama/studies/policies.py); a checkpoint that builds no model gets none, said and listed
+    ("policies_missing"), and an earlier one goes."""
+    from eama.envs.settings import TEAMS
     from eama.schema.config import ConfigError
     from eama.studies.policies import POLICIES_FILE, write_policies
 
     try:
-        write_policies(load_checkpoint(run / CHECKPOINT), target)
+        write_policies(load_checkpoint(run / CHECKPOINT, teams=list(TEAMS)), target)
     except (CheckpointError, ConfigError) as err:
         (target / POLICIES_FILE).unlink(missing_ok=True)
+        out["policies_missing"].append(rel)
         print(f"eama.results: {rel}: no {POLICIES_FILE} (cross-play of the export needs its weights): {err}",
               file=sys.stderr)
 
@@ -229,7 +232,7 @@ def _export_finished(run: Path, target: Path, rel: str, keep: bool, out: dict[st
         out["replaced"].append(rel)
     target.mkdir(parents=True, exist_ok=True)
     _set_weights(run, target, rel, keep, out, attributed)  # before summary.json, which names them if there
-    _set_policies(run, target, rel)
+    _set_policies(run, target, rel, out)
     copy_run_files(run, target, compact=True)
     out["exported"].append(rel)
 
@@ -277,7 +280,8 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False,
     names them no more), "attribution" (the output folders) and "arrays_left_out" (those exported without
     arrays: without `case_stage3` a case output's Stage-3 arrays stay in `root`) and "attribution_removed"
     (outputs an earlier export left that `attribution`, all | final | none, no longer chooses;
-    eama/studies/attribution_export.py)."""
+    eama/studies/attribution_export.py) and "policies_missing" (finished runs whose checkpoint built no
+    policies.json, named on stderr)."""
     root, dest = Path(root), Path(dest)
     if dest.resolve() == root.resolve() or root.resolve() in dest.resolve().parents:
         raise ValueError(f"exporting {str(root)!r} into {str(dest)!r} would write into its own source; pick a "
@@ -286,7 +290,7 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False,
     keep = weights_wanted(weights, [str(r.relative_to(root)) for r in runs])
     out: dict[str, list[str]] = {k: [] for k in ("exported", "unfinished", "replaced", "in_flight", "behind", "broken",
                                                  "weights_removed", "attribution", "arrays_left_out",
-                                                 "attribution_removed")}
+                                                 "attribution_removed", "policies_missing")}
     from eama.studies.attribution_export import attributed_checkpoints, check_which, export_attribution
 
     check_which(attribution)  # before anything is written

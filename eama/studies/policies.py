@@ -84,6 +84,12 @@ def read_policies(run: Path) -> dict[str, Any]:
               if not isinstance((doc.get("teams") or {}).get(t), dict) or not doc["teams"][t].get(k)]
     if lacks:
         raise PoliciesError(f"{str(path)!r}: lacks {', '.join(lacks)}")
+    wrong = [f"{k} is not {what}" for k, what, ok in (
+        ("scenario", "a string", isinstance(doc["scenario"], str)), ("arena", "a mapping", isinstance(doc["arena"], dict)),
+        ("matchup", "a string", isinstance(doc["matchup"], str)),
+        ("seed", "an integer", isinstance(doc["seed"], int) and not isinstance(doc["seed"], bool))) if not ok]
+    if wrong:
+        raise PoliciesError(f"{str(path)!r}: {', '.join(wrong)}")
     return doc
 
 

@@ -51,8 +51,8 @@ def tables(doc: dict, prefix: str = "4x-", labels: tuple[str, str] = ("1x", "4x"
     bugs = sorted({r["bugs_run"] for r in records}, key=lambda n: (budget(n, prefix, labels), n))
     wins = {(r["ants_run"], r["bugs_run"]): r for r in records}
     episodes = sorted({r["episodes"] for r in records})
-    lines = [f"Ants wins of {'/'.join(map(str, episodes))} (rows: ants of the run, columns: its bugs; "
-             "co-trained in bold):", "",
+    lines = [f"Ants wins of {'/'.join(map(str, episodes))} (rows: the ants of a run, columns: the bugs of a run; "
+             "each run named by its budget, its ants' arch and its seed; co-trained in bold):", "",
              "| ants \\ bugs | " + " | ".join(short(b, prefix, labels) for b in bugs) + " |",
              "|---|" + "---|" * len(bugs)]
     for a in ants:
@@ -86,6 +86,8 @@ def main(argv: list[str] | None = None) -> None:
     path = Path(args.folder) / "crossplay.json"
     try:
         doc = json.loads(path.read_text())
+        if not isinstance(doc, dict) or not isinstance(doc.get("pairings"), list):
+            raise ValueError("no pairings list")
     except (OSError, ValueError) as err:
         raise SystemExit(f"crossplay_groups: {path}: not readable ({err}); expected a folder eama.crossplay wrote") from None
     print(tables(doc, args.prefix, labels))  # type: ignore[arg-type]

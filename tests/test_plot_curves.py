@@ -34,3 +34,14 @@ def test_two_budgets_keep_their_colours_and_both_stage_boundaries_are_marked(tmp
     later = {ln.get_label(): ln.get_color() for ln in second.get_lines() if not ln.get_label().startswith("_")}
     assert later == {"epochs=3200 (n=1)": colour["epochs=3200 (n=1)"]}  # the 1x run predates the public sum
     assert sorted(ln.get_xdata()[0] for ln in first.get_lines() if ln.get_label().startswith("_")) == [400, 1600]
+
+
+def test_a_key_a_run_does_not_set_groups_it_as_default():
+    """The servo-bound arm's runs set env.ant.max_torque, the default arena's do not (config.json's env holds
+    the overrides only): grouped by it, the latter are "default", not a KeyError."""
+    mod = _script()
+    bound = ROOT / "experiments/laptop-r2-gear_bound/runs/3a2b/mat-cur_vs_mat-cur-s0"
+    plain = ROOT / "experiments/laptop-r2/runs/3a2b/mat-cur_vs_mat-cur-s0"
+    assert mod._config_value(bound, "env.ant.max_torque") == 15.0
+    assert mod._config_value(plain, "env.ant.max_torque") == "default"
+    assert mod._config_value(plain, "teams.ants.arch") == "mat"

@@ -24,10 +24,14 @@ DEFAULT_METRICS = ["collection/ants/episode_reward", "collection/bugs/episode_re
 
 
 def _config_value(run: Path, dotted: str):
+    """The run's config.json value at `dotted`; "default" where the run's config does not set it (its env
+    section holds the overrides only: a run on the default arena has no env.ant.max_torque)."""
     from eama.schema.compat import upgrade_config_dict  # config.json of older versions in today's keys (teams.<t>.reward)
 
     cfg = upgrade_config_dict(json.loads((run / "config.json").read_text()), stored=True)
     for part in dotted.split("."):
+        if not isinstance(cfg, dict) or part not in cfg:
+            return "default"
         cfg = cfg[part]
     return cfg
 

@@ -68,8 +68,11 @@ def tables(doc: dict, prefix: str = "4x-", labels: tuple[str, str] = ("1x", "4x"
         cells = []
         for bugs in (*labels, "all"):
             won, n = g.get((*key, bugs), (0, 0))
-            lo, hi = wilson_interval(won, n) if n else (float("nan"), float("nan"))
-            cells.append(f"{won / n:.2f} [{lo:.2f}, {hi:.2f}] ({n})" if n else "-")
+            if not n:
+                cells.append("-")
+                continue
+            lo, hi = wilson_interval(won, n)
+            cells.append(f"{won / n:.2f} [{lo:.2f}, {hi:.2f}] ({n})")
         lines.append(f"| {key[0]} {key[1]} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 
 from eama.studies.export import export
 from eama.utils.cli import STRINGS, parse_overrides, signature_defaults
@@ -42,6 +43,12 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"exported {len(out['exported'])} finished run(s) to {args['dest']}"
           + (f", and {len(out['in_flight'])} unfinished one(s) whole, to resume: {out['in_flight']}" if out["in_flight"] else "")
           + f"; {len(left)} unfinished left out: {left or 'none'}", file=sys.stderr)
+    if out["without_weights"]:
+        absent = [r for r in out["without_weights"] if not (Path(args["dest"]) / r / "summary.json").is_file()]
+        print(f"left as {args['dest']} has them: {out['without_weights']} (finished, without checkpoints/last.pt in "
+              f"{args['root']}, as an export's copy is)"
+              + (f"; {args['dest']} holds no copy of {absent}: give each its checkpoints/last.pt in {args['root']} "
+                 "to export it" if absent else ""), file=sys.stderr)
     if out["behind"]:
         print(f"left as they are: {out['behind']} ({args['dest']} holds a later checkpoint of each)", file=sys.stderr)
     if out["replaced"]:

@@ -580,3 +580,29 @@ def test_the_results_command_names_a_bad_attribution_option_in_one_line(root, tm
 
     with pytest.raises(SystemExit, match=r"^eama.results: attribution=some: expected one of all, final, none$"):
         main([f"root={root}", f"dest={tmp_path / 'export'}", "attribution=some"])
+
+
+def test_a_finished_run_without_its_weights_is_left_as_the_export_has_it_and_not_called_unfinished(root, tmp_path,
+                                                                                                   capsys):
+    """A study root rebuilt from an export to resume a campaign holds its finished runs without last.pt:
+    exporting it again leaves their exported copies as they are (their policies.json could not be made
+    again), lists them apart from the unfinished runs and says so; one the destination lacks is named."""
+    from eama.results import main
+
+    dest = tmp_path / "export"
+    main([f"root={root}", f"dest={dest}"])
+    copy = dest / "runs" / "3a2b" / "mat-cur_vs_mat-cur-s0"
+    before = {p.name: p.read_bytes() for p in copy.iterdir() if p.is_file()}
+    (root / "runs" / "3a2b" / "mat-cur_vs_mat-cur-s0" / "checkpoints" / "last.pt").unlink()
+    (root / "runs" / "3a2b" / "mlp-cur_vs_mat-cur-s0" / "checkpoints" / "last.pt").unlink()
+    shutil.rmtree(dest / "runs" / "3a2b" / "mlp-cur_vs_mat-cur-s0")
+    capsys.readouterr()
+    out = main([f"root={root}", f"dest={dest}"])
+    assert out["without_weights"] == ["runs/3a2b/mat-cur_vs_mat-cur-s0", "runs/3a2b/mlp-cur_vs_mat-cur-s0"]
+    assert out["unfinished"] == ["runs/3a2b/mat-cur_vs_mat-cur-s1"] and out["exported"] == []
+    assert {p.name: p.read_bytes() for p in copy.iterdir() if p.is_file()} == before
+    assert not (dest / "runs" / "3a2b" / "mlp-cur_vs_mat-cur-s0").exists()
+    err = capsys.readouterr().err
+    assert "1 unfinished left out: ['runs/3a2b/mat-cur_vs_mat-cur-s1']" in err
+    assert (f"holds no copy of ['runs/3a2b/mlp-cur_vs_mat-cur-s0']: give each its checkpoints/last.pt in {root}"
+            in err)

@@ -272,7 +272,9 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False,
     """Copy the finished runs of every scenario pool under `root` (root/runs/<scenario>/<run>), every
     study's study.json and the attribution outputs to `dest`, keeping the layout; `weights` of the runs
     it names (module doc); with `unfinished`, also each unfinished run that has a checkpoint, whole.
-    Returns lists of paths relative to `root`: "exported", "unfinished", "replaced", "in_flight" (the
+    Returns lists of paths relative to `root`: "exported", "unfinished", "without_weights" (finished runs
+    without checkpoints/last.pt, as in a study root rebuilt from an export to resume a campaign: left as
+    `dest` has them, since their policies.json and weights cannot be made again), "replaced", "in_flight" (the
     unfinished runs copied), "behind" (unfinished runs not copied because `dest` holds a later checkpoint
     of them, e.g. exported from the machine that resumed them), "broken" (runs not exported because their
     metrics.csv holds a damaged row or a JSON file is not JSON, named on stderr), "weights_removed" (the
@@ -288,7 +290,8 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False,
                          "destination outside it (e.g. experiments/<campaign>)")
     runs = pool_runs(root)
     keep = weights_wanted(weights, [str(r.relative_to(root)) for r in runs])
-    out: dict[str, list[str]] = {k: [] for k in ("exported", "unfinished", "replaced", "in_flight", "behind", "broken",
+    out: dict[str, list[str]] = {k: [] for k in ("exported", "unfinished", "without_weights", "replaced", "in_flight",
+                                                 "behind", "broken",
                                                  "weights_removed", "attribution", "arrays_left_out",
                                                  "attribution_removed", "policies_missing")}
     from eama.studies.attribution_export import attributed_checkpoints, check_which, export_attribution
@@ -300,6 +303,9 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False,
         if finished(run):
             read = (*attributed.get((run.parent.name, run.name), ()), *attributed.get(("*", run.name), ()))
             _export_finished(run, dest / rel, rel, rel in keep, out, read)
+            continue
+        if is_finished(run):
+            out["without_weights"].append(rel)
             continue
         out["unfinished"].append(rel)
         if unfinished:

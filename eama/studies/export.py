@@ -45,10 +45,6 @@ DROPPED = ("optimizer_state",)  # resume state, not results; the rest of a team 
 CHECKPOINT = Path("checkpoints") / "last.pt"
 
 
-def finished(run: Path) -> bool:
-    return is_finished(run) and (run / CHECKPOINT).is_file()
-
-
 def _save(ck: dict, dest: Path) -> None:
     dest.parent.mkdir(parents=True, exist_ok=True)
     # Through a path named as the target, not atomic_file's handle: torch names the archive inside after the
@@ -300,12 +296,12 @@ def export(root: str | Path, dest: str | Path, unfinished: bool = False,
     attributed = attributed_checkpoints(root, dest, attribution)
     for run in runs:
         rel = str(run.relative_to(root))
-        if finished(run):
+        if is_finished(run):
+            if not (run / CHECKPOINT).is_file():
+                out["without_weights"].append(rel)
+                continue
             read = (*attributed.get((run.parent.name, run.name), ()), *attributed.get(("*", run.name), ()))
             _export_finished(run, dest / rel, rel, rel in keep, out, read)
-            continue
-        if is_finished(run):
-            out["without_weights"].append(rel)
             continue
         out["unfinished"].append(rel)
         if unfinished:
